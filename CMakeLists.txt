@@ -1,0 +1,48 @@
+cmake_minimum_required(VERSION 3.22)
+project(swgraph LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(SWGRAPH_BUILD_TESTS "Build the C++ tests (GoogleTest, run by ctest)" OFF)
+
+find_package(OpenCV REQUIRED COMPONENTS core imgproc)
+find_package(OpenImageIO REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
+# Debian installs a broken OpenColorIO CMake config in /usr/share/cmake (its include path
+# resolves to /include), so use its pkg-config file.
+pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
+find_package(Threads REQUIRED)
+
+# The engine and the nodes: one static library the module and the tests link.
+add_library(swgraph_core STATIC
+  graph/hash.cpp graph/value.cpp graph/param.cpp graph/node.cpp graph/cache.cpp graph/engine.cpp
+  nodes/common/color.cpp nodes/common/pixels.cpp nodes/common/filepattern.cpp
+  nodes/read.cpp nodes/write.cpp nodes/over.cpp nodes/checkerboard.cpp nodes/register.cpp)
+target_include_directories(swgraph_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(swgraph_core PUBLIC ${OpenCV_LIBS} OpenImageIO::OpenImageIO PkgConfig::OCIO
+                      PkgConfig::XXHASH Threads::Threads)
+target_compile_options(swgraph_core PRIVATE -Wall -Wextra -Wno-unused-parameter -Wno-missing-field-initializers)
+
+if(SKBUILD OR SWGRAPH_BUILD_PYTHON)
+  find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_core MODULE python/bindings.cpp)
+  target_link_libraries(_core PRIVATE swgraph_core)
+  install(TARGETS _core LIBRARY DESTINATION swgraph)
+endif()
+
+if(SWGRAPH_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  file(GLOB SWGRAPH_CPP_TESTS CONFIGURE_DEPENDS tests/cpp/*.cpp)
+  add_executable(swgraph_tests ${SWGRAPH_CPP_TESTS})
+  target_link_libraries(swgraph_tests PRIVATE swgraph_core GTest::gtest GTest::gtest_main)
+  include(GoogleTest)
+  gtest_discover_tests(swgraph_tests)
+endif()

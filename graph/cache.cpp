@@ -1,0 +1,343 @@
+#include "cache.h"
+
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <unistd.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include "error.h"
+
+namespace fs = std::filesystem;
+
+namespace swg {
+
+namespace {
+
+std::atomic<uint64_t> temp_counter{0};
+
+std::string temp_name(const std::string& path) {
+  fs::path p(path);
+  // Keep the extension: OpenImageIO picks the writer from it.
+  return (p.parent_path() / ("." + p.stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
+                             std::to_string(temp_counter++) + p.extension().string()))
+      .string();
+}
+
+bool is_temporary(const fs::path& p) { return p.filename().string().find(".tmp-") != std::string::npos; }
+
+constexpr const char* kActionMagic = "swgraph-action 1";
+
+bool write_exr(const std::string& path, const Image& im) {
+  std::string tmp = temp_name(path);
+  auto out = OIIO::ImageOutput::create(tmp);
+  if (!out) return false;
+  OIIO::ImageSpec spec(im.data.width(), im.data.height(), im.nchannels(), OIIO::TypeDesc::FLOAT);
+  spec.x = im.data.x0;
+  spec.y = im.data.y0;
+  spec.full_x = 0;
+  spec.full_y = 0;
+  spec.full_width = im.width;
+  spec.full_height = im.height;
+  spec.channelnames = im.channels;
+  spec.alpha_channel = im.channel("A");
+  spec.z_channel = im.channel("Z");
+  spec.attribute("compression", "zip");
+  bool ok = out->open(tmp, spec) && out->write_image(OIIO::TypeDesc::FLOAT, im.pixels.data()) && out->close();
+  if (!ok) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    return false;
+  }
+  fs::rename(tmp, path);
+  return true;
+}
+
+bool read_exr(const std::string& path, Image& im) {
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) { (void)OIIO::geterror(); return false; }
+  const OIIO::ImageSpec& spec = in->spec();
+  im.width = spec.full_width;
+  im.height = spec.full_height;
+  im.data = Box{spec.x, spec.y, spec.x + spec.width, spec.y + spec.height};
+  im.channels = spec.channelnames;
+  im.pixels.assign(size_t(spec.width) * spec.height * spec.nchannels, 0.0f);
+  bool ok = in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, im.pixels.data());
+  if (!ok) (void)in->geterror();
+  in->close();
+  return ok;
+}
+
+bool use_exr(const Value& v) {
+  auto* im = std::get_if<Image>(&v);
+  return im && !im->data.empty() && im->nchannels() > 0;
+}
+
+}  // namespace
+
+void write_file_atomic(const std::string& path, const std::string& bytes) {
+  std::string tmp = temp_name(path);
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    f.write(bytes.data(), std::streamsize(bytes.size()));
+    f.close();
+    if (!f) {
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      throw GraphError("cannot write cache file " + path);
+    }
+  }
+  fs::rename(tmp, path);
+}
+
+bool read_file(const std::string& path, std::string& out) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return false;
+  std::ostringstream ss;
+  ss << f.rdbuf();
+  out = ss.str();
+  return true;
+}
+
+Cache::Cache(std::string directory, int64_t memory_limit_bytes)
+    : dir_(std::move(directory)), memory_limit_(memory_limit_bytes) {
+  if (!dir_.empty()) {
+    fs::create_directories(fs::path(dir_) / "values");
+    fs::create_directories(fs::path(dir_) / "actions");
+  }
+}
+
+std::string Cache::value_path(const Digest& d, bool exr) const {
+  std::string h = d.hex();
+  return (fs::path(dir_) / "values" / h.substr(0, 2) / (h + (exr ? ".exr" : ".val"))).string();
+}
+
+std::string Cache::action_path(const Digest& key) const {
+  std::string h = key.hex();
+  return (fs::path(dir_) / "actions" / h.substr(0, 2) / (h + ".act")).string();
+}
+
+static std::string encode_action(const ActionRecord& r) {
+  std::string body = std::string(kActionMagic) + "\n";
+  for (const auto& [name, d] : r.outputs) body += name + "\t" + d.hex() + "\n";
+  Digest sum = hash_bytes(body.data(), body.size());
+  return body + "sum\t" + sum.hex() + "\n";
+}
+
+static bool decode_action(const std::string& text, ActionRecord& r) {
+  size_t cut = text.rfind("sum\t");
+  if (cut == std::string::npos || cut + 4 + 32 + 1 != text.size()) return false;
+  Digest sum;
+  if (!Digest::from_hex(std::string_view(text).substr(cut + 4, 32), sum)) return false;
+  if (hash_bytes(text.data(), cut) != sum) return false;
+  std::istringstream in(text.substr(0, cut));
+  std::string line;
+  if (!std::getline(in, line) || line != kActionMagic) return false;
+  r.outputs.clear();
+  while (std::getline(in, line)) {
+    size_t tab = line.find('\t');
+    Digest d;
+    if (tab == std::string::npos || !Digest::from_hex(std::string_view(line).substr(tab + 1), d)) return false;
+    r.outputs.emplace_back(line.substr(0, tab), d);
+  }
+  return true;
+}
+
+bool Cache::get_action(const Digest& key, ActionRecord& out) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = actions_.find(key);
+    if (it != actions_.end()) {
+      out = it->second;
+      return true;
+    }
+  }
+  if (dir_.empty()) return false;
+  std::string text, path = action_path(key);
+  if (!read_file(path, text)) return false;
+  if (!decode_action(text, out)) {
+    std::error_code ec;
+    fs::remove(path, ec);
+    return false;
+  }
+  std::lock_guard<std::mutex> lock(mutex_);
+  actions_[key] = out;
+  return true;
+}
+
+void Cache::put_action(const Digest& key, const ActionRecord& record) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    actions_[key] = record;
+  }
+  if (dir_.empty()) return;
+  std::string path = action_path(key);
+  fs::create_directories(fs::path(path).parent_path());
+  write_file_atomic(path, encode_action(record));
+}
+
+void Cache::remember(const Digest& d, const ValuePtr& v) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = memory_.find(d);
+  if (it != memory_.end()) {
+    lru_.splice(lru_.begin(), lru_, it->second.pos);
+    return;
+  }
+  size_t bytes = byte_size(*v);
+  if (int64_t(bytes) > memory_limit_) return;
+  lru_.push_front(d);
+  memory_[d] = Slot{v, bytes, lru_.begin()};
+  memory_bytes_ += int64_t(bytes);
+  while (memory_bytes_ > memory_limit_ && !lru_.empty()) {
+    auto victim = memory_.find(lru_.back());
+    memory_bytes_ -= int64_t(victim->second.bytes);
+    memory_.erase(victim);
+    lru_.pop_back();
+  }
+}
+
+ValuePtr Cache::get_value(const Digest& digest) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = memory_.find(digest);
+    if (it != memory_.end()) {
+      lru_.splice(lru_.begin(), lru_, it->second.pos);
+      return it->second.value;
+    }
+  }
+  if (dir_.empty()) return nullptr;
+  for (bool exr : {true, false}) {
+    std::string path = value_path(digest, exr);
+    if (!fs::exists(path)) continue;
+    Value v;
+    bool ok;
+    if (exr) {
+      Image im;
+      ok = read_exr(path, im);
+      if (ok) v = std::move(im);
+    } else {
+      std::string bytes;
+      ok = read_file(path, bytes) && deserialize(bytes, v);
+    }
+    if (ok && digest_of(v) == digest) {
+      auto p = std::make_shared<const Value>(std::move(v));
+      remember(digest, p);
+      return p;
+    }
+    std::error_code ec;
+    fs::remove(path, ec);  // damaged: the caller recomputes it
+  }
+  return nullptr;
+}
+
+bool Cache::has_value(const Digest& digest) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (memory_.count(digest)) return true;
+  }
+  if (dir_.empty()) return false;
+  return fs::exists(value_path(digest, true)) || fs::exists(value_path(digest, false));
+}
+
+void Cache::put_value(const Digest& digest, const ValuePtr& value) {
+  remember(digest, value);
+  if (dir_.empty()) return;
+  bool exr = use_exr(*value);
+  std::string path = value_path(digest, exr);
+  if (fs::exists(path)) return;  // content-addressed: already there
+  fs::create_directories(fs::path(path).parent_path());
+  if (exr) {
+    if (!write_exr(path, std::get<Image>(*value))) throw GraphError("cannot write cache image " + path);
+  } else {
+    write_file_atomic(path, serialize(*value));
+  }
+}
+
+CacheStats Cache::stats() {
+  CacheStats s;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    s.memory_values = int64_t(memory_.size());
+    s.memory_bytes = memory_bytes_;
+    s.memory_limit = memory_limit_;
+  }
+  if (dir_.empty()) return s;
+  for (const auto& e : fs::recursive_directory_iterator(dir_)) {
+    if (!e.is_regular_file()) continue;
+    if (is_temporary(e.path())) { ++s.temporaries; continue; }
+    auto ext = e.path().extension();
+    if (ext == ".exr" || ext == ".val") { ++s.values; s.value_bytes += int64_t(e.file_size()); }
+    else if (ext == ".act") ++s.actions;
+  }
+  return s;
+}
+
+VerifyReport Cache::verify() {
+  VerifyReport r;
+  if (dir_.empty()) return r;
+  std::vector<fs::path> files;
+  for (const auto& e : fs::recursive_directory_iterator(dir_))
+    if (e.is_regular_file()) files.push_back(e.path());
+  for (const auto& p : files) {
+    std::error_code ec;
+    if (is_temporary(p)) {  // left by a killed run: never valid
+      fs::remove(p, ec);
+      continue;
+    }
+    auto ext = p.extension();
+    bool ok = true;
+    if (ext == ".act") {
+      std::string text;
+      ActionRecord rec;
+      ok = read_file(p.string(), text) && decode_action(text, rec);
+    } else if (ext == ".exr" || ext == ".val") {
+      Digest d;
+      ok = Digest::from_hex(p.stem().string(), d);
+      Value v;
+      if (ok && ext == ".exr") {
+        Image im;
+        ok = read_exr(p.string(), im);
+        if (ok) v = std::move(im);
+      } else if (ok) {
+        std::string bytes;
+        ok = read_file(p.string(), bytes) && deserialize(bytes, v);
+      }
+      ok = ok && digest_of(v) == d;
+    } else {
+      continue;
+    }
+    ++r.checked;
+    if (!ok) {
+      fs::remove(p, ec);
+      r.damaged.push_back(p.string());
+    }
+  }
+  std::lock_guard<std::mutex> lock(mutex_);
+  memory_.clear();
+  lru_.clear();
+  memory_bytes_ = 0;
+  actions_.clear();
+  return r;
+}
+
+void Cache::clean() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    memory_.clear();
+    lru_.clear();
+    memory_bytes_ = 0;
+    actions_.clear();
+  }
+  if (dir_.empty()) return;
+  for (const char* sub : {"values", "actions", "history"}) {
+    std::error_code ec;
+    fs::remove_all(fs::path(dir_) / sub, ec);
+  }
+  fs::create_directories(fs::path(dir_) / "values");
+  fs::create_directories(fs::path(dir_) / "actions");
+}
+
+}  // namespace swg

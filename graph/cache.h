@@ -1,0 +1,73 @@
+// Content-addressed cache: a memory LRU of values in front of an on-disk
+// store. Values are stored under their own digest (images as OpenEXR with
+// their channels and data window, other values in a compact binary file), so
+// reading one back re-derives its checksum; action records map a
+// (node, frame) key to the digests of its outputs. Every write goes to a
+// temporary file that is renamed into place, so a killed run never leaves a
+// file that a later run would read as valid.
+#pragma once
+#include <cstdint>
+#include <list>
+#include <mutex>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "hash.h"
+#include "value.h"
+
+namespace swg {
+
+struct ActionRecord {
+  std::vector<std::pair<std::string, Digest>> outputs;  // output name -> value digest
+};
+
+struct CacheStats {
+  int64_t values = 0, value_bytes = 0, actions = 0, temporaries = 0;
+  int64_t memory_values = 0, memory_bytes = 0, memory_limit = 0;
+};
+
+struct VerifyReport {
+  int64_t checked = 0;
+  std::vector<std::string> damaged;  // paths removed because they failed verification
+};
+
+class Cache {
+ public:
+  // An empty directory means memory only.
+  Cache(std::string directory, int64_t memory_limit_bytes);
+  const std::string& directory() const { return dir_; }
+
+  bool get_action(const Digest& key, ActionRecord& out);
+  void put_action(const Digest& key, const ActionRecord& record);
+
+  // Memory, then disk (verified against the digest). Null when absent; a
+  // damaged entry is deleted and reported as absent, never returned.
+  ValuePtr get_value(const Digest& digest);
+  void put_value(const Digest& digest, const ValuePtr& value);
+  bool has_value(const Digest& digest);
+
+  CacheStats stats();
+  VerifyReport verify();
+  void clean();
+
+ private:
+  std::string value_path(const Digest& d, bool exr) const;
+  std::string action_path(const Digest& key) const;
+  void remember(const Digest& d, const ValuePtr& v);
+
+  std::string dir_;
+  int64_t memory_limit_;
+  std::mutex mutex_;
+  std::list<Digest> lru_;  // front = most recent
+  struct Slot { ValuePtr value; size_t bytes; std::list<Digest>::iterator pos; };
+  std::unordered_map<Digest, Slot, DigestHash> memory_;
+  int64_t memory_bytes_ = 0;
+  std::unordered_map<Digest, ActionRecord, DigestHash> actions_;
+};
+
+// Atomic file write: temporary file in the same directory, then rename.
+void write_file_atomic(const std::string& path, const std::string& bytes);
+bool read_file(const std::string& path, std::string& out);
+
+}  // namespace swg

@@ -1,0 +1,62 @@
+// The evaluator: expands the (node, frame) pairs a request needs, keys each
+// by content (type, version, parameters in force, fingerprint, upstream value
+// digests), and computes only what the cache lacks, independent frames in
+// parallel.
+#pragma once
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cache.h"
+#include "graph.h"
+
+namespace swg {
+
+struct Progress {
+  std::string node;  // node (or coupled group) name
+  int frame;
+  int64_t done, total;
+  bool cached;
+};
+
+struct RunOptions {
+  int jobs = 0;          // 0: all cores
+  bool explain = false;  // collect why each (node, frame) was recomputed
+  std::string history;   // where explanations compare against (per graph file); empty: none
+  std::function<void(const Progress&)> progress;
+};
+
+struct NodeStats {
+  int64_t computed = 0, cached = 0;  // (output, frame) evaluations
+  double seconds = 0;
+};
+
+struct RunReport {
+  double seconds = 0;
+  std::map<std::string, NodeStats> nodes;
+  std::vector<std::string> explanations;
+  std::map<std::string, std::map<int, int>> iterations;  // coupled group -> frame -> passes run
+};
+
+class Engine {
+ public:
+  Engine(Graph graph, std::shared_ptr<Cache> cache);  // validates: throws GraphError
+  ~Engine();
+  const Graph& graph() const { return graph_; }
+
+  // Evaluate every output of `nodes` at `frames`.
+  RunReport run(const std::vector<std::string>& nodes, const std::vector<int>& frames, const RunOptions& opts);
+  // One output at one frame (computing what it needs).
+  ValuePtr value(const std::string& node, const std::string& output, int frame, const RunOptions& opts);
+
+  struct Impl;
+
+ private:
+  Graph graph_;
+  std::shared_ptr<Cache> cache_;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace swg

@@ -1,0 +1,116 @@
+// The node contract: a node type declares its ports and parameters in one
+// place (NodeSpec), the (input, frame) pairs it needs at frame t, and a pure
+// compute. Everything else (the Python API, the graph-file schema,
+// `swgraph nodes`) is generated from the declaration.
+#pragma once
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "hash.h"
+#include "param.h"
+#include "value.h"
+
+namespace swg {
+
+struct PortSpec {
+  std::string name;
+  ValueType type;
+  std::string doc;
+  bool optional = false;  // inputs only: may be left unconnected
+};
+
+struct NodeSpec {
+  std::string type;
+  std::string doc;
+  int version = 1;  // bump when the algorithm's results change: it is in every cache key
+  std::vector<PortSpec> inputs, outputs;
+  std::vector<ParamSpec> params;
+  bool sequential = false;  // compute(t) sees its own outputs at t-1, so frames run in order
+  bool sink = false;        // writes files: a cached result counts only while still_valid()
+
+  const PortSpec* input(const std::string& name) const;
+  const PortSpec* output(const std::string& name) const;
+  const ParamSpec* param(const std::string& name) const;
+  int output_index(const std::string& name) const;
+};
+
+struct FrameRange {
+  int first = 0, last = 0;
+  bool contains(int t) const { return t >= first && t <= last; }
+  int clamp(int t) const { return t < first ? first : (t > last ? last : t); }
+};
+
+struct FrameNeed {
+  std::string input;
+  int frame;
+};
+
+// What a node's compute sees: its parameters at frame t and the values of the
+// inputs it declared it needs. Missing values are null (an unconnected
+// optional input, or a coupled-group input on its first iteration).
+class ComputeContext {
+ public:
+  using Fetch = std::function<ValuePtr(const std::string& input, int frame)>;
+  using Previous = std::function<ValuePtr(const std::string& output)>;
+  ComputeContext(int frame, const Params& params, const std::string& base_dir, Fetch fetch, Previous previous)
+      : frame_(frame), params_(params), base_dir_(base_dir), fetch_(std::move(fetch)),
+        previous_(std::move(previous)) {}
+  int frame() const { return frame_; }
+  const Params& params() const { return params_; }
+  // Directory relative paths are resolved against (the graph file's).
+  const std::string& base_dir() const { return base_dir_; }
+  ValuePtr input(const std::string& name) const { return fetch_(name, frame_); }
+  ValuePtr input(const std::string& name, int frame) const { return fetch_(name, frame); }
+  // Sequential nodes: this node's own output at frame t-1 (null at the first frame).
+  ValuePtr previous(const std::string& output) const { return previous_(output); }
+  const Image& image(const std::string& name) const;  // throws if absent or not an image
+
+ private:
+  int frame_;
+  const Params& params_;
+  const std::string& base_dir_;
+  Fetch fetch_;
+  Previous previous_;
+};
+
+using Outputs = std::map<std::string, ValuePtr>;
+
+class NodeType {
+ public:
+  virtual ~NodeType() = default;
+  virtual const NodeSpec& spec() const = 0;
+  // The (input, frame) pairs needed for frame t. Default: each connected input at t.
+  virtual std::vector<FrameNeed> needs(int t, const Params& params, const std::vector<std::string>& connected) const;
+  // Anything besides parameters and inputs the result depends on (a file's
+  // content for Read, an output path for Write). Throws GraphError when it
+  // cannot (a missing input file).
+  virtual void fingerprint(int /*t*/, const Params& /*params*/, const std::string& /*base_dir*/,
+                           Hasher& /*h*/) const {}
+  virtual Outputs compute(const ComputeContext& ctx) const = 0;
+  // Sinks: is what the cached run wrote still in place?
+  virtual bool still_valid(const Outputs& /*cached*/) const { return true; }
+  // Python-implemented types need the GIL: the evaluator must not hold it.
+  virtual bool is_python() const { return false; }
+};
+
+class Registry {
+ public:
+  static Registry& instance();
+  void add(std::shared_ptr<const NodeType> type);  // replaces a type of the same name
+  const NodeType* find(const std::string& name) const;
+  std::vector<std::string> names() const;
+
+ private:
+  std::map<std::string, std::shared_ptr<const NodeType>> types_;
+};
+
+// " (did you mean 'x'?)" for the candidate closest to name, or "" if none is close.
+std::string suggest(const std::string& name, const std::vector<std::string>& candidates);
+
+// Resolve a path relative to a base directory (absolute paths pass through).
+std::string resolve_path(const std::string& base_dir, const std::string& path);
+
+}  // namespace swg

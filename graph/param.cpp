@@ -1,0 +1,119 @@
+#include "param.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "error.h"
+
+namespace swg {
+
+const char* param_type_name(ParamType t) {
+  switch (t) {
+    case ParamType::Bool: return "bool";
+    case ParamType::Int: return "int";
+    case ParamType::Float: return "float";
+    case ParamType::String: return "string";
+    case ParamType::Choice: return "choice";
+    case ParamType::Floats: return "floats";
+    case ParamType::Path: return "path";
+  }
+  return "?";
+}
+
+static const char* held_name(const ParamValue& v) {
+  switch (v.index()) {
+    case 0: return "a bool";
+    case 1: return "an int";
+    case 2: return "a float";
+    case 3: return "a string";
+    default: return "a list";
+  }
+}
+
+std::string coerce(const ParamSpec& spec, ParamValue& v) {
+  auto wrong = [&] {
+    return std::string("expects ") + param_type_name(spec.type) + ", got " + held_name(v) + " (" +
+           to_string(v) + ")";
+  };
+  switch (spec.type) {
+    case ParamType::Bool:
+      return std::holds_alternative<bool>(v) ? "" : wrong();
+    case ParamType::Int:
+      return std::holds_alternative<int64_t>(v) ? "" : wrong();
+    case ParamType::Float:
+      if (auto* i = std::get_if<int64_t>(&v)) v = double(*i);
+      if (auto* d = std::get_if<double>(&v)) return std::isfinite(*d) ? "" : "must be finite";
+      return wrong();
+    case ParamType::String:
+    case ParamType::Path:
+      return std::holds_alternative<std::string>(v) ? "" : wrong();
+    case ParamType::Choice: {
+      auto* s = std::get_if<std::string>(&v);
+      if (!s) return wrong();
+      if (std::find(spec.choices.begin(), spec.choices.end(), *s) != spec.choices.end()) return "";
+      std::string all;
+      for (const auto& c : spec.choices) all += (all.empty() ? "" : ", ") + c;
+      return "'" + *s + "' is not one of: " + all;
+    }
+    case ParamType::Floats: {
+      if (auto* d = std::get_if<double>(&v)) v = std::vector<double>{*d};
+      else if (auto* i = std::get_if<int64_t>(&v)) v = std::vector<double>{double(*i)};
+      auto* list = std::get_if<std::vector<double>>(&v);
+      if (!list) return wrong();
+      if (spec.size && int(list->size()) != spec.size)
+        return "expects " + std::to_string(spec.size) + " numbers, got " + std::to_string(list->size());
+      for (double x : *list)
+        if (!std::isfinite(x)) return "must be finite";
+      return "";
+    }
+  }
+  return wrong();
+}
+
+std::string to_string(const ParamValue& v) {
+  std::ostringstream os;
+  os.precision(17);
+  switch (v.index()) {
+    case 0: os << (std::get<bool>(v) ? "true" : "false"); break;
+    case 1: os << std::get<int64_t>(v); break;
+    case 2: os << std::get<double>(v); break;
+    case 3: os << std::get<std::string>(v); break;
+    default: {
+      os << "[";
+      const auto& l = std::get<std::vector<double>>(v);
+      for (size_t i = 0; i < l.size(); ++i) os << (i ? ", " : "") << l[i];
+      os << "]";
+    }
+  }
+  return os.str();
+}
+
+void hash_param(Hasher& h, const ParamValue& v) {
+  h.i64(static_cast<int64_t>(v.index()));
+  switch (v.index()) {
+    case 0: h.i64(std::get<bool>(v)); break;
+    case 1: h.i64(std::get<int64_t>(v)); break;
+    case 2: h.f64(std::get<double>(v)); break;
+    case 3: h.str(std::get<std::string>(v)); break;
+    default: {
+      const auto& l = std::get<std::vector<double>>(v);
+      h.i64(static_cast<int64_t>(l.size()));
+      for (double x : l) h.f64(x);
+    }
+  }
+}
+
+const ParamValue& KeyedParam::at(int frame) const {
+  auto it = keys.upper_bound(frame);
+  if (it == keys.begin()) return base;
+  return std::prev(it)->second;
+}
+
+const ParamValue& Params::get(const std::string& name) const {
+  for (size_t i = 0; i < specs_->size(); ++i)
+    if ((*specs_)[i].name == name) return *values_[i];
+  throw GraphError("no parameter '" + name + "'", "", name);
+}
+
+}  // namespace swg

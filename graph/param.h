@@ -1,0 +1,60 @@
+// Parameters: typed values with optional per-frame keys. A key at frame k
+// holds from k until the next key (a user's correction at 37 is a key at 37).
+#pragma once
+#include <cstdint>
+#include <map>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include "hash.h"
+
+namespace swg {
+
+enum class ParamType { Bool, Int, Float, String, Choice, Floats, Path };
+const char* param_type_name(ParamType t);
+
+using ParamValue = std::variant<bool, int64_t, double, std::string, std::vector<double>>;
+
+struct ParamSpec {
+  std::string name;
+  ParamType type;
+  ParamValue default_value;
+  std::string doc;
+  std::vector<std::string> choices;  // Choice only
+  int size = 0;                      // Floats: required length (0 = any)
+};
+
+// Converts v to the spec's type where that is lossless (an int given for a
+// float); returns an empty string on success, else why it does not fit.
+std::string coerce(const ParamSpec& spec, ParamValue& v);
+std::string to_string(const ParamValue& v);
+void hash_param(Hasher& h, const ParamValue& v);
+
+struct KeyedParam {
+  ParamValue base;
+  std::map<int, ParamValue> keys;
+  const ParamValue& at(int frame) const;
+};
+
+// The parameter values of one node in force at one frame.
+class Params {
+ public:
+  Params() = default;
+  Params(const std::vector<ParamSpec>* specs, std::vector<const ParamValue*> values)
+      : specs_(specs), values_(std::move(values)) {}
+  const ParamValue& get(const std::string& name) const;
+  bool boolean(const std::string& name) const { return std::get<bool>(get(name)); }
+  int64_t integer(const std::string& name) const { return std::get<int64_t>(get(name)); }
+  double number(const std::string& name) const { return std::get<double>(get(name)); }
+  const std::string& string(const std::string& name) const { return std::get<std::string>(get(name)); }
+  const std::vector<double>& floats(const std::string& name) const {
+    return std::get<std::vector<double>>(get(name));
+  }
+
+ private:
+  const std::vector<ParamSpec>* specs_ = nullptr;
+  std::vector<const ParamValue*> values_;
+};
+
+}  // namespace swg

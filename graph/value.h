@@ -1,0 +1,72 @@
+// The values that flow along ports. Immutable once made; shared by pointer.
+#pragma once
+#include <array>
+#include <memory>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include "hash.h"
+
+namespace swg {
+
+enum class ValueType { Image, Transform, Number, File };
+const char* value_type_name(ValueType t);
+
+// Pixel box, half-open: [x0, x1) x [y0, y1).
+struct Box {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  int width() const { return x1 > x0 ? x1 - x0 : 0; }
+  int height() const { return y1 > y0 ? y1 - y0 : 0; }
+  bool empty() const { return width() == 0 || height() == 0; }
+  bool operator==(const Box& o) const { return x0 == o.x0 && y0 == o.y0 && x1 == o.x1 && y1 == o.y1; }
+  Box united(const Box& o) const;
+  Box intersected(const Box& o) const;
+};
+
+// Scene-linear float32 image with named channels (R G B A Z ...), a display
+// window [0,width) x [0,height) and a data window that holds the pixels,
+// interleaved, row-major. Outside the data window every channel is zero.
+struct Image {
+  int width = 0, height = 0;
+  Box data;
+  std::vector<std::string> channels;
+  std::vector<float> pixels;
+
+  Image() = default;
+  Image(int w, int h, Box data_window, std::vector<std::string> channel_names);
+  int nchannels() const { return static_cast<int>(channels.size()); }
+  int channel(const std::string& name) const;  // index or -1
+  float* row(int y) { return pixels.data() + size_t(y - data.y0) * data.width() * nchannels(); }
+  const float* row(int y) const { return pixels.data() + size_t(y - data.y0) * data.width() * nchannels(); }
+};
+
+// 3x3 row-major planar transform with the motion model that produced it.
+struct Transform {
+  std::array<double, 9> m{1, 0, 0, 0, 1, 0, 0, 0, 1};
+  std::string model = "identity";
+};
+
+// What a sink wrote: enough to tell later whether the file is still in place.
+struct FileRecord {
+  std::string path;
+  int64_t size = 0;
+  int64_t mtime_ns = 0;
+};
+
+using Value = std::variant<Image, Transform, double, FileRecord>;
+using ValuePtr = std::shared_ptr<const Value>;
+
+ValueType type_of(const Value& v);
+Digest digest_of(const Value& v);
+size_t byte_size(const Value& v);
+
+// Largest absolute difference between two values of the same type (for
+// coupled-group convergence); infinity when shapes differ.
+double max_abs_difference(const Value& a, const Value& b);
+
+// Compact binary form for every value (images too; the disk store prefers EXR).
+std::string serialize(const Value& v);
+bool deserialize(const std::string& bytes, Value& out);
+
+}  // namespace swg

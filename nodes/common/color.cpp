@@ -1,0 +1,148 @@
+#include "nodes/common/color.h"
+
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <mutex>
+
+#include <OpenColorIO/OpenColorIO.h>
+
+#include "graph/error.h"
+
+namespace OCIO = OCIO_NAMESPACE;
+
+namespace swg::color {
+
+namespace {
+
+OCIO::ConstConfigRcPtr builtin_config() {
+  OCIO::ConfigRcPtr cfg = OCIO::Config::Create();
+  cfg->setName("swgraph-builtin");
+  auto add = [&](const char* name, OCIO::ConstTransformRcPtr to_linear, bool data) {
+    OCIO::ColorSpaceRcPtr cs = OCIO::ColorSpace::Create();
+    cs->setName(name);
+    cs->setIsData(data);
+    if (to_linear) cs->setTransform(to_linear, OCIO::COLORSPACE_DIR_TO_REFERENCE);
+    cfg->addColorSpace(cs);
+  };
+  auto curve = [](double gamma, double offset) {
+    // ExponentWithLinear decodes: encoded -> linear in its forward direction.
+    OCIO::ExponentWithLinearTransformRcPtr t = OCIO::ExponentWithLinearTransform::Create();
+    double g[4] = {gamma, gamma, gamma, 1.0}, o[4] = {offset, offset, offset, 0.0};
+    t->setGamma(g);
+    t->setOffset(o);
+    return t;
+  };
+  add(kLinear, nullptr, false);
+  add("sRGB", curve(2.4, 0.055), false);
+  add("rec709", curve(1.0 / 0.45, 0.099), false);
+  add("raw", nullptr, true);
+  cfg->setRole(OCIO::ROLE_SCENE_LINEAR, kLinear);
+  cfg->setRole(OCIO::ROLE_DEFAULT, kLinear);
+  cfg->setRole(OCIO::ROLE_DATA, "raw");
+  return cfg;
+}
+
+std::mutex mutex;
+
+OCIO::ConstConfigRcPtr config() {
+  static OCIO::ConstConfigRcPtr cfg = [] {
+    const char* env = std::getenv("OCIO");
+    if (env && *env) return OCIO::Config::CreateFromEnv();
+    return builtin_config();
+  }();
+  return cfg;
+}
+
+// In the built-in config, "linear" names the reference; a studio config may
+// call it something else, so "linear" maps to its scene_linear role.
+std::string resolve(const OCIO::ConstConfigRcPtr& cfg, const std::string& name) {
+  if (name == kLinear && !cfg->getColorSpace(kLinear)) {
+    if (OCIO::ConstColorSpaceRcPtr cs = cfg->getColorSpace(OCIO::ROLE_SCENE_LINEAR)) return cs->getName();
+  }
+  return name;
+}
+
+OCIO::ConstCPUProcessorRcPtr processor(const std::string& from, const std::string& to, std::string* cache_id) {
+  std::lock_guard<std::mutex> lock(mutex);
+  static std::map<std::pair<std::string, std::string>, std::pair<OCIO::ConstCPUProcessorRcPtr, std::string>> memo;
+  auto key = std::make_pair(from, to);
+  auto it = memo.find(key);
+  if (it == memo.end()) {
+    OCIO::ConstConfigRcPtr cfg = config();
+    std::string src = resolve(cfg, from), dst = resolve(cfg, to);
+    for (const std::string* s : {&src, &dst})
+      if (!cfg->getColorSpace(s->c_str()))
+        throw GraphError("unknown colour space '" + *s + "' in OCIO config " + cfg->getName(), "", "colorspace");
+    OCIO::ConstProcessorRcPtr p = cfg->getProcessor(src.c_str(), dst.c_str());
+    it = memo.emplace(key, std::make_pair(p->getOptimizedCPUProcessor(OCIO::OPTIMIZATION_DEFAULT),
+                                          std::string(p->getCacheID()))).first;
+  }
+  if (cache_id) *cache_id = it->second.second;
+  return it->second.first;
+}
+
+}  // namespace
+
+std::string default_space_for(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+  if (ext == ".exr" || ext == ".hdr" || ext == ".pfm") return kLinear;
+  return "sRGB";
+}
+
+Digest conversion_id(const std::string& from, const std::string& to) {
+  std::string id;
+  if (from != to) processor(from, to, &id);
+  Hasher h;
+  h.str(from == to ? "identity" : id);
+  return h.finish();
+}
+
+void convert(Image& image, const std::string& from, const std::string& to) {
+  if (from == to || image.pixels.empty()) return;
+  int r = image.channel("R"), g = image.channel("G"), b = image.channel("B");
+  if (r < 0 || g < 0 || b < 0) {
+    // Grey images: convert the one channel as if it were R = G = B.
+    if (image.nchannels() == 0) return;
+    r = g = b = (image.channel("Y") >= 0 ? image.channel("Y") : 0);
+  }
+  auto cpu = processor(from, to, nullptr);
+  const long n = long(image.data.width()) * image.data.height();
+  const long stride = image.nchannels() * long(sizeof(float));
+  float* base = image.pixels.data();
+  if (r == g) {
+    // One channel: convert a packed RGB copy, keep its first channel.
+    std::vector<float> rgb(size_t(n) * 3);
+    for (long i = 0; i < n; ++i) rgb[3 * i] = rgb[3 * i + 1] = rgb[3 * i + 2] = base[i * image.nchannels() + r];
+    OCIO::PackedImageDesc desc(rgb.data(), n, 1, 3);
+    cpu->apply(desc);
+    for (long i = 0; i < n; ++i) base[i * image.nchannels() + r] = rgb[3 * i];
+    return;
+  }
+  if (r == 0 && g == 1 && b == 2) {
+    // Interleaved RGB first, other channels after: a packed image with a pixel stride.
+    OCIO::PackedImageDesc packed(base, n, 1, OCIO::CHANNEL_ORDERING_RGB, OCIO::BIT_DEPTH_F32,
+                                 ptrdiff_t(sizeof(float)), stride, stride * n);
+    cpu->apply(packed);
+    return;
+  }
+  // Unusual channel order: gather, convert, scatter.
+  std::vector<float> rgb(size_t(n) * 3);
+  const int nc = image.nchannels();
+  for (long i = 0; i < n; ++i) {
+    rgb[3 * i] = base[i * nc + r];
+    rgb[3 * i + 1] = base[i * nc + g];
+    rgb[3 * i + 2] = base[i * nc + b];
+  }
+  OCIO::PackedImageDesc d(rgb.data(), n, 1, 3);
+  cpu->apply(d);
+  for (long i = 0; i < n; ++i) {
+    base[i * nc + r] = rgb[3 * i];
+    base[i * nc + g] = rgb[3 * i + 1];
+    base[i * nc + b] = rgb[3 * i + 2];
+  }
+}
+
+}  // namespace swg::color

@@ -1,0 +1,23 @@
+// Colour conversion through OpenColorIO. The OCIO environment variable picks
+// a config as in every OCIO application; without it a small built-in config
+// (linear, sRGB, rec709, raw) is used.
+#pragma once
+#include <string>
+
+#include "graph/hash.h"
+#include "graph/value.h"
+
+namespace swg::color {
+
+// The colour space a file of this extension is in when the user says "auto".
+std::string default_space_for(const std::string& path);
+
+// Identity of the conversion (for cache keys); throws GraphError on an unknown space.
+Digest conversion_id(const std::string& from, const std::string& to);
+
+// Convert R, G, B in place. Alpha is left alone: callers pass unpremultiplied colour.
+void convert(Image& image, const std::string& from, const std::string& to);
+
+constexpr const char* kLinear = "linear";
+
+}  // namespace swg::color

@@ -1,0 +1,27 @@
+#include "nodes/common/pixels.h"
+
+namespace swg::pixels {
+
+static void scale_by_alpha(Image& im, bool divide) {
+  const int a = im.channel("A");
+  if (a < 0) return;
+  const int nc = im.nchannels();
+  const int z = im.channel("Z");  // depth is not a colour: never scaled
+  parallel_rows(im.data.y0, im.data.y1, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      float* p = im.row(y);
+      for (int x = 0; x < im.data.width(); ++x, p += nc) {
+        float alpha = p[a];
+        if (divide && alpha <= 0.0f) continue;
+        float s = divide ? 1.0f / alpha : alpha;
+        for (int c = 0; c < nc; ++c)
+          if (c != a && c != z) p[c] *= s;
+      }
+    }
+  });
+}
+
+void unpremultiply(Image& image) { scale_by_alpha(image, true); }
+void premultiply(Image& image) { scale_by_alpha(image, false); }
+
+}  // namespace swg::pixels

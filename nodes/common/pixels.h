@@ -1,0 +1,22 @@
+// Small pixel helpers shared by nodes.
+#pragma once
+#include <functional>
+
+#include <opencv2/core.hpp>
+
+#include "graph/value.h"
+
+namespace swg::pixels {
+
+// Run fn(y0, y1) over row bands in parallel (OpenCV's pool); fn must only
+// write rows in its band, which keeps results independent of thread count.
+inline void parallel_rows(int y_begin, int y_end, const std::function<void(int, int)>& fn) {
+  if (y_end <= y_begin) return;
+  cv::parallel_for_(cv::Range(y_begin, y_end), [&](const cv::Range& r) { fn(r.start, r.end); });
+}
+
+// Divide colour by alpha where alpha > 0 (and multiply back).
+void unpremultiply(Image& image);
+void premultiply(Image& image);
+
+}  // namespace swg::pixels

@@ -1,0 +1,140 @@
+#include "nodes/read.h"
+
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <sys/stat.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include "graph/error.h"
+#include "graph/node.h"
+#include "nodes/common/color.h"
+#include "nodes/common/filepattern.h"
+#include "nodes/common/pixels.h"
+
+namespace fs = std::filesystem;
+
+namespace swg::nodes {
+
+namespace {
+
+// Content digest of a file, remembered per (path, size, mtime) so a movie is
+// hashed once per process, not once per frame.
+Digest file_digest(const std::string& path) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) return {};
+  int64_t mtime = int64_t(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec;
+  static std::mutex m;
+  static std::map<std::string, std::tuple<int64_t, int64_t, Digest>> memo;
+  {
+    std::lock_guard<std::mutex> lock(m);
+    auto it = memo.find(path);
+    if (it != memo.end() && std::get<0>(it->second) == int64_t(st.st_size) && std::get<1>(it->second) == mtime)
+      return std::get<2>(it->second);
+  }
+  FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return {};
+  Hasher h;
+  std::vector<char> buf(1 << 20);
+  size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), f)) > 0) h.bytes(buf.data(), n);
+  std::fclose(f);
+  Digest d = h.finish();
+  std::lock_guard<std::mutex> lock(m);
+  memo[path] = {int64_t(st.st_size), mtime, d};
+  return d;
+}
+
+class Read final : public NodeType {
+ public:
+  Read() {
+    spec_.type = "Read";
+    spec_.doc = "Reads an image sequence (name.%04d.png or name.####.exr), a single image or a movie, "
+                "converting to scene-linear.";
+    spec_.version = 1;
+    spec_.outputs = {{"image", ValueType::Image, "the frame, scene-linear RGB(A), premultiplied"}};
+    spec_.params = {
+        {"path", ParamType::Path, std::string(), "file, sequence pattern or movie, relative to the graph file"},
+        {"colorspace", ParamType::String, std::string("auto"),
+         "OCIO colour space of the file; auto: linear for EXR/HDR, sRGB otherwise"},
+        {"frame_offset", ParamType::Int, int64_t(0),
+         "file frame = graph frame + offset (for movies, the 0-based frame index)"},
+        {"missing", ParamType::Choice, std::string("error"), "a missing frame is an error, or black",
+         {"error", "black"}},
+    };
+  }
+  const NodeSpec& spec() const override { return spec_; }
+
+  struct Source { std::string path; int subimage = 0; };
+
+  static Source source(int t, const Params& p, const std::string& base) {
+    const std::string& pattern = p.string("path");
+    if (pattern.empty()) throw GraphError("no path given", "", "path", t);
+    int file_frame = t + int(p.integer("frame_offset"));
+    Source s;
+    if (filepattern::is_movie(pattern)) {
+      s.path = resolve_path(base, pattern);
+      s.subimage = file_frame;
+    } else {
+      s.path = resolve_path(base, filepattern::for_frame(pattern, file_frame));
+    }
+    return s;
+  }
+
+  static std::string space(const Params& p) {
+    const std::string& cs = p.string("colorspace");
+    return cs == "auto" ? color::default_space_for(p.string("path")) : cs;
+  }
+
+  void fingerprint(int t, const Params& p, const std::string& base, Hasher& h) const override {
+    Source s = source(t, p, base);
+    Digest d = file_digest(s.path);
+    if (d.null()) {
+      if (p.string("missing") == "error") throw GraphError("missing input file " + s.path, "", "path", t);
+      h.str("missing");
+    } else {
+      h.digest(d).i64(s.subimage);
+    }
+    h.digest(color::conversion_id(space(p), color::kLinear));
+  }
+
+  Outputs compute(const ComputeContext& ctx) const override {
+    const Params& p = ctx.params();
+    Source s = source(ctx.frame(), p, ctx.base_dir());
+    if (!fs::exists(s.path)) {
+      if (p.string("missing") == "error") throw GraphError("missing input file " + s.path, "", "path", ctx.frame());
+      return {{"image", std::make_shared<const Value>(Image(0, 0, Box{}, {"R", "G", "B", "A"}))}};
+    }
+    OIIO::ImageSpec config;
+    config.attribute("oiio:UnassociatedAlpha", 1);  // convert colour before premultiplying
+    auto in = OIIO::ImageInput::open(s.path, &config);
+    if (!in) throw GraphError("cannot read " + s.path + ": " + OIIO::geterror(), "", "path", ctx.frame());
+    if (s.subimage != 0 && !in->seek_subimage(s.subimage, 0))
+      throw GraphError("movie " + s.path + " has no frame " + std::to_string(s.subimage), "", "path", ctx.frame());
+    const OIIO::ImageSpec& spec = in->spec();
+    Image im(spec.full_width, spec.full_height, Box{spec.x, spec.y, spec.x + spec.width, spec.y + spec.height},
+             spec.channelnames);
+    if (!in->read_image(s.subimage, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, im.pixels.data()))
+      throw GraphError("cannot read " + s.path + ": " + in->geterror(), "", "path", ctx.frame());
+    bool associated = !spec.get_int_attribute("oiio:UnassociatedAlpha", 0);
+    std::string from = space(p);
+    if (from != color::kLinear && from != "raw") {
+      if (associated) pixels::unpremultiply(im);
+      color::convert(im, from, color::kLinear);
+      pixels::premultiply(im);
+    } else if (!associated) {
+      pixels::premultiply(im);
+    }
+    return {{"image", std::make_shared<const Value>(std::move(im))}};
+  }
+
+ private:
+  NodeSpec spec_;
+};
+
+}  // namespace
+
+void register_read() { Registry::instance().add(std::make_shared<Read>()); }
+
+}  // namespace swg::nodes

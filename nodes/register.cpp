@@ -1,0 +1,21 @@
+#include "nodes/register.h"
+
+#include "nodes/checkerboard.h"
+#include "nodes/over.h"
+#include "nodes/read.h"
+#include "nodes/write.h"
+
+namespace swg::nodes {
+
+void register_builtin() {
+  static bool done = [] {
+    register_read();
+    register_write();
+    register_over();
+    register_checkerboard();
+    return true;
+  }();
+  (void)done;
+}
+
+}  // namespace swg::nodes

@@ -1,0 +1,155 @@
+#include "nodes/write.h"
+
+#include <algorithm>
+#include <atomic>
+#include <filesystem>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include "graph/error.h"
+#include "graph/node.h"
+#include "nodes/common/color.h"
+#include "nodes/common/filepattern.h"
+#include "nodes/common/pixels.h"
+
+namespace fs = std::filesystem;
+
+namespace swg::nodes {
+
+namespace {
+
+std::atomic<uint64_t> counter{0};
+
+bool stat_file(const std::string& path, FileRecord& rec) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) return false;
+  rec.path = path;
+  rec.size = int64_t(st.st_size);
+  rec.mtime_ns = int64_t(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec;
+  return true;
+}
+
+std::string lower_ext(const std::string& path) {
+  std::string ext = fs::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+  return ext;
+}
+
+class Write final : public NodeType {
+ public:
+  Write() {
+    spec_.type = "Write";
+    spec_.doc = "Writes the image to a file per frame (name.####.exr, .png, .jpg), converting from scene-linear.";
+    spec_.version = 1;
+    spec_.sink = true;
+    spec_.inputs = {{"image", ValueType::Image, "what to write"}};
+    spec_.outputs = {{"file", ValueType::File, "the file written"}};
+    spec_.params = {
+        {"path", ParamType::Path, std::string(), "output file or sequence pattern, relative to the graph file"},
+        {"colorspace", ParamType::String, std::string("auto"),
+         "OCIO colour space to write; auto: linear for EXR, sRGB otherwise"},
+        {"datatype", ParamType::Choice, std::string("auto"), "pixel type; auto: half for EXR, uint8 otherwise",
+         {"auto", "uint8", "uint16", "half", "float"}},
+        {"preview", ParamType::Path, std::string(),
+         "optional mp4 made from the written frames after a run (needs ffmpeg)"},
+    };
+  }
+  const NodeSpec& spec() const override { return spec_; }
+
+  static std::string target(int t, const Params& p, const std::string& base) {
+    const std::string& pattern = p.string("path");
+    if (pattern.empty()) throw GraphError("no path given", "", "path", t);
+    return resolve_path(base, filepattern::for_frame(pattern, t));
+  }
+
+  void fingerprint(int t, const Params& p, const std::string& base, Hasher& h) const override {
+    h.str(target(t, p, base));  // a sink's identity is where it writes
+  }
+
+  Outputs compute(const ComputeContext& ctx) const override {
+    const Params& p = ctx.params();
+    std::string path = target(ctx.frame(), p, ctx.base_dir());
+    std::string ext = lower_ext(path);
+    bool exr = ext == ".exr";
+    Image im = ctx.image("image");
+    std::string cs = p.string("colorspace");
+    if (cs == "auto") cs = color::default_space_for(path);
+    std::string dt = p.string("datatype");
+    if (dt == "auto") dt = exr ? "half" : "uint8";
+    OIIO::TypeDesc type = dt == "uint8" ? OIIO::TypeDesc::UINT8
+                          : dt == "uint16" ? OIIO::TypeDesc::UINT16
+                          : dt == "half"   ? OIIO::TypeDesc::HALF
+                                           : OIIO::TypeDesc::FLOAT;
+    if (cs != color::kLinear && cs != "raw") {
+      pixels::unpremultiply(im);
+      color::convert(im, color::kLinear, cs);
+      if (exr) pixels::premultiply(im);  // EXR stores associated alpha; other formats do not
+    } else if (!exr) {
+      pixels::unpremultiply(im);
+    }
+    // Formats without data windows get the whole display window, black outside the data.
+    Image out = std::move(im);
+    if (!exr && !(out.data == Box{0, 0, out.width, out.height})) {
+      Image full(out.width, out.height, Box{0, 0, out.width, out.height}, out.channels);
+      Box inside = out.data.intersected(full.data);
+      for (int y = inside.y0; y < inside.y1; ++y)
+        std::copy(out.row(y) + size_t(inside.x0 - out.data.x0) * out.nchannels(),
+                  out.row(y) + size_t(inside.x1 - out.data.x0) * out.nchannels(),
+                  full.row(y) + size_t(inside.x0) * out.nchannels());
+      out = std::move(full);
+    }
+    if (out.data.empty() || out.nchannels() == 0)
+      throw GraphError("nothing to write: the image is empty", "", "image", ctx.frame());
+    fs::create_directories(fs::path(path).parent_path());
+    std::string tmp = (fs::path(path).parent_path() /
+                       ("." + fs::path(path).stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
+                        std::to_string(counter++) + fs::path(path).extension().string()))
+                          .string();
+    auto output = OIIO::ImageOutput::create(tmp);
+    if (!output) throw GraphError("cannot write " + path + ": " + OIIO::geterror(), "", "path", ctx.frame());
+    OIIO::ImageSpec spec(out.data.width(), out.data.height(), out.nchannels(), type);
+    spec.x = out.data.x0;
+    spec.y = out.data.y0;
+    spec.full_x = 0;
+    spec.full_y = 0;
+    spec.full_width = out.width;
+    spec.full_height = out.height;
+    spec.channelnames = out.channels;
+    spec.alpha_channel = out.channel("A");
+    spec.z_channel = out.channel("Z");
+    if (exr) spec.attribute("compression", "zip");
+    else spec.attribute("oiio:UnassociatedAlpha", 1);
+    spec.attribute("oiio:ColorSpace", cs);
+    bool ok = output->open(tmp, spec) && output->write_image(OIIO::TypeDesc::FLOAT, out.pixels.data()) &&
+              output->close();
+    if (!ok) {
+      std::string why = output->geterror();
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      throw GraphError("cannot write " + path + ": " + why, "", "path", ctx.frame());
+    }
+    fs::rename(tmp, path);
+    FileRecord rec;
+    stat_file(path, rec);
+    return {{"file", std::make_shared<const Value>(rec)}};
+  }
+
+  bool still_valid(const Outputs& cached) const override {
+    auto it = cached.find("file");
+    if (it == cached.end()) return false;
+    const auto* rec = std::get_if<FileRecord>(it->second.get());
+    FileRecord now;
+    return rec && stat_file(rec->path, now) && now.size == rec->size && now.mtime_ns == rec->mtime_ns;
+  }
+
+ private:
+  NodeSpec spec_;
+};
+
+}  // namespace
+
+void register_write() { Registry::instance().add(std::make_shared<Write>()); }
+
+}  // namespace swg::nodes

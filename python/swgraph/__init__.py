@@ -1,0 +1,19 @@
+"""swgraph: layered video editing as a node graph (SpliceWorld re-created).
+
+    import swgraph
+    g = swgraph.Graph(frames="1-24")
+    bg = g.node("CheckerBoard", "bg", velocity=[2, 0])
+    out = g.node("Write", "out", image=bg.image, path="out/bg.####.png")
+    g.run()
+    g.value("bg.image", 12).pixels   # numpy, H x W x C
+"""
+from . import _core
+from ._core import Image
+from .errors import GraphError
+from .frames import parse_frames
+from .graph import Graph, Keyed, node_types, open_cache
+from .graphfile import load
+from .pynode import register_node
+
+__all__ = ["Graph", "GraphError", "Image", "Keyed", "load", "node_types", "open_cache", "parse_frames",
+           "register_node"]

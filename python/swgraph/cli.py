@@ -1,0 +1,186 @@
+"""The swgraph command: run, nodes, dot, cache."""
+import argparse
+import json
+import os
+import sys
+
+import yaml
+
+from .errors import GraphError
+from .graph import CACHE_DIR_NAME, node_types, open_cache
+from .graphfile import load
+from .progress import ProgressPrinter
+
+
+def _parse_set(text):
+    """NODE.PARAM=VALUE or NODE.PARAM@FRAME=VALUE; the value is read as YAML (2.0, true, [1, 2], text)."""
+    if "=" not in text or "." not in text.split("=", 1)[0]:
+        raise GraphError(f"--set '{text}': write NODE.PARAM=VALUE or NODE.PARAM@FRAME=VALUE", port="--set")
+    target, raw = text.split("=", 1)
+    node, param = target.split(".", 1)
+    frame = None
+    if "@" in param:
+        param, f = param.split("@", 1)
+        try:
+            frame = int(f)
+        except ValueError:
+            raise GraphError(f"--set '{text}': '{f}' is not a frame number", node, param) from None
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError:
+        value = raw
+    return node, param, frame, value
+
+
+def cmd_run(args):
+    graph = load(args.graph)
+    for s in args.set or []:
+        node, param, frame, value = _parse_set(s)
+        if node not in graph.nodes:
+            raise GraphError(f"--set names no node '{node}'", port="--set")
+        graph.nodes[node].set(param, value, frame)
+    cache = args.cache or graph.default_cache_dir()
+    progress = None if args.quiet else ProgressPrinter()
+    report = graph.run(frames=args.frames, jobs=args.jobs, cache=cache, explain=args.explain, progress=progress)
+    if args.explain:
+        for line in report["explanations"]:
+            print(line)
+    if args.stats:
+        stats = {"seconds": report["seconds"], "nodes": report["nodes"]}
+        with open(args.stats, "w") as f:
+            json.dump(stats, f, indent=2)
+    if not args.quiet:
+        computed = sum(n["computed"] for n in report["nodes"].values())
+        cached = sum(n["cached"] for n in report["nodes"].values())
+        print(f"swgraph: {computed} computed, {cached} cached in {report['seconds']:.2f} s", file=sys.stderr)
+        written = _written(graph)
+        if written:
+            print("outputs: " + ", ".join(written), file=sys.stderr)
+        for p in report.get("previews", []):
+            print(f"preview: {os.path.relpath(p)}", file=sys.stderr)
+    return 0
+
+
+def _written(graph):
+    out = []
+    for name in graph.output_nodes():
+        n = graph.nodes[name]
+        if n.type == "Write" and isinstance(n.params.get("path"), str):
+            out.append(os.path.relpath(os.path.join(graph.base_dir, n.params["path"])))
+    return out
+
+
+def cmd_nodes(args):
+    types = node_types()
+    if args.type:
+        if args.type not in types:
+            import difflib
+            near = difflib.get_close_matches(args.type, list(types), 1)
+            raise GraphError(f"unknown node type '{args.type}'" + (f" (did you mean '{near[0]}'?)" if near else ""))
+        names = [args.type]
+    else:
+        names = sorted(types)
+    for name in names:
+        spec = types[name]
+        flags = [f for f in ("sequential", "sink") if spec[f]]
+        print(f"{name} (version {spec['version']}{', ' + ', '.join(flags) if flags else ''}): {spec['doc']}")
+        for p in spec["inputs"]:
+            print(f"  input  {p['name']}: {p['type']}{' (optional)' if p['optional'] else ''}  {p['doc']}")
+        for p in spec["outputs"]:
+            print(f"  output {p['name']}: {p['type']}  {p['doc']}")
+        for p in spec["params"]:
+            kind = p["type"] + (f" of {p['size']}" if p["size"] else "") + (
+                f" {{{', '.join(p['choices'])}}}" if p["choices"] else "")
+            print(f"  param  {p['name']}: {kind} = {json.dumps(p['default'])}  {p['doc']}")
+        if len(names) > 1:
+            print()
+    return 0
+
+
+def cmd_dot(args):
+    graph = load(args.graph)
+    print("digraph swgraph {")
+    print("  rankdir=LR; node [shape=box, style=rounded];")
+    for i, g in enumerate(graph.groups):
+        print(f"  subgraph cluster_{i} {{ label=\"coupled x{g['iterations']}\"; style=dashed; "
+              + " ".join(f'"{m}";' for m in g["members"]) + " }")
+    outputs = set(graph.output_nodes())
+    for n in graph.nodes.values():
+        style = ", peripheries=2" if n.name in outputs else ""
+        print(f'  "{n.name}" [label="{n.name}\\n{n.type}"{style}];')
+    for n in graph.nodes.values():
+        for port, c in n.inputs.items():
+            label = f"{c.output} -> {port}" + (f" @{c.offset:+d}" if c.offset else "")
+            print(f'  "{c.node}" -> "{n.name}" [label="{label}"];')
+    print("}")
+    return 0
+
+
+def cmd_cache(args):
+    if args.cache:
+        directory = args.cache
+    elif args.graph:
+        directory = os.path.join(os.path.dirname(os.path.abspath(args.graph)), CACHE_DIR_NAME)
+    else:
+        directory = os.path.join(os.getcwd(), CACHE_DIR_NAME)
+    if not os.path.isdir(directory):
+        raise GraphError(f"no cache at {directory}")
+    cache = open_cache(directory)
+    if args.action == "stats":
+        s = cache.stats()
+        print(f"cache {directory}: {s['values']} values ({s['value_bytes'] / 1e6:.1f} MB), "
+              f"{s['actions']} actions, {s['temporaries']} temporary files")
+    elif args.action == "verify":
+        r = cache.verify()
+        for path in r["damaged"]:
+            print(f"removed damaged entry {path}")
+        print(f"cache {directory}: {r['checked']} entries checked, {len(r['damaged'])} damaged and removed")
+        return 1 if r["damaged"] else 0
+    else:
+        cache.clean()
+        print(f"cache {directory}: cleaned")
+    return 0
+
+
+def build_parser():
+    p = argparse.ArgumentParser(prog="swgraph", description="Layered video editing as a node graph.")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="evaluate a graph's outputs")
+    r.add_argument("graph")
+    r.add_argument("--frames", help="frames to evaluate, e.g. 1-20,30,40-60x2 (default: the graph's range)")
+    r.add_argument("--set", action="append", metavar="NODE.PARAM[@FRAME]=VALUE",
+                   help="override a parameter, or key it at one frame")
+    r.add_argument("--cache", help=f"cache directory (default: {CACHE_DIR_NAME} beside the graph file)")
+    r.add_argument("--jobs", type=int, default=0, help="frames computed in parallel (default: all cores)")
+    r.add_argument("--explain", action="store_true", help="say why each recomputed (node, frame) was recomputed")
+    r.add_argument("--stats", metavar="FILE", help="write per-node computed/cached counts and seconds as JSON")
+    r.add_argument("--quiet", action="store_true", help="no progress and no summary")
+    r.set_defaults(fn=cmd_run)
+    n = sub.add_parser("nodes", help="list node types with their ports and parameters")
+    n.add_argument("type", nargs="?")
+    n.set_defaults(fn=cmd_nodes)
+    d = sub.add_parser("dot", help="print a graph in Graphviz dot")
+    d.add_argument("graph")
+    d.set_defaults(fn=cmd_dot)
+    c = sub.add_parser("cache", help="inspect, verify or empty a cache")
+    c.add_argument("action", choices=["stats", "verify", "clean"])
+    c.add_argument("graph", nargs="?", help="the graph whose default cache to use")
+    c.add_argument("--cache", help="cache directory")
+    c.set_defaults(fn=cmd_cache)
+    return p
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except GraphError as e:
+        print(f"swgraph: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("swgraph: interrupted (the cache stays valid)", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,34 @@
+"""Errors that say where: graph file and line, node, port or parameter, frame."""
+
+
+class GraphError(Exception):
+    """A problem with a graph or its inputs, reported as one line."""
+
+    def __init__(self, message, node=None, port=None, frame=None, file=None, line=None):
+        super().__init__(message)
+        self.message = message
+        self.node = node
+        self.port = port
+        self.frame = frame
+        self.file = file
+        self.line = line
+
+    def located(self, file=None, line=None, node_type=None):
+        """A copy that also names the graph file and line (and the node's type)."""
+        err = GraphError(self.message, self.node, self.port, self.frame,
+                         file or self.file, line or self.line)
+        err.node_type = node_type or getattr(self, "node_type", None)
+        return err
+
+    def __str__(self):
+        where = []
+        if self.file:
+            where.append(f"{self.file}:{self.line}" if self.line else str(self.file))
+        if self.node:
+            node_type = getattr(self, "node_type", None)
+            where.append(f"node '{self.node}'" + (f" ({node_type})" if node_type else ""))
+        if self.port:
+            where.append(f"'{self.port}'")
+        if self.frame is not None:
+            where.append(f"frame {self.frame}")
+        return (", ".join(where) + ": " if where else "") + self.message

@@ -1,0 +1,315 @@
+"""Graphs: the Python API and the YAML graph file are two spellings of one graph.
+
+A graph holds nodes (a type, parameters with optional per-frame keys, input
+connections with optional frame offsets), coupled groups, a frame range and
+named outputs. It is data only; ``run`` hands it to the C++ engine.
+"""
+import hashlib
+import os
+import re
+
+import yaml
+
+from . import _core
+from .errors import GraphError
+from .frames import format_range, parse_frames, parse_range
+
+DEFAULT_MEMORY_LIMIT = 2 << 30  # bytes of values kept in memory in front of the disk cache
+CACHE_DIR_NAME = ".swgraph-cache"
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_CONNECTION = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\.([A-Za-z_][A-Za-z0-9_]*)(?:@([+-]?\d+))?$")
+
+
+def node_types():
+    """Every registered node type's declaration, by type name."""
+    return {spec["type"]: spec for spec in _core.node_types()}
+
+
+class Keyed:
+    """A parameter value with per-frame keys: the key at k holds from k until the next key."""
+
+    def __init__(self, base=None, keys=None):
+        self.base = base
+        self.keys = dict(keys or {})
+
+    def at(self, frame):
+        held = [k for k in self.keys if k <= frame]
+        return self.keys[max(held)] if held else self.base
+
+    def __eq__(self, other):
+        return isinstance(other, Keyed) and (self.base, self.keys) == (other.base, other.keys)
+
+    def __repr__(self):
+        return f"Keyed({self.base!r}, {self.keys!r})"
+
+
+class Connection:
+    def __init__(self, node, output, offset=0):
+        self.node, self.output, self.offset = node, output, int(offset)
+
+    def __str__(self):
+        return f"{self.node}.{self.output}" + (f"@{self.offset:+d}" if self.offset else "")
+
+    def __eq__(self, other):
+        return isinstance(other, Connection) and str(self) == str(other)
+
+
+class PortRef(Connection):
+    """``node.port`` from Python: ``comp.B = plate.image`` or ``plate.image.at(-1)``."""
+
+    def at(self, offset):
+        return PortRef(self.node, self.output, offset)
+
+
+class Node:
+    """One node of a graph. Attribute access reads ports as PortRefs; ``set`` edits."""
+
+    def __init__(self, graph, name, type_name):
+        object.__setattr__(self, "_graph", graph)
+        object.__setattr__(self, "name", name)
+        object.__setattr__(self, "type", type_name)
+        object.__setattr__(self, "params", {})  # name -> value or Keyed
+        object.__setattr__(self, "inputs", {})  # name -> Connection
+
+    @property
+    def spec(self):
+        return self._graph._spec(self.type)
+
+    def set(self, name, value, frame=None):
+        """Set a parameter (frame=None: its base value; frame=k: a key at k) or connect an input."""
+        if isinstance(value, Connection) or (name in self._input_names() and isinstance(value, str)):
+            if frame is not None:
+                raise GraphError("connections have no per-frame keys", self.name, name)
+            self.inputs[name] = value if isinstance(value, Connection) else _parse_connection(value, self.name, name)
+            return self
+        if frame is None:
+            current = self.params.get(name)
+            if isinstance(value, Keyed):
+                self.params[name] = value
+            elif isinstance(current, Keyed):
+                current.base = value
+            else:
+                self.params[name] = value
+        else:
+            current = self.params.get(name)
+            if not isinstance(current, Keyed):
+                current = Keyed(current, {})
+                self.params[name] = current
+            current.keys[int(frame)] = value
+        return self
+
+    def _input_names(self):
+        spec = self._graph._types.get(self.type)
+        return {p["name"] for p in spec["inputs"]} if spec else set()
+
+    def __getattr__(self, port):
+        if port.startswith("_"):
+            raise AttributeError(port)
+        return PortRef(self.name, port)
+
+    def __setattr__(self, name, value):
+        self.set(name, value)
+
+
+class Graph:
+    def __init__(self, frames="1-1", base_dir=None, path=None):
+        self.range = parse_range(frames)
+        self.nodes = {}  # name -> Node, in insertion order
+        self.groups = []  # {"members": [...], "iterations": n, "tolerance": x}
+        self.outputs = {}  # output name -> node name
+        self.path = os.path.abspath(path) if path else None
+        self.base_dir = os.path.abspath(base_dir or (os.path.dirname(self.path) if self.path else os.getcwd()))
+        self._types = node_types()
+        self._lines = {}  # (node, key) -> line, when loaded from a file
+
+    # ---- building -------------------------------------------------------------
+    @property
+    def frames(self):
+        return format_range(*self.range)
+
+    def node(self, type_name, name=None, **settings):
+        """Add a node; keyword arguments set parameters or connect inputs."""
+        if name is None:
+            i = 1
+            while f"{type_name.lower()}{i}" in self.nodes:
+                i += 1
+            name = f"{type_name.lower()}{i}"
+        if not _NAME.match(name):
+            raise GraphError(f"'{name}' is not a valid node name (letters, digits and _)", name)
+        if name in self.nodes:
+            raise GraphError("a node of this name already exists", name)
+        n = Node(self, name, type_name)
+        self.nodes[name] = n
+        for k, v in settings.items():
+            n.set(k, v)
+        return n
+
+    def __getitem__(self, name):
+        return self.nodes[name]
+
+    def connect(self, target, source, offset=0):
+        """connect('comp.A', 'plate.image')"""
+        node, port = target.split(".", 1)
+        c = _parse_connection(source, node, port)
+        c.offset += offset
+        self.nodes[node].inputs[port] = c
+
+    def couple(self, members, iterations=3, tolerance=0.0):
+        self.groups.append({"members": list(members), "iterations": int(iterations), "tolerance": float(tolerance)})
+
+    def _spec(self, type_name):
+        return self._types.get(type_name) or node_types().get(type_name)
+
+    # ---- the engine's view -----------------------------------------------------
+    def _engine_graph(self):
+        nodes = []
+        for n in self.nodes.values():
+            params = {}
+            for k, v in n.params.items():
+                keyed = v if isinstance(v, Keyed) else Keyed(v)
+                base = keyed.base
+                if base is None:
+                    spec = self._spec(n.type)
+                    match = [p for p in spec["params"] if p["name"] == k] if spec else []
+                    base = match[0]["default"] if match else 0
+                params[k] = {"base": base, "keys": keyed.keys}
+            inputs = {k: (c.node, c.output, c.offset) for k, c in n.inputs.items()}
+            nodes.append({"name": n.name, "type": n.type, "params": params, "inputs": inputs})
+        return {"range": self.range, "base_dir": self.base_dir, "nodes": nodes, "groups": self.groups}
+
+    def _located(self, err):
+        """Add the graph file and line to an engine error."""
+        if not isinstance(err, GraphError):
+            return err
+        line = None
+        if err.node is not None:
+            line = self._lines.get((err.node, err.port)) or self._lines.get((err.node, None))
+        elif err.port in ("frames", "outputs", "coupled"):
+            line = self._lines.get((None, err.port))
+        node_type = self.nodes[err.node].type if err.node in self.nodes else None
+        return err.located(self.path and os.path.relpath(self.path), line, node_type)
+
+    def engine(self, cache=None):
+        try:
+            return _core.Engine(self._engine_graph(), cache or open_cache(None))
+        except GraphError as e:
+            raise self._located(e) from None
+
+    def default_cache_dir(self):
+        return os.path.join(os.path.dirname(self.path), CACHE_DIR_NAME) if self.path else None
+
+    def output_nodes(self):
+        return list(dict.fromkeys(self.outputs.values())) if self.outputs else [
+            n.name for n in self.nodes.values() if self._spec(n.type) and self._spec(n.type)["sink"]]
+
+    def run(self, frames=None, nodes=None, jobs=0, cache=None, explain=False, progress=None):
+        """Evaluate the outputs (or `nodes`) at `frames` (a spec or list; default: the whole range).
+
+        cache: a directory, a Cache, or None (the default directory beside the graph
+        file; memory only for a graph that has no file). Returns the run report:
+        {"seconds", "nodes": {name: {"computed", "cached", "seconds"}}, "explanations"}.
+        """
+        frame_list = self._frames(frames)
+        targets = nodes or self.output_nodes()
+        if not targets:
+            raise GraphError("the graph has no outputs: name some under 'outputs'", port="outputs")
+        cache_obj = cache if isinstance(cache, _core.Cache) else open_cache(cache or self.default_cache_dir())
+        history = ""
+        if cache_obj.directory:
+            ident = hashlib.sha1((self.path or "python:" + self.base_dir).encode()).hexdigest()[:16]
+            history = os.path.join(cache_obj.directory, "history", ident + ".txt")
+        engine = self.engine(cache_obj)
+        try:
+            report = engine.run(targets, frame_list, jobs, explain, history, progress)
+        except GraphError as e:
+            raise self._located(e) from None
+        from .preview import make_previews
+        report["previews"] = make_previews(self, targets, frame_list)
+        return report
+
+    def value(self, port, frame, cache=None, jobs=0):
+        """The value of 'node.output' at a frame: an Image (its .pixels is a numpy array), a float, ..."""
+        node, output = port.split(".", 1)
+        cache_obj = cache if isinstance(cache, _core.Cache) else open_cache(cache or self.default_cache_dir())
+        self._frames([frame])
+        try:
+            return self.engine(cache_obj).value(node, output, int(frame), jobs)
+        except GraphError as e:
+            raise self._located(e) from None
+
+    def _frames(self, frames):
+        frame_list = list(range(self.range[0], self.range[1] + 1)) if frames is None else (
+            parse_frames(frames) if isinstance(frames, (str, int)) else [int(f) for f in frames])
+        for f in frame_list:
+            if not self.range[0] <= f <= self.range[1]:
+                raise self._located(GraphError(
+                    f"frame {f} is outside the graph's range {self.frames}", port="frames", frame=f))
+        return frame_list
+
+    # ---- files -----------------------------------------------------------------
+    def to_dict(self, base_dir=None):
+        """The graph-file form. Path parameters are rewritten relative to base_dir."""
+        base_dir = os.path.abspath(base_dir or self.base_dir)
+        nodes = {}
+        for n in self.nodes.values():
+            spec = self._spec(n.type)
+            path_params = {p["name"] for p in spec["params"] if p["type"] == "path"} if spec else set()
+            entry = {"type": n.type}
+            for k, v in n.params.items():
+                if k in path_params:
+                    v = _rebase(v, self.base_dir, base_dir)
+                entry[k] = _param_to_yaml(v)
+            for k, c in n.inputs.items():
+                entry[k] = str(c)
+            nodes[n.name] = entry
+        d = {"frames": self.frames, "nodes": nodes}
+        if self.groups:
+            d["coupled"] = [dict(g) for g in self.groups]
+        if self.outputs:
+            d["outputs"] = dict(self.outputs)
+        return d
+
+    def save(self, path):
+        path = os.path.abspath(path)
+        text = yaml.safe_dump(self.to_dict(os.path.dirname(path)), sort_keys=False, default_flow_style=None)
+        tmp = path + ".tmp"
+        with open(tmp, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)  # the user's graph file is never left half-written
+
+
+def _rebase(value, old, new):
+    def one(p):
+        if not isinstance(p, str) or not p or os.path.isabs(p):
+            return p
+        return os.path.relpath(os.path.join(old, p), new)
+    if isinstance(value, Keyed):
+        return Keyed(one(value.base), {k: one(v) for k, v in value.keys.items()})
+    return one(value)
+
+
+def _param_to_yaml(v):
+    if isinstance(v, Keyed):
+        d = {} if v.base is None else {"default": v.base}
+        d.update({int(k): val for k, val in sorted(v.keys.items())})
+        return d
+    return list(v) if isinstance(v, tuple) else v
+
+
+def _parse_connection(text, node, port):
+    m = _CONNECTION.match(str(text).strip())
+    if not m:
+        raise GraphError(f"'{text}' is not a connection (write node.output, or node.output@-1 for a frame offset)",
+                         node, port)
+    return Connection(m.group(1), m.group(2), int(m.group(3) or 0))
+
+
+_caches = {}
+
+
+def open_cache(directory, memory_limit=DEFAULT_MEMORY_LIMIT):
+    """One Cache per directory per process, so values stay in memory between runs."""
+    key = os.path.abspath(directory) if directory else ""
+    if key not in _caches:
+        _caches[key] = _core.Cache(key, int(memory_limit))
+    return _caches[key]

@@ -1,0 +1,136 @@
+"""Graph files: YAML, data only. Loading keeps the line of every node and key so
+that errors name where they are."""
+import difflib
+import os
+
+import yaml
+
+from .errors import GraphError
+from .graph import Graph, Keyed, _parse_connection
+
+TOP_LEVEL = ("frames", "nodes", "coupled", "outputs")
+
+
+def load(path):
+    """Read a graph file; raises GraphError (with file and line) if anything is wrong with it."""
+    shown = os.path.relpath(path)
+    try:
+        with open(path) as f:
+            text = f.read()
+    except OSError as e:
+        raise GraphError(f"cannot read graph file: {e.strerror}", file=shown) from None
+    loader = yaml.SafeLoader(text)
+    try:
+        root = loader.get_single_node()
+        data = loader.construct_document(root) if root is not None else None
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        raise GraphError(f"YAML syntax error: {e.problem or e.context}", file=shown,
+                         line=mark.line + 1 if mark else None) from None
+    finally:
+        loader.dispose()
+    lines = _lines(root)
+
+    def fail(message, node=None, key=None, frame=None):
+        err = GraphError(message, node, key, frame)
+        line = lines.get((node, key)) or lines.get((node, None)) or 1
+        raise err.located(shown, line) from None
+
+    if not isinstance(data, dict):
+        fail("a graph file is a mapping with frames, nodes and outputs")
+    for key in data:
+        if key not in TOP_LEVEL:
+            near = difflib.get_close_matches(str(key), TOP_LEVEL, 1)
+            fail(f"unknown top-level key '{key}'" + (f" (did you mean '{near[0]}'?)" if near else ""), key=str(key))
+    if "frames" not in data:
+        fail("the graph file names no frame range (frames: 1-170)")
+    try:
+        graph = Graph(frames=str(data["frames"]), path=path)
+    except GraphError as e:
+        fail(e.message, key="frames")
+    graph._lines = lines
+    types = graph._types
+    nodes = data.get("nodes") or {}
+    if not isinstance(nodes, dict):
+        fail("'nodes' is a mapping of node names to their settings", key="nodes")
+    for name, entry in nodes.items():
+        name = str(name)
+        if not isinstance(entry, dict):
+            fail("a node is a mapping with a type and its settings", name)
+        if "type" not in entry:
+            fail("the node has no type", name)
+        try:
+            node = graph.node(str(entry["type"]), name)
+        except GraphError as e:
+            fail(e.message, name)
+        spec = types.get(node.type)
+        inputs = {p["name"] for p in spec["inputs"]} if spec else set()
+        for key, value in entry.items():
+            if key == "type":
+                continue
+            key = str(key)
+            if key in inputs:
+                if isinstance(value, dict):
+                    unknown = set(value) - {"from", "offset"}
+                    if "from" not in value or unknown:
+                        fail("a connection is node.output, or {from: node.output, offset: -1}", name, key)
+                    try:
+                        c = _parse_connection(value["from"], name, key)
+                        c.offset += int(value.get("offset", 0))
+                    except (GraphError, ValueError, TypeError) as e:
+                        fail(getattr(e, "message", str(e)), name, key)
+                else:
+                    try:
+                        c = _parse_connection(value, name, key)
+                    except GraphError as e:
+                        fail(e.message, name, key)
+                node.inputs[key] = c
+            elif isinstance(value, dict):
+                keyed = Keyed()
+                for frame, v in value.items():
+                    if frame == "default":
+                        keyed.base = v
+                    elif isinstance(frame, int) and not isinstance(frame, bool):
+                        keyed.keys[frame] = v
+                    else:
+                        fail(f"per-frame keys are frame: value (or default: value), not '{frame}'", name, key)
+                node.params[key] = keyed
+            else:
+                node.params[key] = value
+    for i, group in enumerate(data.get("coupled") or []):
+        if not isinstance(group, dict) or not isinstance(group.get("nodes"), list):
+            fail("each coupled group is {nodes: [a, b], iterations: 3, tolerance: 0}", key="coupled")
+        try:
+            graph.couple([str(n) for n in group["nodes"]], group.get("iterations", 3), group.get("tolerance", 0.0))
+        except (TypeError, ValueError) as e:
+            fail(f"coupled group {i + 1}: {e}", key="coupled")
+    outputs = data.get("outputs") or {}
+    if isinstance(outputs, list):
+        outputs = {str(n): str(n) for n in outputs}
+    if not isinstance(outputs, dict):
+        fail("'outputs' lists node names, or maps output names to nodes", key="outputs")
+    for out_name, target in outputs.items():
+        node_name = str(target).split(".", 1)[0]
+        if node_name not in graph.nodes:
+            near = difflib.get_close_matches(node_name, list(graph.nodes), 1)
+            fail(f"output '{out_name}' names no node '{node_name}'" + (f" (did you mean '{near[0]}'?)" if near else ""),
+                 key="outputs")
+        graph.outputs[str(out_name)] = node_name
+    graph.engine()  # validates types, parameters, connections and cycles, with lines
+    return graph
+
+
+def _lines(root):
+    """(node name, key) -> 1-based line; (None, top-level key) too."""
+    lines = {}
+    if not isinstance(root, yaml.MappingNode):
+        return lines
+    for k, v in root.value:
+        lines[(None, k.value)] = k.start_mark.line + 1
+        if k.value == "nodes" and isinstance(v, yaml.MappingNode):
+            for nk, nv in v.value:
+                lines[(nk.value, None)] = nk.start_mark.line + 1
+                if isinstance(nv, yaml.MappingNode):
+                    for pk, _ in nv.value:
+                        lines[(nk.value, pk.value)] = pk.start_mark.line + 1
+    return lines

@@ -1,0 +1,245 @@
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "graph/engine.h"
+#include "graph/error.h"
+#include "testing_nodes.h"
+
+using namespace swg;
+using namespace swg::testing;
+namespace fs = std::filesystem;
+
+namespace {
+
+class EngineTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    register_testing_nodes();
+    dir = fs::temp_directory_path() / ("swgraph-engine-" + std::to_string(::getpid()) + "-" +
+                                       ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir);
+  }
+  void TearDown() override { fs::remove_all(dir); }
+
+  // src -> acc (sequential) -> add(a = acc, b = src)
+  static Graph chain(int last = 9, std::map<int, ParamValue> gain_keys = {}) {
+    Graph g;
+    g.range = {0, last};
+    KeyedParam gain;
+    gain.base = 1.0;
+    gain.keys = gain_keys;
+    g.nodes = {node("src", "TestSource"), node("acc", "TestAccumulate", {{"in", {"src", "value"}}}, {{"gain", gain}}),
+               node("add", "TestAdd", {{"a", {"acc", "total"}}, {"b", {"src", "value"}}})};
+    return g;
+  }
+  std::shared_ptr<Cache> cache(int64_t memory = 1 << 20) { return std::make_shared<Cache>(dir.string(), memory); }
+  static std::vector<int> frames(int a, int b) {
+    std::vector<int> f;
+    for (int i = a; i <= b; ++i) f.push_back(i);
+    return f;
+  }
+  fs::path dir;
+};
+
+TEST_F(EngineTest, ComputesSequentialValues) {
+  Engine e(chain(), cache());
+  // total(t) = 0 + 1 + ... + t; add = total + t
+  EXPECT_EQ(number(e.value("add", "sum", 4, {})), 10.0 + 4.0);
+}
+
+TEST_F(EngineTest, WarmRunComputesNothingFromMemoryOrDisk) {
+  Engine cold(chain(), cache());
+  RunReport r1 = cold.run({"add"}, frames(0, 9), {});
+  EXPECT_EQ(r1.nodes["acc"].computed, 10);
+  RunReport r2 = cold.run({"add"}, frames(0, 9), {});
+  for (auto& [name, s] : r2.nodes) EXPECT_EQ(s.computed, 0) << name;
+  EXPECT_EQ(r2.nodes["add"].cached, 10);
+  // A new process: only the disk.
+  Engine fresh(chain(), cache());
+  RunReport r3 = fresh.run({"add"}, frames(0, 9), {});
+  for (auto& [name, s] : r3.nodes) EXPECT_EQ(s.computed, 0) << name;
+}
+
+TEST_F(EngineTest, KeyAtFrameKRecomputesOnlyFramesFromK) {
+  Engine base(chain(), cache());
+  base.run({"add"}, frames(0, 9), {});
+  Engine edited(chain(9, {{6, 2.0}}), cache());
+  RunReport r = edited.run({"add"}, frames(0, 9), {});
+  EXPECT_EQ(r.nodes["src"].computed, 0);
+  EXPECT_EQ(r.nodes["acc"].computed, 4);  // frames 6..9
+  EXPECT_EQ(r.nodes["acc"].cached, 6);
+  EXPECT_EQ(r.nodes["add"].computed, 4);
+  // Identical to a cold run of the edited graph.
+  fs::path other = dir.string() + "-cold";
+  Engine cold(chain(9, {{6, 2.0}}), std::make_shared<Cache>(other.string(), 1 << 20));
+  for (int t = 0; t <= 9; ++t)
+    EXPECT_EQ(digest_of(*edited.value("add", "sum", t, {})), digest_of(*cold.value("add", "sum", t, {}))) << t;
+  fs::remove_all(other);
+}
+
+TEST_F(EngineTest, AnswersDoNotDependOnJobsOrOrder) {
+  Engine one(chain(30), std::make_shared<Cache>("", 1 << 20));
+  RunOptions o1;
+  o1.jobs = 1;
+  one.run({"add"}, frames(0, 30), o1);
+  Engine two(chain(30), cache());
+  RunOptions o2;
+  o2.jobs = 2;
+  std::vector<int> reversed = frames(0, 30);
+  std::reverse(reversed.begin(), reversed.end());
+  two.run({"add"}, reversed, o2);
+  for (int t = 0; t <= 30; ++t)
+    EXPECT_EQ(digest_of(*one.value("add", "sum", t, o1)), digest_of(*two.value("add", "sum", t, o2)));
+}
+
+TEST_F(EngineTest, EarlyCutoffWhenAValueComesOutTheSame) {
+  Graph g;
+  g.range = {0, 0};
+  g.nodes = {node("src", "TestSource"), node("add", "TestAdd", {{"a", {"src", "value"}}})};
+  Engine e1(g, cache());
+  e1.run({"add"}, {0}, {});
+  g.nodes[0].params["scale"].base = 5.0;  // 0 * 5 is still 0
+  Engine e2(g, cache());
+  RunReport r = e2.run({"add"}, {0}, {});
+  EXPECT_EQ(r.nodes["src"].computed, 1);
+  EXPECT_EQ(r.nodes["add"].computed, 0);
+}
+
+TEST_F(EngineTest, DamagedEntryIsRecomputedNotReturned) {
+  {
+    Engine e(chain(), cache());
+    e.run({"add"}, frames(0, 9), {});
+  }
+  int damaged = 0;
+  for (const auto& f : fs::recursive_directory_iterator(dir / "values"))
+    if (f.is_regular_file()) {
+      std::ofstream(f.path(), std::ios::binary | std::ios::trunc) << "garbage";
+      ++damaged;
+    }
+  ASSERT_GT(damaged, 0);
+  Engine e(chain(), cache());
+  for (int t = 0; t <= 9; ++t) EXPECT_EQ(number(e.value("add", "sum", t, {})), t * (t + 1) / 2.0 + t);
+}
+
+TEST_F(EngineTest, LeftoverTemporaryFilesAreNeverRead) {
+  fs::create_directories(dir / "values" / "00");
+  std::ofstream(dir / "values" / "00" / ".x.tmp-1-1.val") << "partial";
+  Engine e(chain(), cache());
+  e.run({"add"}, frames(0, 3), {});
+  CacheStats s = cache()->stats();
+  EXPECT_EQ(s.temporaries, 1);
+  VerifyReport v = cache()->verify();
+  EXPECT_TRUE(v.damaged.empty());
+  EXPECT_EQ(cache()->stats().temporaries, 0);
+}
+
+TEST_F(EngineTest, CoupledGroupIteratesToItsFixedPoint) {
+  Graph g;
+  g.range = {0, 2};
+  KeyedParam three;
+  three.base = 3.0;
+  g.nodes = {node("ta", "TestSource", {}, {{"bias", three}}), node("tb", "TestSource"),
+             node("a", "TestRelax", {{"target", {"ta", "value"}}, {"other", {"b", "out"}}}),
+             node("b", "TestRelax", {{"target", {"tb", "value"}}, {"other", {"a", "out"}}})};
+  g.groups = {CoupledGroup{{"a", "b"}, 100, 1e-12}};
+  Engine e(g, cache());
+  RunReport r = e.run({"b"}, {2}, {});
+  double ta = 2 + 3, tb = 2;
+  EXPECT_NEAR(number(e.value("a", "out", 2, {})), (2 * ta + tb) / 3, 1e-9);
+  EXPECT_NEAR(number(e.value("b", "out", 2, {})), (ta + 2 * tb) / 3, 1e-9);
+  ASSERT_EQ(r.iterations["a+b"].count(2), 1u);
+  EXPECT_LT(r.iterations["a+b"][2], 100);  // stopped on convergence, not the cap
+  EXPECT_GT(r.iterations["a+b"][2], 5);
+}
+
+TEST_F(EngineTest, CoupledGroupStopsAfterNIterations) {
+  Graph g;
+  g.range = {0, 0};
+  KeyedParam one;
+  one.base = 1.0;
+  g.nodes = {node("ta", "TestSource", {}, {{"bias", one}}), node("tb", "TestSource"),
+             node("a", "TestRelax", {{"target", {"ta", "value"}}, {"other", {"b", "out"}}}),
+             node("b", "TestRelax", {{"target", {"tb", "value"}}, {"other", {"a", "out"}}})};
+  g.groups = {CoupledGroup{{"a", "b"}, 2, 0.0}};
+  Engine e(g, std::make_shared<Cache>("", 1 << 20));
+  RunReport r = e.run({"b"}, {0}, {});
+  // pass 1: a = 1, b = 0.5; pass 2: a = (1 + 0.5) / 2 = 0.75, b = (0 + 0.75) / 2
+  EXPECT_EQ(r.iterations["a+b"][0], 2);
+  EXPECT_DOUBLE_EQ(number(e.value("b", "out", 0, {})), 0.375);
+}
+
+TEST_F(EngineTest, CycleOutsideAGroupIsAnError) {
+  Graph g;
+  g.range = {0, 0};
+  g.nodes = {node("ta", "TestSource"), node("a", "TestRelax", {{"target", {"ta", "value"}}, {"other", {"b", "out"}}}),
+             node("b", "TestRelax", {{"target", {"ta", "value"}}, {"other", {"a", "out"}}})};
+  try {
+    Engine e(g, cache());
+    FAIL() << "no error";
+  } catch (const GraphError& err) {
+    EXPECT_NE(std::string(err.message()).find("cycle outside a declared coupled group"), std::string::npos);
+    EXPECT_FALSE(err.node().empty());
+    EXPECT_EQ(err.port(), "other");
+  }
+}
+
+TEST_F(EngineTest, ConnectionTypesAreCheckedWhenBuilt) {
+  Graph g;
+  g.range = {0, 0};
+  g.nodes = {node("src", "TestSource"), node("add", "TestAdd", {{"a", {"src", "nope"}}})};
+  try {
+    Engine e(g, cache());
+    FAIL() << "no error";
+  } catch (const GraphError& err) {
+    EXPECT_EQ(err.node(), "add");
+    EXPECT_EQ(err.port(), "a");
+  }
+}
+
+TEST_F(EngineTest, UnknownTypeSuggestsTheNearestName) {
+  Graph g;
+  g.range = {0, 0};
+  g.nodes = {node("src", "TestSorce")};
+  try {
+    Engine e(g, cache());
+    FAIL() << "no error";
+  } catch (const GraphError& err) {
+    EXPECT_NE(std::string(err.message()).find("did you mean 'TestSource'"), std::string::npos) << err.message();
+  }
+}
+
+TEST_F(EngineTest, FramesOutsideTheRangeAreRefused) {
+  Engine e(chain(), cache());
+  EXPECT_THROW(e.run({"add"}, {10}, {}), GraphError);
+}
+
+TEST_F(EngineTest, OffsetConnectionsReadOtherFramesAndAreAbsentOutsideTheRange) {
+  Graph g;
+  g.range = {0, 5};
+  g.nodes = {node("src", "TestSource"), node("add", "TestAdd", {{"a", {"src", "value"}}, {"b", {"src", "value", -1}}})};
+  Engine e(g, cache());
+  EXPECT_EQ(number(e.value("add", "sum", 3, {})), 3.0 + 2.0);
+  EXPECT_EQ(number(e.value("add", "sum", 0, {})), 0.0);  // frame -1 does not exist: b is absent
+}
+
+TEST_F(EngineTest, ExplainNamesTheParameterKey) {
+  RunOptions o;
+  o.explain = true;
+  o.history = (dir / "history" / "g.txt").string();
+  Engine base(chain(), cache());
+  base.run({"add"}, frames(0, 9), o);
+  Engine edited(chain(9, {{7, 3.0}}), cache());
+  RunReport r = edited.run({"add"}, frames(0, 9), o);
+  ASSERT_FALSE(r.explanations.empty());
+  bool found = false;
+  for (const auto& line : r.explanations)
+    if (line.rfind("acc @7:", 0) == 0) {
+      found = true;
+      EXPECT_NE(line.find("parameter gain = 3 (key at frame 7)"), std::string::npos) << line;
+    }
+  EXPECT_TRUE(found);
+}
+
+}  // namespace
