@@ -242,9 +242,9 @@ bool Cache::has_value(const Digest& digest) {
   return fs::exists(value_path(digest, true)) || fs::exists(value_path(digest, false));
 }
 
-void Cache::put_value(const Digest& digest, const ValuePtr& value) {
+void Cache::put_value(const Digest& digest, const ValuePtr& value, bool to_disk) {
   remember(digest, value);
-  if (dir_.empty()) return;
+  if (dir_.empty() || !to_disk) return;
   bool exr = use_exr(*value);
   std::string path = value_path(digest, exr);
   if (fs::exists(path)) return;  // content-addressed: already there

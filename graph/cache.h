@@ -44,7 +44,7 @@ class Cache {
   // Memory, then disk (verified against the digest). Null when absent; a
   // damaged entry is deleted and reported as absent, never returned.
   ValuePtr get_value(const Digest& digest);
-  void put_value(const Digest& digest, const ValuePtr& value);
+  void put_value(const Digest& digest, const ValuePtr& value, bool to_disk = true);
   bool has_value(const Digest& digest);
 
   CacheStats stats();

@@ -462,13 +462,14 @@ class Run {
     const UnitInfo& u = I.units[t->unit];
     ActionRecord rec;
     std::vector<Digest> digests(values.size());
-    for (size_t i = 0; i < values.size(); ++i) {
-      digests[i] = digest_of(*values[i]);
-      cache.put_value(digests[i], values[i]);
-    }
     for (int n : u.members) {
       const NodeInfo& info = I.nodes[n];
       const auto& outs = info.type->spec().outputs;
+      for (size_t o = 0; o < outs.size(); ++o) {
+        size_t i = info.output_offset + o;
+        digests[i] = digest_of(*values[i]);
+        cache.put_value(digests[i], values[i], info.type->spec().disk_cache);
+      }
       for (size_t o = 0; o < outs.size(); ++o)
         rec.outputs.push_back({std::to_string(info.member) + "." + outs[o].name, digests[info.output_offset + o]});
     }
@@ -647,9 +648,11 @@ class Run {
     int jobs = opts.jobs > 0 ? opts.jobs : int(std::max(1u, std::thread::hardware_concurrency()));
     std::mutex m;
     std::condition_variable cv;
-    std::deque<Task*> ready;
-    for (Task* t : order)
-      if (t->pending == 0) ready.push_back(t);
+    // Depth first (a stack): a value is used soon after it is made, so the
+    // working set stays small and the memory cache keeps what is needed.
+    std::vector<Task*> ready;
+    for (auto it = order.rbegin(); it != order.rend(); ++it)
+      if ((*it)->pending == 0) ready.push_back(*it);
     int64_t done = 0, total = int64_t(order.size());
     int running = 0;
     std::exception_ptr error;
@@ -659,8 +662,8 @@ class Run {
         cv.wait(lock, [&] { return !ready.empty() || error || done == total || running == 0; });
         if (error || done == total) return;
         if (ready.empty()) return;  // nothing running and nothing ready: cannot happen in a DAG
-        Task* t = ready.front();
-        ready.pop_front();
+        Task* t = ready.back();
+        ready.pop_back();
         ++running;
         lock.unlock();
         bool cached = false;
@@ -679,8 +682,8 @@ class Run {
         }
         t->done = true;
         ++done;
-        for (Task* d : t->dependents)
-          if (--d->pending == 0) ready.push_back(d);
+        for (auto d = t->dependents.rbegin(); d != t->dependents.rend(); ++d)
+          if (--(*d)->pending == 0) ready.push_back(*d);
         if (opts.progress) {
           Progress p{I.units[t->unit].label, t->frame, done, total, cached};
           lock.unlock();

@@ -30,6 +30,10 @@ struct NodeSpec {
   std::vector<ParamSpec> params;
   bool sequential = false;  // compute(t) sees its own outputs at t-1, so frames run in order
   bool sink = false;        // writes files: a cached result counts only while still_valid()
+  // Keep values on disk as well as in memory. Off for nodes cheaper to
+  // recompute than to load (a procedural source, a Read of a file that is its
+  // own cache): their keys are still recorded, so a warm run stays warm.
+  bool disk_cache = true;
 
   const PortSpec* input(const std::string& name) const;
   const PortSpec* output(const std::string& name) const;

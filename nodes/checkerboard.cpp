@@ -17,6 +17,7 @@ class CheckerBoard final : public NodeType {
     spec_.doc = "A checker pattern of two premultiplied RGBA colours, moving by a velocity per frame, "
                 "optionally inside a box (its data window).";
     spec_.version = 1;
+    spec_.disk_cache = false;  // cheaper to recompute (or re-read) than to load from the cache
     spec_.outputs = {{"image", ValueType::Image, "the pattern, RGBA"}};
     spec_.params = {
         {"width", ParamType::Int, int64_t(854), "format width in pixels"},

@@ -53,6 +53,7 @@ class Read final : public NodeType {
     spec_.doc = "Reads an image sequence (name.%04d.png or name.####.exr), a single image or a movie, "
                 "converting to scene-linear.";
     spec_.version = 1;
+    spec_.disk_cache = false;  // cheaper to recompute (or re-read) than to load from the cache
     spec_.outputs = {{"image", ValueType::Image, "the frame, scene-linear RGB(A), premultiplied"}};
     spec_.params = {
         {"path", ParamType::Path, std::string(), "file, sequence pattern or movie, relative to the graph file"},

@@ -224,7 +224,7 @@ class Graph:
         except GraphError as e:
             raise self._located(e) from None
         from .preview import make_previews
-        report["previews"] = make_previews(self, targets, frame_list)
+        report["previews"] = make_previews(self, targets, frame_list, report)
         return report
 
     def value(self, port, frame, cache=None, jobs=0):

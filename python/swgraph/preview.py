@@ -6,7 +6,8 @@ import subprocess
 import sys
 
 
-def make_previews(graph, targets, frames):
+def make_previews(graph, targets, frames, report):
+    """Previews of the Write nodes that wrote something this run (or whose preview is missing)."""
     made = []
     for name in targets:
         node = graph.nodes.get(name)
@@ -20,8 +21,10 @@ def make_previews(graph, targets, frames):
         if not ffmpeg:
             print(f"swgraph: no ffmpeg on PATH: skipping preview {preview}", file=sys.stderr)
             continue
-        src = os.path.join(graph.base_dir, re.sub(r"#+", lambda m: f"%0{len(m.group(0))}d", pattern))
         dst = os.path.join(graph.base_dir, preview)
+        if report["nodes"].get(name, {}).get("computed", 0) == 0 and os.path.exists(dst):
+            continue
+        src = os.path.join(graph.base_dir, re.sub(r"#+", lambda m: f"%0{len(m.group(0))}d", pattern))
         os.makedirs(os.path.dirname(dst) or ".", exist_ok=True)
         tmp = dst + ".tmp.mp4"
         cmd = [ffmpeg, "-v", "error", "-y", "-framerate", "24", "-start_number", str(min(frames))]
