@@ -46,6 +46,7 @@ bool write_exr(const std::string& path, const Image& im) {
   spec.alpha_channel = im.channel("A");
   spec.z_channel = im.channel("Z");
   spec.attribute("compression", "zip");
+  spec.attribute("DateTime", "");  // OpenEXR would stamp the time: same graph, same bytes
   bool ok = out->open(tmp, spec) && out->write_image(OIIO::TypeDesc::FLOAT, im.pixels.data()) && out->close();
   if (!ok) {
     std::error_code ec;

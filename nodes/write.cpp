@@ -2,6 +2,10 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
+#include <csignal>
+#include <mutex>
+#include <set>
 #include <filesystem>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -35,6 +39,25 @@ std::string lower_ext(const std::string& path) {
   std::string ext = fs::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
   return ext;
+}
+
+// Temporary files of runs that were killed mid-write (their process is gone):
+// removed once per folder per process, when something is next written there.
+void remove_stale_temporaries(const fs::path& folder) {
+  static std::mutex m;
+  static std::set<std::string> done;
+  {
+    std::lock_guard<std::mutex> lock(m);
+    if (!done.insert(folder.string()).second) return;
+  }
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(folder, ec)) {
+    const std::string name = e.path().filename().string();
+    size_t at = name.find(".tmp-");
+    if (name.empty() || name[0] != '.' || at == std::string::npos) continue;
+    pid_t pid = pid_t(std::atol(name.c_str() + at + 5));
+    if (pid > 0 && ::kill(pid, 0) != 0 && errno == ESRCH) fs::remove(e.path(), ec);
+  }
 }
 
 class Write final : public NodeType {
@@ -122,6 +145,7 @@ class Write final : public NodeType {
     if (exr) spec.attribute("compression", "zip");
     else spec.attribute("oiio:UnassociatedAlpha", 1);
     spec.attribute("oiio:ColorSpace", cs);
+    spec.attribute("DateTime", "");  // OpenEXR would stamp the time: same graph, same bytes
     bool ok = output->open(tmp, spec) && output->write_image(OIIO::TypeDesc::FLOAT, out.pixels.data()) &&
               output->close();
     if (!ok) {
@@ -131,6 +155,7 @@ class Write final : public NodeType {
       throw GraphError("cannot write " + path + ": " + why, "", "path", ctx.frame());
     }
     fs::rename(tmp, path);
+    remove_stale_temporaries(fs::path(path).parent_path());
     FileRecord rec;
     stat_file(path, rec);
     return {{"file", std::make_shared<const Value>(rec)}};

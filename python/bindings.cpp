@@ -347,6 +347,11 @@ py::dict report_to_python(const RunReport& r) {
 PYBIND11_MODULE(_core, m) {
   m.doc() = "swgraph's C++ engine and nodes";
   nodes::register_builtin();
+  // Initialise pybind11's numpy table now, under the GIL on this thread: done
+  // lazily by an engine worker it can deadlock against the GIL.
+  py::module_::import("numpy");
+  (void)py::dtype::of<float>();
+  (void)py::detail::npy_api::get();
 
   static py::exception<GraphError> base_error(m, "CoreError");
   py::register_exception_translator([](std::exception_ptr p) {
@@ -422,10 +427,11 @@ PYBIND11_MODULE(_core, m) {
       .def("param", [](const PyComputeContext& c, const std::string& name) { return param_to_python(c.ctx->params().get(name)); })
       .def("input",
            [](const PyComputeContext& c, const std::string& name, py::object frame) {
+             const int f = frame.is_none() ? c.ctx->frame() : frame.cast<int>();
              ValuePtr v;
              {
                py::gil_scoped_release nogil;  // upstream may be Python too, or need recomputing
-               v = frame.is_none() ? c.ctx->input(name) : c.ctx->input(name, frame.cast<int>());
+               v = c.ctx->input(name, f);
              }
              return to_python(v);
            },

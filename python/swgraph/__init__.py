@@ -17,3 +17,7 @@ from .pynode import register_node
 
 __all__ = ["Graph", "GraphError", "Image", "Keyed", "load", "node_types", "open_cache", "parse_frames",
            "register_node"]
+
+from .plugins import load_plugins as _load_plugins
+
+_load_plugins()

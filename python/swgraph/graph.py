@@ -13,6 +13,7 @@ import yaml
 from . import _core
 from .errors import GraphError
 from .frames import format_range, parse_frames, parse_range
+from .preview import make_previews
 
 DEFAULT_MEMORY_LIMIT = 2 << 30  # bytes of values kept in memory in front of the disk cache
 CACHE_DIR_NAME = ".swgraph-cache"
@@ -223,7 +224,6 @@ class Graph:
             report = engine.run(targets, frame_list, jobs, explain, history, progress)
         except GraphError as e:
             raise self._located(e) from None
-        from .preview import make_previews
         report["previews"] = make_previews(self, targets, frame_list, report)
         return report
 

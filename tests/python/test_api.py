@@ -1,0 +1,71 @@
+"""The Python API: building, running, reading values, and round-tripping through graph files."""
+import os
+
+import numpy as np
+import pytest
+
+import swgraph
+from conftest import run_cli
+
+
+def ramp_graph(tmp_path, frames="0-9"):
+    g = swgraph.Graph(frames=frames, base_dir=str(tmp_path))
+    n = g.node("TestNumber", "n", scale=0.1)
+    s = g.node("TestRunningSum", "acc", value=n.value)
+    r = g.node("TestRamp", "ramp", value=s.total, width=32, height=16)
+    g.node("Write", "out", image=r.image, path="out/ramp.####.exr", datatype="float")
+    g.outputs = {"ramp": "out"}
+    return g
+
+
+def test_values_come_back_as_numpy(tmp_path):
+    g = ramp_graph(tmp_path)
+    g.run(cache=str(tmp_path / "cache"))
+    img = g.value("ramp.image", 3, cache=str(tmp_path / "cache"))
+    assert img.channels == ["R", "G", "B", "A"]
+    assert img.pixels.shape == (16, 32, 4) and img.pixels.dtype == np.float32
+    total = 0.1 * (0 + 1 + 2 + 3)
+    assert img.pixels[0, 0, 2] == pytest.approx(total, abs=1e-6)
+    assert not img.pixels.flags.writeable
+    assert g.value("acc.total", 3) == pytest.approx(total)
+
+
+def test_saved_graph_runs_identically_from_the_cli(tmp_path):
+    g = ramp_graph(tmp_path)
+    g.nodes["n"].set("bias", 2.0, frame=5)  # a per-frame key
+    g.run(cache=str(tmp_path / "c1"))
+    first = (tmp_path / "out" / "ramp.0007.exr").read_bytes()
+    os.makedirs(tmp_path / "graphs")
+    g.save(tmp_path / "graphs" / "ramp.yaml")
+    loaded = swgraph.load(str(tmp_path / "graphs" / "ramp.yaml"))
+    assert loaded.to_dict() == swgraph.load(str(tmp_path / "graphs" / "ramp.yaml")).to_dict()
+    assert loaded.nodes["out"].params["path"] == os.path.join("..", "out", "ramp.####.exr")  # rebased
+    assert loaded.nodes["n"].params["bias"] == swgraph.Keyed(None, {5: 2.0})
+    (tmp_path / "out" / "ramp.0007.exr").unlink()
+    r = run_cli("run", tmp_path / "graphs" / "ramp.yaml", "--quiet", "--cache", tmp_path / "c2")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "out" / "ramp.0007.exr").read_bytes() == first
+
+
+def test_python_node_errors_name_the_node_and_frame(tmp_path):
+    g = swgraph.Graph(frames="0-2", base_dir=str(tmp_path))
+    g.node("TestWindowSum", "w", value="missing.value")
+    with pytest.raises(swgraph.GraphError) as e:
+        g.run(nodes=["w"])
+    assert e.value.node == "w" and e.value.port == "value"
+
+
+def test_nodes_that_need_other_frames(tmp_path):
+    g = swgraph.Graph(frames="0-5", base_dir=str(tmp_path))
+    n = g.node("TestNumber", "n")
+    g.node("TestWindowSum", "w", value=n.value, radius=1)
+    assert g.value("w.sum", 2) == 1 + 2 + 3
+    assert g.value("w.sum", 0) == 0 + 1  # frame -1 is outside the range: absent
+    assert g.value("w.sum", 5) == 4 + 5
+
+
+def test_port_refs_with_offsets(tmp_path):
+    g = swgraph.Graph(frames="0-5", base_dir=str(tmp_path))
+    n = g.node("TestNumber", "n")
+    s = g.node("TestRunningSum", "s", value=n.value.at(-1))
+    assert g.value("s.total", 3) == 0 + 1 + 2  # frame 0 reads frame -1, which does not exist

@@ -1,0 +1,173 @@
+"""The caching rules, checked directly: what is recomputed, and that the answers never change."""
+import json
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+import swgraph
+from conftest import SWGRAPH, run_cli, tree_snapshot
+
+GRAPH = """\
+frames: 0-19
+nodes:
+  n:    {type: TestNumber, scale: 0.5}
+  acc:  {type: TestRunningSum, value: n.value}
+  ramp: {type: TestRamp, value: acc.total, width: 40, height: 30}
+  bg:   {type: CheckerBoard, width: 40, height: 30, size: 5, velocity: [1, 0]}
+  comp: {type: Over, A: ramp.image, B: bg.image, mix: 0.5}
+  out:  {type: Write, image: comp.image, path: out/comp.####.exr, datatype: float}
+outputs: [out]
+"""
+
+
+@pytest.fixture
+def graph_file(tmp_path):
+    p = tmp_path / "g.yaml"
+    p.write_text(GRAPH)
+    return p
+
+
+def run(graph_file, *extra, counts=None):
+    stats = graph_file.parent / "stats.json"
+    env = {"SWGRAPH_TEST_COUNTS": str(counts)} if counts else None
+    r = run_cli("run", graph_file, "--quiet", "--stats", stats, *extra, env=env)
+    assert r.returncode == 0, r.stderr
+    return json.loads(stats.read_text())
+
+
+def outputs(tmp_path):
+    return {p: (tmp_path / "out" / p).read_bytes() for p in sorted(os.listdir(tmp_path / "out"))}
+
+
+def test_stats_file_shape(graph_file):
+    s = run(graph_file)
+    assert isinstance(s["seconds"], float)
+    assert set(s["nodes"]) == {"n", "acc", "ramp", "bg", "comp", "out"}
+    assert s["nodes"]["acc"] == {"computed": 20, "cached": 0, "seconds": pytest.approx(s["nodes"]["acc"]["seconds"])}
+
+
+def test_warm_run_computes_nothing(graph_file, tmp_path):
+    run(graph_file)
+    counts = tmp_path / "counts.txt"
+    s = run(graph_file, counts=counts)
+    assert all(n["computed"] == 0 for n in s["nodes"].values()), s
+    assert s["nodes"]["out"]["cached"] == 20
+    assert not counts.exists()  # no Python node ran at all
+
+
+def test_key_at_frame_k_recomputes_only_what_it_affects(graph_file, tmp_path):
+    run(graph_file)
+    s = run(graph_file, "--set", "n.bias@12=3.0")
+    # n is not sequential: frames 12-19 hold the key. acc is sequential: 12-19 change.
+    assert s["nodes"]["n"]["computed"] == 8
+    assert s["nodes"]["acc"]["computed"] == 8 and s["nodes"]["acc"]["cached"] == 12
+    assert s["nodes"]["bg"]["computed"] == 0
+    assert s["nodes"]["out"]["computed"] == 8
+    edited = outputs(tmp_path)
+    # Bit-identical to a cold run of the edited graph.
+    text = GRAPH.replace("scale: 0.5}", "scale: 0.5, bias: {12: 3.0}}")
+    cold_dir = tmp_path / "cold"
+    cold_dir.mkdir()
+    (cold_dir / "g.yaml").write_text(text)
+    run(cold_dir / "g.yaml")
+    assert outputs(cold_dir) == edited
+
+
+def test_early_cutoff_stops_at_an_unchanged_value(graph_file):
+    run(graph_file)
+    # frame 0 of n is 0 * scale whatever the scale: acc@0 need not recompute
+    s = run(graph_file, "--set", "n.scale=0.5000", "--frames", "0")
+    assert s["nodes"]["acc"]["computed"] == 0
+    s = run(graph_file, "--set", "n.scale=2", "--frames", "0")
+    assert s["nodes"]["n"]["computed"] == 1 and s["nodes"]["acc"]["computed"] == 0
+
+
+def test_jobs_and_frame_order_do_not_change_a_bit(tmp_path):
+    results = []
+    for i, extra in enumerate([("--jobs", "1"), ("--jobs", "2"), ("--jobs", "2", "--frames", "19-19,0-18")]):
+        d = tmp_path / f"r{i}"
+        d.mkdir()
+        (d / "g.yaml").write_text(GRAPH)
+        run(d / "g.yaml", *extra)
+        results.append(outputs(d))
+    reverse = tmp_path / "rev"
+    reverse.mkdir()
+    (reverse / "g.yaml").write_text(GRAPH)
+    for f in range(19, -1, -1):
+        run(reverse / "g.yaml", "--frames", str(f))
+    results.append(outputs(reverse))
+    assert all(r == results[0] for r in results[1:])
+
+
+def test_deleted_output_file_is_written_again(graph_file, tmp_path):
+    run(graph_file)
+    (tmp_path / "out" / "comp.0004.exr").unlink()
+    s = run(graph_file)
+    assert s["nodes"]["out"]["computed"] == 1
+    assert (tmp_path / "out" / "comp.0004.exr").exists()
+
+
+def test_damaged_cache_entries_are_recomputed(graph_file, tmp_path):
+    run(graph_file)
+    before = outputs(tmp_path)
+    cache = tmp_path / ".swgraph-cache"
+    damaged = 0
+    for d, _, files in os.walk(cache / "values"):
+        for f in files:
+            with open(os.path.join(d, f), "r+b") as fh:
+                fh.seek(os.path.getsize(os.path.join(d, f)) // 2)
+                fh.write(b"\xff\x00\xff\x00")
+            damaged += 1
+    assert damaged > 0
+    for p in (tmp_path / "out").iterdir():
+        p.unlink()
+    run(graph_file)
+    assert outputs(tmp_path) == before
+
+
+def test_cache_commands(graph_file, tmp_path):
+    run(graph_file)
+    r = run_cli("cache", "stats", graph_file)
+    assert r.returncode == 0 and "values" in r.stdout
+    r = run_cli("cache", "verify", graph_file)
+    assert r.returncode == 0 and "0 damaged" in r.stdout, r.stdout
+    victim = next(p for p in (tmp_path / ".swgraph-cache" / "actions").rglob("*.act"))
+    victim.write_text("not an action")
+    r = run_cli("cache", "verify", graph_file)
+    assert r.returncode == 1 and "1 damaged" in r.stdout
+    r = run_cli("cache", "clean", graph_file)
+    assert r.returncode == 0
+    assert not list((tmp_path / ".swgraph-cache").rglob("*.act"))
+
+
+def test_explain_says_which_key_changed(graph_file):
+    run(graph_file)
+    r = run_cli("run", graph_file, "--quiet", "--explain", "--set", "n.bias@15=1")
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert any(l.startswith("n @15: changed: parameter bias = 1 (key at frame 15)") for l in lines), lines
+    assert any(l.startswith("acc @16: changed: upstream n.value at frame 16") for l in lines), lines
+    assert not any(l.startswith("acc @14") for l in lines)
+
+
+def test_killed_runs_leave_nothing_a_later_run_reads_as_valid(tmp_path):
+    graph = GRAPH.replace("0-19", "0-59").replace("width: 40, height: 30", "width: 320, height: 240")
+    (tmp_path / "g.yaml").write_text(graph)
+    for delay in (0.3, 0.6, 0.9, 1.2):
+        p = subprocess.Popen([SWGRAPH, "run", str(tmp_path / "g.yaml"), "--quiet"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(delay)
+        p.send_signal(signal.SIGKILL)
+        p.wait()
+    r = run_cli("cache", "verify", tmp_path / "g.yaml")
+    assert "0 damaged" in r.stdout, r.stdout
+    run(tmp_path / "g.yaml")
+    cold = tmp_path / "cold"
+    cold.mkdir()
+    (cold / "g.yaml").write_text(graph)
+    run(cold / "g.yaml")
+    assert outputs(tmp_path) == outputs(cold)
+    assert not [p for p in (tmp_path / "out").iterdir() if ".tmp-" in p.name]
