@@ -627,7 +627,7 @@ class Run {
   }
 
   void save_history() {
-    if (opts.history.empty()) return;
+    if (opts.history.empty() || history_now.empty()) return;
     History merged = load_history(opts.history);
     for (const auto& [unit, frames] : history_now)
       for (const auto& [frame, ing] : frames) {
@@ -643,7 +643,23 @@ class Run {
     write_file_atomic(opts.history, out.str());
   }
 
+  // Every fingerprint before any compute: a missing input file at frame 160
+  // is reported now, not after an hour of work, and nothing is written.
+  void preflight() {
+    for (Task* t : order)
+      for (int n : I.units[t->unit].members) {
+        const NodeInfo& info = I.nodes[n];
+        Hasher scratch;
+        try {
+          info.type->fingerprint(t->frame, I.params_at(n, t->frame), graph.base_dir, scratch);
+        } catch (const GraphError& e) {
+          throw GraphError(e.message(), info.inst->name, e.port(), e.has_frame() ? e.frame() : t->frame);
+        }
+      }
+  }
+
   void execute() {
+    preflight();
     if (opts.explain && !opts.history.empty()) history_before = load_history(opts.history);
     int jobs = opts.jobs > 0 ? opts.jobs : int(std::max(1u, std::thread::hardware_concurrency()));
     std::mutex m;

@@ -13,22 +13,25 @@ class GraphError(Exception):
         self.file = file
         self.line = line
 
-    def located(self, file=None, line=None, node_type=None):
-        """A copy that also names the graph file and line (and the node's type)."""
+    def located(self, file=None, line=None, node_type=None, port_kind=None):
+        """A copy that also names the graph file and line, the node's type and what the port is."""
         err = GraphError(self.message, self.node, self.port, self.frame,
                          file or self.file, line or self.line)
         err.node_type = node_type or getattr(self, "node_type", None)
+        err.port_kind = port_kind or getattr(self, "port_kind", None)
         return err
 
     def __str__(self):
-        where = []
+        head = ""
         if self.file:
-            where.append(f"{self.file}:{self.line}" if self.line else str(self.file))
+            head = f"{self.file}:{self.line}: " if self.line else f"{self.file}: "
+        where = []
         if self.node:
             node_type = getattr(self, "node_type", None)
             where.append(f"node '{self.node}'" + (f" ({node_type})" if node_type else ""))
         if self.port:
-            where.append(f"'{self.port}'")
+            kind = getattr(self, "port_kind", None)
+            where.append(f"{kind} '{self.port}'" if kind else f"'{self.port}'")
         if self.frame is not None:
             where.append(f"frame {self.frame}")
-        return (", ".join(where) + ": " if where else "") + self.message
+        return head + (", ".join(where) + ": " if where else "") + self.message

@@ -188,7 +188,16 @@ class Graph:
         elif err.port in ("frames", "outputs", "coupled"):
             line = self._lines.get((None, err.port))
         node_type = self.nodes[err.node].type if err.node in self.nodes else None
-        return err.located(self.path and os.path.relpath(self.path), line, node_type)
+        return err.located(self.path and shown_path(self.path), line, node_type, self._port_kind(node_type, err.port))
+
+    def _port_kind(self, node_type, port):
+        spec = self._spec(node_type) if node_type else None
+        if not spec or not port:
+            return None
+        for kind, key in (("input", "inputs"), ("output", "outputs"), ("parameter", "params")):
+            if any(p["name"] == port for p in spec[key]):
+                return kind
+        return None
 
     def engine(self, cache=None):
         try:
@@ -276,6 +285,12 @@ class Graph:
         with open(tmp, "w") as f:
             f.write(text)
         os.replace(tmp, path)  # the user's graph file is never left half-written
+
+
+def shown_path(path):
+    """A path as a person would type it here: relative when under the current folder."""
+    rel = os.path.relpath(path)
+    return path if rel.startswith("..") else rel
 
 
 def _rebase(value, old, new):

@@ -6,14 +6,14 @@ import os
 import yaml
 
 from .errors import GraphError
-from .graph import Graph, Keyed, _parse_connection
+from .graph import Graph, Keyed, _parse_connection, shown_path
 
 TOP_LEVEL = ("frames", "nodes", "coupled", "outputs")
 
 
 def load(path):
     """Read a graph file; raises GraphError (with file and line) if anything is wrong with it."""
-    shown = os.path.relpath(path)
+    shown = shown_path(os.path.abspath(path))
     try:
         with open(path) as f:
             text = f.read()
@@ -34,7 +34,11 @@ def load(path):
     def fail(message, node=None, key=None, frame=None):
         err = GraphError(message, node, key, frame)
         line = lines.get((node, key)) or lines.get((node, None)) or 1
-        raise err.located(shown, line) from None
+        node_type = graph.nodes[node].type if graph is not None and node in graph.nodes else None
+        kind = graph._port_kind(node_type, key) if graph is not None else None
+        raise err.located(shown, line, node_type, kind) from None
+
+    graph = None
 
     if not isinstance(data, dict):
         fail("a graph file is a mapping with frames, nodes and outputs")

@@ -1,0 +1,132 @@
+"""Bad input: one line naming file, line, node, port and frame; non-zero exit; no
+traceback; the cache untouched."""
+import pytest
+
+from conftest import run_cli, tree_snapshot
+
+GOOD = """\
+frames: 1-4
+nodes:
+  bg:
+    type: CheckerBoard
+    width: 32
+    height: 24
+  comp:
+    type: Over
+    B: bg.image
+  out:
+    type: Write
+    image: comp.image
+    path: out/c.####.png
+outputs: [out]
+"""
+
+
+def check_error(tmp_path, text, *args, expect, line=None, graph_name="g.yaml"):
+    """Run on a good graph first (so a cache exists), then on `text`; check the error."""
+    good = tmp_path / graph_name
+    good.write_text(GOOD)
+    assert run_cli("run", good, "--quiet").returncode == 0
+    before = tree_snapshot(tmp_path / ".swgraph-cache")
+    good.write_text(text)
+    r = run_cli("run", good, "--quiet", *args)
+    assert r.returncode != 0
+    err = r.stderr.strip()
+    assert len(err.splitlines()) == 1, err
+    assert "Traceback" not in err
+    assert err.startswith("swgraph: error: ")
+    for piece in expect:
+        assert piece in err, err
+    if line is not None:
+        assert f"g.yaml:{line}:" in err, err
+    assert tree_snapshot(tmp_path / ".swgraph-cache") == before
+    return err
+
+
+def test_yaml_syntax_error(tmp_path):
+    check_error(tmp_path, GOOD.replace("    width: 32", "    width: [32"), expect=["YAML syntax error"], line=6)
+
+
+def test_unknown_node_type_suggests_the_nearest(tmp_path):
+    check_error(tmp_path, GOOD.replace("type: Over", "type: Ovr"),
+                expect=["node 'comp'", "unknown node type 'Ovr'", "did you mean 'Over'"], line=8)
+
+
+def test_unknown_parameter(tmp_path):
+    check_error(tmp_path, GOOD.replace("    width: 32", "    widht: 32"),
+                expect=["node 'bg' (CheckerBoard)", "'widht'", "did you mean 'width'"], line=5)
+
+
+def test_wrong_value_type(tmp_path):
+    check_error(tmp_path, GOOD.replace("    width: 32", "    width: wide"),
+                expect=["node 'bg'", "'width'", "expects int"], line=5)
+
+
+def test_wrong_value_type_in_a_key_names_the_frame(tmp_path):
+    check_error(tmp_path, GOOD.replace("    width: 32", "    width: {default: 32, 3: big}"),
+                expect=["node 'bg'", "'width'", "frame 3", "expects int"], line=5)
+
+
+def test_mismatched_port_types(tmp_path):
+    check_error(tmp_path, GOOD.replace("    B: bg.image", "    B: out.file"),
+                expect=["node 'comp' (Over)", "'B'", "takes Image but out.file is File"], line=9)
+
+
+def test_cycle_outside_a_coupled_group(tmp_path):
+    text = GOOD.replace("    B: bg.image", "    B: bg.image\n    A: comp2.image") + \
+        "  comp2: {type: Over, B: comp.image}\n"
+    text = text.replace("outputs: [out]\n", "") + "outputs: [out]\n"
+    check_error(tmp_path, text, expect=["cycle outside a declared coupled group"])
+
+
+def test_missing_input_file_names_frame_and_path(tmp_path):
+    text = GOOD.replace("    type: CheckerBoard\n    width: 32\n    height: 24",
+                        "    type: Read\n    path: footage/plate.####.png")
+    err = check_error(tmp_path, text, expect=["node 'bg' (Read)", "'path'", "frame 1", "missing input file",
+                                              "plate.0001.png"], line=5)
+
+
+def test_frame_spec_that_does_not_parse(tmp_path):
+    check_error(tmp_path, GOOD, "--frames", "1-x", expect=["frame spec '1-x' does not parse"])
+
+
+def test_frame_outside_the_range(tmp_path):
+    check_error(tmp_path, GOOD, "--frames", "2-9", expect=["frame 5 is outside the graph's range 1-4"])
+
+
+def test_bad_connection_text(tmp_path):
+    check_error(tmp_path, GOOD.replace("    B: bg.image", "    B: bg"), expect=["'bg' is not a connection"], line=9)
+
+
+def test_connection_to_unknown_node(tmp_path):
+    check_error(tmp_path, GOOD.replace("    B: bg.image", "    B: bgg.image"),
+                expect=["node 'comp'", "'B'", "unknown node 'bgg'"], line=9)
+
+
+def test_unknown_output_node(tmp_path):
+    check_error(tmp_path, GOOD.replace("outputs: [out]", "outputs: [outt]"),
+                expect=["names no node 'outt'", "did you mean 'out'"], line=14)
+
+
+def test_bad_set_value(tmp_path):
+    check_error(tmp_path, GOOD, "--set", "bg.size=big", expect=["node 'bg'", "'size'", "expects float"])
+
+
+def test_missing_graph_file(tmp_path):
+    r = run_cli("run", tmp_path / "nope.yaml")
+    assert r.returncode != 0 and "cannot read graph file" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_nodes_and_dot_commands(tmp_path):
+    r = run_cli("nodes")
+    assert r.returncode == 0
+    for t in ("Read", "Write", "Over", "CheckerBoard"):
+        assert f"\n{t} (version" in "\n" + r.stdout
+    r = run_cli("nodes", "Over")
+    assert "input  A: Image (optional)" in r.stdout and "param  mix: float = 1.0" in r.stdout
+    r = run_cli("nodes", "Ovr")
+    assert r.returncode != 0 and "did you mean 'Over'" in r.stderr
+    g = tmp_path / "g.yaml"
+    g.write_text(GOOD)
+    r = run_cli("dot", g)
+    assert r.returncode == 0 and r.stdout.startswith("digraph") and '"bg" -> "comp" [label="image -> B"]' in r.stdout
