@@ -116,8 +116,16 @@ class Read final : public NodeType {
     const OIIO::ImageSpec& spec = in->spec();
     Image im(spec.full_width, spec.full_height, Box{spec.x, spec.y, spec.x + spec.width, spec.y + spec.height},
              spec.channelnames);
-    if (!in->read_image(s.subimage, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, im.pixels.data()))
-      throw GraphError("cannot read " + s.path + ": " + in->geterror(), "", "path", ctx.frame());
+    // The subimage is already current: naming it again makes the movie reader seek twice,
+    // which fails on a movie's last frame.
+    if (!in->read_image(OIIO::TypeDesc::FLOAT, im.pixels.data())) {
+      std::string why = "cannot read " + s.path + ": " + in->geterror();
+      if (filepattern::is_movie(s.path))
+        why += " (movie frame " + std::to_string(s.subimage) +
+               "; OpenImageIO 2.4 cannot decode the last frames of movies encoded with B-frames:"
+               " re-encode with ffmpeg -bf 0, or convert to an image sequence)";
+      throw GraphError(why, "", "path", ctx.frame());
+    }
     bool associated = !spec.get_int_attribute("oiio:UnassociatedAlpha", 0);
     std::string from = space(p);
     if (from != color::kLinear && from != "raw") {

@@ -30,7 +30,8 @@ def make_previews(graph, targets, frames, report):
         cmd = [ffmpeg, "-v", "error", "-y", "-framerate", "24", "-start_number", str(min(frames))]
         if src.lower().endswith(".exr"):
             cmd += ["-apply_trc", "iec61966_2_1"]  # EXR is linear: encode for viewing
-        cmd += ["-i", src, "-frames:v", str(max(frames) - min(frames) + 1), "-pix_fmt", "yuv420p",
+        # No B-frames: every frame decodes on its own, so viewers and Read can seek to any.
+        cmd += ["-i", src, "-frames:v", str(max(frames) - min(frames) + 1), "-pix_fmt", "yuv420p", "-bf", "0",
                 "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", tmp]
         result = subprocess.run(cmd, capture_output=True, text=True)
         if result.returncode != 0:

@@ -1,0 +1,168 @@
+"""Read, Write, Over and CheckerBoard: the pixel maths against hand-computed values."""
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+import swgraph
+from conftest import run_cli
+
+
+def srgb_encode(v):
+    v = np.asarray(v, dtype=np.float64)
+    return np.where(v <= 0.0031308, 12.92 * v, 1.055 * np.power(v, 1 / 2.4) - 0.055)
+
+
+def constant(g, name, rgba, box=None, w=16, h=12):
+    settings = dict(width=w, height=h, color0=list(rgba), color1=list(rgba))
+    if box:
+        settings["box"] = list(box)
+    return g.node("CheckerBoard", name, **settings)
+
+
+def test_over_is_premultiplied_porter_duff(tmp_path):
+    g = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
+    a = constant(g, "a", [0.5, 0.0, 0.0, 0.5], box=[4, 2, 8, 6])
+    b = constant(g, "b", [0.0, 0.0, 1.0, 1.0])
+    g.node("Over", "over", A=a.image, B=b.image)
+    g.node("Over", "half", A=a.image, B=b.image, mix=0.5)
+    out = g.value("over.image", 1)
+    assert out.data_window == (0, 0, 16, 12)
+    px = out.full()
+    np.testing.assert_allclose(px[3, 5], [0.5, 0.0, 0.5, 1.0])  # inside A's box
+    np.testing.assert_allclose(px[0, 0], [0.0, 0.0, 1.0, 1.0])  # outside: B
+    half = g.value("half.image", 1).full()
+    np.testing.assert_allclose(half[3, 5], [0.25, 0.0, 0.75, 1.0])
+
+
+def test_over_without_b_data_keeps_a_and_unites_windows(tmp_path):
+    g = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
+    a = constant(g, "a", [0.2, 0.2, 0.2, 1.0], box=[0, 0, 4, 4])
+    b = constant(g, "b", [0.1, 0.1, 0.1, 1.0], box=[10, 8, 16, 12])
+    g.node("Over", "over", A=a.image, B=b.image)
+    out = g.value("over.image", 1)
+    assert out.data_window == (0, 0, 16, 12)
+    px = out.full()
+    np.testing.assert_allclose(px[1, 1], [0.2] * 3 + [1.0], rtol=1e-6)
+    np.testing.assert_allclose(px[9, 12], [0.1] * 3 + [1.0], rtol=1e-6)
+    np.testing.assert_allclose(px[6, 6], [0, 0, 0, 0])
+
+
+def test_png_is_written_in_srgb_and_read_back_to_linear(tmp_path):
+    g = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
+    values = [0.0, 0.002, 0.2, 0.9]
+    c = constant(g, "c", values[:3] + [1.0])
+    g.node("Write", "w", image=c.image, path="c.png")
+    g.run(cache=str(tmp_path / "cache"))
+    raw = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
+    raw.node("Read", "r", path="c.png", colorspace="raw")
+    stored = raw.value("r.image", 1).pixels[0, 0, :3] * 255
+    np.testing.assert_array_equal(np.round(stored), np.round(255 * srgb_encode(values[:3])))
+    lin = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
+    lin.node("Read", "r", path="c.png")  # auto: PNG is sRGB
+    back = lin.value("r.image", 1).pixels[0, 0, :3]
+    np.testing.assert_allclose(back, values[:3], atol=0.002)
+
+
+def test_exr_keeps_float_values_channels_and_data_window(tmp_path):
+    g = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
+    c = constant(g, "c", [0.123456789, -2.5, 1e6, 0.5], box=[3, 4, 9, 7], w=20, h=10)
+    g.node("Write", "w", image=c.image, path="c.exr", datatype="float")
+    g.run(cache=str(tmp_path / "cache"))
+    r = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
+    r.node("Read", "r", path="c.exr")
+    img = r.value("r.image", 1)
+    src = g.value("c.image", 1)
+    assert img.data_window == (3, 4, 9, 7) and (img.width, img.height) == (20, 10)
+    assert img.channels == ["R", "G", "B", "A"]
+    np.testing.assert_array_equal(img.pixels, src.pixels)
+
+
+def test_sequence_patterns_single_images_and_offsets(tmp_path):
+    g = swgraph.Graph(frames="1-3", base_dir=str(tmp_path))
+    c = g.node("CheckerBoard", "c", width=8, height=8, size=2, velocity=[1, 0])
+    g.node("Write", "hashes", image=c.image, path="seq/a.####.exr", datatype="float")
+    g.node("Write", "printf", image=c.image, path="seq/b.%04d.exr", datatype="float")
+    g.run(cache=str(tmp_path / "cache"))
+    assert sorted(os.listdir(tmp_path / "seq")) == [f"{p}.000{i}.exr" for p in "ab" for i in (1, 2, 3)]
+    r = swgraph.Graph(frames="1-3", base_dir=str(tmp_path))
+    r.node("Read", "seq", path="seq/b.%04d.exr")
+    r.node("Read", "shifted", path="seq/a.####.exr", frame_offset=-1)
+    r.node("Read", "still", path="seq/a.0002.exr")
+    for f in (1, 2, 3):
+        np.testing.assert_array_equal(r.value("seq.image", f).pixels, g.value("c.image", f).pixels)
+        np.testing.assert_array_equal(r.value("still.image", f).pixels, g.value("c.image", 2).pixels)
+    np.testing.assert_array_equal(r.value("shifted.image", 3).pixels, g.value("c.image", 2).pixels)
+
+
+def test_checkerboard_moves_by_its_velocity(tmp_path):
+    g = swgraph.Graph(frames="0-5", base_dir=str(tmp_path))
+    g.node("CheckerBoard", "c", width=32, height=8, size=4, velocity=[2, 0])
+    f0 = g.value("c.image", 0).pixels
+    f3 = g.value("c.image", 3).pixels
+    np.testing.assert_array_equal(f3[:, 6:], f0[:, :-6])
+    assert not np.array_equal(f3, f0)
+
+
+@pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="ffmpeg is not installed (Write previews and test movies need it)")
+def test_movies_are_read_frame_by_frame(tmp_path):
+    g = swgraph.Graph(frames="0-9", base_dir=str(tmp_path))
+    c = g.node("CheckerBoard", "c", width=64, height=48, size=8, velocity=[4, 0],
+               color0=[0.05, 0.05, 0.05, 1], color1=[0.8, 0.8, 0.8, 1])
+    g.node("Write", "w", image=c.image, path="f/c.####.png", preview="c.mp4")
+    report = g.run(cache=str(tmp_path / "cache"))
+    assert report["previews"] and os.path.exists(tmp_path / "c.mp4")
+    m = swgraph.Graph(frames="0-9", base_dir=str(tmp_path))
+    m.node("Read", "movie", path="c.mp4")
+    m.node("Read", "png", path="f/c.####.png")
+    for f in (0, 5, 9):
+        movie = m.value("movie.image", f).pixels[..., :3]
+        png = m.value("png.image", f).pixels[..., :3]
+        assert movie.shape == png.shape
+        # h264 is lossy; the right frame is far closer than a neighbouring one
+        assert np.mean(np.abs(movie - png)) < 0.03
+        other = m.value("png.image", (f + 1) % 10).pixels[..., :3]
+        assert np.mean(np.abs(movie - png)) < 0.5 * np.mean(np.abs(movie - other))
+
+
+OCIO_CONFIG = """\
+ocio_profile_version: 2
+roles:
+  default: lin
+  scene_linear: lin
+  data: raw
+displays:
+  screen:
+    - !<View> {name: raw, colorspace: raw}
+colorspaces:
+  - !<ColorSpace>
+    name: lin
+  - !<ColorSpace>
+    name: raw
+    isdata: true
+  - !<ColorSpace>
+    name: gain2
+    to_scene_reference: !<MatrixTransform> {matrix: [2, 0, 0, 0, 0, 2, 0, 0, 0, 0, 2, 0, 0, 0, 0, 1]}
+"""
+
+
+def test_ocio_environment_variable_selects_the_config(tmp_path):
+    (tmp_path / "config.ocio").write_text(OCIO_CONFIG)
+    src = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
+    c = constant(src, "c", [0.25, 0.125, 0.5, 1.0])
+    src.node("Write", "w", image=c.image, path="in.exr", datatype="float")
+    src.run(cache=str(tmp_path / "cache"))
+    (tmp_path / "g.yaml").write_text(
+        "frames: 1-1\nnodes:\n"
+        "  r: {type: Read, path: in.exr, colorspace: gain2}\n"
+        "  w: {type: Write, image: r.image, path: out.exr, datatype: float}\n"
+        "outputs: [w]\n")
+    r = run_cli("run", tmp_path / "g.yaml", "--quiet", env={"OCIO": str(tmp_path / "config.ocio")})
+    assert r.returncode == 0, r.stderr
+    back = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
+    back.node("Read", "r", path="out.exr")
+    np.testing.assert_allclose(back.value("r.image", 1).pixels[0, 0], [0.5, 0.25, 1.0, 1.0], rtol=1e-6)
+    # Without the config, gain2 is unknown: a clear error naming the parameter.
+    r = run_cli("run", tmp_path / "g.yaml", "--quiet", env={"OCIO": ""})
+    assert r.returncode != 0 and "unknown colour space 'gain2'" in r.stderr and "colorspace" in r.stderr
