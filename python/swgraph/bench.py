@@ -1,0 +1,133 @@
+"""Benchmarks: `python -m swgraph.bench engine` (medians of several runs, side by side
+with a plain OpenCV/numpy script doing the same work without the framework)."""
+import argparse
+import json
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from .graphfile import load
+
+ENGINE_GRAPH = """\
+frames: 0-{last}
+nodes:
+  background: {{type: CheckerBoard, width: {w}, height: {h}, size: 40, velocity: [-3, 0],
+               color0: [0.04, 0.05, 0.06, 1], color1: [0.30, 0.28, 0.25, 1]}}
+  figure:     {{type: CheckerBoard, width: {w}, height: {h}, size: 12, box: [300, 120, 420, 400],
+               velocity: [1.5, 0], color0: [0.6, 0.1, 0.08, 1], color1: [0.9, 0.7, 0.2, 1]}}
+  comp:       {{type: Over, A: figure.image, B: background.image}}
+  write_exr:  {{type: Write, image: comp.image, path: out/comp.####.exr}}
+  write_png:  {{type: Write, image: comp.image, path: out/comp.####.png}}
+outputs: [write_exr, write_png]
+"""
+
+
+def checker(w, h, size, c0, c1, dx, dy, box=None):
+    x0, y0, x1, y1 = (0, 0, w, h) if box is None else (int(np.floor(box[0] + dx)), int(np.floor(box[1] + dy)),
+                                                       int(np.floor(box[2] + dx)), int(np.floor(box[3] + dy)))
+    ys, xs = np.mgrid[y0:y1, x0:x1]
+    odd = ((np.floor((xs + 0.5 - dx) / size) + np.floor((ys + 0.5 - dy) / size)).astype(np.int64) & 1).astype(bool)
+    out = np.zeros((h, w, 4), np.float32)
+    out[y0:y1, x0:x1] = np.where(odd[..., None], np.float32(c1), np.float32(c0))
+    return out
+
+
+def baseline_opencv(directory, frames, w, h):
+    """The same images made by a plain script: numpy for pixels, OpenCV to write EXR (half) and PNG."""
+    os.environ["OPENCV_IO_ENABLE_OPENEXR"] = "1"  # pip's OpenCV reads and writes EXR only when asked
+    import cv2
+    os.makedirs(directory, exist_ok=True)
+    for t in range(frames):
+        bg = checker(w, h, 40, [0.04, 0.05, 0.06, 1], [0.30, 0.28, 0.25, 1], -3 * t, 0)
+        fg = checker(w, h, 12, [0.6, 0.1, 0.08, 1], [0.9, 0.7, 0.2, 1], 1.5 * t, 0, box=(300, 120, 420, 400))
+        comp = fg + bg * (1 - fg[..., 3:4])
+        rgb = np.clip(comp[..., :3] / np.maximum(comp[..., 3:4], 1e-12), 0, 1)
+        srgb = np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * np.power(rgb, 1 / 2.4) - 0.055)
+        rgba = np.concatenate([srgb, comp[..., 3:4]], axis=-1)
+        cv2.imwrite(os.path.join(directory, f"comp.{t:04d}.exr"), cv2.cvtColor(comp, cv2.COLOR_RGBA2BGRA),
+                    [cv2.IMWRITE_EXR_TYPE, cv2.IMWRITE_EXR_TYPE_HALF])
+        cv2.imwrite(os.path.join(directory, f"comp.{t:04d}.png"),
+                    cv2.cvtColor(np.round(rgba * 255).astype(np.uint8), cv2.COLOR_RGBA2BGRA))
+
+
+def bench_engine(args):
+    results = {"cold": [], "warm": [], "warm_cli": [], "edit": [], "baseline": []}
+    counts = {}
+    swgraph_cmd = os.path.join(os.path.dirname(sys.executable), "swgraph")
+    for rep in range(args.repeats):
+        root = tempfile.mkdtemp(prefix="swgraph-bench-")
+        try:
+            path = os.path.join(root, "g.yaml")
+            with open(path, "w") as f:
+                f.write(ENGINE_GRAPH.format(last=args.frames - 1, w=args.width, h=args.height))
+            graph = load(path)
+            cache = os.path.join(root, "cache")
+            t0 = time.perf_counter()
+            cold = graph.run(cache=cache, jobs=args.jobs)
+            results["cold"].append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            warm = graph.run(cache=cache, jobs=args.jobs)
+            results["warm"].append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            subprocess.run([swgraph_cmd, "run", path, "--quiet", "--cache", cache], check=True)
+            results["warm_cli"].append(time.perf_counter() - t0)
+            k = args.frames // 2
+            graph.nodes["comp"].set("mix", 0.5, frame=k)
+            t0 = time.perf_counter()
+            edit = graph.run(cache=cache, jobs=args.jobs)
+            results["edit"].append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            baseline_opencv(os.path.join(root, "baseline"), args.frames, args.width, args.height)
+            results["baseline"].append(time.perf_counter() - t0)
+            counts = {"cold_computed": sum(n["computed"] for n in cold["nodes"].values()),
+                      "warm_computed": sum(n["computed"] for n in warm["nodes"].values()),
+                      "edit_computed": {n: v["computed"] for n, v in edit["nodes"].items()},
+                      "edit_key_frame": k}
+        finally:
+            shutil.rmtree(root, ignore_errors=True)
+    med = {k: statistics.median(v) for k, v in results.items()}
+    report = {"machine": f"{platform.node()} {platform.machine()}, {os.cpu_count()} cores",
+              "frames": args.frames, "size": f"{args.width}x{args.height}", "repeats": args.repeats,
+              "median_seconds": med, "runs": results, "counts": counts}
+    n = args.frames
+    print(f"engine benchmark: {n} frames at {args.width}x{args.height}, CheckerBoard x2 -> Over -> Write EXR + PNG, "
+          f"median of {args.repeats} runs, {report['machine']}")
+    print(f"{'case':44s} {'seconds':>8s} {'frames/s':>9s} {'vs cold':>8s}")
+    rows = [("cold run (empty cache)", "cold"), ("warm re-run, same process", "warm"),
+            ("warm re-run, new `swgraph run` process", "warm_cli"),
+            (f"after one key at frame {n // 2} (comp.mix)", "edit"),
+            ("plain numpy + cv2.imwrite script, no cache", "baseline")]
+    for label, key in rows:
+        print(f"{label:44s} {med[key]:8.3f} {n / med[key]:9.1f} {100 * med[key] / med['cold']:7.1f}%")
+    print(f"computed (output, frame) pairs: cold {counts['cold_computed']}, warm {counts['warm_computed']}, "
+          f"after the key: {counts['edit_computed']}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(report, f, indent=2)
+    return 0
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m swgraph.bench")
+    sub = p.add_subparsers(dest="which", required=True)
+    e = sub.add_parser("engine", help="cold, warm and edited runs against a plain script")
+    e.add_argument("--frames", type=int, default=170)
+    e.add_argument("--width", type=int, default=854)
+    e.add_argument("--height", type=int, default=480)
+    e.add_argument("--repeats", type=int, default=3)
+    e.add_argument("--jobs", type=int, default=0)
+    e.add_argument("--json")
+    e.set_defaults(fn=bench_engine)
+    args = p.parse_args(argv)
+    return args.fn(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
