@@ -68,6 +68,7 @@ struct Task {
   int pending = 0;
   std::vector<Digest> digests;   // per unit output, once done
   bool done = false;
+  bool counted = false, counted_cached = false;  // for the run report
   std::mutex mutex;              // guards recomputation of damaged values
 };
 
@@ -453,8 +454,10 @@ class Run {
     if (ValuePtr v = cache.get_value(t->digests[output])) return v;
     std::lock_guard<std::mutex> lock(t->mutex);
     if (ValuePtr v = cache.get_value(t->digests[output])) return v;
+    // Kept in memory only (or lost, or damaged): compute it again, and count it.
     std::vector<ValuePtr> values = compute(t);
     store(t, values, key_of(ingredients(t)));
+    recount_as_computed(t);
     return values[output];
   }
 
@@ -586,13 +589,9 @@ class Run {
       std::vector<ValuePtr> values = compute(t);
       store(t, values, key);
     }
+    count(t, hit);
     {
       std::lock_guard<std::mutex> lock(report_mutex);
-      for (int n : u.members) {
-        const NodeInfo& info = I.nodes[n];
-        auto& s = report.nodes[info.inst->name];
-        (hit ? s.cached : s.computed) += int64_t(info.type->spec().outputs.size());
-      }
       if (!hit && opts.explain) explain(t, ing);
       if (!opts.history.empty()) history_now[u.label][t->frame] = ing;
     }
@@ -604,7 +603,7 @@ class Run {
     std::string head = u.label + " @" + std::to_string(t->frame) + ": ";
     auto unit_it = history_before.entries.find(u.label);
     if (unit_it == history_before.entries.end() || !unit_it->second.count(t->frame)) {
-      report.explanations.push_back(head + "not computed before");
+      explained.push_back({{t->unit, t->frame}, head + "not computed before"});
       return;
     }
     const auto& before = unit_it->second.at(t->frame);
@@ -623,8 +622,35 @@ class Run {
       line += "changed: ";
       for (size_t i = 0; i < why.size(); ++i) line += (i ? "; " : "") + why[i];
     }
-    report.explanations.push_back(line);
+    explained.push_back({{t->unit, t->frame}, line});
   }
+  std::vector<std::pair<std::pair<int, int>, std::string>> explained;
+
+  // A cached task whose value had to be made again after all (kept in memory
+  // only, or lost): it counts as computed, once.
+  void recount_as_computed(Task* t) {
+    std::lock_guard<std::mutex> lock(report_mutex);
+    for (int n : I.units[t->unit].members) {
+      const NodeInfo& info = I.nodes[n];
+      auto& s = report.nodes[info.inst->name];
+      int64_t k = int64_t(info.type->spec().outputs.size());
+      if (t->counted_cached) s.cached -= k;
+      if (t->counted_cached || !t->counted) s.computed += k;
+    }
+    t->counted = true;
+    t->counted_cached = false;
+  }
+
+  void count(Task* t, bool cached) {
+    std::lock_guard<std::mutex> lock(report_mutex);
+    for (int n : I.units[t->unit].members) {
+      const NodeInfo& info = I.nodes[n];
+      auto& s = report.nodes[info.inst->name];
+      (cached ? s.cached : s.computed) += int64_t(info.type->spec().outputs.size());
+    }
+    t->counted = true;
+    t->counted_cached = cached;
+  }  // (unit, frame) -> why
 
   void save_history() {
     if (opts.history.empty() || history_now.empty()) return;
@@ -742,6 +768,9 @@ RunReport Engine::run(const std::vector<std::string>& nodes, const std::vector<i
   Run r(*impl_, graph_, *cache_, opts);
   r.expand(roots_for(*impl_, graph_, nodes, frames));
   r.execute();
+  // Explanations in graph order, then frame order, whatever order the threads finished in.
+  std::sort(r.explained.begin(), r.explained.end());
+  for (auto& [where, line] : r.explained) r.report.explanations.push_back(std::move(line));
   r.report.seconds = seconds_since(t0);
   for (const auto& n : impl_->nodes) r.report.nodes[n.inst->name];  // every node listed, even if untouched
   return std::move(r.report);

@@ -42,13 +42,13 @@ def cmd_run(args):
     cache = args.cache or graph.default_cache_dir()
     progress = None if args.quiet else ProgressPrinter()
     report = graph.run(frames=args.frames, jobs=args.jobs, cache=cache, explain=args.explain, progress=progress)
-    if args.explain:
-        for line in report["explanations"]:
-            print(line)
     if args.stats:
         stats = {"seconds": report["seconds"], "nodes": report["nodes"]}
         with open(args.stats, "w") as f:
             json.dump(stats, f, indent=2)
+    if args.explain:
+        for line in report["explanations"]:
+            print(line)
     if not args.quiet:
         computed = sum(n["computed"] for n in report["nodes"].values())
         cached = sum(n["cached"] for n in report["nodes"].values())
