@@ -39,6 +39,7 @@ const Image& ComputeContext::image(const std::string& name) const {
   if (!v) throw GraphError("input is not connected or has no value", "", name, frame_);
   auto* im = std::get_if<Image>(v.get());
   if (!im) throw GraphError("input is not an image", "", name, frame_);
+  held_.push_back(std::move(v));  // the cache may drop its copy at any moment
   return *im;
 }
 

@@ -70,9 +70,11 @@ class ComputeContext {
   ValuePtr input(const std::string& name, int frame) const { return fetch_(name, frame); }
   // Sequential nodes: this node's own output at frame t-1 (null at the first frame).
   ValuePtr previous(const std::string& output) const { return previous_(output); }
-  const Image& image(const std::string& name) const;  // throws if absent or not an image
+  // Throws if absent or not an image. The reference stays valid for the whole compute.
+  const Image& image(const std::string& name) const;
 
  private:
+  mutable std::vector<ValuePtr> held_;  // keeps values image() handed out alive
   int frame_;
   const Params& params_;
   const std::string& base_dir_;

@@ -39,7 +39,7 @@ def cmd_run(args):
         if node not in graph.nodes:
             raise GraphError(f"--set names no node '{node}'", port="--set")
         graph.nodes[node].set(param, value, frame)
-    cache = args.cache or graph.default_cache_dir()
+    cache = open_cache(args.cache or graph.default_cache_dir(), _size(args.memory))
     progress = None if args.quiet else ProgressPrinter()
     report = graph.run(frames=args.frames, jobs=args.jobs, cache=cache, explain=args.explain, progress=progress)
     if args.stats:
@@ -59,6 +59,16 @@ def cmd_run(args):
         for p in report.get("previews", []):
             print(f"preview: {os.path.relpath(p)}", file=sys.stderr)
     return 0
+
+
+def _size(text):
+    """512M, 4G, 1.5G or a number of bytes."""
+    units = {"K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
+    t = str(text).strip().upper().rstrip("B")
+    try:
+        return int(float(t[:-1]) * units[t[-1]]) if t and t[-1] in units else int(t)
+    except ValueError:
+        raise GraphError(f"--memory '{text}' is not a size (write 512M or 4G)", port="--memory") from None
 
 
 def _written(graph):
@@ -151,6 +161,8 @@ def build_parser():
     r.add_argument("--set", action="append", metavar="NODE.PARAM[@FRAME]=VALUE",
                    help="override a parameter, or key it at one frame")
     r.add_argument("--cache", help=f"cache directory (default: {CACHE_DIR_NAME} beside the graph file)")
+    r.add_argument("--memory", default="2G",
+                   help="size of the in-memory value cache in front of the disk cache (default: 2G)")
     r.add_argument("--jobs", type=int, default=0, help="frames computed in parallel (default: all cores)")
     r.add_argument("--explain", action="store_true", help="say why each recomputed (node, frame) was recomputed")
     r.add_argument("--stats", metavar="FILE", help="write per-node computed/cached counts and seconds as JSON")

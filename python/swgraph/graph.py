@@ -323,8 +323,9 @@ _caches = {}
 
 
 def open_cache(directory, memory_limit=DEFAULT_MEMORY_LIMIT):
-    """One Cache per directory per process, so values stay in memory between runs."""
+    """One Cache per directory per process, so values stay in memory between runs.
+    memory_limit: bytes of values kept in memory (a new limit replaces the cache object)."""
     key = os.path.abspath(directory) if directory else ""
-    if key not in _caches:
-        _caches[key] = _core.Cache(key, int(memory_limit))
-    return _caches[key]
+    if key not in _caches or _caches[key][1] != int(memory_limit):
+        _caches[key] = (_core.Cache(key, int(memory_limit)), int(memory_limit))
+    return _caches[key][0]
