@@ -4,7 +4,6 @@
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
-#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -626,16 +625,16 @@ class Run {
   }
   std::vector<std::pair<std::pair<int, int>, std::string>> explained;
 
-  // A cached task whose value had to be made again after all (kept in memory
-  // only, or lost): it counts as computed, once.
+  // A value made again because the memory cache had dropped it (or it was
+  // kept in memory only, or was damaged): every compute counts.
   void recount_as_computed(Task* t) {
     std::lock_guard<std::mutex> lock(report_mutex);
     for (int n : I.units[t->unit].members) {
       const NodeInfo& info = I.nodes[n];
       auto& s = report.nodes[info.inst->name];
       int64_t k = int64_t(info.type->spec().outputs.size());
-      if (t->counted_cached) s.cached -= k;
-      if (t->counted_cached || !t->counted) s.computed += k;
+      if (t->counted_cached) s.cached -= k;  // it was a hit, but its value had to be made after all
+      s.computed += k;
     }
     t->counted = true;
     t->counted_cached = false;
@@ -690,11 +689,17 @@ class Run {
     int jobs = opts.jobs > 0 ? opts.jobs : int(std::max(1u, std::thread::hardware_concurrency()));
     std::mutex m;
     std::condition_variable cv;
-    // Depth first (a stack): a value is used soon after it is made, so the
-    // working set stays small and the memory cache keeps what is needed.
-    std::vector<Task*> ready;
-    for (auto it = order.rbegin(); it != order.rend(); ++it)
-      if ((*it)->pending == 0) ready.push_back(*it);
+    // Lowest frame first, then dependency order: a frame's values are used
+    // soon after they are made, so the working set stays a few frames deep and
+    // the memory cache keeps what is needed.
+    std::map<Task*, size_t> rank;
+    for (size_t i = 0; i < order.size(); ++i) rank[order[i]] = i;
+    auto before = [&](Task* a, Task* b) {
+      return a->frame != b->frame ? a->frame < b->frame : rank[a] < rank[b];
+    };
+    std::set<Task*, decltype(before)> ready(before);
+    for (Task* t : order)
+      if (t->pending == 0) ready.insert(t);
     int64_t done = 0, total = int64_t(order.size());
     int running = 0;
     std::exception_ptr error;
@@ -704,8 +709,8 @@ class Run {
         cv.wait(lock, [&] { return !ready.empty() || error || done == total || running == 0; });
         if (error || done == total) return;
         if (ready.empty()) return;  // nothing running and nothing ready: cannot happen in a DAG
-        Task* t = ready.back();
-        ready.pop_back();
+        Task* t = *ready.begin();
+        ready.erase(ready.begin());
         ++running;
         lock.unlock();
         bool cached = false;
@@ -724,8 +729,8 @@ class Run {
         }
         t->done = true;
         ++done;
-        for (auto d = t->dependents.rbegin(); d != t->dependents.rend(); ++d)
-          if (--(*d)->pending == 0) ready.push_back(*d);
+        for (Task* d : t->dependents)
+          if (--d->pending == 0) ready.insert(d);
         if (opts.progress) {
           Progress p{I.units[t->unit].label, t->frame, done, total, cached};
           lock.unlock();

@@ -1,33 +1,38 @@
-# The paper's experiment, growing node by node. For now: a moving checker
-# "figure" composited over a panning checker background and written out.
-# (The synthetic dancer clip, segmentation and 3-D compositing replace these
-# sources as they land.)
+# The paper's experiment on the synthetic dancer clip, growing as nodes land.
+# Now: the generated `astaire` clip (170 frames, 854x480, a 19-DOF dancer, a
+# panning camera), spliced onto a new stage with its ground-truth matte. The
+# segmentation nodes (Track, RegisterBG, MattePrior, SplineRefine) will replace
+# that matte, and the 3-D compositing nodes the flat stage.
 frames: 0-169
 nodes:
-  background:
+  plate:
+    type: Synth
+    preset: astaire
+  figure:                      # ground-truth matte for now
+    type: Premult
+    image: plate.image
+    matte: plate.alpha
+  stage:
     type: CheckerBoard
-    size: 40
-    color0: [0.04, 0.05, 0.06, 1]
-    color1: [0.30, 0.28, 0.25, 1]
-    velocity: [-3, 0]            # the camera pans
-  figure:
-    type: CheckerBoard
-    size: 12
-    color0: [0.6, 0.1, 0.08, 1]
-    color1: [0.9, 0.7, 0.2, 1]
-    box: [300, 120, 420, 400]
-    velocity: [1.5, 0]
+    size: 60
+    color0: [0.05, 0.06, 0.09, 1]
+    color1: [0.16, 0.14, 0.12, 1]
+    velocity: [-1.6, 0]        # moves with the plate's camera pan
   comp:
     type: Over
     A: figure.image
-    B: background.image
-  write_exr:
+    B: stage.image
+  write_plate:
+    type: Write
+    image: plate.image
+    path: out/astaire/plate.####.png
+  write_comp:
     type: Write
     image: comp.image
     path: out/astaire/comp.####.exr
-  write_png:
+  write_preview:
     type: Write
     image: comp.image
-    path: out/astaire/comp.####.png
+    path: out/astaire/comp.####.jpg
     preview: out/astaire/comp.mp4
-outputs: [write_exr, write_png]
+outputs: [write_plate, write_comp, write_preview]

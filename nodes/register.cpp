@@ -2,6 +2,7 @@
 
 #include "nodes/checkerboard.h"
 #include "nodes/over.h"
+#include "nodes/premult.h"
 #include "nodes/read.h"
 #include "nodes/write.h"
 
@@ -12,6 +13,7 @@ void register_builtin() {
     register_read();
     register_write();
     register_over();
+    register_premult();
     register_checkerboard();
     return true;
   }();

@@ -14,6 +14,7 @@ from .frames import parse_frames
 from .graph import Graph, Keyed, node_types, open_cache
 from .graphfile import load
 from .pynode import register_node
+from . import synthnode  # registers the Synth source node
 
 __all__ = ["Graph", "GraphError", "Image", "Keyed", "load", "node_types", "open_cache", "parse_frames",
            "register_node"]

@@ -152,6 +152,16 @@ def cmd_cache(args):
     return 0
 
 
+def cmd_synth(args):
+    from .synthnode import write_clip
+    progress = None if args.quiet else ProgressPrinter()
+    report = write_clip(args.preset, args.out, seed=args.seed, frames=args.frames, jobs=args.jobs, progress=progress)
+    if not args.quiet:
+        print(f"swgraph: wrote {args.preset} to {args.out} (image, alpha, background, depth sequences and "
+              f"groundtruth.json) in {report['seconds']:.1f} s", file=sys.stderr)
+    return 0
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="swgraph", description="Layered video editing as a node graph.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -174,6 +184,15 @@ def build_parser():
     d = sub.add_parser("dot", help="print a graph in Graphviz dot")
     d.add_argument("graph")
     d.set_defaults(fn=cmd_dot)
+    sy = sub.add_parser("synth", help="write a synthetic dancer clip with its ground truth")
+    from .synth import PRESETS
+    sy.add_argument("preset", choices=list(PRESETS))
+    sy.add_argument("--out", required=True, help="folder for the sequences and groundtruth.json")
+    sy.add_argument("--seed", type=int, default=0)
+    sy.add_argument("--frames", type=int, help="number of frames (default: the preset's)")
+    sy.add_argument("--jobs", type=int, default=0)
+    sy.add_argument("--quiet", action="store_true")
+    sy.set_defaults(fn=cmd_synth)
     c = sub.add_parser("cache", help="inspect, verify or empty a cache")
     c.add_argument("action", choices=["stats", "verify", "clean"])
     c.add_argument("graph", nargs="?", help="the graph whose default cache to use")

@@ -39,6 +39,7 @@ def register_node(cls):
         "version": getattr(cls, "version", 1),
         "sequential": getattr(cls, "sequential", False),
         "sink": getattr(cls, "sink", False),
+        "disk_cache": getattr(cls, "disk_cache", True),
         "inputs": [_port(p) for p in getattr(cls, "inputs", [])],
         "outputs": [_port(p) for p in getattr(cls, "outputs", [])],
         "params": [_param(p) for p in getattr(cls, "params", [])],

@@ -1,0 +1,91 @@
+"""Synth: the synthetic dancer scenes (synth.py) as a source node, and
+`swgraph synth`, which writes a clip with its ground truth."""
+import functools
+import json
+import os
+
+import numpy as np
+
+from . import synth
+from .pynode import register_node
+
+DEPTH_CHANNELS = ["background.Z", "figure.Z", "occluder.Z"]  # 0 where a layer has no surface
+
+
+@functools.lru_cache(maxsize=4)
+def scene(preset, seed):
+    return synth.Scene(preset, seed)
+
+
+@register_node
+class Synth:
+    doc = "A synthetic dancer scene with exact ground truth (presets: " + ", ".join(synth.PRESETS) + ")"
+    version = 1
+    disk_cache = False  # re-rendering a frame (~50 ms) is cheaper than loading its five layers
+    outputs = [("image", "Image", "the frame: linear RGB with sensor noise"),
+               ("alpha", "Image", "ground-truth soft matte of the visible figure (A)"),
+               ("background", "Image", "ground-truth clean background plate in this frame (RGB)"),
+               ("depth", "Image", "per-layer depth: " + ", ".join(DEPTH_CHANNELS)),
+               ("camera", "Transform", "ground-truth background motion: this frame's pixels -> frame 0's")]
+    params = [("preset", "choice", "astaire", "scene preset", list(synth.PRESETS)),
+              ("seed", "int", 0, "random seed of textures and motion")]
+
+    def compute(self, ctx):
+        s = scene(ctx.param("preset"), ctx.param("seed"))
+        r = s.render(ctx.frame)
+        depth = np.nan_to_num(r["depth"], posinf=0.0)
+        return {"image": swimage(r["image"], ["R", "G", "B"]),
+                "alpha": swimage(r["alpha"][..., None], ["A"]),
+                "background": swimage(r["background"], ["R", "G", "B"]),
+                "depth": swimage(depth, DEPTH_CHANNELS),
+                "camera": {"matrix": r["truth"].to_frame0, "model": s.p.camera}}
+
+
+def swimage(array, channels):
+    from ._core import Image
+    return Image(np.ascontiguousarray(array, dtype=np.float32), channels)
+
+
+def ground_truth(s, frames):
+    """Everything the renderer knew, per frame, as plain data."""
+    sk = s.skeleton
+    return {
+        "preset": s.name, "seed": s.seed, "width": s.p.width, "height": s.p.height,
+        "camera_model": s.p.camera, "depths": dict(zip(["background", "figure", "occluder"], s.p.depths)),
+        "focal": s.p.focal,
+        "skeleton": {"name": sk.name, "links": [
+            {"name": l.name, "parent": (sk.links[l.parent].name if l.parent >= 0 else None),
+             "length": l.length, "width": l.width, "scalable": l.scalable} for l in sk.links],
+            "state": ["root_x", "root_y"] + [f"{l.name}.angle" for l in sk.links] +
+                     [f"{sk.links[i].name}.scale" for i in sk.scalable]},
+        "frames": {str(t): _frame_truth(s.truth(t)) for t in frames},
+    }
+
+
+def _frame_truth(tr):
+    return {"state": tr.state.tolist(), "joints": tr.joints.tolist(), "draw_order": tr.order,
+            "to_plate": tr.to_plate.tolist(), "to_frame0": tr.to_frame0.tolist(),
+            "skirt": tr.skirt.tolist(), "torso_still": bool(tr.still)}
+
+
+def write_clip(preset, out_dir, seed=0, frames=None, jobs=0, progress=None):
+    """Render a preset to image sequences and groundtruth.json in out_dir (through the engine)."""
+    from .graph import Graph
+    s = scene(preset, seed)
+    last = s.frames - 1 if frames is None else frames - 1
+    out_dir = os.path.abspath(out_dir)
+    os.makedirs(out_dir, exist_ok=True)
+    g = Graph(frames=f"0-{last}", base_dir=out_dir)
+    src = g.node("Synth", "synth", preset=preset, seed=seed)
+    g.node("Write", "image", image=src.image, path="image.####.png")
+    g.node("Write", "alpha", image=src.alpha, path="alpha.####.png", colorspace="raw", datatype="uint16")
+    g.node("Write", "background", image=src.background, path="background.####.exr")
+    g.node("Write", "depth", image=src.depth, path="depth.####.exr", datatype="float")
+    g.outputs = {n: n for n in ("image", "alpha", "background", "depth")}
+    report = g.run(jobs=jobs, progress=progress)
+    truth = ground_truth(s, range(0, last + 1))
+    tmp = os.path.join(out_dir, "groundtruth.json.tmp")
+    with open(tmp, "w") as f:
+        json.dump(truth, f)
+    os.replace(tmp, os.path.join(out_dir, "groundtruth.json"))
+    return report
