@@ -162,6 +162,19 @@ def cmd_synth(args):
     return 0
 
 
+def cmd_eval(args):
+    from .evaluate import evaluate, format_table
+    results = evaluate(args.run, args.truth)
+    if not results:
+        raise GraphError(f"nothing in {args.run} could be scored against {args.truth} "
+                         "(name outputs *matte*, *background*, camera*.json or pose*.json)")
+    print(format_table(results))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2)
+    return 0
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="swgraph", description="Layered video editing as a node graph.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -193,6 +206,11 @@ def build_parser():
     sy.add_argument("--jobs", type=int, default=0)
     sy.add_argument("--quiet", action="store_true")
     sy.set_defaults(fn=cmd_synth)
+    ev = sub.add_parser("eval", help="score a run's outputs against ground truth")
+    ev.add_argument("run", help="folder of a run's written outputs")
+    ev.add_argument("truth", help="a `swgraph synth` clip folder, or a DAVIS annotation folder")
+    ev.add_argument("--json", metavar="FILE", help="also write the scores, per frame, as JSON")
+    ev.set_defaults(fn=cmd_eval)
     c = sub.add_parser("cache", help="inspect, verify or empty a cache")
     c.add_argument("action", choices=["stats", "verify", "clean"])
     c.add_argument("graph", nargs="?", help="the graph whose default cache to use")
