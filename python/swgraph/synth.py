@@ -53,6 +53,18 @@ PRESETS = {
 }
 
 
+@dataclass(frozen=True)
+class VirtualCamera:
+    """A pinhole camera with the real camera's intrinsics and orientation, its centre moved by
+    `translation` (x right, y down, z forward; camera units) from the real camera at the same frame."""
+    name: str
+    translation: tuple
+
+
+VIEWS = {v.name: v for v in (VirtualCamera("left", (-0.8, 0.0, 0.0)), VirtualCamera("up", (0.0, -0.5, 0.0)),
+                             VirtualCamera("dolly", (0.2, 0.0, 1.8)))}
+
+
 def preset(name):
     if name not in PRESETS:
         raise KeyError(f"unknown synthetic preset '{name}' (presets: {', '.join(PRESETS)})")
@@ -262,7 +274,52 @@ class Scene:
                           np.where(layers["occluder_alpha"] > 0, z_occ, np.inf).astype(np.float32)], axis=-1)
         return {"image": image.astype(np.float32), "alpha": alpha, "background": bg.astype(np.float32),
                 "figure_alpha": layers["figure_alpha"], "occluder_alpha": layers["occluder_alpha"],
-                "depth": depth, "truth": layers["truth"]}
+                "figure_rgb": (layers["figure_rgb"] * light).astype(np.float32),
+                "occluder_rgb": (layers["occluder_rgb"] * light).astype(np.float32),
+                "light": light, "depth": depth, "truth": layers["truth"]}
+
+    # -- virtual cameras ----------------------------------------------------------
+    def intrinsics(self):
+        p = self.p
+        return np.array([[p.focal, 0, p.width / 2], [0, p.focal, p.height / 2], [0, 0, 1]], np.float64)
+
+    def layer_transfer(self, depth, view):
+        """3x3: a pixel of the real camera on the fronto-parallel layer at `depth` -> the virtual view."""
+        tx, ty, tz = view.translation
+        f, cx, cy = self.p.focal, self.p.width / 2, self.p.height / 2
+        s = depth / (depth - tz)
+        return np.array([[s, 0, cx - s * cx - f * tx / (depth - tz)],
+                         [0, s, cy - s * cy - f * ty / (depth - tz)], [0, 0, 1]], np.float64)
+
+    def render_view(self, t, view, rendered=None):
+        """The scene at frame t seen from a virtual camera, exactly: every layer is a plane at its
+        depth, the background comes from the whole plate (so nothing is missing), no sensor noise.
+        Returns RGB, the figure's visible alpha, and per-layer depth, like render()."""
+        if isinstance(view, str):
+            view = VIEWS[view]
+        p = self.p
+        r = rendered or self.render(t)
+        size = (p.width, p.height)
+        z_bg, z_fig, z_occ = p.depths
+        a_bg = self.layer_transfer(z_bg, view)
+        warp = dict(flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+        # Virtual pixel -> real pixel -> plate.
+        bg = cv2.warpPerspective(self.plate, r["truth"].to_plate @ np.linalg.inv(a_bg), size,
+                                 borderMode=cv2.BORDER_REFLECT, **warp)
+        bg *= cv2.warpPerspective(r["light"], np.linalg.inv(a_bg), size, borderMode=cv2.BORDER_REPLICATE, **warp)
+
+        def layer(rgb, alpha, depth):
+            inv = np.linalg.inv(self.layer_transfer(depth, view))
+            return (cv2.warpPerspective(rgb, inv, size, borderMode=cv2.BORDER_CONSTANT, **warp),
+                    cv2.warpPerspective(alpha, inv, size, borderMode=cv2.BORDER_CONSTANT, **warp))
+        fig_rgb, fig_a = layer(r["figure_rgb"], r["figure_alpha"], z_fig)
+        occ_rgb, occ_a = layer(r["occluder_rgb"], r["occluder_alpha"], z_occ)
+        comp = fig_rgb + bg * (1 - fig_a[..., None])
+        comp = occ_rgb + comp * (1 - occ_a[..., None])
+        depth = np.stack([np.full(fig_a.shape, z_bg, np.float32), np.where(fig_a > 0, z_fig, 0).astype(np.float32),
+                          np.where(occ_a > 0, z_occ, 0).astype(np.float32)], axis=-1)
+        return {"image": comp.astype(np.float32), "alpha": (fig_a * (1 - occ_a)).astype(np.float32),
+                "depth": depth}
 
     def _light(self, t):
         """Slow illumination change: the light dims and warms over the clip, brighter on the left."""

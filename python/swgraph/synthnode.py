@@ -28,11 +28,17 @@ class Synth:
                ("depth", "Image", "per-layer depth: " + ", ".join(DEPTH_CHANNELS)),
                ("camera", "Transform", "ground-truth background motion: this frame's pixels -> frame 0's")]
     params = [("preset", "choice", "astaire", "scene preset", list(synth.PRESETS)),
-              ("seed", "int", 0, "random seed of textures and motion")]
+              ("seed", "int", 0, "random seed of textures and motion"),
+              ("view", "choice", "camera", "the real camera, or a virtual one (exact, noise-free renders for "
+               "judging novel views): " + ", ".join(f"{v.name} {v.translation}" for v in synth.VIEWS.values()),
+               ["camera"] + list(synth.VIEWS))]
 
     def compute(self, ctx):
         s = scene(ctx.param("preset"), ctx.param("seed"))
         r = s.render(ctx.frame)
+        if ctx.param("view") != "camera":
+            v = s.render_view(ctx.frame, ctx.param("view"), rendered=r)
+            r = dict(r, image=v["image"], alpha=v["alpha"], depth=v["depth"])
         depth = np.nan_to_num(r["depth"], posinf=0.0)
         return {"image": swimage(r["image"], ["R", "G", "B"]),
                 "alpha": swimage(r["alpha"][..., None], ["A"]),
@@ -52,7 +58,12 @@ def ground_truth(s, frames):
     return {
         "preset": s.name, "seed": s.seed, "width": s.p.width, "height": s.p.height,
         "camera_model": s.p.camera, "depths": dict(zip(["background", "figure", "occluder"], s.p.depths)),
-        "focal": s.p.focal,
+        "focal": s.p.focal, "intrinsics": s.intrinsics().tolist(),
+        "views": {v.name: {"translation": list(v.translation), "rotation": np.eye(3).tolist(),
+                           "intrinsics": s.intrinsics().tolist(), "files": f"view_{v.name}.####.png",
+                           "layer_transfer": {layer: s.layer_transfer(z, v).tolist() for layer, z in
+                                              zip(("background", "figure", "occluder"), s.p.depths)}}
+                  for v in synth.VIEWS.values()},
         "skeleton": {"name": sk.name, "links": [
             {"name": l.name, "parent": (sk.links[l.parent].name if l.parent >= 0 else None),
              "length": l.length, "width": l.width, "scalable": l.scalable} for l in sk.links],
@@ -81,7 +92,12 @@ def write_clip(preset, out_dir, seed=0, frames=None, jobs=0, progress=None):
     g.node("Write", "alpha", image=src.alpha, path="alpha.####.png", colorspace="raw", datatype="uint16")
     g.node("Write", "background", image=src.background, path="background.####.exr")
     g.node("Write", "depth", image=src.depth, path="depth.####.exr", datatype="float")
-    g.outputs = {n: n for n in ("image", "alpha", "background", "depth")}
+    names = ["image", "alpha", "background", "depth"]
+    for v in synth.VIEWS:
+        view = g.node("Synth", f"synth_{v}", preset=preset, seed=seed, view=v)
+        g.node("Write", f"view_{v}", image=view.image, path=f"view_{v}.####.png")
+        names.append(f"view_{v}")
+    g.outputs = {n: n for n in names}
     report = g.run(jobs=jobs, progress=progress)
     truth = ground_truth(s, range(0, last + 1))
     tmp = os.path.join(out_dir, "groundtruth.json.tmp")

@@ -9,7 +9,7 @@ import pytest
 import swgraph
 from conftest import run_cli
 from swgraph.skeleton import Skeleton
-from swgraph.synth import PRESETS, Scene
+from swgraph.synth import PRESETS, VIEWS, Scene, VirtualCamera
 
 
 @pytest.fixture(scope="module")
@@ -157,9 +157,39 @@ def test_synth_node_and_command(tmp_path):
     r = run_cli("synth", "astaire", "--out", tmp_path / "clip", "--frames", "3", "--quiet")
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in (tmp_path / "clip").iterdir() if not p.name.startswith("."))
-    assert names == sorted([f"{k}.000{i}.{ext}" for k, ext in
-                            (("image", "png"), ("alpha", "png"), ("background", "exr"), ("depth", "exr"))
-                            for i in range(3)] + ["groundtruth.json"])
+    kinds = [("image", "png"), ("alpha", "png"), ("background", "exr"), ("depth", "exr")] + \
+        [(f"view_{v}", "png") for v in VIEWS]
+    assert names == sorted([f"{k}.000{i}.{ext}" for k, ext in kinds for i in range(3)] + ["groundtruth.json"])
     truth = json.loads((tmp_path / "clip" / "groundtruth.json").read_text())
     assert sorted(truth["frames"]) == ["0", "1", "2"] and len(truth["frames"]["1"]["state"]) == 19
     assert len(truth["skeleton"]["state"]) == 19
+    assert set(truth["views"]) == set(VIEWS) and len(truth["views"]["left"]["intrinsics"]) == 3
+
+
+def test_a_virtual_camera_at_the_real_one_sees_the_noise_free_frame(astaire):
+    r = astaire.render(33)
+    v = astaire.render_view(33, VirtualCamera("same", (0.0, 0.0, 0.0)), r)
+    clean = r["figure_rgb"] + r["background"] * (1 - r["figure_alpha"][..., None])
+    clean = r["occluder_rgb"] + clean * (1 - r["occluder_alpha"][..., None])
+    np.testing.assert_allclose(v["image"], clean, atol=2e-5)
+    np.testing.assert_allclose(v["alpha"], r["alpha"], atol=1e-6)
+
+
+def test_virtual_views_move_each_layer_by_its_parallax(astaire):
+    f = astaire.p.focal
+    z_bg, z_fig, z_occ = astaire.p.depths
+    left = VIEWS["left"]
+    tx = left.translation[0]
+    for z in (z_bg, z_fig, z_occ):
+        a = astaire.layer_transfer(z, left)
+        np.testing.assert_allclose(a[:2, :2], np.eye(2))
+        assert a[0, 2] == pytest.approx(-f * tx / z)  # nearer layers move more
+    r = astaire.render(33)
+    v = astaire.render_view(33, left, r)
+    fig_ref = r["figure_alpha"] * (1 - r["occluder_alpha"])
+    ys, xs = np.nonzero(v["alpha"] > 0.5)
+    ys0, xs0 = np.nonzero(fig_ref > 0.5)
+    # Where the occluder does not cover it, the figure's pixels sit f * tx / Z to the side.
+    assert xs.mean() - xs0.mean() == pytest.approx(-f * tx / z_fig, abs=3.0)
+    dolly = astaire.layer_transfer(z_fig, VIEWS["dolly"])
+    assert dolly[0, 0] == pytest.approx(z_fig / (z_fig - VIEWS["dolly"].translation[2]))  # moving in magnifies
