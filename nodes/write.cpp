@@ -75,6 +75,9 @@ class Write final : public NodeType {
          "OCIO colour space to write; auto: linear for EXR, sRGB otherwise"},
         {"datatype", ParamType::Choice, std::string("auto"), "pixel type; auto: half for EXR, uint8 otherwise",
          {"auto", "uint8", "uint16", "half", "float"}},
+        {"compression", ParamType::String, std::string("auto"),
+         "EXR: a codec (none, rle, zips, zip, piz, pxr24, b44, dwaa, ...; auto: zip); "
+         "PNG: a zlib level 0-9 (auto: 1, fastest, as OpenCV writes them)"},
         {"preview", ParamType::Path, std::string(),
          "optional mp4 made from the written frames after a run (needs ffmpeg)"},
     };
@@ -142,8 +145,22 @@ class Write final : public NodeType {
     spec.channelnames = out.channels;
     spec.alpha_channel = out.channel("A");
     spec.z_channel = out.channel("Z");
-    if (exr) spec.attribute("compression", "zip");
-    else spec.attribute("oiio:UnassociatedAlpha", 1);
+    const std::string& compression = p.string("compression");
+    if (exr) {
+      spec.attribute("compression", compression == "auto" ? std::string("zip") : compression);
+    } else {
+      spec.attribute("oiio:UnassociatedAlpha", 1);
+      if (ext == ".png") {
+        int level = 1;
+        if (compression != "auto") {
+          if (compression.size() != 1 || compression[0] < '0' || compression[0] > '9')
+            throw GraphError("PNG compression is a zlib level 0-9, not '" + compression + "'", "", "compression",
+                             ctx.frame());
+          level = compression[0] - '0';
+        }
+        spec.attribute("png:compressionLevel", level);
+      }
+    }
     spec.attribute("oiio:ColorSpace", cs);
     spec.attribute("DateTime", "");  // OpenEXR would stamp the time: same graph, same bytes
     bool ok = output->open(tmp, spec) && output->write_image(OIIO::TypeDesc::FLOAT, out.pixels.data()) &&

@@ -155,7 +155,13 @@ def cmd_cache(args):
 def cmd_synth(args):
     from .synthnode import write_clip
     progress = None if args.quiet else ProgressPrinter()
-    report = write_clip(args.preset, args.out, seed=args.seed, frames=args.frames, jobs=args.jobs, progress=progress)
+    from .synth import VIEWS
+    views = list(VIEWS) if args.views == "all" else [] if args.views == "none" else args.views.split(",")
+    unknown = [v for v in views if v not in VIEWS]
+    if unknown:
+        raise GraphError(f"--views: unknown view '{unknown[0]}' (views: {', '.join(VIEWS)}, all, none)")
+    report = write_clip(args.preset, args.out, seed=args.seed, frames=args.frames, jobs=args.jobs, progress=progress,
+                        views=views)
     if not args.quiet:
         print(f"swgraph: wrote {args.preset} to {args.out} (image, alpha, background, depth sequences and "
               f"groundtruth.json) in {report['seconds']:.1f} s", file=sys.stderr)
@@ -203,6 +209,8 @@ def build_parser():
     sy.add_argument("--out", required=True, help="folder for the sequences and groundtruth.json")
     sy.add_argument("--seed", type=int, default=0)
     sy.add_argument("--frames", type=int, help="number of frames (default: the preset's)")
+    sy.add_argument("--views", default="all",
+                    help="virtual views to render as well: all (default), none, or names: left,up,dolly")
     sy.add_argument("--jobs", type=int, default=0)
     sy.add_argument("--quiet", action="store_true")
     sy.set_defaults(fn=cmd_synth)

@@ -9,6 +9,7 @@ gives the same pixels.
 """
 import functools
 import math
+import threading
 from dataclasses import dataclass, field, replace
 
 import cv2
@@ -162,6 +163,7 @@ class Scene:
         self.phases = rng.random((n, 3)) * 2 * math.pi
         self.amps = np.array([0.10, 0.25, 0.9, 0.8, 0.9, 0.8, 0.45, 0.55, 0.45, 0.55]) * self.p.swing
         # Base positions at frame 0, mostly right of the frame: with parallax they sweep across it.
+        self._recent, self._recent_lock = {}, threading.Lock()
         self.occluders = [(rng.uniform(0.6, 1.5), rng.uniform(0.0, 1.0)) for _ in range(self.p.occluders)]
 
     # -- time ---------------------------------------------------------------
@@ -249,7 +251,19 @@ class Scene:
 
     # -- rendering ------------------------------------------------------------
     def render(self, t):
-        """Layers and composite of frame t (blurred over sub-frames if the preset says so)."""
+        """Layers and composite of frame t (blurred over sub-frames if the preset says so).
+        The last few frames are remembered: the real and virtual cameras of a frame share one render."""
+        with self._recent_lock:
+            if t in self._recent:
+                return self._recent[t]
+        out = self._render(t)
+        with self._recent_lock:
+            self._recent[t] = out
+            while len(self._recent) > 4:
+                self._recent.pop(next(iter(self._recent)))
+        return out
+
+    def _render(self, t):
         if self.p.blur > 1:
             subs = [self._render_instant(t + (k + 0.5) / self.p.blur - 0.5) for k in range(self.p.blur)]
             out = {k: np.mean([s[k] for s in subs], axis=0).astype(np.float32) for k in subs[0] if k != "truth"}

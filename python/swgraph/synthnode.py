@@ -79,8 +79,13 @@ def _frame_truth(tr):
             "skirt": tr.skirt.tolist(), "torso_still": bool(tr.still)}
 
 
-def write_clip(preset, out_dir, seed=0, frames=None, jobs=0, progress=None):
-    """Render a preset to image sequences and groundtruth.json in out_dir (through the engine)."""
+def write_clip(preset, out_dir, seed=0, frames=None, jobs=0, progress=None, views=None):
+    """Render a preset to image sequences and groundtruth.json in out_dir (through the engine).
+    views: names of virtual cameras to render too (default: all of synth.VIEWS)."""
+    views = list(synth.VIEWS) if views is None else list(views)
+    for v in views:
+        if v not in synth.VIEWS:
+            raise KeyError(f"unknown virtual view '{v}' (views: {', '.join(synth.VIEWS)})")
     from .graph import Graph
     s = scene(preset, seed)
     last = s.frames - 1 if frames is None else frames - 1
@@ -93,7 +98,7 @@ def write_clip(preset, out_dir, seed=0, frames=None, jobs=0, progress=None):
     g.node("Write", "background", image=src.background, path="background.####.exr")
     g.node("Write", "depth", image=src.depth, path="depth.####.exr", datatype="float")
     names = ["image", "alpha", "background", "depth"]
-    for v in synth.VIEWS:
+    for v in views:
         view = g.node("Synth", f"synth_{v}", preset=preset, seed=seed, view=v)
         g.node("Write", f"view_{v}", image=view.image, path=f"view_{v}.####.png")
         names.append(f"view_{v}")

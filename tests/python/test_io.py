@@ -166,3 +166,26 @@ def test_ocio_environment_variable_selects_the_config(tmp_path):
     # Without the config, gain2 is unknown: a clear error naming the parameter.
     r = run_cli("run", tmp_path / "g.yaml", "--quiet", env={"OCIO": ""})
     assert r.returncode != 0 and "unknown colour space 'gain2'" in r.stderr and "colorspace" in r.stderr
+
+
+def test_premult_takes_alpha_from_a_matte(tmp_path):
+    g = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
+    c = g.node("TestRamp", "ramp", value=g.node("TestNumber", "n", scale=0.0, bias=0.5).value, width=8, height=4)
+    half = np.full((4, 8, 1), 0.25, np.float32)
+
+    # A matte image with one channel: a Python source node built for this test.
+    @swgraph.register_node
+    class TestQuarterMatte:
+        outputs = [("matte", "Image", "0.25 everywhere")]
+
+        def compute(self, ctx):
+            return {"matte": swgraph.Image(half, ["A"])}
+
+    m = g.node("TestQuarterMatte", "m")
+    g.node("Premult", "p", image=c.image, matte=m.matte)
+    g.node("Premult", "self", image=c.image)
+    src = g.value("ramp.image", 1).pixels
+    out = g.value("p.image", 1).pixels
+    np.testing.assert_allclose(out[..., 3], 0.25)
+    np.testing.assert_allclose(out[..., :3], src[..., :3] * 0.25, rtol=1e-6)
+    np.testing.assert_allclose(g.value("self.image", 1).pixels, src, rtol=1e-6)  # alpha 1: unchanged
