@@ -21,7 +21,7 @@ find_package(Threads REQUIRED)
 
 # The engine and the nodes: one static library the module and the tests link.
 add_library(swgraph_core STATIC
-  graph/hash.cpp graph/value.cpp graph/param.cpp graph/node.cpp graph/cache.cpp graph/engine.cpp
+  graph/hash.cpp graph/value.cpp graph/param.cpp graph/node.cpp graph/cache.cpp graph/fileio.cpp graph/engine.cpp
   nodes/common/color.cpp nodes/common/pixels.cpp nodes/common/filepattern.cpp
   nodes/read.cpp nodes/write.cpp nodes/over.cpp nodes/premult.cpp nodes/checkerboard.cpp nodes/register.cpp)
 target_include_directories(swgraph_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${OpenCV_INCLUDE_DIRS})

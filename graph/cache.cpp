@@ -1,15 +1,14 @@
 #include "cache.h"
 
-#include <atomic>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
-#include <unistd.h>
 
 #include <OpenImageIO/imageio.h>
 
 #include "error.h"
+#include "fileio.h"
 
 namespace fs = std::filesystem;
 
@@ -17,36 +16,14 @@ namespace swg {
 
 namespace {
 
-std::atomic<uint64_t> temp_counter{0};
-
-std::string temp_name(const std::string& path) {
-  fs::path p(path);
-  // Keep the extension: OpenImageIO picks the writer from it.
-  return (p.parent_path() / ("." + p.stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
-                             std::to_string(temp_counter++) + p.extension().string()))
-      .string();
-}
-
-bool is_temporary(const fs::path& p) { return p.filename().string().find(".tmp-") != std::string::npos; }
-
 constexpr const char* kActionMagic = "swgraph-action 1";
 
 bool write_exr(const std::string& path, const Image& im) {
-  std::string tmp = temp_name(path);
+  std::string tmp = temporary_name(path);
   auto out = OIIO::ImageOutput::create(tmp);
   if (!out) return false;
-  OIIO::ImageSpec spec(im.data.width(), im.data.height(), im.nchannels(), OIIO::TypeDesc::FLOAT);
-  spec.x = im.data.x0;
-  spec.y = im.data.y0;
-  spec.full_x = 0;
-  spec.full_y = 0;
-  spec.full_width = im.width;
-  spec.full_height = im.height;
-  spec.channelnames = im.channels;
-  spec.alpha_channel = im.channel("A");
-  spec.z_channel = im.channel("Z");
+  OIIO::ImageSpec spec = image_spec(im, OIIO::TypeDesc::FLOAT);
   spec.attribute("compression", "zip");
-  spec.attribute("DateTime", "");  // OpenEXR would stamp the time: same graph, same bytes
   bool ok = out->open(tmp, spec) && out->write_image(OIIO::TypeDesc::FLOAT, im.pixels.data()) && out->close();
   if (!ok) {
     std::error_code ec;
@@ -80,7 +57,7 @@ bool use_exr(const Value& v) {
 }  // namespace
 
 void write_file_atomic(const std::string& path, const std::string& bytes) {
-  std::string tmp = temp_name(path);
+  std::string tmp = temporary_name(path);
   {
     std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
     f.write(bytes.data(), std::streamsize(bytes.size()));
@@ -268,7 +245,7 @@ CacheStats Cache::stats() {
   if (dir_.empty()) return s;
   for (const auto& e : fs::recursive_directory_iterator(dir_)) {
     if (!e.is_regular_file()) continue;
-    if (is_temporary(e.path())) { ++s.temporaries; continue; }
+    if (is_temporary_name(e.path().filename().string())) { ++s.temporaries; continue; }
     auto ext = e.path().extension();
     if (ext == ".exr" || ext == ".val") { ++s.values; s.value_bytes += int64_t(e.file_size()); }
     else if (ext == ".act") ++s.actions;
@@ -284,7 +261,7 @@ VerifyReport Cache::verify() {
     if (e.is_regular_file()) files.push_back(e.path());
   for (const auto& p : files) {
     std::error_code ec;
-    if (is_temporary(p)) {  // left by a killed run: never valid
+    if (is_temporary_name(p.filename().string())) {  // left by a killed run: never valid
       fs::remove(p, ec);
       continue;
     }

@@ -13,6 +13,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include "graph/error.h"
+#include "graph/fileio.h"
 #include "graph/node.h"
 #include "nodes/common/color.h"
 #include "nodes/common/filepattern.h"
@@ -23,8 +24,6 @@ namespace fs = std::filesystem;
 namespace swg::nodes {
 
 namespace {
-
-std::atomic<uint64_t> counter{0};
 
 bool stat_file(const std::string& path, FileRecord& rec) {
   struct stat st;
@@ -52,10 +51,7 @@ void remove_stale_temporaries(const fs::path& folder) {
   }
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(folder, ec)) {
-    const std::string name = e.path().filename().string();
-    size_t at = name.find(".tmp-");
-    if (name.empty() || name[0] != '.' || at == std::string::npos) continue;
-    pid_t pid = pid_t(std::atol(name.c_str() + at + 5));
+    pid_t pid = pid_t(temporary_owner(e.path().filename().string()));
     if (pid > 0 && ::kill(pid, 0) != 0 && errno == ESRCH) fs::remove(e.path(), ec);
   }
 }
@@ -129,22 +125,10 @@ class Write final : public NodeType {
     if (out.data.empty() || out.nchannels() == 0)
       throw GraphError("nothing to write: the image is empty", "", "image", ctx.frame());
     fs::create_directories(fs::path(path).parent_path());
-    std::string tmp = (fs::path(path).parent_path() /
-                       ("." + fs::path(path).stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
-                        std::to_string(counter++) + fs::path(path).extension().string()))
-                          .string();
+    std::string tmp = temporary_name(path);
     auto output = OIIO::ImageOutput::create(tmp);
     if (!output) throw GraphError("cannot write " + path + ": " + OIIO::geterror(), "", "path", ctx.frame());
-    OIIO::ImageSpec spec(out.data.width(), out.data.height(), out.nchannels(), type);
-    spec.x = out.data.x0;
-    spec.y = out.data.y0;
-    spec.full_x = 0;
-    spec.full_y = 0;
-    spec.full_width = out.width;
-    spec.full_height = out.height;
-    spec.channelnames = out.channels;
-    spec.alpha_channel = out.channel("A");
-    spec.z_channel = out.channel("Z");
+    OIIO::ImageSpec spec = image_spec(out, type);
     const std::string& compression = p.string("compression");
     if (exr) {
       spec.attribute("compression", compression == "auto" ? std::string("zip") : compression);
@@ -162,7 +146,6 @@ class Write final : public NodeType {
       }
     }
     spec.attribute("oiio:ColorSpace", cs);
-    spec.attribute("DateTime", "");  // OpenEXR would stamp the time: same graph, same bytes
     bool ok = output->open(tmp, spec) && output->write_image(OIIO::TypeDesc::FLOAT, out.pixels.data()) &&
               output->close();
     if (!ok) {

@@ -114,6 +114,38 @@ def bench_engine(args):
     return 0
 
 
+def bench_graph(args):
+    """A user's graph from the command line: a cold run into an empty cache, then warm re-runs."""
+    swgraph_cmd = os.path.join(os.path.dirname(sys.executable), "swgraph")
+    cold, warm, engine_warm = [], [], []
+    for rep in range(args.repeats):
+        cache = tempfile.mkdtemp(prefix="swgraph-bench-cache-")
+        stats = os.path.join(cache, "stats.json")
+        try:
+            t0 = time.perf_counter()
+            subprocess.run([swgraph_cmd, "run", args.graph, "--quiet", "--cache", cache], check=True)
+            cold.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            subprocess.run([swgraph_cmd, "run", args.graph, "--quiet", "--cache", cache, "--stats", stats], check=True)
+            warm.append(time.perf_counter() - t0)
+            with open(stats) as f:
+                s = json.load(f)
+            assert all(n["computed"] == 0 for n in s["nodes"].values()), "a warm run computed something"
+            engine_warm.append(s["seconds"])
+        finally:
+            shutil.rmtree(cache, ignore_errors=True)
+    t0 = time.perf_counter()
+    subprocess.run([swgraph_cmd, "nodes"], check=True, stdout=subprocess.DEVNULL)
+    startup = time.perf_counter() - t0
+    c, w, e = statistics.median(cold), statistics.median(warm), statistics.median(engine_warm)
+    print(f"graph benchmark: {args.graph}, `swgraph run` in a new process each time, median of {args.repeats}, "
+          f"{platform.machine()}, {os.cpu_count()} cores")
+    print(f"cold run (empty cache)        {c:8.2f} s")
+    print(f"warm re-run (computes nothing) {w:7.2f} s  = {100 * w / c:.1f}% of cold; of which the engine "
+          f"{e:.3f} s and starting Python with the module's libraries {startup:.2f} s (`swgraph nodes`)")
+    return 0
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m swgraph.bench")
     sub = p.add_subparsers(dest="which", required=True)
@@ -125,6 +157,10 @@ def main(argv=None):
     e.add_argument("--jobs", type=int, default=0)
     e.add_argument("--json")
     e.set_defaults(fn=bench_engine)
+    gr = sub.add_parser("graph", help="cold and warm `swgraph run` of a graph file")
+    gr.add_argument("graph")
+    gr.add_argument("--repeats", type=int, default=3)
+    gr.set_defaults(fn=bench_graph)
     args = p.parse_args(argv)
     return args.fn(args)
 
