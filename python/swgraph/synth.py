@@ -48,6 +48,7 @@ PRESETS = {
     "fast": Preset(speed=2.6, swing=1.2, blur=3, pan=(-4.0, 0.5)),
     "textureless": Preset(texture="flat"),
     "rotation_zoom": Preset(camera="similarity", rotation=12.0, zoom=0.25),
+    "shear": Preset(camera="affine", rotation=4.0, zoom=0.1),
     "perspective": Preset(camera="homography", rotation=6.0, zoom=0.15, perspective=2e-5),
     "illumination": Preset(illumination=0.45),
     "occlusion": Preset(swing=1.7, occluders=3),
