@@ -4,6 +4,7 @@
 #include "nodes/over.h"
 #include "nodes/premult.h"
 #include "nodes/read.h"
+#include "nodes/register_bg.h"
 #include "nodes/write.h"
 
 namespace swg::nodes {
@@ -15,6 +16,7 @@ void register_builtin() {
     register_over();
     register_premult();
     register_checkerboard();
+    register_register_bg();
     return true;
   }();
   (void)done;

@@ -319,8 +319,7 @@ class Scene:
         a_bg = self.layer_transfer(z_bg, view)
         warp = dict(flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
         # Virtual pixel -> real pixel -> plate.
-        bg = cv2.warpPerspective(self.plate, r["truth"].to_plate @ np.linalg.inv(a_bg), size,
-                                 borderMode=cv2.BORDER_REFLECT, **warp)
+        bg = self.background_view(r["truth"].to_plate @ np.linalg.inv(a_bg))
         bg *= cv2.warpPerspective(r["light"], np.linalg.inv(a_bg), size, borderMode=cv2.BORDER_REPLICATE, **warp)
 
         def layer(rgb, alpha, depth):
@@ -349,8 +348,7 @@ class Scene:
     def _render_instant(self, t):
         p = self.p
         tr = self.truth(t)
-        bg = cv2.warpPerspective(self.plate, tr.to_plate, (p.width, p.height),
-                                 flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT)
+        bg = self.background_view(tr.to_plate)
         fig_rgb = np.zeros((p.height, p.width, 3), np.float32)
         fig_a = np.zeros((p.height, p.width), np.float32)
         fig_z = np.full((p.height, p.width), np.inf, np.float32)
@@ -383,6 +381,13 @@ class Scene:
             self._occluder(tr, fx, phase, k, occ_rgb, occ_a)
         return {"background": bg, "figure_rgb": fig_rgb, "figure_alpha": fig_a, "figure_depth": fig_z,
                 "occluder_rgb": occ_rgb, "occluder_alpha": occ_a, "truth": tr}
+
+    def background_view(self, to_plate):
+        """The plate seen through a camera (frame pixel -> plate pixel). Cubic, not bilinear: bilinear
+        resampling blurs by an amount that depends on the sub-pixel phase, which would bias every
+        registration measured on these frames towards whole-pixel shifts."""
+        return cv2.warpPerspective(self.plate, to_plate, (self.p.width, self.p.height),
+                                   flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT)
 
     def _occluder(self, tr, fx, phase, k, rgb, alpha):
         """A pole with leaves, nearer than the dancer: it moves with more parallax than the background."""

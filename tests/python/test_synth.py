@@ -90,7 +90,7 @@ def test_camera_motion_maps_the_background_onto_frame_0(astaire):
         plate_t = r["background"] / astaire._light(t)
         # The camera maps this frame's background onto the plate...
         direct = cv2.warpPerspective(astaire.plate, r["truth"].to_plate, (astaire.p.width, astaire.p.height),
-                                     flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT)
+                                     flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT)
         np.testing.assert_allclose(plate_t, direct, rtol=1e-5, atol=1e-6)
         # ...and, composed, onto frame 0 where the two overlap.
         to0 = np.array(r["truth"].to_frame0)

@@ -1,0 +1,47 @@
+// Direct (intensity-based) planar registration: coarse to fine over a
+// pyramid, inverse-compositional Gauss-Newton with a robust (Huber) loss by
+// iteratively reweighted least squares, for four motion models, and Torr's
+// GRIC to pick the simplest model the evidence supports.
+#pragma once
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace swg::registration {
+
+enum class Model { Translation = 0, Similarity = 1, Affine = 2, Homography = 3 };
+const char* model_name(Model m);
+bool parse_model(const std::string& name, Model& out);
+int parameter_count(Model m);
+
+struct Options {
+  int levels = 4;            // pyramid levels (1 = full resolution only)
+  int iterations = 12;       // Gauss-Newton steps per level at most
+  double huber = 1.345;      // Huber threshold in robust standard deviations
+  double tolerance = 1e-3;   // stop when the update moves the image corners by less (px at that level)
+  int finest_stride = 2;     // sample every n-th pixel (each way) at full resolution: speed, same answer
+};
+
+struct Result {
+  cv::Matx33d H = cv::Matx33d::eye();  // current-frame pixel -> reference pixel
+  Model model = Model::Translation;
+  double sigma = 0;        // robust residual scale (intensity units)
+  double inliers = 0;      // fraction of usable pixels with full weight
+  double gric = 0;         // Torr's GRIC at full resolution (lower is better)
+  double effective_samples = 0;  // pixels corrected for their correlation
+  int usable = 0;          // pixels that took part
+  bool converged = false;
+};
+
+// Register `current` onto `reference` (both CV_32F single channel, same size).
+// Masks are CV_8U, non-zero where a pixel may be used (null: every pixel).
+Result register_images(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Mat& current,
+                       const cv::Mat& current_mask, Model model, const cv::Matx33d& initial, const Options& opts);
+
+// Every model from the simplest, each starting from the one before; the lowest GRIC wins.
+Result register_auto(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Mat& current,
+                     const cv::Mat& current_mask, const cv::Matx33d& initial, const Options& opts,
+                     std::vector<Result>* all = nullptr);
+
+}  // namespace swg::registration

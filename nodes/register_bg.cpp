@@ -1,0 +1,191 @@
+#include "nodes/register_bg.h"
+
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "graph/error.h"
+#include "graph/node.h"
+#include "nodes/common/registration.h"
+
+namespace swg::nodes {
+
+namespace {
+
+namespace reg = swg::registration;
+
+// Luminance of linear RGB as a CV_32F image (the image must cover its whole format).
+cv::Mat luminance(const Image& im, const std::string& port, int frame) {
+  if (!(im.data == Box{0, 0, im.width, im.height}))
+    throw GraphError("needs an image whose data window is its whole format", "", port, frame);
+  const int r = im.channel("R"), g = im.channel("G"), b = im.channel("B");
+  if (r < 0 || g < 0 || b < 0) throw GraphError("needs R, G and B channels", "", port, frame);
+  cv::Mat out(im.height, im.width, CV_32F);
+  const int nc = im.nchannels();
+  for (int y = 0; y < im.height; ++y) {
+    const float* p = im.row(y);
+    float* o = out.ptr<float>(y);
+    for (int x = 0; x < im.width; ++x, p += nc) o[x] = 0.2126f * p[r] + 0.7152f * p[g] + 0.0722f * p[b];
+  }
+  return out;
+}
+
+// 255 where a channel is at most `threshold` (below the matte: background), grown by `grow` px of figure.
+cv::Mat background_mask(const Image& matte, int width, int height, double threshold, int grow, int frame) {
+  int c = matte.channel("A");
+  if (c < 0 && matte.nchannels() == 1) c = 0;
+  if (c < 0) throw GraphError("the mask has no A channel (and more than one channel)", "", "mask", frame);
+  if (matte.width != width || matte.height != height)
+    throw GraphError("the mask's format differs from the image's", "", "mask", frame);
+  cv::Mat figure(height, width, CV_8U, cv::Scalar(0));
+  for (int y = matte.data.y0; y < matte.data.y1; ++y) {
+    if (y < 0 || y >= height) continue;
+    const float* p = matte.row(y);
+    uchar* o = figure.ptr<uchar>(y);
+    for (int x = matte.data.x0; x < matte.data.x1; ++x)
+      if (x >= 0 && x < width && p[size_t(x - matte.data.x0) * matte.nchannels() + c] > threshold) o[x] = 255;
+  }
+  if (grow > 0)
+    cv::dilate(figure, figure, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * grow + 1, 2 * grow + 1)));
+  cv::Mat bg;
+  cv::bitwise_not(figure, bg);
+  return bg;
+}
+
+cv::Matx33d matrix_of(const Transform& t) {
+  cv::Matx33d m;
+  for (int i = 0; i < 9; ++i) m.val[i] = t.m[i];
+  return m;
+}
+
+ValuePtr transform_value(const cv::Matx33d& m, const std::string& model) {
+  Transform t;
+  for (int i = 0; i < 9; ++i) t.m[i] = m.val[i] / m.val[8];
+  t.model = model;
+  return std::make_shared<const Value>(t);
+}
+
+class RegisterBG final : public NodeType {
+ public:
+  RegisterBG() {
+    spec_.type = "RegisterBG";
+    spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
+                "reconstructed background and fills the holes under the figure from it.";
+    spec_.version = 1;
+    spec_.sequential = true;
+    spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
+                    {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};
+    spec_.outputs = {
+        {"transform", ValueType::Transform, "this frame's pixels -> the previous frame's (model = the one chosen)"},
+        {"to_frame0", ValueType::Transform, "this frame's pixels -> frame 0's (composed)"},
+        {"background", ValueType::Image, "reconstructed background, RGBA: A = 1 where ever seen"},
+        {"confidence", ValueType::Number, "fraction of the frame that fits the motion (0..1)"}};
+    spec_.params = {
+        {"model", ParamType::Choice, std::string("auto"),
+         "motion model; auto picks the simplest the frame supports by Torr's GRIC",
+         {"auto", "translation", "similarity", "affine", "homography"}},
+        {"levels", ParamType::Int, int64_t(4), "pyramid levels, coarse to fine"},
+        {"iterations", ParamType::Int, int64_t(12), "Gauss-Newton steps per level at most"},
+        {"huber", ParamType::Float, 1.345, "robust loss threshold, in robust standard deviations"},
+        {"mask_threshold", ParamType::Float, 0.5, "matte values above this are figure"},
+        {"mask_grow", ParamType::Int, int64_t(3), "px the figure mask is grown by (its edge is neither layer)"},
+        {"stride", ParamType::Int, int64_t(2), "sample every n-th pixel each way at full resolution"},
+    };
+  }
+  const NodeSpec& spec() const override { return spec_; }
+
+  Outputs compute(const ComputeContext& ctx) const override {
+    const Params& p = ctx.params();
+    const int t = ctx.frame();
+    const Image& image = ctx.image("image");
+    cv::Mat cur = luminance(image, "image", t);
+    cv::Mat cur_mask(image.height, image.width, CV_8U, cv::Scalar(255));
+    if (ctx.input("mask"))
+      cur_mask = background_mask(ctx.image("mask"), image.width, image.height, p.number("mask_threshold"),
+                                 int(p.integer("mask_grow")), t);
+    reg::Options opts;
+    opts.levels = int(std::clamp<int64_t>(p.integer("levels"), 1, 8));
+    opts.iterations = int(std::clamp<int64_t>(p.integer("iterations"), 1, 200));
+    opts.huber = p.number("huber");
+    opts.finest_stride = int(std::clamp<int64_t>(p.integer("stride"), 1, 16));
+    if (!(opts.huber > 0)) throw GraphError("huber must be positive", "", "huber", t);
+
+    ValuePtr prev_bg = ctx.previous("background");
+    cv::Matx33d H = cv::Matx33d::eye(), to0_prev = cv::Matx33d::eye();
+    std::string model = p.string("model") == "auto" ? "translation" : p.string("model");
+    double confidence = 1.0;
+    Image bg(image.width, image.height, Box{0, 0, image.width, image.height}, {"R", "G", "B", "A"});
+    const int r = image.channel("R"), g = image.channel("G"), b = image.channel("B");
+    const int nc = image.nchannels();
+    if (prev_bg) {
+      const Image& prev = std::get<Image>(*prev_bg);
+      to0_prev = matrix_of(std::get<Transform>(*ctx.previous("to_frame0")));
+      cv::Matx33d predicted = matrix_of(std::get<Transform>(*ctx.previous("transform")));  // constant velocity
+      cv::Mat ref = luminance(prev, "background", t);
+      cv::Mat ref_mask(prev.height, prev.width, CV_8U);
+      const int pa = prev.channel("A");
+      for (int y = 0; y < prev.height; ++y) {
+        const float* q = prev.row(y);
+        uchar* o = ref_mask.ptr<uchar>(y);
+        for (int x = 0; x < prev.width; ++x) o[x] = q[size_t(x) * prev.nchannels() + pa] > 0.999f ? 255 : 0;
+      }
+      reg::Result res;
+      reg::Model m;
+      if (p.string("model") == "auto") res = reg::register_auto(ref, ref_mask, cur, cur_mask, predicted, opts);
+      else if (reg::parse_model(p.string("model"), m))
+        res = reg::register_images(ref, ref_mask, cur, cur_mask, m, predicted, opts);
+      const double usable = double(res.usable) / (double(image.width) * image.height);
+      bool ok = res.usable > 0;
+      for (double v : res.H.val) ok = ok && std::isfinite(v);
+      if (ok) {
+        H = res.H;
+        model = reg::model_name(res.model);
+        confidence = std::clamp(res.inliers * std::min(1.0, usable / 0.25), 0.0, 1.0);
+      } else {
+        H = predicted;  // nothing to register on: keep moving as before, and say so
+        confidence = 0.0;
+      }
+      // Holes under the figure: the previous background carried forward through the motion.
+      cv::Mat prev_mat(prev.height, prev.width, CV_32FC4, const_cast<float*>(prev.pixels.data()));
+      cv::Mat carried;
+      cv::warpPerspective(prev_mat, carried, H, cv::Size(image.width, image.height),
+                          cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+      for (int y = 0; y < image.height; ++y) {
+        const float* src = image.row(y);
+        const float* old = carried.ptr<float>(y);
+        const uchar* use = cur_mask.ptr<uchar>(y);
+        float* o = bg.row(y);
+        for (int x = 0; x < image.width; ++x, src += nc, old += 4, o += 4) {
+          if (use[x]) {
+            o[0] = src[r]; o[1] = src[g]; o[2] = src[b]; o[3] = 1.0f;
+          } else {
+            o[0] = old[0]; o[1] = old[1]; o[2] = old[2]; o[3] = old[3];  // premultiplied: unseen stays 0
+          }
+        }
+      }
+    } else {
+      for (int y = 0; y < image.height; ++y) {
+        const float* src = image.row(y);
+        const uchar* use = cur_mask.ptr<uchar>(y);
+        float* o = bg.row(y);
+        for (int x = 0; x < image.width; ++x, src += nc, o += 4)
+          if (use[x]) {
+            o[0] = src[r]; o[1] = src[g]; o[2] = src[b]; o[3] = 1.0f;
+          }
+      }
+    }
+    return {{"transform", transform_value(H, model)},
+            {"to_frame0", transform_value(to0_prev * H, model)},
+            {"background", std::make_shared<const Value>(std::move(bg))},
+            {"confidence", std::make_shared<const Value>(confidence)}};
+  }
+
+ private:
+  NodeSpec spec_;
+};
+
+}  // namespace
+
+void register_register_bg() { Registry::instance().add(std::make_shared<RegisterBG>()); }
+
+}  // namespace swg::nodes
