@@ -71,28 +71,71 @@ cv::Mat mask_or_all(const cv::Mat& m, const cv::Size& s) {
   return m.empty() ? cv::Mat(s, CV_8U, cv::Scalar(255)) : m;
 }
 
-// Residuals r = ref(H x) - cur(x) at the usable pixels of a level, sampled every `stride`.
+// Residuals r = g * ref(H x) + o - cur(x) at the usable pixels of a level,
+// sampled every `stride`, with ref sampled bilinearly only where all four
+// neighbours are usable. g and o absorb a change of exposure between the frames
+// (fitted robustly each time), so lighting drift does not pull the motion.
 struct Residuals {
   std::vector<float> r;
   std::vector<cv::Point> at;
+  double gain = 1, offset = 0;
 };
 
-Residuals residuals(const Level& L, const cv::Matx33d& H, int stride) {
-  cv::Mat warped, warped_mask;
-  cv::warpPerspective(L.ref, warped, H, L.cur.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT, 0);
-  cv::warpPerspective(L.ref_mask, warped_mask, H, L.cur.size(), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP,
-                      cv::BORDER_CONSTANT, 0);
+Residuals residuals(const Level& L, const cv::Matx33d& H, int stride, bool photometric = true) {
   Residuals out;
+  std::vector<float> warped, templ;
+  const int w = L.ref.cols, h = L.ref.rows;
+  out.r.reserve(size_t(L.cur.rows / stride + 1) * (L.cur.cols / stride + 1));
+  out.at.reserve(out.r.capacity());
+  warped.reserve(out.r.capacity());
+  templ.reserve(out.r.capacity());
+  const bool affine = H(2, 0) == 0 && H(2, 1) == 0;
   for (int y = 1; y < L.cur.rows - 1; y += stride) {
     const float* c = L.cur.ptr<float>(y);
-    const float* w = warped.ptr<float>(y);
     const uchar* cm = L.cur_mask.ptr<uchar>(y);
-    const uchar* wm = warped_mask.ptr<uchar>(y);
     for (int x = 1; x < L.cur.cols - 1; x += stride) {
-      if (!cm[x] || !wm[x]) continue;
-      out.r.push_back(w[x] - c[x]);
+      if (!cm[x]) continue;
+      double u = H(0, 0) * x + H(0, 1) * y + H(0, 2), v = H(1, 0) * x + H(1, 1) * y + H(1, 2);
+      if (!affine) {
+        double z = H(2, 0) * x + H(2, 1) * y + H(2, 2);
+        u /= z;
+        v /= z;
+      }
+      if (!(u >= 0 && v >= 0 && u < w - 1 && v < h - 1)) continue;
+      const int x0 = int(u), y0 = int(v);
+      const uchar* m0 = L.ref_mask.ptr<uchar>(y0) + x0;
+      const uchar* m1 = L.ref_mask.ptr<uchar>(y0 + 1) + x0;
+      if (!m0[0] || !m0[1] || !m1[0] || !m1[1]) continue;
+      const float fx = float(u - x0), fy = float(v - y0);
+      const float* r0 = L.ref.ptr<float>(y0) + x0;
+      const float* r1 = L.ref.ptr<float>(y0 + 1) + x0;
+      const float val = (r0[0] * (1 - fx) + r0[1] * fx) * (1 - fy) + (r1[0] * (1 - fx) + r1[1] * fx) * fy;
+      warped.push_back(val);
+      templ.push_back(c[x]);
       out.at.emplace_back(x, y);
     }
+  }
+  const size_t n = warped.size();
+  out.r.resize(n);
+  for (size_t i = 0; i < n; ++i) out.r[i] = warped[i] - templ[i];
+  if (!photometric || n < 16) return out;
+  // Exposure: templ ~ g * warped + o, by least squares reweighted once against outliers.
+  std::vector<float> weight(n, 1.0f);
+  for (int pass = 0; pass < 2; ++pass) {
+    double sw = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
+    for (size_t i = 0; i < n; ++i) {
+      const double wi = weight[i], xi = warped[i], yi = templ[i];
+      sw += wi; sx += wi * xi; sy += wi * yi; sxx += wi * xi * xi; sxy += wi * xi * yi;
+    }
+    const double det = sw * sxx - sx * sx;
+    if (sw <= 0 || std::fabs(det) < 1e-12 * sw * sw) break;  // flat image: no exposure to fit
+    out.gain = std::clamp((sw * sxy - sx * sy) / det, 0.5, 2.0);
+    out.offset = (sy - out.gain * sx) / sw;
+    for (size_t i = 0; i < n; ++i) out.r[i] = float(out.gain * warped[i] + out.offset - templ[i]);
+    std::vector<float> a(out.r.begin(), out.r.end());
+    for (float& v : a) v = std::fabs(v);
+    const double k = 3.0 * std::max(1.4826 * median_abs(a), 1e-4);
+    for (size_t i = 0; i < n; ++i) weight[i] = std::fabs(out.r[i]) <= k ? 1.0f : 0.0f;
   }
   return out;
 }
@@ -101,6 +144,60 @@ double robust_sigma(const std::vector<float>& r) {
   std::vector<float> a(r.size());
   for (size_t i = 0; i < r.size(); ++i) a[i] = std::fabs(r[i]);
   return std::max(1.4826 * median_abs(a), 1e-4);  // never zero: a perfect match is still noisy data
+}
+
+// Robust weights: Huber while far from the answer (coarse levels), then Tukey's
+// biweight at full resolution, which gives no weight at all to pixels of another
+// motion (a nearer object with parallax) instead of merely less.
+inline double robust_weight(double r, double sigma, double huber, bool redescending) {
+  const double a = std::fabs(r);
+  if (!redescending) {
+    const double k = huber * sigma;
+    return a <= k ? 1.0 : k / a;
+  }
+  const double c = 4.685 * sigma;
+  if (a >= c) return 0.0;
+  const double q = 1.0 - (a / c) * (a / c);
+  return q * q;
+}
+
+// The member of a model's family closest to H, judged on where the image corners go (least squares):
+// a fit of one model must not inherit another model's freedom through its starting point.
+cv::Matx33d project(const cv::Matx33d& H, Model m, int w, int h) {
+  if (m == Model::Homography) return H;
+  const double xs[4] = {0.0, double(w), 0.0, double(w)}, ys[4] = {0.0, 0.0, double(h), double(h)};
+  double u[4], v[4];
+  for (int i = 0; i < 4; ++i) {
+    cv::Vec3d q = H * cv::Vec3d(xs[i], ys[i], 1);
+    u[i] = q[0] / q[2];
+    v[i] = q[1] / q[2];
+  }
+  const double cx = w / 2.0, cy = h / 2.0;
+  double mu = 0, mv = 0;
+  for (int i = 0; i < 4; ++i) { mu += u[i] / 4; mv += v[i] / 4; }
+  if (m == Model::Translation) return {1, 0, mu - cx, 0, 1, mv - cy, 0, 0, 1};
+  if (m == Model::Similarity) {
+    // u' = a x' - b y', v' = b x' + a y' about the centres, least squares.
+    double sab = 0, sb = 0, n = 0;
+    for (int i = 0; i < 4; ++i) {
+      const double x = xs[i] - cx, y = ys[i] - cy, du = u[i] - mu, dv = v[i] - mv;
+      sab += x * du + y * dv;
+      sb += x * dv - y * du;
+      n += x * x + y * y;
+    }
+    const double a = sab / n, b = sb / n;
+    return {a, -b, mu - a * cx + b * cy, b, a, mv - b * cx - a * cy, 0, 0, 1};
+  }
+  // Affine: the least-squares affine map of the four corners (the normal equations are separable).
+  cv::Matx<double, 4, 3> X;
+  cv::Vec4d U, V;
+  for (int i = 0; i < 4; ++i) {
+    X(i, 0) = xs[i]; X(i, 1) = ys[i]; X(i, 2) = 1;
+    U[i] = u[i]; V[i] = v[i];
+  }
+  cv::Matx33d XtX = X.t() * X;
+  cv::Vec3d pu = XtX.solve(X.t() * U, cv::DECOMP_CHOLESKY), pv = XtX.solve(X.t() * V, cv::DECOMP_CHOLESKY);
+  return {pu[0], pu[1], pu[2], pv[0], pv[1], pv[2], 0, 0, 1};
 }
 
 }  // namespace
@@ -131,8 +228,10 @@ Result register_images(const cv::Mat& reference, const cv::Mat& reference_mask, 
   CV_Assert(reference.type() == CV_32F && current.type() == CV_32F && reference.size() == current.size());
   const int levels = std::max(1, opts.levels);
   std::vector<Level> pyr(levels);
-  pyr[0].ref = reference;
-  pyr[0].cur = current;
+  // A little blur first: resampled texture near the Nyquist limit is not shift-consistent between
+  // frames (it aliases differently at each sub-pixel phase), and would pull the estimate around.
+  cv::GaussianBlur(reference, pyr[0].ref, cv::Size(5, 5), opts.blur);
+  cv::GaussianBlur(current, pyr[0].cur, cv::Size(5, 5), opts.blur);
   pyr[0].ref_mask = mask_or_all(reference_mask, reference.size());
   pyr[0].cur_mask = mask_or_all(current_mask, current.size());
   for (int l = 1; l < levels; ++l) {
@@ -155,7 +254,7 @@ Result register_images(const cv::Mat& reference, const cv::Mat& reference_mask, 
     cv::Matx33d S(s, 0, 0, 0, s, 0, 0, 0, 1), Si(1 / s, 0, 0, 0, 1 / s, 0, 0, 0, 1);
     return S * H * Si;
   };
-  cv::Matx33d H = initial;
+  cv::Matx33d H = project(initial, model, current.cols, current.rows);
   Result res;
   res.model = model;
   for (int l = levels - 1; l >= 0; --l) {
@@ -167,7 +266,7 @@ Result register_images(const cv::Mat& reference, const cv::Mat& reference_mask, 
       Residuals R = residuals(L, Hl, stride);
       if (R.r.size() < size_t(4 * kMaxParams)) break;  // too little to go on at this level
       const double sigma = robust_sigma(R.r);
-      const double k = opts.huber * sigma;
+      const bool redescending = l == 0 && it >= 2;
       cv::Matx<double, kMaxParams, kMaxParams> A = cv::Matx<double, kMaxParams, kMaxParams>::zeros();
       cv::Vec<double, kMaxParams> b = cv::Vec<double, kMaxParams>::all(0);
       double sd[kMaxParams];
@@ -175,8 +274,9 @@ Result register_images(const cv::Mat& reference, const cv::Mat& reference_mask, 
       for (size_t i = 0; i < R.r.size(); ++i) {
         const cv::Point p = R.at[i];
         const double r = R.r[i];
-        const double w = std::fabs(r) <= k ? 1.0 : k / std::fabs(r);  // Huber IRLS weight
+        const double w = robust_weight(r, sigma, opts.huber, redescending);
         n = jacobian_row(model, p.x, p.y, L.gx.at<float>(p), L.gy.at<float>(p), sd);
+        if (w == 0.0) continue;
         for (int a = 0; a < n; ++a) {
           b[a] += w * sd[a] * r;
           for (int c = a; c < n; ++c) A(a, c) += w * sd[a] * sd[c];
@@ -199,7 +299,7 @@ Result register_images(const cv::Mat& reference, const cv::Mat& reference_mask, 
       double moved = corner_motion(W, L.cur.cols, L.cur.rows);
       if (!std::isfinite(moved)) break;
       Hl = next;
-      if (moved < opts.tolerance) {
+      if (moved < opts.tolerance && (l > 0 || redescending)) {
         converged = true;
         break;
       }
@@ -207,48 +307,37 @@ Result register_images(const cv::Mat& reference, const cv::Mat& reference_mask, 
     H = to_level(Hl, -l);
     if (l == 0) res.converged = converged;
   }
-  // Score at full resolution, every pixel: robust scale, inliers, correlation-corrected GRIC.
-  Residuals R = residuals(pyr[0], H, 1);
+  // Score at full resolution: robust scale and inliers.
+  Residuals R = residuals(pyr[0], H, std::max(1, opts.finest_stride));
   res.H = H;
   res.usable = int(R.r.size());
   if (R.r.empty()) return res;
   res.sigma = robust_sigma(R.r);
   int inliers = 0;
-  for (float r : R.r) inliers += std::fabs(r) <= opts.huber * res.sigma;
+  for (float r : R.r) inliers += std::fabs(r) <= 3.0 * res.sigma;
   res.inliers = double(inliers) / R.r.size();
   return res;
 }
 
 namespace {
 
-// Neighbouring residuals are not independent evidence: estimate how many pixels
-// one effective sample spans from the residuals' lag-one correlation (an
-// exponential correlation exp(-d / l) spans about (1 + 2 l)^2 pixels).
-double effective_fraction(const cv::Mat& ref, const cv::Mat& ref_mask, const cv::Mat& cur, const cv::Mat& cur_mask,
-                          const cv::Matx33d& H) {
-  cv::Mat warped, wm;
-  cv::warpPerspective(ref, warped, H, cur.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP);
-  cv::warpPerspective(mask_or_all(ref_mask, ref.size()), wm, H, cur.size(), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP);
-  cv::Mat cm = mask_or_all(cur_mask, cur.size());
-  cv::Mat r = warped - cur;
+// Neighbouring residuals are not independent evidence: estimate how many
+// samples one independent sample spans from the residuals' correlation with
+// their right-hand neighbour (an exponential correlation exp(-d / l) spans
+// about (1 + 2 l)^2 samples).
+double effective_fraction(const Residuals& R, int stride) {
   double sxx = 0, sxy = 0, sx = 0, n = 0;
-  for (int y = 0; y < r.rows; ++y) {
-    const float* p = r.ptr<float>(y);
-    const uchar* a = cm.ptr<uchar>(y);
-    const uchar* b = wm.ptr<uchar>(y);
-    for (int x = 0; x + 1 < r.cols; ++x) {
-      if (!a[x] || !b[x] || !a[x + 1] || !b[x + 1]) continue;
-      sx += p[x];
-      sxx += double(p[x]) * p[x];
-      sxy += double(p[x]) * p[x + 1];
-      ++n;
-    }
+  for (size_t i = 0; i + 1 < R.r.size(); ++i) {
+    if (R.at[i + 1].y != R.at[i].y || R.at[i + 1].x != R.at[i].x + stride) continue;
+    sx += R.r[i];
+    sxx += double(R.r[i]) * R.r[i];
+    sxy += double(R.r[i]) * R.r[i + 1];
+    ++n;
   }
   if (n < 16) return 1.0;
-  double mean = sx / n, var = sxx / n - mean * mean;
-  double rho = var > 0 ? (sxy / n - mean * mean) / var : 0.0;
-  rho = std::clamp(rho, 0.0, 0.99);
-  double l = rho > 1e-6 ? -1.0 / std::log(rho) : 0.0;
+  const double mean = sx / n, var = sxx / n - mean * mean;
+  const double rho = std::clamp(var > 0 ? (sxy / n - mean * mean) / var : 0.0, 0.0, 0.99);
+  const double l = rho > 1e-6 ? -1.0 / std::log(rho) : 0.0;
   return 1.0 / ((1 + 2 * l) * (1 + 2 * l));
 }
 
@@ -259,25 +348,29 @@ Result register_auto(const cv::Mat& reference, const cv::Mat& reference_mask, co
                      std::vector<Result>* all) {
   std::vector<Result> fits;
   cv::Matx33d start = initial;
+  Options refine = opts;
   for (Model m : {Model::Translation, Model::Similarity, Model::Affine, Model::Homography}) {
-    fits.push_back(register_images(reference, reference_mask, current, current_mask, m, start, opts));
+    fits.push_back(register_images(reference, reference_mask, current, current_mask, m, start, refine));
     start = fits.back().H;
+    // The translation fit has crossed the large motion: richer models refine it on fewer levels.
+    refine.levels = std::min(opts.levels, 2);
   }
   // One noise scale for every model (the most general one's): GRIC compares like with like.
   const double sigma = std::max(fits.back().sigma, 1e-4);
-  // Torr's GRIC for residuals of dimension r = 1 on a manifold of dimension d: the d*n term is the
-  // same for every model here, so it drops out; lambda2 = log(n) per parameter, lambda3 caps outliers.
-  const double lambda3 = 2.0;
+  // Torr's GRIC for residuals of dimension r = 1: the d*n term is the same for every model here and
+  // drops out; lambda2 = log(n_eff) per parameter; lambda3 caps what one outlier can cost.
+  const double lambda3 = 4.0;
+  Level L;
+  L.ref = reference;
+  L.cur = current;
+  L.ref_mask = mask_or_all(reference_mask, reference.size());
+  L.cur_mask = mask_or_all(current_mask, current.size());
+  const int stride = std::max(1, opts.finest_stride);
+  // Likewise one correlation length, from the most general model's residuals (the nearest to pure
+  // noise): a simpler model's misfit is smooth, and must not count as fewer samples.
+  const double frac = effective_fraction(residuals(L, fits.back().H, stride), stride);
   for (Result& f : fits) {
-    double frac = effective_fraction(reference, reference_mask, current, current_mask, f.H);
-    Residuals R = [&] {
-      Level L;
-      L.ref = reference;
-      L.cur = current;
-      L.ref_mask = mask_or_all(reference_mask, reference.size());
-      L.cur_mask = mask_or_all(current_mask, current.size());
-      return residuals(L, f.H, 1);
-    }();
+    Residuals R = residuals(L, f.H, stride);
     double data = 0;
     for (float r : R.r) data += std::min(double(r) * r / (sigma * sigma), lambda3);
     const double n_eff = std::max(1.0, frac * R.r.size());

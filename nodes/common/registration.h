@@ -21,6 +21,7 @@ struct Options {
   double huber = 1.345;      // Huber threshold in robust standard deviations
   double tolerance = 1e-3;   // stop when the update moves the image corners by less (px at that level)
   int finest_stride = 2;     // sample every n-th pixel (each way) at full resolution: speed, same answer
+  double blur = 1.0;         // Gaussian sigma (px) applied at full resolution before anything else
 };
 
 struct Result {
