@@ -1,0 +1,90 @@
+"""RegisterBG against the synthetic scenes' exact camera motion, and on the hard cases."""
+import cv2
+import numpy as np
+import pytest
+
+import swgraph
+from swgraph import metrics
+from swgraph.synth import Scene
+
+
+def run_register(preset, frames, **params):
+    g = swgraph.Graph(frames=f"0-{frames - 1}")
+    s = g.node("Synth", "s", preset=preset)
+    g.node("RegisterBG", "rb", image=s.image, mask=s.alpha, **params)
+    g.run(nodes=["rb"])
+    return g, Scene(preset)
+
+
+def corner_errors(g, scene, frames):
+    return [metrics.corner_error(g.value("rb.to_frame0", t)["matrix"], scene.truth(t).to_frame0,
+                                 scene.p.width, scene.p.height) for t in range(frames)]
+
+
+def test_translation_camera_is_recovered_to_a_fraction_of_a_pixel():
+    g, scene = run_register("astaire", 20, model="translation")
+    errs = corner_errors(g, scene, 20)
+    assert errs[0] == 0.0
+    assert np.mean(errs) < 0.25 and max(errs) < 0.5, errs
+    assert all(g.value("rb.to_frame0", t)["model"] == "translation" for t in range(20))
+    assert 0.5 < g.value("rb.confidence", 19) <= 1.0
+
+
+def test_auto_picks_the_simplest_model_the_scene_supports():
+    g, scene = run_register("astaire", 12, model="auto")
+    models = [g.value("rb.transform", t)["model"] for t in range(1, 12)]
+    assert models.count("translation") >= 7, models
+    assert np.mean(corner_errors(g, scene, 12)) < 0.25
+    g, scene = run_register("rotation_zoom", 16, model="auto")
+    models = [g.value("rb.transform", t)["model"] for t in range(4, 16)]  # rotation builds up from frame 0
+    assert sum(m != "translation" for m in models) >= 9, models
+    assert np.mean(corner_errors(g, scene, 16)) < 0.15
+
+
+def test_holes_under_the_figure_are_filled_from_earlier_frames():
+    g, scene = run_register("astaire", 25, model="translation")
+    t = 24
+    bg = g.value("rb.background", t).pixels
+    r = scene.render(t)
+    under = r["alpha"] > 0.5
+    filled = under & (bg[..., 3] > 0.999)
+    assert filled.sum() > 0.5 * under.sum()  # the dancer moved: most of what she hides was seen before
+    truth = r["background"]
+    psnr = metrics.psnr(np.clip(bg[..., :3][filled], 0, 1), np.clip(truth[filled], 0, 1))
+    assert psnr > 28, psnr
+    # Away from the figure (its mask grown by mask_grow = 3 px) the background is this frame's own.
+    grown = cv2.dilate(under.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))) > 0
+    own = ~grown
+    assert (bg[..., 3][own] == 1).all()
+    np.testing.assert_array_equal(bg[..., :3][own], r["image"][own])
+
+
+def test_nothing_to_register_on_is_a_sensible_answer_not_nan(tmp_path):
+    g = swgraph.Graph(frames="0-3")
+    s = g.node("Synth", "s", preset="astaire")
+    full = g.node("CheckerBoard", "full", width=854, height=480, color0=[1, 1, 1, 1], color1=[1, 1, 1, 1])
+    g.node("RegisterBG", "rb", image=s.image, mask=full.image)  # the whole frame is "figure"
+    g.run(nodes=["rb"])
+    for t in range(4):
+        m = np.array(g.value("rb.transform", t)["matrix"])
+        assert np.isfinite(m).all() and np.allclose(m, np.eye(3))
+    assert g.value("rb.confidence", 3) == 0.0
+    assert g.value("rb.background", 3).pixels[..., 3].max() == 0.0  # nothing was ever seen
+
+
+@pytest.mark.parametrize("preset", ["textureless", "fast", "illumination"])
+def test_hard_presets_give_finite_transforms(preset):
+    g, scene = run_register(preset, 6, model="auto")
+    for t in range(6):
+        assert np.isfinite(np.array(g.value("rb.to_frame0", t)["matrix"])).all()
+    if preset == "illumination":  # exposure drift is absorbed, not mistaken for motion
+        assert np.mean(corner_errors(g, scene, 6)) < 0.3
+
+
+def test_flat_image_and_no_mask():
+    g = swgraph.Graph(frames="0-2")
+    flat = g.node("CheckerBoard", "flat", width=200, height=100, color0=[0.3, 0.3, 0.3, 1], color1=[0.3, 0.3, 0.3, 1])
+    g.node("RegisterBG", "rb", image=flat.image, model="auto")
+    g.run(nodes=["rb"])
+    for t in range(3):
+        assert np.isfinite(np.array(g.value("rb.transform", t)["matrix"])).all()
