@@ -1,13 +1,20 @@
 # The paper's experiment on the synthetic dancer clip, growing as nodes land.
 # Now: the generated `astaire` clip (170 frames, 854x480, a 19-DOF dancer, a
-# panning camera), spliced onto a new stage with its ground-truth matte. The
-# segmentation nodes (Track, RegisterBG, MattePrior, SplineRefine) will replace
-# that matte, and the 3-D compositing nodes the flat stage.
+# panning camera); its background registered and reconstructed by RegisterBG
+# (masked by the ground-truth matte until Track lands and is coupled with it);
+# and the dancer spliced onto a new stage with that matte. The segmentation
+# nodes (Track, MattePrior, SplineRefine) will replace the ground-truth matte,
+# and the 3-D compositing nodes the flat stage.
 frames: 0-169
 nodes:
   plate:
     type: Synth
     preset: astaire
+  register:
+    type: RegisterBG
+    image: plate.image
+    mask: plate.alpha
+    model: auto                # picks translation here, frame by frame, by GRIC
   figure:                      # ground-truth matte for now
     type: Premult
     image: plate.image
@@ -26,6 +33,10 @@ nodes:
     type: Write
     image: plate.image
     path: out/astaire/plate.####.png
+  write_background:
+    type: Write
+    image: register.background
+    path: out/astaire/background.####.exr
   write_comp:
     type: Write
     image: comp.image
@@ -35,4 +46,4 @@ nodes:
     image: comp.image
     path: out/astaire/comp.####.jpg
     preview: out/astaire/comp.mp4
-outputs: [write_plate, write_comp, write_preview]
+outputs: [write_plate, write_background, write_comp, write_preview]

@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from . import _core
 from .graphfile import load
 
 ENGINE_GRAPH = """\
@@ -146,6 +147,116 @@ def bench_graph(args):
     return 0
 
 
+def _ecc_pyramid(cv2, template, image, mask, motion, levels, warp):
+    """cv2.findTransformECC coarse to fine (its own Gaussian pyramid), as a user would wrap it."""
+    tp, ip, mp = [template], [image], [mask]
+    for _ in range(levels - 1):
+        tp.append(cv2.pyrDown(tp[-1]))
+        ip.append(cv2.pyrDown(ip[-1]))
+        mp.append(cv2.resize(cv2.erode(mp[-1], None), (ip[-1].shape[1], ip[-1].shape[0]),
+                             interpolation=cv2.INTER_NEAREST))
+    scale = np.diag([0.5 ** (levels - 1), 0.5 ** (levels - 1), 1.0])
+    w = scale @ warp @ np.linalg.inv(scale)
+    for l in range(levels - 1, -1, -1):
+        w2 = (w[:2] if motion != cv2.MOTION_HOMOGRAPHY else w).astype(np.float32)
+        try:
+            _, w2 = cv2.findTransformECC(tp[l], ip[l], w2, motion,
+                                         (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-4), mp[l], 5)
+        except cv2.error:
+            pass  # ECC gave up at this level: keep the estimate from the level above
+        w = np.vstack([w2, [0, 0, 1]]) if motion != cv2.MOTION_HOMOGRAPHY else w2.astype(np.float64)
+        if l:
+            up = np.diag([2.0, 2.0, 1.0])
+            w = up @ w @ np.linalg.inv(up)
+    return w
+
+
+def bench_registerbg(args):
+    """RegisterBG beside cv2.findTransformECC (with a pyramid, the same model and mask) on synthetic scenes
+    with exact camera motion: mean corner error of the motion composed to frame 0, and ms per frame."""
+    import cv2
+    from . import metrics
+    from .graph import Graph
+    from .synth import Scene
+    cases = [("astaire", "translation", cv2.MOTION_TRANSLATION), ("astaire", "auto", None),
+             ("rotation_zoom", "affine", cv2.MOTION_AFFINE), ("rotation_zoom", "auto", None),
+             ("perspective", "homography", cv2.MOTION_HOMOGRAPHY)]
+    n = args.frames
+    print(f"RegisterBG benchmark: {n} frames at 854x480 per scene, medians of {args.repeats} runs, "
+          f"{platform.machine()}, {os.cpu_count()} cores; corner error of the motion to frame 0 (px)")
+    print(f"{'scene':14s} {'model':12s} {'RegisterBG ms':>13s} {'err mean':>9s} {'err max':>8s}   "
+          f"{'ECC ms':>7s} {'err mean':>9s} {'err max':>8s}")
+    rows = []
+    for preset, model, ecc_motion in cases:
+        scene = Scene(preset)
+        frames = [scene.render(t) for t in range(n)]
+        ours_ms, ecc_ms = [], []
+        for rep in range(args.repeats):
+            g = Graph(frames=f"0-{n - 1}")
+            s = g.node("Synth", "s", preset=preset)
+            g.node("RegisterBG", "rb", image=s.image, mask=s.alpha, model=model)
+            cache = _core.Cache("", 2 << 30)  # cold every time
+            report = g.run(nodes=["rb"], jobs=1, cache=cache)
+            ours_ms.append(1000 * report["nodes"]["rb"]["seconds"] / n)
+        errs = [metrics.corner_error(g.value("rb.to_frame0", t, cache=cache)["matrix"], scene.truth(t).to_frame0,
+                                     854, 480)
+                for t in range(n)]
+        ecc_err = []
+        if ecc_motion is not None:
+            greys = [(f["image"] @ np.array([0.2126, 0.7152, 0.0722], np.float32)).astype(np.float32) for f in frames]
+            masks = [(cv2.dilate((f["alpha"] > 0.5).astype(np.uint8),
+                                 cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))) == 0).astype(np.uint8) * 255
+                     for f in frames]
+            for rep in range(args.repeats):
+                to0, prev_w, spent, ecc_err = np.eye(3), np.eye(3), 0.0, [0.0]
+                for t in range(1, n):
+                    t0 = time.perf_counter()
+                    w = _ecc_pyramid(cv2, greys[t - 1], greys[t], masks[t], ecc_motion, 4, prev_w)
+                    spent += time.perf_counter() - t0
+                    prev_w = w
+                    to0 = to0 @ np.linalg.inv(w)  # ECC's warp maps the template (previous) into the input
+                    ecc_err.append(metrics.corner_error(to0, scene.truth(t).to_frame0, 854, 480))
+                ecc_ms.append(1000 * spent / n)
+        row = {"scene": preset, "model": model, "ms": statistics.median(ours_ms), "err_mean": float(np.mean(errs)),
+               "err_max": float(np.max(errs)), "models": [g.value("rb.transform", t, cache=cache)["model"] for t in range(1, n)]}
+        line = f"{preset:14s} {model:12s} {row['ms']:13.1f} {row['err_mean']:9.3f} {row['err_max']:8.3f}"
+        if ecc_ms:
+            row.update(ecc_ms=statistics.median(ecc_ms), ecc_err_mean=float(np.mean(ecc_err)),
+                       ecc_err_max=float(np.max(ecc_err)))
+            line += f"   {row['ecc_ms']:7.1f} {row['ecc_err_mean']:9.3f} {row['ecc_err_max']:8.3f}"
+        if model == "auto":
+            chosen = {m: row["models"].count(m) for m in sorted(set(row["models"]))}
+            line += f"   chose {chosen}"
+        print(line)
+        rows.append(row)
+    # Speed against error: the knobs that trade one for the other, on the astaire translation case.
+    print("\nspeed against error, astaire, model translation (stride: pixels skipped at full resolution; "
+          "iterations: Gauss-Newton steps per level; levels: pyramid)")
+    print(f"{'stride':>6s} {'iters':>5s} {'levels':>6s} {'ms/frame':>9s} {'err mean':>9s} {'err max':>8s}")
+    scene = Scene("astaire")
+    sweep = []
+    for stride, iterations, levels in [(1, 12, 4), (2, 12, 4), (4, 12, 4), (2, 4, 4), (4, 4, 4), (2, 12, 2), (2, 12, 5)]:
+        ms = []
+        for rep in range(args.repeats):
+            g = Graph(frames=f"0-{n - 1}")
+            s = g.node("Synth", "s", preset="astaire")
+            g.node("RegisterBG", "rb", image=s.image, mask=s.alpha, model="translation", stride=stride,
+                   iterations=iterations, levels=levels)
+            cache = _core.Cache("", 2 << 30)  # cold every time
+            ms.append(1000 * g.run(nodes=["rb"], jobs=1, cache=cache)["nodes"]["rb"]["seconds"] / n)
+        errs = [metrics.corner_error(g.value("rb.to_frame0", t, cache=cache)["matrix"], scene.truth(t).to_frame0,
+                                     854, 480)
+                for t in range(n)]
+        sweep.append({"stride": stride, "iterations": iterations, "levels": levels, "ms": statistics.median(ms),
+                      "err_mean": float(np.mean(errs)), "err_max": float(np.max(errs))})
+        r = sweep[-1]
+        print(f"{stride:6d} {iterations:5d} {levels:6d} {r['ms']:9.1f} {r['err_mean']:9.3f} {r['err_max']:8.3f}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"cases": rows, "sweep": sweep}, f, indent=2)
+    return 0
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m swgraph.bench")
     sub = p.add_subparsers(dest="which", required=True)
@@ -157,6 +268,11 @@ def main(argv=None):
     e.add_argument("--jobs", type=int, default=0)
     e.add_argument("--json")
     e.set_defaults(fn=bench_engine)
+    rb = sub.add_parser("registerbg", help="RegisterBG beside cv2.findTransformECC on synthetic scenes")
+    rb.add_argument("--frames", type=int, default=40)
+    rb.add_argument("--repeats", type=int, default=3)
+    rb.add_argument("--json")
+    rb.set_defaults(fn=bench_registerbg)
     gr = sub.add_parser("graph", help="cold and warm `swgraph run` of a graph file")
     gr.add_argument("graph")
     gr.add_argument("--repeats", type=int, default=3)
