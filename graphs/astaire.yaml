@@ -1,7 +1,8 @@
 # The paper's experiment on the synthetic dancer clip, growing as nodes land.
 # Now: the generated `astaire` clip (170 frames, 854x480, a 19-DOF dancer, a
 # panning camera); its background registered and reconstructed by RegisterBG
-# (masked by the ground-truth matte until Track lands and is coupled with it);
+# (masked by the ground-truth matte until Track lands and is coupled with it)
+# and accumulated into a mosaic in frame 0's coordinates;
 # and the dancer spliced onto a new stage with that matte. The segmentation
 # nodes (Track, MattePrior, SplineRefine) will replace the ground-truth matte,
 # and the 3-D compositing nodes the flat stage.
@@ -15,6 +16,10 @@ nodes:
     image: plate.image
     mask: plate.alpha
     model: auto                # picks translation here, frame by frame, by GRIC
+  mosaic:
+    type: Mosaic
+    background: register.background
+    to_frame0: register.to_frame0
   figure:                      # ground-truth matte for now
     type: Premult
     image: plate.image
@@ -37,6 +42,10 @@ nodes:
     type: Write
     image: register.background
     path: out/astaire/background.####.exr
+  write_mosaic:
+    type: Write
+    image: mosaic.mosaic
+    path: out/astaire/mosaic.####.exr
   write_comp:
     type: Write
     image: comp.image
@@ -46,4 +55,4 @@ nodes:
     image: comp.image
     path: out/astaire/comp.####.jpg
     preview: out/astaire/comp.mp4
-outputs: [write_plate, write_background, write_comp, write_preview]
+outputs: [write_plate, write_background, write_mosaic, write_comp, write_preview]

@@ -1,6 +1,7 @@
 #include "nodes/register.h"
 
 #include "nodes/checkerboard.h"
+#include "nodes/mosaic.h"
 #include "nodes/over.h"
 #include "nodes/premult.h"
 #include "nodes/read.h"
@@ -17,6 +18,7 @@ void register_builtin() {
     register_premult();
     register_checkerboard();
     register_register_bg();
+    register_mosaic();
     return true;
   }();
   (void)done;

@@ -1,0 +1,108 @@
+#include "nodes/mosaic.h"
+
+#include <cmath>
+#include <limits>
+
+#include <opencv2/imgproc.hpp>
+
+#include "graph/error.h"
+#include "graph/node.h"
+
+namespace swg::nodes {
+
+namespace {
+
+constexpr float kUnseen = -std::numeric_limits<float>::infinity();
+
+class Mosaic final : public NodeType {
+ public:
+  Mosaic() {
+    spec_.type = "Mosaic";
+    spec_.doc = "Accumulates each frame's background into frame 0's coordinates through the motion to "
+                "frame 0, an exponentially weighted average favouring frames near frame 0.";
+    spec_.version = 1;
+    spec_.sequential = true;
+    spec_.inputs = {{"background", ValueType::Image, "premultiplied RGBA: A = where the background was seen"},
+                    {"to_frame0", ValueType::Transform, "this frame's pixels -> frame 0's"}};
+    spec_.outputs = {{"mosaic", ValueType::Image,
+                      "R G B (the weighted mean), A (1 where seen) and log_weight (-inf where never seen), in "
+                      "frame 0's pixels; its data window grows to hold every frame seen so far"}};
+    spec_.params = {{"decay", ParamType::Float, 30.0, "frames over which a frame's weight falls by e"},
+                    {"max_size", ParamType::Int, int64_t(16384), "largest mosaic side in pixels (a guard)"}};
+  }
+  const NodeSpec& spec() const override { return spec_; }
+
+  Outputs compute(const ComputeContext& ctx) const override {
+    const Params& p = ctx.params();
+    const int t = ctx.frame();
+    const double decay = p.number("decay");
+    if (!(decay > 0)) throw GraphError("decay must be positive", "", "decay", t);
+    const Image& bg = ctx.image("background");
+    const int a = bg.channel("A");
+    if (bg.channel("R") != 0 || bg.channel("G") != 1 || bg.channel("B") != 2 || a != 3 || bg.nchannels() != 4)
+      throw GraphError("needs an RGBA image (RegisterBG's background)", "", "background", t);
+    if (!(bg.data == Box{0, 0, bg.width, bg.height}))
+      throw GraphError("needs an image whose data window is its whole format", "", "background", t);
+    const auto& tr = std::get<Transform>(*ctx.input("to_frame0"));
+    cv::Matx33d to0;
+    for (int i = 0; i < 9; ++i) to0.val[i] = tr.m[i];
+    // This frame's footprint in frame 0, united with what the mosaic already covers.
+    double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+    for (cv::Vec3d c : {cv::Vec3d(0, 0, 1), cv::Vec3d(bg.width, 0, 1), cv::Vec3d(0, bg.height, 1),
+                        cv::Vec3d(bg.width, bg.height, 1)}) {
+      cv::Vec3d q = to0 * c;
+      if (!(q[2] > 0)) throw GraphError("the motion to frame 0 folds the frame behind the camera", "", "to_frame0", t);
+      x0 = std::min(x0, q[0] / q[2]); x1 = std::max(x1, q[0] / q[2]);
+      y0 = std::min(y0, q[1] / q[2]); y1 = std::max(y1, q[1] / q[2]);
+    }
+    Box window{int(std::floor(x0)), int(std::floor(y0)), int(std::ceil(x1)), int(std::ceil(y1))};
+    ValuePtr prev_value = ctx.previous("mosaic");
+    const Image* prev = prev_value ? &std::get<Image>(*prev_value) : nullptr;
+    if (prev) window = window.united(prev->data);
+    const int max_size = int(p.integer("max_size"));
+    if (window.width() > max_size || window.height() > max_size)
+      throw GraphError("the mosaic would be " + std::to_string(window.width()) + "x" + std::to_string(window.height()) +
+                           " px (the motion has run away? raise max_size if not)",
+                       "", "to_frame0", t);
+    // Frame t's background resampled onto the mosaic's pixels: mosaic pixel -> frame 0 -> frame t.
+    cv::Matx33d shift(1, 0, window.x0, 0, 1, window.y0, 0, 0, 1);
+    cv::Mat src(bg.height, bg.width, CV_32FC4, const_cast<float*>(bg.pixels.data())), warped;
+    cv::warpPerspective(src, warped, to0.inv() * shift, cv::Size(window.width(), window.height()),
+                        cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+    Image out(bg.width, bg.height, window, {"R", "G", "B", "A", "log_weight"});
+    const float log_w = float(-t / decay);  // weights kept as logarithms: no underflow however long the clip
+    for (int y = window.y0; y < window.y1; ++y) {
+      const float* w = warped.ptr<float>(y - window.y0);
+      float* o = out.row(y);
+      for (int x = window.x0; x < window.x1; ++x, w += 4, o += 5) {
+        float r = 0, g = 0, b = 0, lw = kUnseen;
+        if (prev && x >= prev->data.x0 && x < prev->data.x1 && y >= prev->data.y0 && y < prev->data.y1) {
+          const float* q = prev->row(y) + size_t(x - prev->data.x0) * 5;
+          r = q[0]; g = q[1]; b = q[2]; lw = q[4];
+        }
+        const float seen = w[3];
+        if (seen > 1e-6f) {
+          // The new sample's weight: exp(-t / decay) times how much of the pixel was seen.
+          const float lnew = log_w + std::log(seen);
+          const float lsum = lw == kUnseen ? lnew : std::max(lw, lnew) + std::log1p(std::exp(-std::fabs(lw - lnew)));
+          const float k = std::exp(lnew - lsum);  // its share of the total
+          r += k * (w[0] / seen - r);
+          g += k * (w[1] / seen - g);
+          b += k * (w[2] / seen - b);
+          lw = lsum;
+        }
+        o[0] = r; o[1] = g; o[2] = b; o[3] = lw == kUnseen ? 0.0f : 1.0f; o[4] = lw;
+      }
+    }
+    return {{"mosaic", std::make_shared<const Value>(std::move(out))}};
+  }
+
+ private:
+  NodeSpec spec_;
+};
+
+}  // namespace
+
+void register_mosaic() { Registry::instance().add(std::make_shared<Mosaic>()); }
+
+}  // namespace swg::nodes
