@@ -257,6 +257,53 @@ def bench_registerbg(args):
     return 0
 
 
+def bench_davis(args):
+    """A DAVIS background graph (nodes plate, masks, register, mosaic) scored on the real frames over
+    the ground-truth background pixels: how well each registered previous frame predicts the current
+    one, and how well the final mosaic, carried back into every frame, reproduces it."""
+    import cv2
+    from . import metrics
+    graph = load(args.graph)
+    first, last = graph.range
+    t0 = time.perf_counter()
+    report = graph.run(nodes=["mosaic"], cache=_core.Cache("", 4 << 30))
+    seconds = time.perf_counter() - t0
+    mosaic = graph.value("mosaic.mosaic", last)
+    mx0, my0, mx1, my1 = mosaic.data_window
+    reg_psnr, mos_psnr, coverage = [], [], []
+    prev = None
+    for t in range(first, last + 1):
+        frame = graph.value("plate.image", t).pixels[..., :3]
+        bg = graph.value("masks.image", t).pixels[..., 0] < 0.5
+        h, w = bg.shape
+        if prev is not None:
+            H = np.asarray(graph.value("register.transform", t)["matrix"])  # this frame -> previous
+            warped = cv2.warpPerspective(prev[0], H, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                                         borderValue=(-1, -1, -1))
+            wm = cv2.warpPerspective(prev[1].astype(np.uint8), H, (w, h),
+                                     flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP) > 0
+            use = bg & wm & (warped >= 0).all(axis=-1)
+            reg_psnr.append(metrics.psnr(np.clip(warped[use], 0, 1), np.clip(frame[use], 0, 1)))
+        to0 = np.asarray(graph.value("register.to_frame0", t)["matrix"])
+        shift = np.array([[1, 0, -mx0], [0, 1, -my0], [0, 0, 1.0]])
+        back = cv2.warpPerspective(np.ascontiguousarray(mosaic.pixels[..., :4]), shift @ to0, (w, h),
+                                   flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+        use = bg & (back[..., 3] > 0.999)
+        coverage.append(use.sum() / max(1, bg.sum()))
+        mos_psnr.append(metrics.psnr(np.clip(back[..., :3][use], 0, 1), np.clip(frame[use], 0, 1)))
+        prev = (frame, bg)
+    models = [graph.value("register.transform", t)["model"] for t in range(first + 1, last + 1)]
+    print(f"DAVIS background benchmark: {args.graph}, frames {first}-{last}, {platform.machine()}, "
+          f"{os.cpu_count()} cores, one run ({seconds:.1f} s, RegisterBG "
+          f"{1000 * report['nodes']['register']['seconds'] / (last - first + 1):.0f} ms/frame)")
+    print(f"registered previous frame vs frame, over ground-truth background: PSNR mean {np.mean(reg_psnr):.2f} dB, "
+          f"worst {np.min(reg_psnr):.2f} dB")
+    print(f"final mosaic carried into each frame vs the frame, over ground-truth background it covers: "
+          f"PSNR mean {np.mean(mos_psnr):.2f} dB, worst {np.min(mos_psnr):.2f} dB, coverage {np.mean(coverage):.3f}")
+    print("models chosen:", {m: models.count(m) for m in sorted(set(models))})
+    return 0
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m swgraph.bench")
     sub = p.add_subparsers(dest="which", required=True)
@@ -273,6 +320,9 @@ def main(argv=None):
     rb.add_argument("--repeats", type=int, default=3)
     rb.add_argument("--json")
     rb.set_defaults(fn=bench_registerbg)
+    dv = sub.add_parser("davis", help="a DAVIS background graph scored on its real frames")
+    dv.add_argument("graph")
+    dv.set_defaults(fn=bench_davis)
     gr = sub.add_parser("graph", help="cold and warm `swgraph run` of a graph file")
     gr.add_argument("graph")
     gr.add_argument("--repeats", type=int, default=3)

@@ -14,3 +14,20 @@ def test_astaire_graph_runs_end_to_end(tmp_path):
         assert (out / name).exists(), name
     r = run_cli("dot", tmp_path / "astaire.yaml")
     assert r.returncode == 0 and '"plate" -> "register"' in r.stdout
+
+
+import pytest  # noqa: E402
+
+from swgraph.loaders import shared_data_path  # noqa: E402
+
+
+@pytest.mark.skipif(shared_data_path() is None, reason="../shared/data is absent (a user's checkout has no ../shared)")
+@pytest.mark.parametrize("clip", ["car-shadow", "dance-twirl", "breakdance"])
+def test_davis_graphs_run_on_their_first_frames(clip, tmp_path):
+    graph = os.path.join(ROOT, "graphs", f"{clip}.yaml")
+    # Outputs into tmp_path (--set), so the test leaves the checkout as it was.
+    r = run_cli("run", graph, "--frames", "0-2", "--quiet", "--cache", tmp_path / "cache",
+                "--set", f"write_background.path={tmp_path}/background.####.exr",
+                "--set", f"write_mosaic.path={tmp_path}/mosaic.####.exr")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "mosaic.0002.exr").exists() and (tmp_path / "background.0002.exr").exists()
