@@ -1,0 +1,92 @@
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include "nodes/common/registration.h"
+
+using namespace swg::registration;
+
+namespace {
+
+cv::Mat texture(int w, int h, int seed) {
+  cv::RNG rng(seed);
+  cv::Mat noise(h, w, CV_32F);
+  rng.fill(noise, cv::RNG::UNIFORM, 0.0, 1.0);
+  cv::Mat smooth;
+  cv::GaussianBlur(noise, smooth, cv::Size(0, 0), 2.0);
+  return smooth;
+}
+
+// current(x) = reference(H x): what a camera with motion H sees.
+cv::Mat seen_through(const cv::Mat& reference, const cv::Matx33d& H) {
+  cv::Mat out;
+  cv::warpPerspective(reference, out, H, reference.size(), cv::INTER_CUBIC | cv::WARP_INVERSE_MAP, cv::BORDER_REFLECT);
+  return out;
+}
+
+double corner_error(const cv::Matx33d& a, const cv::Matx33d& b, int w, int h) {
+  double sum = 0;
+  for (cv::Vec3d c : {cv::Vec3d(0, 0, 1), cv::Vec3d(w, 0, 1), cv::Vec3d(0, h, 1), cv::Vec3d(w, h, 1)}) {
+    cv::Vec3d p = a * c, q = b * c;
+    sum += std::hypot(p[0] / p[2] - q[0] / q[2], p[1] / p[2] - q[1] / q[2]);
+  }
+  return sum / 4;
+}
+
+TEST(Registration, RecoversEachModelsMotion) {
+  const int w = 320, h = 240;
+  cv::Mat ref = texture(w, h, 1);
+  const double a = 0.02, s = 1.01;
+  const cv::Matx33d motions[] = {
+      {1, 0, 3.4, 0, 1, -2.2, 0, 0, 1},
+      {s * std::cos(a), -s * std::sin(a), 4, s * std::sin(a), s * std::cos(a), -3, 0, 0, 1},
+      {1.01, 0.02, 2, -0.015, 0.99, 1, 0, 0, 1},
+      {1.0, 0.01, 2, -0.01, 1.0, 1, 2e-5, -1e-5, 1}};
+  const Model models[] = {Model::Translation, Model::Similarity, Model::Affine, Model::Homography};
+  for (int i = 0; i < 4; ++i) {
+    cv::Mat cur = seen_through(ref, motions[i]);
+    Result r = register_images(ref, cv::Mat(), cur, cv::Mat(), models[i], cv::Matx33d::eye(), Options());
+    EXPECT_LT(corner_error(r.H, motions[i], w, h), 0.05) << model_name(models[i]);
+    EXPECT_GT(r.inliers, 0.9);
+  }
+}
+
+TEST(Registration, AutoPicksTheSimplestModelThatFits) {
+  const int w = 320, h = 240;
+  cv::Mat ref = texture(w, h, 2);
+  cv::Mat shifted = seen_through(ref, {1, 0, 2.5, 0, 1, 1.5, 0, 0, 1});
+  cv::RNG rng(3);
+  cv::Mat noise(h, w, CV_32F);
+  rng.fill(noise, cv::RNG::NORMAL, 0.0, 0.003);
+  Result r = register_auto(ref, cv::Mat(), shifted + noise, cv::Mat(), cv::Matx33d::eye(), Options());
+  EXPECT_EQ(r.model, Model::Translation);
+  const double a = 0.03;
+  cv::Mat rotated = seen_through(ref, {std::cos(a), -std::sin(a), 5, std::sin(a), std::cos(a), -4, 0, 0, 1});
+  r = register_auto(ref, cv::Mat(), rotated + noise, cv::Mat(), cv::Matx33d::eye(), Options());
+  EXPECT_NE(r.model, Model::Translation);
+}
+
+TEST(Registration, ARobustLossIgnoresAnotherMotion) {
+  const int w = 320, h = 240;
+  cv::Mat ref = texture(w, h, 4);
+  cv::Matx33d motion(1, 0, 2.0, 0, 1, -1.0, 0, 0, 1);
+  cv::Mat cur = seen_through(ref, motion);
+  // A quarter of the frame moves differently (a nearer object).
+  cv::Mat other = seen_through(texture(w, h, 5), {1, 0, 9, 0, 1, 0, 0, 0, 1});
+  other(cv::Rect(0, 0, w / 2, h / 2)).copyTo(cur(cv::Rect(0, 0, w / 2, h / 2)));
+  Result r = register_images(ref, cv::Mat(), cur, cv::Mat(), Model::Translation, cv::Matx33d::eye(), Options());
+  EXPECT_LT(corner_error(r.H, motion, w, h), 0.1);
+}
+
+TEST(Registration, NothingToGoOnGivesTheStartAndNoNaN) {
+  cv::Mat flat(100, 100, CV_32F, cv::Scalar(0.5));
+  Result r = register_images(flat, cv::Mat(), flat, cv::Mat(), Model::Homography, cv::Matx33d::eye(), Options());
+  for (double v : r.H.val) EXPECT_TRUE(std::isfinite(v));
+  cv::Mat none(100, 100, CV_8U, cv::Scalar(0));
+  cv::Mat tex = texture(100, 100, 6);
+  r = register_images(tex, none, tex, none, Model::Affine, cv::Matx33d::eye(), Options());
+  EXPECT_EQ(r.usable, 0);
+  EXPECT_TRUE(r.H == cv::Matx33d::eye());
+}
+
+}  // namespace
