@@ -145,20 +145,28 @@ class RegisterBG final : public NodeType {
         H = predicted;  // nothing to register on: keep moving as before, and say so
         confidence = 0.0;
       }
-      // Holes under the figure: the previous background carried forward through the motion.
-      cv::Mat prev_mat(prev.height, prev.width, CV_32FC4, const_cast<float*>(prev.pixels.data()));
+      // Holes under the figure: the previous background carried forward through the motion,
+      // resampled only inside the holes' bounding box.
+      cv::Mat holes;
+      cv::bitwise_not(cur_mask, holes);
+      const cv::Rect box = cv::boundingRect(holes);
       cv::Mat carried;
-      cv::warpPerspective(prev_mat, carried, H, cv::Size(image.width, image.height),
-                          cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+      if (box.area() > 0) {
+        cv::Mat prev_mat(prev.height, prev.width, CV_32FC4, const_cast<float*>(prev.pixels.data()));
+        const cv::Matx33d from_box = H * cv::Matx33d(1, 0, box.x, 0, 1, box.y, 0, 0, 1);
+        cv::warpPerspective(prev_mat, carried, from_box, box.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                            cv::BORDER_CONSTANT, cv::Scalar::all(0));
+      }
       for (int y = 0; y < image.height; ++y) {
         const float* src = image.row(y);
-        const float* old = carried.ptr<float>(y);
         const uchar* use = cur_mask.ptr<uchar>(y);
         float* o = bg.row(y);
-        for (int x = 0; x < image.width; ++x, src += nc, old += 4, o += 4) {
+        const bool in_box = y >= box.y && y < box.y + box.height;
+        for (int x = 0; x < image.width; ++x, src += nc, o += 4) {
           if (use[x]) {
             o[0] = src[r]; o[1] = src[g]; o[2] = src[b]; o[3] = 1.0f;
-          } else {
+          } else if (in_box) {  // every hole is inside the box
+            const float* old = carried.ptr<float>(y - box.y) + size_t(x - box.x) * 4;
             o[0] = old[0]; o[1] = old[1]; o[2] = old[2]; o[3] = old[3];  // premultiplied: unseen stays 0
           }
         }
