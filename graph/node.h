@@ -102,6 +102,15 @@ class NodeType {
   virtual bool is_python() const { return false; }
 };
 
+// The usual shape of a node type: its declaration filled in by the constructor.
+class DeclaredNode : public NodeType {
+ public:
+  const NodeSpec& spec() const override { return spec_; }
+
+ protected:
+  NodeSpec spec_;
+};
+
 class Registry {
  public:
   static Registry& instance();

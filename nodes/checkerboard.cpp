@@ -10,7 +10,7 @@ namespace swg::nodes {
 
 namespace {
 
-class CheckerBoard final : public NodeType {
+class CheckerBoard final : public DeclaredNode {
  public:
   CheckerBoard() {
     spec_.type = "CheckerBoard";
@@ -31,8 +31,6 @@ class CheckerBoard final : public NodeType {
          "x0 y0 x1 y1 of the data window (all zero: the whole format), moving with the pattern", {}, 4},
     };
   }
-  const NodeSpec& spec() const override { return spec_; }
-
   Outputs compute(const ComputeContext& ctx) const override {
     const Params& p = ctx.params();
     const int w = int(p.integer("width")), h = int(p.integer("height"));
@@ -65,9 +63,6 @@ class CheckerBoard final : public NodeType {
     });
     return {{"image", std::make_shared<const Value>(std::move(im))}};
   }
-
- private:
-  NodeSpec spec_;
 };
 
 }  // namespace

@@ -14,7 +14,7 @@ namespace {
 
 constexpr float kUnseen = -std::numeric_limits<float>::infinity();
 
-class Mosaic final : public NodeType {
+class Mosaic final : public DeclaredNode {
  public:
   Mosaic() {
     spec_.type = "Mosaic";
@@ -30,8 +30,6 @@ class Mosaic final : public NodeType {
     spec_.params = {{"decay", ParamType::Float, 30.0, "frames over which a frame's weight falls by e"},
                     {"max_size", ParamType::Int, int64_t(16384), "largest mosaic side in pixels (a guard)"}};
   }
-  const NodeSpec& spec() const override { return spec_; }
-
   Outputs compute(const ComputeContext& ctx) const override {
     const Params& p = ctx.params();
     const int t = ctx.frame();
@@ -96,9 +94,6 @@ class Mosaic final : public NodeType {
     }
     return {{"mosaic", std::make_shared<const Value>(std::move(out))}};
   }
-
- private:
-  NodeSpec spec_;
 };
 
 }  // namespace

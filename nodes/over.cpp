@@ -16,7 +16,7 @@ inline float sample(const Image& im, int c, int x, int y) {
   return im.row(y)[size_t(x - im.data.x0) * im.nchannels() + c];
 }
 
-class Over final : public NodeType {
+class Over final : public DeclaredNode {
  public:
   Over() {
     spec_.type = "Over";
@@ -28,8 +28,6 @@ class Over final : public NodeType {
     spec_.outputs = {{"image", ValueType::Image, "A over B"}};
     spec_.params = {{"mix", ParamType::Float, 1.0, "0 gives B, 1 gives A over B, between blends the two"}};
   }
-  const NodeSpec& spec() const override { return spec_; }
-
   Outputs compute(const ComputeContext& ctx) const override {
     const Image& b = ctx.image("B");
     ValuePtr a_value = ctx.input("A");
@@ -66,9 +64,6 @@ class Over final : public NodeType {
     });
     return {{"image", std::make_shared<const Value>(std::move(out))}};
   }
-
- private:
-  NodeSpec spec_;
 };
 
 }  // namespace

@@ -10,7 +10,7 @@ namespace swg::nodes {
 
 namespace {
 
-class Premult final : public NodeType {
+class Premult final : public DeclaredNode {
  public:
   Premult() {
     spec_.type = "Premult";
@@ -21,14 +21,11 @@ class Premult final : public NodeType {
                     {"matte", ValueType::Image, "optional alpha source: its A channel, or its only channel", true}};
     spec_.outputs = {{"image", ValueType::Image, "premultiplied RGBA"}};
   }
-  const NodeSpec& spec() const override { return spec_; }
-
   Outputs compute(const ComputeContext& ctx) const override {
     Image out = ctx.image("image");
     if (ctx.input("matte")) {
       const Image& m = ctx.image("matte");
-      int mc = m.channel("A");
-      if (mc < 0 && m.nchannels() == 1) mc = 0;
+      const int mc = pixels::matte_channel(m);
       if (mc < 0) throw GraphError("the matte has no A channel (and more than one channel)", "", "matte", ctx.frame());
       if (!(m.data == out.data))
         throw GraphError("the matte's data window differs from the image's", "", "matte", ctx.frame());
@@ -50,9 +47,6 @@ class Premult final : public NodeType {
     pixels::premultiply(out);
     return {{"image", std::make_shared<const Value>(std::move(out))}};
   }
-
- private:
-  NodeSpec spec_;
 };
 
 }  // namespace

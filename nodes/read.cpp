@@ -46,7 +46,7 @@ Digest file_digest(const std::string& path) {
   return d;
 }
 
-class Read final : public NodeType {
+class Read final : public DeclaredNode {
  public:
   Read() {
     spec_.type = "Read";
@@ -65,8 +65,6 @@ class Read final : public NodeType {
          {"error", "black"}},
     };
   }
-  const NodeSpec& spec() const override { return spec_; }
-
   struct Source { std::string path; int subimage = 0; };
 
   static Source source(int t, const Params& p, const std::string& base) {
@@ -137,9 +135,6 @@ class Read final : public NodeType {
     }
     return {{"image", std::make_shared<const Value>(std::move(im))}};
   }
-
- private:
-  NodeSpec spec_;
 };
 
 }  // namespace

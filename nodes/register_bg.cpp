@@ -6,6 +6,7 @@
 
 #include "graph/error.h"
 #include "graph/node.h"
+#include "nodes/common/pixels.h"
 #include "nodes/common/registration.h"
 
 namespace swg::nodes {
@@ -32,8 +33,7 @@ cv::Mat luminance(const Image& im, const std::string& port, int frame) {
 
 // 255 where a channel is at most `threshold` (below the matte: background), grown by `grow` px of figure.
 cv::Mat background_mask(const Image& matte, int width, int height, double threshold, int grow, int frame) {
-  int c = matte.channel("A");
-  if (c < 0 && matte.nchannels() == 1) c = 0;
+  const int c = pixels::matte_channel(matte);
   if (c < 0) throw GraphError("the mask has no A channel (and more than one channel)", "", "mask", frame);
   if (matte.width != width || matte.height != height)
     throw GraphError("the mask's format differs from the image's", "", "mask", frame);
@@ -65,7 +65,7 @@ ValuePtr transform_value(const cv::Matx33d& m, const std::string& model) {
   return std::make_shared<const Value>(t);
 }
 
-class RegisterBG final : public NodeType {
+class RegisterBG final : public DeclaredNode {
  public:
   RegisterBG() {
     spec_.type = "RegisterBG";
@@ -92,8 +92,6 @@ class RegisterBG final : public NodeType {
         {"stride", ParamType::Int, int64_t(2), "sample every n-th pixel each way at full resolution"},
     };
   }
-  const NodeSpec& spec() const override { return spec_; }
-
   Outputs compute(const ComputeContext& ctx) const override {
     const Params& p = ctx.params();
     const int t = ctx.frame();
@@ -187,9 +185,6 @@ class RegisterBG final : public NodeType {
             {"background", std::make_shared<const Value>(std::move(bg))},
             {"confidence", std::make_shared<const Value>(confidence)}};
   }
-
- private:
-  NodeSpec spec_;
 };
 
 }  // namespace

@@ -56,7 +56,7 @@ void remove_stale_temporaries(const fs::path& folder) {
   }
 }
 
-class Write final : public NodeType {
+class Write final : public DeclaredNode {
  public:
   Write() {
     spec_.type = "Write";
@@ -78,8 +78,6 @@ class Write final : public NodeType {
          "optional mp4 made from the written frames after a run (needs ffmpeg)"},
     };
   }
-  const NodeSpec& spec() const override { return spec_; }
-
   static std::string target(int t, const Params& p, const std::string& base) {
     const std::string& pattern = p.string("path");
     if (pattern.empty()) throw GraphError("no path given", "", "path", t);
@@ -168,9 +166,6 @@ class Write final : public NodeType {
     FileRecord now;
     return rec && stat_file(rec->path, now) && now.size == rec->size && now.mtime_ns == rec->mtime_ns;
   }
-
- private:
-  NodeSpec spec_;
 };
 
 }  // namespace

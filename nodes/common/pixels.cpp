@@ -21,6 +21,11 @@ static void scale_by_alpha(Image& im, bool divide) {
   });
 }
 
+int matte_channel(const Image& image) {
+  const int a = image.channel("A");
+  return a >= 0 ? a : (image.nchannels() == 1 ? 0 : -1);
+}
+
 void unpremultiply(Image& image) { scale_by_alpha(image, true); }
 void premultiply(Image& image) { scale_by_alpha(image, false); }
 

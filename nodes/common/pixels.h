@@ -15,6 +15,9 @@ inline void parallel_rows(int y_begin, int y_end, const std::function<void(int, 
   cv::parallel_for_(cv::Range(y_begin, y_end), [&](const cv::Range& r) { fn(r.start, r.end); });
 }
 
+// The channel that holds a matte: A, or the only channel; -1 if neither.
+int matte_channel(const Image& image);
+
 // Divide colour by alpha where alpha > 0 (and multiply back).
 void unpremultiply(Image& image);
 void premultiply(Image& image);
