@@ -60,10 +60,16 @@ struct Level {
   cv::Mat ref, ref_mask, cur, cur_mask, gx, gy;
 };
 
-double median_abs(std::vector<float>& v) {
+// The median of |v|, from at most 4096 evenly spread values: a robust scale
+// needs no more, and the full selection was most of the registration's time.
+double median_abs(const std::vector<float>& v) {
   if (v.empty()) return 0;
-  auto mid = v.begin() + v.size() / 2;
-  std::nth_element(v.begin(), mid, v.end());
+  const size_t step = std::max<size_t>(1, v.size() / 4096);
+  std::vector<float> a;
+  a.reserve(v.size() / step + 1);
+  for (size_t i = 0; i < v.size(); i += step) a.push_back(std::fabs(v[i]));
+  auto mid = a.begin() + a.size() / 2;
+  std::nth_element(a.begin(), mid, a.end());
   return *mid;
 }
 
@@ -132,18 +138,14 @@ Residuals residuals(const Level& L, const cv::Matx33d& H, int stride, bool photo
     out.gain = std::clamp((sw * sxy - sx * sy) / det, 0.5, 2.0);
     out.offset = (sy - out.gain * sx) / sw;
     for (size_t i = 0; i < n; ++i) out.r[i] = float(out.gain * warped[i] + out.offset - templ[i]);
-    std::vector<float> a(out.r.begin(), out.r.end());
-    for (float& v : a) v = std::fabs(v);
-    const double k = 3.0 * std::max(1.4826 * median_abs(a), 1e-4);
+    const double k = 3.0 * std::max(1.4826 * median_abs(out.r), 1e-4);
     for (size_t i = 0; i < n; ++i) weight[i] = std::fabs(out.r[i]) <= k ? 1.0f : 0.0f;
   }
   return out;
 }
 
 double robust_sigma(const std::vector<float>& r) {
-  std::vector<float> a(r.size());
-  for (size_t i = 0; i < r.size(); ++i) a[i] = std::fabs(r[i]);
-  return std::max(1.4826 * median_abs(a), 1e-4);  // never zero: a perfect match is still noisy data
+  return std::max(1.4826 * median_abs(r), 1e-4);  // never zero: a perfect match is still noisy data
 }
 
 // Robust weights: Huber while far from the answer (coarse levels), then Tukey's
@@ -299,6 +301,7 @@ Result register_images(const cv::Mat& reference, const cv::Mat& reference_mask, 
       double moved = corner_motion(W, L.cur.cols, L.cur.rows);
       if (!std::isfinite(moved)) break;
       Hl = next;
+      ++res.steps;
       if (moved < opts.tolerance && (l > 0 || redescending)) {
         converged = true;
         break;

@@ -32,6 +32,7 @@ struct Result {
   double gric = 0;         // Torr's GRIC at full resolution (lower is better)
   double effective_samples = 0;  // pixels corrected for their correlation
   int usable = 0;          // pixels that took part
+  int steps = 0;           // Gauss-Newton steps taken, all levels
   bool converged = false;
 };
 
