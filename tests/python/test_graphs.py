@@ -2,7 +2,10 @@
 import os
 import shutil
 
+import pytest
+
 from conftest import ROOT, run_cli
+from swgraph.loaders import shared_data_path
 
 
 def test_astaire_graph_runs_end_to_end(tmp_path):
@@ -14,11 +17,6 @@ def test_astaire_graph_runs_end_to_end(tmp_path):
         assert (out / name).exists(), name
     r = run_cli("dot", tmp_path / "astaire.yaml")
     assert r.returncode == 0 and '"plate" -> "register"' in r.stdout
-
-
-import pytest  # noqa: E402
-
-from swgraph.loaders import shared_data_path  # noqa: E402
 
 
 @pytest.mark.skipif(shared_data_path() is None, reason="../shared/data is absent (a user's checkout has no ../shared)")
