@@ -225,8 +225,12 @@ bool parse_model(const std::string& name, Model& out) {
 
 int parameter_count(Model m) { return 2 * (int(m) + 1); }  // 2, 4, 6, 8
 
-Result register_images(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Mat& current,
-                       const cv::Mat& current_mask, Model model, const cv::Matx33d& initial, const Options& opts) {
+namespace {
+
+// register_images, also handing back its final full-resolution residuals (for model selection).
+Result fit(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Mat& current,
+           const cv::Mat& current_mask, Model model, const cv::Matx33d& initial, const Options& opts,
+           Residuals* final_residuals) {
   CV_Assert(reference.type() == CV_32F && current.type() == CV_32F && reference.size() == current.size());
   const int levels = std::max(1, opts.levels);
   std::vector<Level> pyr(levels);
@@ -314,12 +318,21 @@ Result register_images(const cv::Mat& reference, const cv::Mat& reference_mask, 
   Residuals R = residuals(pyr[0], H, std::max(1, opts.finest_stride));
   res.H = H;
   res.usable = int(R.r.size());
-  if (R.r.empty()) return res;
-  res.sigma = robust_sigma(R.r);
-  int inliers = 0;
-  for (float r : R.r) inliers += std::fabs(r) <= 3.0 * res.sigma;
-  res.inliers = double(inliers) / R.r.size();
+  if (!R.r.empty()) {
+    res.sigma = robust_sigma(R.r);
+    int inliers = 0;
+    for (float r : R.r) inliers += std::fabs(r) <= 3.0 * res.sigma;
+    res.inliers = double(inliers) / R.r.size();
+  }
+  if (final_residuals) *final_residuals = std::move(R);
   return res;
+}
+
+}  // namespace
+
+Result register_images(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Mat& current,
+                       const cv::Mat& current_mask, Model model, const cv::Matx33d& initial, const Options& opts) {
+  return fit(reference, reference_mask, current, current_mask, model, initial, opts, nullptr);
 }
 
 namespace {
@@ -350,35 +363,31 @@ Result register_auto(const cv::Mat& reference, const cv::Mat& reference_mask, co
                      const cv::Mat& current_mask, const cv::Matx33d& initial, const Options& opts,
                      std::vector<Result>* all) {
   std::vector<Result> fits;
+  std::vector<Residuals> scored;
   cv::Matx33d start = initial;
   Options refine = opts;
   for (Model m : {Model::Translation, Model::Similarity, Model::Affine, Model::Homography}) {
-    fits.push_back(register_images(reference, reference_mask, current, current_mask, m, start, refine));
+    scored.emplace_back();
+    fits.push_back(fit(reference, reference_mask, current, current_mask, m, start, refine, &scored.back()));
     start = fits.back().H;
     // The translation fit has crossed the large motion: richer models refine it on fewer levels.
     refine.levels = std::min(opts.levels, 2);
   }
-  // One noise scale for every model (the most general one's): GRIC compares like with like.
+  // One noise scale for every model (the most general one's), and one correlation length, from the
+  // same model's residuals (the nearest to pure noise; a simpler model's misfit is smooth and must not
+  // count as fewer samples): GRIC then compares like with like. Torr's GRIC for residuals of dimension
+  // r = 1: the d*n term is the same for every model here and drops out; lambda2 = log(n_eff) per
+  // parameter; lambda3 caps what one outlier can cost.
   const double sigma = std::max(fits.back().sigma, 1e-4);
-  // Torr's GRIC for residuals of dimension r = 1: the d*n term is the same for every model here and
-  // drops out; lambda2 = log(n_eff) per parameter; lambda3 caps what one outlier can cost.
   const double lambda3 = 4.0;
-  Level L;
-  L.ref = reference;
-  L.cur = current;
-  L.ref_mask = mask_or_all(reference_mask, reference.size());
-  L.cur_mask = mask_or_all(current_mask, current.size());
   const int stride = std::max(1, opts.finest_stride);
-  // Likewise one correlation length, from the most general model's residuals (the nearest to pure
-  // noise): a simpler model's misfit is smooth, and must not count as fewer samples.
-  const double frac = effective_fraction(residuals(L, fits.back().H, stride), stride);
-  for (Result& f : fits) {
-    Residuals R = residuals(L, f.H, stride);
+  const double frac = effective_fraction(scored.back(), stride);
+  for (size_t i = 0; i < fits.size(); ++i) {
     double data = 0;
-    for (float r : R.r) data += std::min(double(r) * r / (sigma * sigma), lambda3);
-    const double n_eff = std::max(1.0, frac * R.r.size());
-    f.effective_samples = n_eff;
-    f.gric = data * frac + std::log(n_eff) * parameter_count(f.model);
+    for (float r : scored[i].r) data += std::min(double(r) * r / (sigma * sigma), lambda3);
+    const double n_eff = std::max(1.0, frac * scored[i].r.size());
+    fits[i].effective_samples = n_eff;
+    fits[i].gric = data * frac + std::log(n_eff) * parameter_count(fits[i].model);
   }
   size_t best = 0;
   for (size_t i = 1; i < fits.size(); ++i)
