@@ -7,6 +7,8 @@
 
 #include "graph/error.h"
 #include "graph/node.h"
+#include "nodes/common/geometry.h"
+#include "nodes/common/pixels.h"
 
 namespace swg::nodes {
 
@@ -39,11 +41,8 @@ class Mosaic final : public DeclaredNode {
     const int a = bg.channel("A");
     if (bg.channel("R") != 0 || bg.channel("G") != 1 || bg.channel("B") != 2 || a != 3 || bg.nchannels() != 4)
       throw GraphError("needs an RGBA image (RegisterBG's background)", "", "background", t);
-    if (!(bg.data == Box{0, 0, bg.width, bg.height}))
-      throw GraphError("needs an image whose data window is its whole format", "", "background", t);
-    const auto& tr = std::get<Transform>(*ctx.input("to_frame0"));
-    cv::Matx33d to0;
-    for (int i = 0; i < 9; ++i) to0.val[i] = tr.m[i];
+    pixels::require_full_frame(bg, "background", t);
+    const cv::Matx33d to0 = geometry::matrix_of(std::get<Transform>(*ctx.input("to_frame0")));
     // This frame's footprint in frame 0, united with what the mosaic already covers.
     double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
     for (cv::Vec3d c : {cv::Vec3d(0, 0, 1), cv::Vec3d(bg.width, 0, 1), cv::Vec3d(0, bg.height, 1),

@@ -6,6 +6,7 @@
 
 #include "graph/error.h"
 #include "graph/node.h"
+#include "nodes/common/geometry.h"
 #include "nodes/common/pixels.h"
 #include "nodes/common/registration.h"
 
@@ -14,11 +15,12 @@ namespace swg::nodes {
 namespace {
 
 namespace reg = swg::registration;
+using geometry::matrix_of;
+using geometry::transform_value;
 
 // Luminance of linear RGB as a CV_32F image (the image must cover its whole format).
 cv::Mat luminance(const Image& im, const std::string& port, int frame) {
-  if (!(im.data == Box{0, 0, im.width, im.height}))
-    throw GraphError("needs an image whose data window is its whole format", "", port, frame);
+  pixels::require_full_frame(im, port, frame);
   const int r = im.channel("R"), g = im.channel("G"), b = im.channel("B");
   if (r < 0 || g < 0 || b < 0) throw GraphError("needs R, G and B channels", "", port, frame);
   cv::Mat out(im.height, im.width, CV_32F);
@@ -50,19 +52,6 @@ cv::Mat background_mask(const Image& matte, int width, int height, double thresh
   cv::Mat bg;
   cv::bitwise_not(figure, bg);
   return bg;
-}
-
-cv::Matx33d matrix_of(const Transform& t) {
-  cv::Matx33d m;
-  for (int i = 0; i < 9; ++i) m.val[i] = t.m[i];
-  return m;
-}
-
-ValuePtr transform_value(const cv::Matx33d& m, const std::string& model) {
-  Transform t;
-  for (int i = 0; i < 9; ++i) t.m[i] = m.val[i] / m.val[8];
-  t.model = model;
-  return std::make_shared<const Value>(t);
 }
 
 class RegisterBG final : public DeclaredNode {

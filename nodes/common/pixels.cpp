@@ -1,5 +1,7 @@
 #include "nodes/common/pixels.h"
 
+#include "graph/error.h"
+
 namespace swg::pixels {
 
 static void scale_by_alpha(Image& im, bool divide) {
@@ -19,6 +21,11 @@ static void scale_by_alpha(Image& im, bool divide) {
       }
     }
   });
+}
+
+void require_full_frame(const Image& image, const std::string& port, int frame) {
+  if (!(image.data == Box{0, 0, image.width, image.height}))
+    throw GraphError("needs an image whose data window is its whole format", "", port, frame);
 }
 
 int matte_channel(const Image& image) {

@@ -1,6 +1,7 @@
 // Small pixel helpers shared by nodes.
 #pragma once
 #include <functional>
+#include <string>
 
 #include <opencv2/core.hpp>
 
@@ -14,6 +15,9 @@ inline void parallel_rows(int y_begin, int y_end, const std::function<void(int, 
   if (y_end <= y_begin) return;
   cv::parallel_for_(cv::Range(y_begin, y_end), [&](const cv::Range& r) { fn(r.start, r.end); });
 }
+
+// Throws a GraphError naming port and frame unless the image's data window is its whole format.
+void require_full_frame(const Image& image, const std::string& port, int frame);
 
 // The channel that holds a matte: A, or the only channel; -1 if neither.
 int matte_channel(const Image& image);
