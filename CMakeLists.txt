@@ -18,15 +18,18 @@ pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 # resolves to /include), so use its pkg-config file.
 pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
 find_package(Threads REQUIRED)
+find_package(Ceres REQUIRED)
+pkg_check_modules(YAMLCPP REQUIRED IMPORTED_TARGET yaml-cpp)
 
 # The engine and the nodes: one static library the module and the tests link.
 add_library(swgraph_core STATIC
   graph/hash.cpp graph/value.cpp graph/param.cpp graph/node.cpp graph/cache.cpp graph/fileio.cpp graph/engine.cpp
   nodes/common/color.cpp nodes/common/pixels.cpp nodes/common/filepattern.cpp nodes/common/registration.cpp
+  nodes/common/skeleton.cpp nodes/common/tracker.cpp nodes/track.cpp
   nodes/read.cpp nodes/write.cpp nodes/over.cpp nodes/premult.cpp nodes/checkerboard.cpp nodes/register_bg.cpp nodes/mosaic.cpp nodes/register.cpp)
 target_include_directories(swgraph_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(swgraph_core PUBLIC ${OpenCV_LIBS} OpenImageIO::OpenImageIO PkgConfig::OCIO
-                      PkgConfig::XXHASH Threads::Threads)
+                      PkgConfig::XXHASH PkgConfig::YAMLCPP Ceres::ceres Threads::Threads)
 target_compile_options(swgraph_core PRIVATE -Wall -Wextra -Wno-unused-parameter -Wno-missing-field-initializers)
 
 if(SKBUILD OR SWGRAPH_BUILD_PYTHON)

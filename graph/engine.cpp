@@ -80,8 +80,12 @@ struct Engine::Impl {
   Params params_at(int n, int t) const {
     const NodeInfo& info = nodes[n];
     std::vector<const ParamValue*> values;
-    for (const auto& kp : info.params) values.push_back(&kp.at(t));
-    return Params(&info.type->spec().params, std::move(values));
+    std::vector<bool> keyed_here;
+    for (const auto& kp : info.params) {
+      values.push_back(&kp.at(t));
+      keyed_here.push_back(kp.keyed_at(t));
+    }
+    return Params(&info.type->spec().params, std::move(values), std::move(keyed_here));
   }
 };
 
@@ -403,6 +407,7 @@ class Run {
         const KeyedParam& kp = info.params[p];
         Hasher h;
         hash_param(h, kp.at(t->frame));
+        h.i64(kp.keyed_at(t->frame));  // a key here may mean more than its value (a restart)
         std::string shown = who + "parameter " + ps.name + " = " + to_string(kp.at(t->frame));
         auto key = kp.keys.upper_bound(t->frame);
         if (key != kp.keys.begin()) shown += " (key at frame " + std::to_string(std::prev(key)->first) + ")";

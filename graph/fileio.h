@@ -20,4 +20,8 @@ long temporary_owner(const std::string& filename);
 // names, alpha and Z channels, and no timestamp (the same image, the same bytes).
 OIIO::ImageSpec image_spec(const Image& im, OIIO::TypeDesc type);
 
+// Content digest of a file (null if it cannot be read), remembered per
+// (path, size, mtime) so a movie is hashed once per process, not once per frame.
+Digest file_digest(const std::string& path);
+
 }  // namespace swg

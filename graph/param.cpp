@@ -116,4 +116,10 @@ const ParamValue& Params::get(const std::string& name) const {
   throw GraphError("no parameter '" + name + "'", "", name);
 }
 
+bool Params::keyed_here(const std::string& name) const {
+  for (size_t i = 0; i < specs_->size(); ++i)
+    if ((*specs_)[i].name == name) return i < keyed_here_.size() && keyed_here_[i];
+  throw GraphError("no parameter '" + name + "'", "", name);
+}
+
 }  // namespace swg

@@ -35,15 +35,19 @@ struct KeyedParam {
   ParamValue base;
   std::map<int, ParamValue> keys;
   const ParamValue& at(int frame) const;
+  bool keyed_at(int frame) const { return keys.count(frame) > 0; }
 };
 
 // The parameter values of one node in force at one frame.
 class Params {
  public:
   Params() = default;
-  Params(const std::vector<ParamSpec>* specs, std::vector<const ParamValue*> values)
-      : specs_(specs), values_(std::move(values)) {}
+  Params(const std::vector<ParamSpec>* specs, std::vector<const ParamValue*> values,
+         std::vector<bool> keyed_here = {})
+      : specs_(specs), values_(std::move(values)), keyed_here_(std::move(keyed_here)) {}
   const ParamValue& get(const std::string& name) const;
+  // Has the parameter a key at exactly this frame? (Track restarts at a pose key.)
+  bool keyed_here(const std::string& name) const;
   bool boolean(const std::string& name) const { return std::get<bool>(get(name)); }
   int64_t integer(const std::string& name) const { return std::get<int64_t>(get(name)); }
   double number(const std::string& name) const { return std::get<double>(get(name)); }
@@ -55,6 +59,7 @@ class Params {
  private:
   const std::vector<ParamSpec>* specs_ = nullptr;
   std::vector<const ParamValue*> values_;
+  std::vector<bool> keyed_here_;
 };
 
 }  // namespace swg

@@ -13,6 +13,7 @@ const char* value_type_name(ValueType t) {
     case ValueType::Transform: return "Transform";
     case ValueType::Number: return "Number";
     case ValueType::File: return "File";
+    case ValueType::Floats: return "Floats";
   }
   return "?";
 }
@@ -43,7 +44,8 @@ ValueType type_of(const Value& v) {
     case 0: return ValueType::Image;
     case 1: return ValueType::Transform;
     case 2: return ValueType::Number;
-    default: return ValueType::File;
+    case 3: return ValueType::File;
+    default: return ValueType::Floats;
   }
 }
 
@@ -99,12 +101,16 @@ Digest digest_of(const Value& v) {
     h.f64(*x);
   } else if (auto* f = std::get_if<FileRecord>(&v)) {
     h.str(f->path).i64(f->size).i64(f->mtime_ns);
+  } else if (auto* l = std::get_if<Floats>(&v)) {
+    h.i64(static_cast<int64_t>(l->size()));
+    h.bytes(l->data(), l->size() * sizeof(double));
   }
   return h.finish();
 }
 
 size_t byte_size(const Value& v) {
   if (auto* im = std::get_if<Image>(&v)) return sizeof(Image) + im->pixels.size() * sizeof(float);
+  if (auto* l = std::get_if<Floats>(&v)) return sizeof(Value) + l->size() * sizeof(double);
   return sizeof(Value) + 64;
 }
 
@@ -127,6 +133,13 @@ double max_abs_difference(const Value& a, const Value& b) {
     return d;
   }
   if (auto* x = std::get_if<double>(&a)) return std::fabs(*x - std::get<double>(b));
+  if (auto* x = std::get_if<Floats>(&a)) {
+    const auto& y = std::get<Floats>(b);
+    if (x->size() != y.size()) return inf;
+    double d = 0;
+    for (size_t i = 0; i < x->size(); ++i) d = std::max(d, std::fabs((*x)[i] - y[i]));
+    return d;
+  }
   return digest_of(a) == digest_of(b) ? 0.0 : inf;
 }
 
@@ -146,6 +159,9 @@ std::string serialize(const Value& v) {
     w.f64(*x);
   } else if (auto* f = std::get_if<FileRecord>(&v)) {
     w.str(f->path); w.i64(f->size); w.i64(f->mtime_ns);
+  } else if (auto* l = std::get_if<Floats>(&v)) {
+    w.i64(static_cast<int64_t>(l->size()));
+    w.raw(l->data(), l->size() * sizeof(double));
   }
   return w.out;
 }
@@ -181,6 +197,14 @@ bool deserialize(const std::string& bytes, Value& out) {
       FileRecord f;
       f.path = r.str(); f.size = r.i64(); f.mtime_ns = r.i64();
       out = std::move(f);
+      break;
+    }
+    case ValueType::Floats: {
+      int64_t n = r.i64();
+      if (!r.ok || n < 0 || r.pos + size_t(n) * sizeof(double) != bytes.size()) return false;
+      Floats l(static_cast<size_t>(n));
+      r.raw(l.data(), l.size() * sizeof(double));
+      out = std::move(l);
       break;
     }
     default: return false;

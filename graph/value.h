@@ -10,7 +10,7 @@
 
 namespace swg {
 
-enum class ValueType { Image, Transform, Number, File };
+enum class ValueType { Image, Transform, Number, File, Floats };
 const char* value_type_name(ValueType t);
 
 // Pixel box, half-open: [x0, x1) x [y0, y1).
@@ -54,7 +54,10 @@ struct FileRecord {
   int64_t mtime_ns = 0;
 };
 
-using Value = std::variant<Image, Transform, double, FileRecord>;
+// A list of numbers (a pose: every link's start and end point, x y x y ...).
+using Floats = std::vector<double>;
+
+using Value = std::variant<Image, Transform, double, FileRecord, Floats>;
 using ValuePtr = std::shared_ptr<const Value>;
 
 ValueType type_of(const Value& v);

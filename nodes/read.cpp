@@ -8,6 +8,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include "graph/error.h"
+#include "graph/fileio.h"
 #include "graph/node.h"
 #include "nodes/common/color.h"
 #include "nodes/common/filepattern.h"
@@ -19,32 +20,6 @@ namespace swg::nodes {
 
 namespace {
 
-// Content digest of a file, remembered per (path, size, mtime) so a movie is
-// hashed once per process, not once per frame.
-Digest file_digest(const std::string& path) {
-  struct stat st;
-  if (::stat(path.c_str(), &st) != 0) return {};
-  int64_t mtime = int64_t(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec;
-  static std::mutex m;
-  static std::map<std::string, std::tuple<int64_t, int64_t, Digest>> memo;
-  {
-    std::lock_guard<std::mutex> lock(m);
-    auto it = memo.find(path);
-    if (it != memo.end() && std::get<0>(it->second) == int64_t(st.st_size) && std::get<1>(it->second) == mtime)
-      return std::get<2>(it->second);
-  }
-  FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) return {};
-  Hasher h;
-  std::vector<char> buf(1 << 20);
-  size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), f)) > 0) h.bytes(buf.data(), n);
-  std::fclose(f);
-  Digest d = h.finish();
-  std::lock_guard<std::mutex> lock(m);
-  memo[path] = {int64_t(st.st_size), mtime, d};
-  return d;
-}
 
 class Read final : public DeclaredNode {
  public:

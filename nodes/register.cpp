@@ -6,6 +6,7 @@
 #include "nodes/premult.h"
 #include "nodes/read.h"
 #include "nodes/register_bg.h"
+#include "nodes/track.h"
 #include "nodes/write.h"
 
 namespace swg::nodes {
@@ -19,6 +20,7 @@ void register_builtin() {
     register_checkerboard();
     register_register_bg();
     register_mosaic();
+    register_track();
     return true;
   }();
   (void)done;

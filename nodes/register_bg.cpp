@@ -60,7 +60,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 1;
+    spec_.version = 2;
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};
@@ -68,7 +68,10 @@ class RegisterBG final : public DeclaredNode {
         {"transform", ValueType::Transform, "this frame's pixels -> the previous frame's (model = the one chosen)"},
         {"to_frame0", ValueType::Transform, "this frame's pixels -> frame 0's (composed)"},
         {"background", ValueType::Image, "reconstructed background, RGBA: A = 1 where ever seen"},
-        {"confidence", ValueType::Number, "fraction of the frame that fits the motion (0..1)"}};
+        {"confidence", ValueType::Number, "fraction of the frame that fits the motion (0..1)"},
+        {"prior_background", ValueType::Image,
+         "the previous frame's reconstructed background registered into this frame, RGBA (A = 0 where "
+         "never seen): what the background looked like before this frame, for Track to difference against"}};
     spec_.params = {
         {"model", ParamType::Choice, std::string("auto"),
          "motion model; auto picks the simplest the frame supports by Torr's GRIC",
@@ -102,6 +105,7 @@ class RegisterBG final : public DeclaredNode {
     std::string model = p.string("model") == "auto" ? "translation" : p.string("model");
     double confidence = 1.0;
     Image bg(image.width, image.height, Box{0, 0, image.width, image.height}, {"R", "G", "B", "A"});
+    Image prior(image.width, image.height, Box{0, 0, image.width, image.height}, {"R", "G", "B", "A"});
     const int r = image.channel("R"), g = image.channel("G"), b = image.channel("B");
     const int nc = image.nchannels();
     if (prev_bg) {
@@ -132,28 +136,21 @@ class RegisterBG final : public DeclaredNode {
         H = predicted;  // nothing to register on: keep moving as before, and say so
         confidence = 0.0;
       }
-      // Holes under the figure: the previous background carried forward through the motion,
-      // resampled only inside the holes' bounding box.
-      cv::Mat holes;
-      cv::bitwise_not(cur_mask, holes);
-      const cv::Rect box = cv::boundingRect(holes);
-      cv::Mat carried;
-      if (box.area() > 0) {
-        cv::Mat prev_mat(prev.height, prev.width, CV_32FC4, const_cast<float*>(prev.pixels.data()));
-        const cv::Matx33d from_box = H * cv::Matx33d(1, 0, box.x, 0, 1, box.y, 0, 0, 1);
-        cv::warpPerspective(prev_mat, carried, from_box, box.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
-                            cv::BORDER_CONSTANT, cv::Scalar::all(0));
-      }
+      // The previous background carried forward through the motion: it fills the holes under
+      // the figure, and Track differences the frame against it.
+      cv::Mat prev_mat(prev.height, prev.width, CV_32FC4, const_cast<float*>(prev.pixels.data()));
+      cv::Mat carried(prior.height, prior.width, CV_32FC4, prior.pixels.data());
+      cv::warpPerspective(prev_mat, carried, H, carried.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                          cv::BORDER_CONSTANT, cv::Scalar::all(0));
       for (int y = 0; y < image.height; ++y) {
         const float* src = image.row(y);
         const uchar* use = cur_mask.ptr<uchar>(y);
+        const float* old = carried.ptr<float>(y);
         float* o = bg.row(y);
-        const bool in_box = y >= box.y && y < box.y + box.height;
-        for (int x = 0; x < image.width; ++x, src += nc, o += 4) {
+        for (int x = 0; x < image.width; ++x, src += nc, o += 4, old += 4) {
           if (use[x]) {
             o[0] = src[r]; o[1] = src[g]; o[2] = src[b]; o[3] = 1.0f;
-          } else if (in_box) {  // every hole is inside the box
-            const float* old = carried.ptr<float>(y - box.y) + size_t(x - box.x) * 4;
+          } else {
             o[0] = old[0]; o[1] = old[1]; o[2] = old[2]; o[3] = old[3];  // premultiplied: unseen stays 0
           }
         }
@@ -172,7 +169,8 @@ class RegisterBG final : public DeclaredNode {
     return {{"transform", transform_value(H, model)},
             {"to_frame0", transform_value(to0_prev * H, model)},
             {"background", std::make_shared<const Value>(std::move(bg))},
-            {"confidence", std::make_shared<const Value>(confidence)}};
+            {"confidence", std::make_shared<const Value>(confidence)},
+            {"prior_background", std::make_shared<const Value>(std::move(prior))}};
   }
 };
 

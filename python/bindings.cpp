@@ -9,6 +9,7 @@
 #include "graph/cache.h"
 #include "graph/engine.h"
 #include "graph/error.h"
+#include "nodes/common/skeleton.h"
 #include "nodes/register.h"
 
 namespace py = pybind11;
@@ -36,6 +37,11 @@ py::object to_python(const ValuePtr& v) {
     return std::move(d);
   }
   if (auto* x = std::get_if<double>(v.get())) return py::float_(*x);
+  if (auto* l = std::get_if<Floats>(v.get())) {
+    py::array_t<double> a(py::ssize_t(l->size()));
+    std::copy(l->begin(), l->end(), a.mutable_data());
+    return std::move(a);
+  }
   const auto& f = std::get<FileRecord>(*v);
   py::dict d;
   d["path"] = f.path;
@@ -82,6 +88,11 @@ ValuePtr from_python(const py::handle& o, ValueType want) {
       if (d.contains("size")) f.size = d["size"].cast<int64_t>();
       return std::make_shared<const Value>(f);
     }
+    case ValueType::Floats: {
+      auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(o);
+      if (!a) throw std::invalid_argument("a Floats value is a list of numbers");
+      return std::make_shared<const Value>(Floats(a.data(), a.data() + a.size()));
+    }
   }
   return nullptr;
 }
@@ -121,7 +132,8 @@ const std::map<std::string, ValueType>& value_types() {
   static const std::map<std::string, ValueType> m{{"Image", ValueType::Image},
                                                   {"Transform", ValueType::Transform},
                                                   {"Number", ValueType::Number},
-                                                  {"File", ValueType::File}};
+                                                  {"File", ValueType::File},
+                                                  {"Floats", ValueType::Floats}};
   return m;
 }
 const std::map<std::string, ParamType>& param_types() {
@@ -446,6 +458,15 @@ PYBIND11_MODULE(_core, m) {
         }
         return to_python(v);
       });
+
+  m.def("set_skeleton_dir", &figure::set_skeleton_dir, "Where skeletons named without a path are found");
+  m.def("skeleton_endpoints", [](const std::string& path, std::vector<double> state, double size) {
+    return figure::Skeleton::load(path, size).endpoints(state);
+  }, py::arg("path"), py::arg("state"), py::arg("size") = 1.0,
+     "The pose (x0 y0 x1 y1 per link) of a state vector, by the tracker's kinematics");
+  m.def("skeleton_state", [](const std::string& path, std::vector<double> pose, double size) {
+    return figure::Skeleton::load(path, size).state_from_endpoints(pose);
+  }, py::arg("path"), py::arg("pose"), py::arg("size") = 1.0, "The state vector of a pose");
 
   m.def("node_types", [] {
     py::list l;

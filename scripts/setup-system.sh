@@ -3,7 +3,7 @@
 set -euo pipefail
 packages=(build-essential cmake ninja-build pkg-config python3-venv
           libopencv-dev libopencv-contrib-dev libceres-dev libeigen3-dev libopenimageio-dev libopencolorio-dev
-          pybind11-dev libgtest-dev libxxhash-dev ffmpeg)
+          pybind11-dev libgtest-dev libxxhash-dev libyaml-cpp-dev ffmpeg)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

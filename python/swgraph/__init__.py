@@ -7,6 +7,8 @@
     g.run()
     g.value("bg.image", 12).pixels   # numpy, H x W x C
 """
+import os as _os
+
 from . import _core
 from ._core import Image
 from .errors import GraphError
@@ -20,5 +22,7 @@ __all__ = ["Graph", "GraphError", "Image", "Keyed", "load", "node_types", "open_
            "register_node"]
 
 from .plugins import load_plugins as _load_plugins
+
+_core.set_skeleton_dir(_os.path.join(_os.path.dirname(_os.path.abspath(__file__)), "skeletons"))
 
 _load_plugins()

@@ -71,3 +71,56 @@ class TestWindowSum:
         r = ctx.param("radius")
         vals = [ctx.input("value", f) for f in range(ctx.frame - r, ctx.frame + r + 1)]
         return {"sum": float(sum(v for v in vals if v is not None))}
+
+
+@swgraph.register_node
+class TestFigure:
+    doc = "A figure of a skeleton moving at known speeds over a background, for Track's hard cases"
+    version = 2
+    outputs = [("image", "Image", "RGB"), ("pose", "Floats", "the true pose")]
+    params = [("skeleton", "string", "upper_body", "skeleton name"),
+              ("texture", "choice", "textured", "link appearance", ["textured", "uniform", "none"]),
+              ("background", "choice", "textured", "background", ["textured", "flat"]),
+              ("shift", "floats", [0.0, 0.0], "root motion, px per frame"),
+              ("spin", "float", 0.02, "arm angle change, radians per frame"),
+              ("grow", "float", 0.0, "torso scale change per frame"),
+              ("jump", "int", -1, "from this frame on the figure is 25 px further right"),
+              ("gain", "float", 1.0, "image gain (saturates above 1)"),
+              ("width", "int", 320, "width"), ("height", "int", 320, "height")]
+
+    def compute(self, ctx):
+        from swgraph.skeleton import Skeleton
+        sk = Skeleton.load(ctx.param("skeleton"))
+        t, w, h = ctx.frame, ctx.param("width"), ctx.param("height")
+        state = sk.rest_state(w / 2, h * 0.75)
+        dx, dy = ctx.param("shift")
+        state[0] += dx * t + (25 if 0 <= ctx.param("jump") <= t else 0)
+        state[1] += dy * t
+        for i, l in enumerate(sk.links):
+            if "arm" in l.name:  # arms held out from the body (by 45 degrees more than at rest)
+                side = 1 if l.name.startswith("l_") else -1
+                state[2 + i] += (-0.8 * side if "upper" in l.name else 0.0) + ctx.param("spin") * t * (1 if "upper" in l.name else -0.5)
+        state[2 + len(sk.links)] += ctx.param("grow") * t
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
+        if ctx.param("background") == "textured":
+            img = np.stack([0.3 + 0.1 * np.sin(xx * 0.07 + 2 * k) * np.cos(yy * 0.05 - k) for k in range(3)], -1)
+        else:
+            img = np.full((h, w, 3), 0.3)
+        joints, dirs, lengths = sk.forward(state)
+        if ctx.param("texture") != "none":
+            for i, l in enumerate(sk.links):
+                d = np.array([np.cos(dirs[i]), np.sin(dirs[i])])
+                rel = np.stack([xx - joints[i][0], yy - joints[i][1]], -1)
+                along = rel @ d
+                across = rel @ np.array([-d[1], d[0]])
+                u = np.clip(along / lengths[i], 0, 1)
+                dist = np.hypot(along - u * lengths[i], across)
+                inside = dist < l.width / 2
+                for k in range(3):
+                    if ctx.param("texture") == "textured":  # moves with the link, stretches with its length
+                        c = 0.55 + 0.25 * np.sin(u * (9 + 2 * i) + k * 2.1) * np.cos(across * 0.35 + i + k)
+                    else:
+                        c = np.full_like(u, 0.8)
+                    img[..., k] = np.where(inside, c, img[..., k])
+        img = np.minimum(img * ctx.param("gain"), 1.0)
+        return {"image": img.astype(np.float32), "pose": sk.joint_positions(state).reshape(-1)}

@@ -1,0 +1,457 @@
+#include "nodes/common/tracker.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include <ceres/ceres.h>
+#include <opencv2/imgproc.hpp>
+
+namespace swg::figure {
+
+namespace {
+
+cv::Vec2d normal(const cv::Vec2d& d) { return {-d[1], d[0]}; }
+
+cv::Vec2d sample_point(const Posed& p, const Sample& s) {
+  return p.joint[s.link] + p.direction[s.link] * (s.f * p.length[s.link]) + normal(p.direction[s.link]) * s.b;
+}
+
+double blur_sigma(int level) { return level == 0 ? 0.0 : std::ldexp(1.0, level); }
+
+double segment_distance(const cv::Vec2d& x, const cv::Vec2d& a, const cv::Vec2d& b) {
+  const cv::Vec2d ab = b - a;
+  const double len2 = ab.dot(ab);
+  const double t = len2 > 0 ? std::clamp((x - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+  return cv::norm(x - (a + ab * t));
+}
+
+// Pixels the figure's capsules cover, padded by `pad`, clipped to the frame.
+cv::Rect figure_box(const Skeleton& sk, const Posed& p, double pad, cv::Size frame) {
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (size_t i = 0; i < sk.links.size(); ++i) {
+    const double r = sk.links[i].width / 2 + pad;
+    for (const cv::Vec2d& q : {p.joint[i], p.end(int(i))}) {
+      x0 = std::min(x0, q[0] - r); y0 = std::min(y0, q[1] - r);
+      x1 = std::max(x1, q[0] + r); y1 = std::max(y1, q[1] + r);
+    }
+  }
+  if (!(x0 <= x1 && y0 <= y1) || !std::isfinite(x0 + y0 + x1 + y1)) return {};
+  const cv::Rect box(cv::Point(int(std::floor(std::max(x0, -1e6))), int(std::floor(std::max(y0, -1e6)))),
+                     cv::Point(int(std::ceil(std::min(x1, 1e6))) + 1, int(std::ceil(std::min(y1, 1e6))) + 1));
+  return box & cv::Rect(0, 0, frame.width, frame.height);
+}
+
+// One blur level of an image region, ready for bilinear sampling of value and gradient.
+struct Plane {
+  cv::Mat value, gx, gy;  // CV_32FC(channels)
+  cv::Point origin;
+  int channels = 0;
+
+  Plane() = default;
+  Plane(const cv::Mat& region, cv::Point at, double sigma) : origin(at), channels(region.channels()) {
+    if (sigma > 0) cv::GaussianBlur(region, value, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
+    else value = region;
+    cv::Sobel(value, gx, CV_32F, 1, 0, 1, 0.5, 0, cv::BORDER_REPLICATE);
+    cv::Sobel(value, gy, CV_32F, 0, 1, 1, 0.5, 0, cv::BORDER_REPLICATE);
+  }
+  // Bilinear value (and gradient, when asked) at frame position x; false outside.
+  bool at(const cv::Vec2d& x, float* v, float* dx = nullptr, float* dy = nullptr) const {
+    const double u = x[0] - origin.x, w = x[1] - origin.y;
+    if (!(u >= 0 && w >= 0 && u < value.cols - 1 && w < value.rows - 1)) return false;
+    const int iu = int(u), iw = int(w);
+    const float a = float(u - iu), b = float(w - iw);
+    const float k[4] = {(1 - a) * (1 - b), a * (1 - b), (1 - a) * b, a * b};
+    auto mix = [&](const cv::Mat& m, float* out) {
+      const float* r0 = m.ptr<float>(iw) + size_t(iu) * channels;
+      const float* r1 = m.ptr<float>(iw + 1) + size_t(iu) * channels;
+      for (int c = 0; c < channels; ++c)
+        out[c] = k[0] * r0[c] + k[1] * r0[c + channels] + k[2] * r1[c] + k[3] * r1[c + channels];
+    };
+    mix(value, v);
+    if (dx) mix(gx, dx);
+    if (dy) mix(gy, dy);
+    return true;
+  }
+};
+
+// Forward kinematics shared by every residual block at one state (Ceres
+// evaluates them one after another at the same parameters).
+struct PoseCache {
+  const Skeleton& sk;
+  std::vector<double> state;
+  Posed posed;
+  const Posed& at(const double* s) {
+    const size_t n = size_t(sk.dof());
+    if (state.size() != n || std::memcmp(state.data(), s, n * sizeof(double)) != 0) {
+      state.assign(s, s + n);
+      posed = sk.forward(state);
+    }
+    return posed;
+  }
+};
+
+// One template sample: its colour error (in robust standard deviations) and,
+// with a background, how background-like the pixel under it is.
+class SampleCost final : public ceres::CostFunction {
+ public:
+  SampleCost(PoseCache& cache, const Sample& s, const cv::Vec3f& colour, const Plane& image,
+             const Plane* evidence, double inv_sigma, double evidence_weight)
+      : cache_(cache), s_(s), colour_(colour), image_(image), evidence_(evidence), inv_sigma_(inv_sigma),
+        evidence_weight_(evidence_weight) {
+    set_num_residuals(evidence ? 4 : 3);
+    mutable_parameter_block_sizes()->push_back(cache.sk.dof());
+  }
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    const Posed& p = cache_.at(params[0]);
+    const cv::Vec2d x = sample_point(p, s_);
+    const int d = cache_.sk.dof(), nr = num_residuals();
+    float v[3], gx[3], gy[3], e = 0, ex = 0, ey = 0;
+    const bool inside = image_.at(x, v, gx, gy) && (!evidence_ || evidence_->at(x, &e, &ex, &ey));
+    if (!inside) {  // off the frame: no evidence either way
+      std::fill(residuals, residuals + nr, 0.0);
+      if (jacobians && jacobians[0]) std::fill(jacobians[0], jacobians[0] + size_t(nr) * d, 0.0);
+      return true;
+    }
+    for (int c = 0; c < 3; ++c) residuals[c] = (v[c] - colour_[c]) * inv_sigma_;
+    if (evidence_) residuals[3] = evidence_weight_ * (1.0 - e);
+    if (jacobians && jacobians[0]) {
+      double J[2 * 32];
+      std::vector<double> big;
+      double* jp = J;
+      if (d > 32) { big.resize(size_t(2 * d)); jp = big.data(); }
+      cache_.sk.point_jacobian(p, s_.link, s_.f, s_.b, jp);
+      double* out = jacobians[0];
+      for (int c = 0; c < 3; ++c)
+        for (int k = 0; k < d; ++k) out[c * d + k] = inv_sigma_ * (gx[c] * jp[k] + gy[c] * jp[d + k]);
+      if (evidence_)
+        for (int k = 0; k < d; ++k) out[3 * d + k] = -evidence_weight_ * (ex * jp[k] + ey * jp[d + k]);
+    }
+    return true;
+  }
+
+ private:
+  PoseCache& cache_;
+  Sample s_;
+  cv::Vec3f colour_;
+  const Plane& image_;
+  const Plane* evidence_;
+  double inv_sigma_, evidence_weight_;
+};
+
+// A weak Gaussian prior towards the prediction: keeps the directions the
+// image cannot see (a textureless link's length) where they were.
+class PriorCost final : public ceres::CostFunction {
+ public:
+  PriorCost(std::vector<double> mean, std::vector<double> inv_sigma)
+      : mean_(std::move(mean)), inv_sigma_(std::move(inv_sigma)) {
+    set_num_residuals(int(mean_.size()));
+    mutable_parameter_block_sizes()->push_back(int(mean_.size()));
+  }
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    const size_t n = mean_.size();
+    for (size_t k = 0; k < n; ++k) residuals[k] = (params[0][k] - mean_[k]) * inv_sigma_[k];
+    if (jacobians && jacobians[0]) {
+      std::fill(jacobians[0], jacobians[0] + n * n, 0.0);
+      for (size_t k = 0; k < n; ++k) jacobians[0][k * n + k] = inv_sigma_[k];
+    }
+    return true;
+  }
+
+ private:
+  std::vector<double> mean_, inv_sigma_;
+};
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  auto mid = v.begin() + v.size() / 2;
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+// Colour errors (RMS over channels) of the usable samples at a state.
+std::vector<double> colour_errors(const Skeleton& sk, const TemplateGrid& grid, const Templates& t, int level,
+                                  const Plane& image, const std::vector<double>& state, int* inside) {
+  const Posed p = sk.forward(state);
+  std::vector<double> err;
+  int n_inside = 0;
+  for (size_t k = 0; k < grid.samples.size(); ++k) {
+    if (t.weight[k] <= 0) continue;
+    float v[3];
+    if (!image.at(sample_point(p, grid.samples[k]), v)) continue;
+    ++n_inside;
+    const cv::Vec3f& c = t.colour[size_t(level)][k];
+    err.push_back(std::sqrt(((v[0] - c[0]) * (v[0] - c[0]) + (v[1] - c[1]) * (v[1] - c[1]) +
+                             (v[2] - c[2]) * (v[2] - c[2])) / 3.0));
+  }
+  if (inside) *inside = n_inside;
+  return err;
+}
+
+// How unlike the background each pixel is (0: exactly the background, 1: far from it,
+// 0.5 where the background was never seen), from the robust spread of the differences.
+cv::Mat figure_evidence(const cv::Mat& image, const cv::Mat& background, const cv::Rect& roi) {
+  cv::Mat f(roi.size(), CV_32F, cv::Scalar(0.5f));
+  cv::Mat d2(roi.size(), CV_32F, cv::Scalar(-1.0f));
+  std::vector<double> diffs;
+  for (int y = 0; y < roi.height; ++y) {
+    const cv::Vec3f* im = image.ptr<cv::Vec3f>(roi.y + y) + roi.x;
+    const cv::Vec4f* bg = background.ptr<cv::Vec4f>(roi.y + y) + roi.x;
+    float* o = d2.ptr<float>(y);
+    for (int x = 0; x < roi.width; ++x) {
+      const float a = bg[x][3];
+      if (a < 0.5f) continue;
+      float s = 0;
+      for (int c = 0; c < 3; ++c) s += (im[x][c] - bg[x][c] / a) * (im[x][c] - bg[x][c] / a);
+      o[x] = s;
+      if (((x ^ y) & 3) == 0) diffs.push_back(std::sqrt(s));
+    }
+  }
+  const double spread = std::max(0.01, 3.0 * 1.4826 * median(diffs));
+  const float inv = float(1.0 / (2 * spread * spread));
+  for (int y = 0; y < roi.height; ++y) {
+    const float* s = d2.ptr<float>(y);
+    float* o = f.ptr<float>(y);
+    for (int x = 0; x < roi.width; ++x)
+      if (s[x] >= 0) o[x] = 1.0f - std::exp(-s[x] * inv);
+  }
+  return f;
+}
+
+// Large motion: the figure's translation found by exhaustive search on the
+// coarsest level (a truncated-quadratic cost on a subset of the samples), so
+// that the descent starts inside its basin. Returns the best root shift.
+cv::Vec2d search_translation(const Skeleton& sk, const TemplateGrid& grid, const Templates& t, int level,
+                             const Plane& image, const Plane* evidence, const std::vector<double>& state,
+                             double range, double step, double evidence_weight) {
+  const Posed p = sk.forward(state);
+  std::vector<cv::Vec2d> at;
+  std::vector<size_t> which;
+  for (size_t k = 0; k < grid.samples.size(); ++k)
+    if (t.weight[k] > 0 && k % 3 == 0) {
+      at.push_back(sample_point(p, grid.samples[k]));
+      which.push_back(k);
+    }
+  if (at.empty()) return {0, 0};
+  const double cap = 0.15 * 0.15;  // a colour error this large counts as a mismatch, however large
+  double best = 1e300;
+  cv::Vec2d best_shift(0, 0);
+  const int n = int(std::floor(range / step));
+  for (int j = -n; j <= n; ++j)
+    for (int i = -n; i <= n; ++i) {
+      const cv::Vec2d shift(i * step, j * step);
+      double cost = 1e-9 * shift.dot(shift);  // ties go to the prediction
+      for (size_t s = 0; s < at.size(); ++s) {
+        float v[3], e = 0.5f;
+        if (!image.at(at[s] + shift, v)) {
+          cost += cap;
+          continue;
+        }
+        const cv::Vec3f& c = t.colour[size_t(level)][which[s]];
+        const double d = ((v[0] - c[0]) * (v[0] - c[0]) + (v[1] - c[1]) * (v[1] - c[1]) +
+                          (v[2] - c[2]) * (v[2] - c[2])) / 3.0;
+        cost += std::min(d, cap);
+        if (evidence && evidence->at(at[s] + shift, &e)) cost += cap * evidence_weight * (1 - e) * (1 - e) / 4;
+      }
+      if (cost < best) {
+        best = cost;
+        best_shift = shift;
+      }
+    }
+  return best_shift;
+}
+
+}  // namespace
+
+TemplateGrid TemplateGrid::make(const Skeleton& sk, double step) {
+  TemplateGrid g;
+  step = std::max(0.5, step);
+  int row = 0;
+  for (size_t i = 0; i < sk.links.size(); ++i) {
+    const Link& l = sk.links[i];
+    const double half = 0.8 * l.width / 2;  // the limb's body: its edges belong to neither layer
+    const int nu = std::max(2, int(std::lround(l.length / step)));
+    const int nv = std::max(2, int(std::lround(2 * half / step)));
+    for (int u = 0; u < nu; ++u)
+      for (int v = 0; v < nv; ++v)
+        g.samples.push_back({int(i), (u + 0.5) / nu, -half + 2 * half * (v + 0.5) / nv, row + u, v});
+    row += nu;
+    g.width = std::max(g.width, nv);
+  }
+  g.height = row;
+  return g;
+}
+
+Templates capture(const Skeleton& sk, const TemplateGrid& grid, const std::vector<double>& state,
+                  const cv::Mat& image, const TrackOptions& opts) {
+  const Posed p = sk.forward(state);
+  Templates t;
+  t.colour.assign(size_t(opts.levels), std::vector<cv::Vec3f>(grid.samples.size(), cv::Vec3f(0, 0, 0)));
+  t.weight.assign(grid.samples.size(), 0.0f);
+  const cv::Rect roi = figure_box(sk, p, 3 * blur_sigma(opts.levels - 1) + 2, image.size());
+  if (roi.empty()) return t;
+  for (int l = 0; l < opts.levels; ++l) {
+    const Plane plane(image(roi), roi.tl(), blur_sigma(l));
+    for (size_t k = 0; k < grid.samples.size(); ++k) {
+      float v[3];
+      if (!plane.at(sample_point(p, grid.samples[k]), v)) continue;
+      t.colour[size_t(l)][k] = cv::Vec3f(v[0], v[1], v[2]);
+      if (l == 0) t.weight[k] = (v[0] < opts.saturation && v[1] < opts.saturation && v[2] < opts.saturation) ? 1.0f : 0.0f;
+    }
+  }
+  // A sample another link also covers could belong to either: leave it out.
+  for (size_t k = 0; k < grid.samples.size(); ++k) {
+    if (t.weight[k] <= 0) continue;
+    const Sample& s = grid.samples[k];
+    const cv::Vec2d x = sample_point(p, s);
+    for (size_t j = 0; j < sk.links.size(); ++j)
+      if (int(j) != s.link && segment_distance(x, p.joint[j], p.end(int(j))) < sk.links[j].width / 2) {
+        t.weight[k] = 0;
+        break;
+      }
+  }
+  return t;
+}
+
+TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates& templates, const cv::Mat& image,
+                  const cv::Mat& background, const std::vector<double>& predicted, const TrackOptions& opts) {
+  const int d = sk.dof();
+  const size_t n = sk.links.size();
+  TrackResult res;
+  res.state = predicted;
+  for (const Link& l : sk.links)
+    if (l.scale_index >= 0) {
+      double& s = res.state[2 + n + size_t(l.scale_index)];
+      s = std::clamp(s, opts.min_scale, opts.max_scale);
+    }
+  const std::vector<double> start = res.state;
+  const cv::Rect roi = figure_box(sk, sk.forward(start), opts.margin + 3 * blur_sigma(opts.levels - 1), image.size());
+  if (roi.empty()) return res;  // the figure left the frame: nothing to fit
+
+  cv::Mat evidence;
+  if (!background.empty()) evidence = figure_evidence(image, background, roi);
+  std::vector<double> inv_prior(size_t(d), 1.0 / opts.prior_angle);
+  inv_prior[0] = inv_prior[1] = 1.0 / opts.prior_position;
+  for (size_t k = 2 + n; k < size_t(d); ++k) inv_prior[k] = 1.0 / opts.prior_scale;
+
+  if (opts.search > 0) {
+    const int l = opts.levels - 1;
+    const Plane plane(image(roi), roi.tl(), std::max(2.0, blur_sigma(l)));
+    const Plane ev = evidence.empty() ? Plane() : Plane(evidence, roi.tl(), std::max(2.0, blur_sigma(l)));
+    const cv::Vec2d shift = search_translation(sk, grid, templates, l, plane, evidence.empty() ? nullptr : &ev,
+                                               res.state, opts.search, std::max(2.0, blur_sigma(l)),
+                                               opts.background_weight);
+    res.state[0] += shift[0];
+    res.state[1] += shift[1];
+  }
+
+  PoseCache cache{sk, {}, {}};
+  res.solved = true;
+  Plane finest;
+  for (int l = opts.levels - 1; l >= 0; --l) {
+    const Plane plane(image(roi), roi.tl(), blur_sigma(l));
+    const Plane evidence_plane = evidence.empty() ? Plane() : Plane(evidence, roi.tl(), blur_sigma(l));
+    // The noise scale the loss is measured in: robust spread of the errors where this level starts.
+    const double sigma =
+        std::clamp(1.4826 * median(colour_errors(sk, grid, templates, l, plane, res.state, nullptr)), 0.004, 0.3);
+    ceres::Problem::Options po;
+    po.enable_fast_removal = false;
+    ceres::Problem problem(po);
+    ceres::LossFunction* loss = new ceres::HuberLoss(opts.huber);
+    bool any = false;
+    for (size_t k = 0; k < grid.samples.size(); ++k) {
+      if (templates.weight[k] <= 0) continue;
+      problem.AddResidualBlock(new SampleCost(cache, grid.samples[k], templates.colour[size_t(l)][k], plane,
+                                              evidence.empty() ? nullptr : &evidence_plane, 1.0 / sigma,
+                                              opts.background_weight),
+                               loss, res.state.data());
+      any = true;
+    }
+    if (!any) {
+      delete loss;
+      break;
+    }
+    problem.AddResidualBlock(new PriorCost(predicted, inv_prior), nullptr, res.state.data());
+    for (const Link& lk : sk.links)
+      if (lk.scale_index >= 0) {
+        problem.SetParameterLowerBound(res.state.data(), int(2 + n) + lk.scale_index, opts.min_scale);
+        problem.SetParameterUpperBound(res.state.data(), int(2 + n) + lk.scale_index, opts.max_scale);
+      }
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+    so.max_num_iterations = opts.iterations;
+    so.num_threads = 1;  // frames are already parallel across nodes; the pose cache assumes one thread
+    so.logging_type = ceres::SILENT;
+    so.function_tolerance = 1e-5;
+    ceres::Solver::Summary summary;
+    const std::vector<double> before = res.state;
+    ceres::Solve(so, &problem, &summary);
+    bool finite = true;
+    for (double v : res.state) finite = finite && std::isfinite(v);
+    if (!summary.IsSolutionUsable() || !finite) {
+      res.state = before;
+      res.solved = false;
+    }
+    res.iterations += int(summary.iterations.size());
+    if (l == 0) finest = plane;
+  }
+  if (finest.value.empty()) finest = Plane(image(roi), roi.tl(), 0.0);
+  int inside = 0;
+  res.residual = median(colour_errors(sk, grid, templates, 0, finest, res.state, &inside));
+  int usable = 0;
+  for (float w : templates.weight) usable += w > 0;
+  res.usable = usable ? double(inside) / usable : 0.0;
+  {
+    const Posed p = sk.forward(res.state);
+    double sum = 0;
+    int count = 0;
+    for (size_t k = 0; k < grid.samples.size(); ++k) {
+      float v[3], gx[3], gy[3];
+      if (templates.weight[k] <= 0 || !finest.at(sample_point(p, grid.samples[k]), v, gx, gy)) continue;
+      for (int c = 0; c < 3; ++c) sum += std::hypot(gx[c], gy[c]) / 3;
+      ++count;
+    }
+    res.structure = count ? sum / count : 0.0;
+  }
+  if (!evidence.empty()) {
+    const Plane ev(evidence, roi.tl(), 0.0);
+    const Posed p = sk.forward(res.state);
+    double sum = 0;
+    int count = 0;
+    for (size_t k = 0; k < grid.samples.size(); ++k) {
+      float e;
+      if (templates.weight[k] > 0 && ev.at(sample_point(p, grid.samples[k]), &e)) { sum += e; ++count; }
+    }
+    res.evidence = count ? sum / count : 0.0;
+  }
+  return res;
+}
+
+cv::Mat render_matte(const Skeleton& sk, const std::vector<double>& state, cv::Size size, cv::Rect* box) {
+  const Posed p = sk.forward(state);
+  cv::Mat m(size, CV_32F, cv::Scalar(0.0f));
+  cv::Rect covered;
+  for (size_t i = 0; i < sk.links.size(); ++i) {
+    const double r = sk.links[i].width / 2;
+    const cv::Vec2d a = p.joint[i], b = p.end(int(i));
+    const cv::Rect lb = cv::Rect(cv::Point(int(std::floor(std::min(a[0], b[0]) - r - 1)),
+                                           int(std::floor(std::min(a[1], b[1]) - r - 1))),
+                                 cv::Point(int(std::ceil(std::max(a[0], b[0]) + r + 2)),
+                                           int(std::ceil(std::max(a[1], b[1]) + r + 2)))) &
+                         cv::Rect(0, 0, size.width, size.height);
+    if (lb.empty()) continue;
+    covered = covered.empty() ? lb : (covered | lb);
+    for (int y = lb.y; y < lb.y + lb.height; ++y) {
+      float* o = m.ptr<float>(y);
+      for (int x = lb.x; x < lb.x + lb.width; ++x) {
+        // Coverage of the pixel: 1 inside, 0 outside, linear across the one-pixel edge.
+        const float c = float(std::clamp(r - segment_distance({double(x), double(y)}, a, b) + 0.5, 0.0, 1.0));
+        o[x] = std::max(o[x], c);
+      }
+    }
+  }
+  if (box) *box = covered;
+  return m;
+}
+
+}  // namespace swg::figure

@@ -1,0 +1,76 @@
+// The figure tracker of paper 2.1: per-link appearance templates taken at an
+// initial frame, the pose predicted at constant velocity and then fitted by
+// non-linear least squares (Ceres, Levenberg-Marquardt, Huber loss per
+// template sample), coarse to fine over blur levels, helped by differencing
+// against the background as the previous frames saw it.
+//
+// The hard cases of the scaled-prismatic model are kept well posed by a weak
+// prior towards the prediction (a textureless link's length, a link shrunk to
+// nothing) and bounds on the length scales; a failed fit returns the
+// prediction and says so, never NaN.
+#pragma once
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "nodes/common/skeleton.h"
+
+namespace swg::figure {
+
+struct TrackOptions {
+  int levels = 3;              // blur levels, coarse (sigma 2^(levels-1) px) to fine (none)
+  int iterations = 10;         // Levenberg-Marquardt iterations per level at most
+  double step = 3.0;           // px between template samples
+  double huber = 1.345;        // robust loss threshold, in robust standard deviations
+  double background_weight = 2.0;  // cost of a template sample on background-coloured pixels
+  double prior_position = 25.0, prior_angle = 0.6, prior_scale = 0.25;  // prior widths (px, rad, 1)
+  double min_scale = 0.25, max_scale = 1.6;
+  double saturation = 1.0;     // colour at or above this in any channel is clipped: not used
+  double margin = 60.0;        // px around the predicted figure the fit may reach
+  double search = 32.0;        // px of root translation searched exhaustively before the descent (large motion)
+};
+
+// Where a link's template samples sit: f along the link (0..1 of its scaled
+// length), b across it (px). Fixed by the skeleton and the step, so a
+// template atlas can be laid out as one block of rows per link.
+struct Sample {
+  int link;
+  double f, b;
+  int row, col;  // in the atlas
+};
+struct TemplateGrid {
+  std::vector<Sample> samples;
+  int width = 0, height = 0;  // atlas size
+  static TemplateGrid make(const Skeleton& skeleton, double step);
+};
+
+// Colours of every sample at every blur level, and a weight (0: not usable).
+struct Templates {
+  std::vector<std::vector<cv::Vec3f>> colour;  // [level][sample]
+  std::vector<float> weight;
+};
+
+// image: CV_32FC3 linear RGB, the whole frame.
+Templates capture(const Skeleton& skeleton, const TemplateGrid& grid, const std::vector<double>& state,
+                  const cv::Mat& image, const TrackOptions& opts);
+
+struct TrackResult {
+  std::vector<double> state;
+  double residual = 0;   // median colour error of the usable samples at the result (linear RGB)
+  double evidence = -1;  // mean figure evidence under the templates (0..1; -1 without a background)
+  double usable = 0;     // fraction of the template samples that landed inside the frame
+  double structure = 0;  // mean image gradient under the samples (0: nothing to fit on)
+  bool solved = false;   // false: the solver failed and the prediction was kept
+  int iterations = 0;
+};
+
+// background: CV_32FC4 premultiplied RGBA (A = 1 where ever seen), or empty.
+TrackResult track(const Skeleton& skeleton, const TemplateGrid& grid, const Templates& templates,
+                  const cv::Mat& image, const cv::Mat& background, const std::vector<double>& predicted,
+                  const TrackOptions& opts);
+
+// The coarse figure matte: every link's capsule (its width, round ends),
+// antialiased, as a CV_32F image of `size` (values 0..1); `box` receives the covered pixels.
+cv::Mat render_matte(const Skeleton& skeleton, const std::vector<double>& state, cv::Size size, cv::Rect* box);
+
+}  // namespace swg::figure

@@ -1,0 +1,223 @@
+#include "nodes/track.h"
+
+#include <cmath>
+
+#include "graph/error.h"
+#include "graph/fileio.h"
+#include "graph/node.h"
+#include "nodes/common/pixels.h"
+#include "nodes/common/skeleton.h"
+#include "nodes/common/tracker.h"
+
+namespace swg::nodes {
+
+namespace {
+
+namespace fig = swg::figure;
+
+cv::Mat rgb_of(const Image& im, const std::string& port, int frame) {
+  pixels::require_full_frame(im, port, frame);
+  const int r = im.channel("R"), g = im.channel("G"), b = im.channel("B");
+  if (r < 0 || g < 0 || b < 0) throw GraphError("needs R, G and B channels", "", port, frame);
+  cv::Mat out(im.height, im.width, CV_32FC3);
+  const int nc = im.nchannels();
+  for (int y = 0; y < im.height; ++y) {
+    const float* p = im.row(y);
+    cv::Vec3f* o = out.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < im.width; ++x, p += nc) o[x] = cv::Vec3f(p[r], p[g], p[b]);
+  }
+  return out;
+}
+
+// The background input as premultiplied RGBA over the whole frame (A = 0 where never seen).
+cv::Mat rgba_of(const Image& im, int width, int height, int frame) {
+  const int r = im.channel("R"), g = im.channel("G"), b = im.channel("B"), a = im.channel("A");
+  if (r < 0 || g < 0 || b < 0 || a < 0) throw GraphError("needs R, G, B and A channels", "", "background", frame);
+  if (im.width != width || im.height != height)
+    throw GraphError("the background's format differs from the image's", "", "background", frame);
+  cv::Mat out(height, width, CV_32FC4, cv::Scalar::all(0));
+  const int nc = im.nchannels();
+  for (int y = std::max(0, im.data.y0); y < std::min(height, im.data.y1); ++y) {
+    const float* row = im.row(y);
+    cv::Vec4f* o = out.ptr<cv::Vec4f>(y);
+    for (int x = std::max(0, im.data.x0); x < std::min(width, im.data.x1); ++x) {
+      const float* p = row + size_t(x - im.data.x0) * nc;
+      o[x] = cv::Vec4f(p[r], p[g], p[b], p[a]);
+    }
+  }
+  return out;
+}
+
+// The templates as an image a user can look at: one block of rows per link,
+// channels L<level>.R/G/B for each blur level and W (0: sample not used).
+std::vector<std::string> atlas_channels(int levels) {
+  std::vector<std::string> c;
+  for (int l = 0; l < levels; ++l)
+    for (const char* k : {"R", "G", "B"}) c.push_back("L" + std::to_string(l) + "." + k);
+  c.push_back("W");
+  return c;
+}
+
+Image atlas_of(const fig::TemplateGrid& grid, const fig::Templates& t) {
+  const int levels = int(t.colour.size());
+  Image im(grid.width, grid.height, Box{0, 0, grid.width, grid.height}, atlas_channels(levels));
+  const int nc = im.nchannels();
+  for (size_t k = 0; k < grid.samples.size(); ++k) {
+    float* o = im.row(grid.samples[k].row) + size_t(grid.samples[k].col) * nc;
+    for (int l = 0; l < levels; ++l)
+      for (int c = 0; c < 3; ++c) o[3 * l + c] = t.colour[size_t(l)][k][c];
+    o[nc - 1] = t.weight[k];
+  }
+  return im;
+}
+
+fig::Templates templates_of(const fig::TemplateGrid& grid, const Image& im, int levels, int frame) {
+  if (im.width != grid.width || im.height != grid.height || im.channels != atlas_channels(levels))
+    throw GraphError("the templates no longer fit the skeleton, step or levels (changed without a pose key?); "
+                     "key the pose at the frame they change", "", "templates", frame);
+  fig::Templates t;
+  t.colour.assign(size_t(levels), std::vector<cv::Vec3f>(grid.samples.size()));
+  t.weight.resize(grid.samples.size());
+  const int nc = im.nchannels();
+  for (size_t k = 0; k < grid.samples.size(); ++k) {
+    const float* p = im.row(grid.samples[k].row) + size_t(grid.samples[k].col) * nc;
+    for (int l = 0; l < levels; ++l) t.colour[size_t(l)][k] = cv::Vec3f(p[3 * l], p[3 * l + 1], p[3 * l + 2]);
+    t.weight[k] = p[nc - 1];
+  }
+  return t;
+}
+
+ValuePtr floats(std::vector<double> v) { return std::make_shared<const Value>(Floats(std::move(v))); }
+ValuePtr number(double v) { return std::make_shared<const Value>(v); }
+
+class Track final : public DeclaredNode {
+ public:
+  Track() {
+    spec_.type = "Track";
+    spec_.doc = "Tracks a 2-D scaled-prismatic figure: templates from the frame where its pose is given, the "
+                "pose predicted at constant velocity and fitted to each frame (Ceres), helped by the background.";
+    spec_.version = 1;
+    spec_.sequential = true;
+    spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
+                    {"background", ValueType::Image,
+                     "the background as earlier frames saw it, registered into this frame (RegisterBG.prior_background)",
+                     true}};
+    spec_.outputs = {
+        {"pose", ValueType::Floats, "every link's start and end point, px: x0 y0 x1 y1 per link"},
+        {"velocity", ValueType::Floats, "state change since the previous frame (the next prediction)"},
+        {"matte", ValueType::Image, "the coarse figure matte: the links' capsules (A)"},
+        {"templates", ValueType::Image, "the appearance templates, one block of rows per link"},
+        {"residual", ValueType::Number, "median colour error of the templates at the fitted pose"},
+        {"flagged", ValueType::Number, "1 where the fit degraded: a frame for the user to check"}};
+    spec_.params = {
+        {"skeleton", ParamType::Path, std::string("full19"), "skeleton file, or the name of a built-in one"},
+        {"size", ParamType::Float, 1.0, "the figure's size relative to the skeleton file"},
+        {"pose", ParamType::Floats, std::vector<double>{},
+         "the pose at the first frame; a key at frame k is a correction: the tracker restarts there"},
+        {"levels", ParamType::Int, int64_t(3), "blur levels, coarse to fine"},
+        {"iterations", ParamType::Int, int64_t(10), "solver iterations per level at most"},
+        {"step", ParamType::Float, 3.0, "px between template samples"},
+        {"search", ParamType::Float, 32.0, "px of translation searched before the fit (large motion; 0: none)"},
+        {"huber", ParamType::Float, 1.345, "robust loss threshold, in robust standard deviations"},
+        {"background_weight", ParamType::Float, 2.0, "pull of the background difference"},
+        {"min_scale", ParamType::Float, 0.25, "shortest a link may get, as a fraction of its length"},
+        {"max_scale", ParamType::Float, 1.6, "longest a link may get"},
+        {"flag_residual", ParamType::Float, 0.06, "flag frames whose residual exceeds this"},
+        {"flag_evidence", ParamType::Float, 0.4, "flag frames where the figure looks this much like the background"},
+    };
+  }
+
+  void fingerprint(int t, const Params& p, const std::string& base, Hasher& h) const override {
+    const std::string path = fig::find_skeleton(base, p.string("skeleton"));
+    if (path.empty()) throw GraphError("no skeleton file '" + p.string("skeleton") + "'", "", "skeleton", t);
+    h.digest(file_digest(path));
+  }
+
+  Outputs compute(const ComputeContext& ctx) const override {
+    const Params& p = ctx.params();
+    const int t = ctx.frame();
+    const std::string path = fig::find_skeleton(ctx.base_dir(), p.string("skeleton"));
+    fig::Skeleton sk;
+    try {
+      sk = fig::Skeleton::load(path, p.number("size"));
+    } catch (const std::exception& e) {
+      throw GraphError(e.what(), "", "skeleton", t);
+    }
+    fig::TrackOptions opts;
+    opts.levels = int(std::clamp<int64_t>(p.integer("levels"), 1, 6));
+    opts.iterations = int(std::clamp<int64_t>(p.integer("iterations"), 1, 100));
+    opts.step = p.number("step");
+    opts.huber = p.number("huber");
+    opts.search = std::clamp(p.number("search"), 0.0, 512.0);
+    opts.background_weight = p.number("background_weight");
+    opts.min_scale = p.number("min_scale");
+    opts.max_scale = p.number("max_scale");
+    if (!(opts.step >= 0.5)) throw GraphError("step must be at least 0.5 px", "", "step", t);
+    if (!(opts.huber > 0)) throw GraphError("huber must be positive", "", "huber", t);
+    if (!(opts.min_scale > 0 && opts.min_scale < opts.max_scale))
+      throw GraphError("needs 0 < min_scale < max_scale", "", "min_scale", t);
+    const fig::TemplateGrid grid = fig::TemplateGrid::make(sk, opts.step);
+    const Image& image = ctx.image("image");
+    const cv::Mat rgb = rgb_of(image, "image", t);
+    const size_t n = sk.links.size();
+
+    std::vector<double> state, velocity(size_t(sk.dof()), 0.0);
+    fig::Templates templates;
+    double residual = 0;
+    bool flagged = false;
+    ValuePtr prev_pose = ctx.previous("pose");
+    if (!prev_pose || p.keyed_here("pose")) {
+      // (Re)start: the user's pose is taken as given and the templates are cut from this frame.
+      const auto& pose = p.floats("pose");
+      if (pose.empty())
+        throw GraphError("Track needs the figure's pose at its first frame (pose: x0 y0 x1 y1 per link, or "
+                         "`swgraph correct`)", "", "pose", t);
+      try {
+        state = sk.state_from_endpoints(pose);
+      } catch (const std::exception& e) {
+        throw GraphError(e.what(), "", "pose", t);
+      }
+      for (const auto& l : sk.links)
+        if (l.scale_index >= 0) {
+          double& s = state[2 + n + size_t(l.scale_index)];
+          s = std::clamp(s, opts.min_scale, opts.max_scale);
+        }
+      templates = fig::capture(sk, grid, state, rgb, opts);
+    } else {
+      const std::vector<double> previous = sk.state_from_endpoints(std::get<Floats>(*prev_pose));
+      const Floats& v = std::get<Floats>(*ctx.previous("velocity"));
+      templates = templates_of(grid, std::get<Image>(*ctx.previous("templates")), opts.levels, t);
+      std::vector<double> predicted = previous;
+      if (v.size() == previous.size())
+        for (size_t k = 0; k < v.size(); ++k) predicted[k] += v[k];
+      cv::Mat background;
+      if (ValuePtr bg = ctx.input("background"))
+        background = rgba_of(std::get<Image>(*bg), image.width, image.height, t);
+      const fig::TrackResult res = fig::track(sk, grid, templates, rgb, background, predicted, opts);
+      state = res.state;
+      for (size_t k = 0; k < state.size(); ++k) velocity[k] = state[k] - previous[k];
+      for (size_t k = 2; k < 2 + n; ++k) velocity[k] = std::remainder(velocity[k], 2 * 3.14159265358979323846);
+      residual = res.residual;
+      flagged = !res.solved || res.usable < 0.5 || res.structure < 1e-3 || res.residual > p.number("flag_residual") ||
+                (res.evidence >= 0 && res.evidence < p.number("flag_evidence"));
+    }
+
+    cv::Rect box;
+    const cv::Mat m = fig::render_matte(sk, state, rgb.size(), &box);
+    Image matte(image.width, image.height, Box{box.x, box.y, box.x + box.width, box.y + box.height}, {"A"});
+    for (int y = box.y; y < box.y + box.height; ++y)
+      std::copy(m.ptr<float>(y) + box.x, m.ptr<float>(y) + box.x + box.width, matte.row(y));
+    return {{"pose", floats(sk.endpoints(state))},
+            {"velocity", floats(velocity)},
+            {"matte", std::make_shared<const Value>(std::move(matte))},
+            {"templates", std::make_shared<const Value>(atlas_of(grid, templates))},
+            {"residual", number(residual)},
+            {"flagged", number(flagged ? 1.0 : 0.0)}};
+  }
+};
+
+}  // namespace
+
+void register_track() { Registry::instance().add(std::make_shared<Track>()); }
+
+}  // namespace swg::nodes

@@ -1,0 +1,144 @@
+"""Track: the scaled-prismatic tracker on exact synthetic motion and on its hard cases."""
+import os
+
+import numpy as np
+import pytest
+
+import swgraph
+from swgraph import _core
+from swgraph.skeleton import SKELETON_DIR, Skeleton
+from swgraph.synth import Scene
+
+
+def skeleton_path(name):
+    return os.path.join(SKELETON_DIR, name + ".yaml")
+
+
+@pytest.mark.parametrize("name", ["full19", "upper_body"])
+def test_the_tracker_and_the_scenes_share_one_kinematics(name):
+    sk = Skeleton.load(name)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        state = sk.rest_state(200, 300)
+        state[2:2 + len(sk.links)] += rng.normal(0, 1.0, len(sk.links))
+        state[2 + len(sk.links):] = rng.uniform(0.3, 1.5, len(sk.scalable))
+        pose = np.asarray(_core.skeleton_endpoints(skeleton_path(name), state.tolist()))
+        np.testing.assert_allclose(pose, sk.joint_positions(state).reshape(-1), atol=1e-9)
+        back = np.asarray(_core.skeleton_state(skeleton_path(name), pose.tolist()))
+        np.testing.assert_allclose(_core.skeleton_endpoints(skeleton_path(name), back.tolist()), pose, atol=1e-9)
+
+
+def figure_graph(frames, track=None, **figure):
+    g = swgraph.Graph(frames=f"0-{frames - 1}")
+    f = g.node("TestFigure", "fig", **figure)
+    pose0 = g.value("fig.pose", 0).tolist()
+    g.node("Track", "track", image=f.image, skeleton="upper_body", pose=pose0, **(track or {}))
+    return g
+
+
+def joint_errors(g, frames):
+    return np.array([np.abs(np.asarray(g.value("track.pose", t)) - g.value("fig.pose", t)).reshape(-1, 2, 2)
+                     .__pow__(2).sum(-1).__pow__(0.5).mean() for t in range(frames)])
+
+
+def test_a_textured_figure_is_followed_to_a_fraction_of_a_pixel():
+    g = figure_graph(12, shift=[3.0, -1.0], spin=0.03, grow=-0.01)
+    errs = joint_errors(g, 12)
+    assert errs[0] < 1e-9
+    assert errs.max() < 0.6, errs
+    # A figure that did not move would be 40+ px off by the end: the tracker did follow.
+    frozen = np.linalg.norm((g.value("fig.pose", 11) - g.value("fig.pose", 0)).reshape(-1, 2), axis=1).mean()
+    assert frozen > 30
+    assert all(g.value("track.flagged", t) == 0 for t in range(12))
+
+
+def test_large_motion_between_two_frames_is_caught_by_the_coarse_levels():
+    g = figure_graph(4, jump=2, spin=0.0)  # 25 px in one frame, against a zero-velocity prediction
+    assert joint_errors(g, 4).max() < 0.6
+    g = figure_graph(4, jump=2, spin=0.0, track={"levels": 1, "search": 0.0})
+    assert joint_errors(g, 4)[2] > 5  # without the search and the blur levels it is lost
+
+
+def test_a_uniform_colour_figure_stays_finite_bounded_and_on_the_figure():
+    # Inside a uniform link the image says nothing (only its blurred edges do), and where two
+    # uniform links meet nothing says where the joint is: lengths may trade, within their bounds.
+    g = figure_graph(8, texture="uniform", shift=[2.0, 0.0], spin=0.0)
+    poses = np.array([g.value("track.pose", t) for t in range(8)]).reshape(8, -1, 2, 2)
+    assert np.isfinite(poses).all()
+    lengths = np.linalg.norm(poses[:, :, 1] - poses[:, :, 0], axis=-1)
+    ratio = lengths / lengths[0]
+    assert (ratio >= 0.25 - 1e-9).all() and (ratio <= 1.6 + 1e-9).all()
+    assert np.abs(ratio[:, :2] - 1).max() < 0.05  # torso and head: their ends show
+    errs = joint_errors(g, 8)
+    frozen = np.linalg.norm((g.value("fig.pose", 7) - g.value("fig.pose", 0)).reshape(-1, 2), axis=1).mean()
+    assert errs[-1] < 0.6 * frozen, (errs, frozen)  # it follows, if loosely
+
+
+def test_a_textureless_frame_gives_the_prediction_and_a_flag_not_nan():
+    g = figure_graph(5, texture="none", background="flat")
+    poses = np.array([g.value("track.pose", t) for t in range(5)])
+    assert np.isfinite(poses).all()
+    assert np.abs(poses[1:] - poses[0]).max() < 1.0  # nothing pulls it anywhere
+    assert all(g.value("track.flagged", t) == 1 for t in range(1, 5))
+
+
+def test_saturated_pixels_are_left_out_of_the_templates():
+    g = figure_graph(8, gain=1.6, shift=[2.0, 1.0], spin=0.02)  # much of the figure clips at 1
+    w = g.value("track.templates", 0).pixels[..., -1]
+    assert 0.05 < (w == 0).mean() < 0.95
+    errs = joint_errors(g, 8)
+    assert np.isfinite(errs).all() and errs.max() < 2.0, errs
+
+
+def test_a_link_of_zero_length_is_bounded_not_singular():
+    g = swgraph.Graph(frames="0-5")
+    f = g.node("TestFigure", "fig", shift=[2.0, 0.0])
+    pose = np.asarray(g.value("fig.pose", 0)).reshape(-1, 2, 2).copy()
+    pose[3, 1] = pose[3, 0]  # l_forearm collapsed to a point
+    g.node("Track", "track", image=f.image, skeleton="upper_body", pose=pose.reshape(-1).tolist())
+    for t in range(6):
+        p = np.asarray(g.value("track.pose", t)).reshape(-1, 2, 2)
+        assert np.isfinite(p).all()
+        length = np.linalg.norm(p[3, 1] - p[3, 0])
+        assert length >= 0.25 * 58 - 1e-6  # min_scale keeps the Jacobian's rank
+
+
+def test_a_figure_leaving_the_frame_is_flagged_not_lost_in_nan():
+    g = figure_graph(8, shift=[40.0, 0.0], spin=0.0)
+    poses = np.array([g.value("track.pose", t) for t in range(8)])
+    assert np.isfinite(poses).all()
+    assert g.value("track.flagged", 7) == 1
+
+
+def test_a_missing_pose_names_the_node_port_and_frame():
+    g = swgraph.Graph(frames="0-2")
+    f = g.node("TestFigure", "fig")
+    g.node("Track", "track", image=f.image, skeleton="upper_body")
+    with pytest.raises(swgraph.GraphError) as e:
+        g.run(nodes=["track"])
+    msg = str(e.value)
+    assert "track" in msg and "pose" in msg and "frame 0" in msg
+
+
+def test_a_wrong_sized_pose_and_an_unknown_skeleton_are_clear_errors():
+    g = swgraph.Graph(frames="0-1")
+    f = g.node("TestFigure", "fig")
+    g.node("Track", "track", image=f.image, skeleton="upper_body", pose=[1.0, 2.0, 3.0])
+    with pytest.raises(swgraph.GraphError, match="24 numbers"):
+        g.run(nodes=["track"])
+    g = swgraph.Graph(frames="0-1")
+    f = g.node("TestFigure", "fig")
+    g.node("Track", "track", image=f.image, skeleton="no_such_figure", pose=[1.0] * 24)
+    with pytest.raises(swgraph.GraphError, match="no_such_figure"):
+        g.run(nodes=["track"])
+
+
+def test_the_dancer_is_followed_through_the_first_frames():
+    """Synthetic astaire, the pose given at frame 0: torso, head and upper arms stay locked on."""
+    scene = Scene("astaire")
+    g = swgraph.Graph(frames="0-7")
+    s = g.node("Synth", "plate", preset="astaire")
+    g.node("Track", "track", image=s.image, pose=scene.truth(0).joints.reshape(-1).tolist())
+    for t in range(8):
+        err = np.linalg.norm(np.asarray(g.value("track.pose", t)).reshape(-1, 2, 2) - scene.truth(t).joints, axis=2)
+        assert err[:3].mean() < 2.0, (t, err.mean(axis=1))
