@@ -15,34 +15,42 @@ class Premult final : public DeclaredNode {
   Premult() {
     spec_.type = "Premult";
     spec_.doc = "Multiplies colour by alpha; with a matte connected, its A (or only) channel becomes the alpha.";
-    spec_.version = 1;
+    spec_.version = 2;
     spec_.disk_cache = false;  // cheaper to recompute than to load
     spec_.inputs = {{"image", ValueType::Image, "the colour (unpremultiplied)"},
                     {"matte", ValueType::Image, "optional alpha source: its A channel, or its only channel", true}};
     spec_.outputs = {{"image", ValueType::Image, "premultiplied RGBA"}};
   }
   Outputs compute(const ComputeContext& ctx) const override {
-    Image out = ctx.image("image");
-    if (ctx.input("matte")) {
-      const Image& m = ctx.image("matte");
-      const int mc = pixels::matte_channel(m);
-      if (mc < 0) throw GraphError("the matte has no A channel (and more than one channel)", "", "matte", ctx.frame());
-      if (!(m.data == out.data))
-        throw GraphError("the matte's data window differs from the image's", "", "matte", ctx.frame());
-      int a = out.channel("A");
-      if (a < 0) {  // add an alpha channel
-        Image with(out.width, out.height, out.data, out.channels);
-        with.channels.push_back("A");
-        with.pixels.assign(size_t(out.data.width()) * out.data.height() * with.channels.size(), 0.0f);
-        const int nc = out.nchannels();
-        for (size_t i = 0, n = size_t(out.data.width()) * out.data.height(); i < n; ++i)
-          std::copy(out.pixels.begin() + i * nc, out.pixels.begin() + (i + 1) * nc, with.pixels.begin() + i * (nc + 1));
-        out = std::move(with);
-        a = out.nchannels() - 1;
+    const Image& in = ctx.image("image");
+    if (!ctx.input("matte")) {
+      Image out = in;
+      pixels::premultiply(out);
+      return {{"image", std::make_shared<const Value>(std::move(out))}};
+    }
+    const Image& m = ctx.image("matte");
+    const int mc = pixels::matte_channel(m);
+    if (mc < 0) throw GraphError("the matte has no A channel (and more than one channel)", "", "matte", ctx.frame());
+    if (m.width != in.width || m.height != in.height)
+      throw GraphError("the matte's format differs from the image's", "", "matte", ctx.frame());
+    // Outside the matte's data window alpha is 0, so after premultiplying only the overlap holds pixels.
+    const Box window = in.data.intersected(m.data);
+    std::vector<std::string> channels = in.channels;
+    int a = in.channel("A");
+    if (a < 0) {
+      channels.push_back("A");
+      a = int(channels.size()) - 1;
+    }
+    Image out(in.width, in.height, window, channels);
+    const int nc = out.nchannels(), ic = in.nchannels(), mn = m.nchannels();
+    for (int y = window.y0; y < window.y1; ++y) {
+      const float* src = in.row(y) + size_t(window.x0 - in.data.x0) * ic;
+      const float* alpha = m.row(y) + size_t(window.x0 - m.data.x0) * mn;
+      float* o = out.row(y);
+      for (int x = window.x0; x < window.x1; ++x, src += ic, alpha += mn, o += nc) {
+        std::copy(src, src + ic, o);
+        o[a] = alpha[mc];
       }
-      const int nc = out.nchannels(), mn = m.nchannels();
-      for (size_t i = 0, n = size_t(out.data.width()) * out.data.height(); i < n; ++i)
-        out.pixels[i * nc + a] = m.pixels[i * mn + mc];
     }
     pixels::premultiply(out);
     return {{"image", std::make_shared<const Value>(std::move(out))}};

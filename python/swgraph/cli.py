@@ -1,4 +1,4 @@
-"""The swgraph command: run, nodes, dot, cache."""
+"""The swgraph command: run, nodes, dot, cache, synth, eval, pose, correct."""
 import argparse
 import json
 import os
@@ -181,6 +181,20 @@ def cmd_eval(args):
     return 0
 
 
+def cmd_pose(args):
+    from .corrections import export_pose
+    text = export_pose(args.graph, args.node, args.frame, args.out, args.cache)
+    if not args.out:
+        print(text)
+    return 0
+
+
+def cmd_correct(args):
+    from .corrections import correct
+    print(correct(args.graph, args.node, args.frame, args.pose), file=sys.stderr)
+    return 0
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="swgraph", description="Layered video editing as a node graph.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -219,6 +233,19 @@ def build_parser():
     ev.add_argument("truth", help="a `swgraph synth` clip folder, or a DAVIS annotation folder")
     ev.add_argument("--json", metavar="FILE", help="also write the scores, per frame, as JSON")
     ev.set_defaults(fn=cmd_eval)
+    po = sub.add_parser("pose", help="print (or write) the pose a Track node found at a frame, as a pose file")
+    po.add_argument("graph")
+    po.add_argument("--node", required=True)
+    po.add_argument("--frame", type=int, required=True)
+    po.add_argument("--out", metavar="FILE", help="write it here instead of printing it")
+    po.add_argument("--cache", help="cache directory")
+    po.set_defaults(fn=cmd_pose)
+    co = sub.add_parser("correct", help="key a Track node's pose at a frame in the graph file (the tracker restarts there)")
+    co.add_argument("graph")
+    co.add_argument("--node", required=True)
+    co.add_argument("--frame", type=int, required=True)
+    co.add_argument("--pose", required=True, metavar="FILE", help="pose file (JSON or YAML; see `swgraph pose`)")
+    co.set_defaults(fn=cmd_correct)
     c = sub.add_parser("cache", help="inspect, verify or empty a cache")
     c.add_argument("action", choices=["stats", "verify", "clean"])
     c.add_argument("graph", nargs="?", help="the graph whose default cache to use")

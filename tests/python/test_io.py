@@ -189,3 +189,23 @@ def test_premult_takes_alpha_from_a_matte(tmp_path):
     np.testing.assert_allclose(out[..., 3], 0.25)
     np.testing.assert_allclose(out[..., :3], src[..., :3] * 0.25, rtol=1e-6)
     np.testing.assert_allclose(g.value("self.image", 1).pixels, src, rtol=1e-6)  # alpha 1: unchanged
+
+
+def test_premult_with_a_matte_of_a_smaller_data_window_keeps_only_the_overlap():
+    g = swgraph.Graph(frames="1-1")
+    c = g.node("TestRamp", "ramp", value=g.node("TestNumber", "n", scale=0.0, bias=0.5).value, width=8, height=4)
+    patch = np.full((2, 3, 1), 0.5, np.float32)
+
+    @swgraph.register_node
+    class TestPatchMatte:
+        outputs = [("matte", "Image", "0.5 on x 2..4, y 1..2; nothing elsewhere")]
+
+        def compute(self, ctx):
+            return {"matte": swgraph.Image(patch, ["A"], 8, 4, 2, 1)}
+
+    g.node("Premult", "p", image=c.image, matte=g.node("TestPatchMatte", "m").matte)
+    out = g.value("p.image", 1)
+    assert tuple(out.data_window) == (2, 1, 5, 3)
+    src = g.value("ramp.image", 1).pixels
+    np.testing.assert_allclose(out.pixels[..., :3], src[1:3, 2:5, :3] * 0.5, rtol=1e-6)
+    np.testing.assert_allclose(out.pixels[..., 3], 0.5)
