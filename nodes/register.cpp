@@ -1,6 +1,7 @@
 #include "nodes/register.h"
 
 #include "nodes/checkerboard.h"
+#include "nodes/framehold.h"
 #include "nodes/mosaic.h"
 #include "nodes/over.h"
 #include "nodes/premult.h"
@@ -21,6 +22,7 @@ void register_builtin() {
     register_register_bg();
     register_mosaic();
     register_track();
+    register_framehold();
     return true;
   }();
   (void)done;

@@ -33,20 +33,11 @@ cv::Mat luminance(const Image& im, const std::string& port, int frame) {
   return out;
 }
 
-// 255 where a channel is at most `threshold` (below the matte: background), grown by `grow` px of figure.
+// 255 on the background: where the matte is at most `threshold`, less `grow` px around the figure.
 cv::Mat background_mask(const Image& matte, int width, int height, double threshold, int grow, int frame) {
-  const int c = pixels::matte_channel(matte);
-  if (c < 0) throw GraphError("the mask has no A channel (and more than one channel)", "", "mask", frame);
   if (matte.width != width || matte.height != height)
     throw GraphError("the mask's format differs from the image's", "", "mask", frame);
-  cv::Mat figure(height, width, CV_8U, cv::Scalar(0));
-  for (int y = matte.data.y0; y < matte.data.y1; ++y) {
-    if (y < 0 || y >= height) continue;
-    const float* p = matte.row(y);
-    uchar* o = figure.ptr<uchar>(y);
-    for (int x = matte.data.x0; x < matte.data.x1; ++x)
-      if (x >= 0 && x < width && p[size_t(x - matte.data.x0) * matte.nchannels() + c] > threshold) o[x] = 255;
-  }
+  cv::Mat figure = pixels::binary_mask(matte, threshold, "mask", frame);
   if (grow > 0)
     cv::dilate(figure, figure, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * grow + 1, 2 * grow + 1)));
   cv::Mat bg;

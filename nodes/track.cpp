@@ -101,7 +101,10 @@ class Track final : public DeclaredNode {
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"background", ValueType::Image,
                      "the background as earlier frames saw it, registered into this frame (RegisterBG.prior_background)",
-                     true}};
+                     true},
+                    {"init_mask", ValueType::Image,
+                     "a mask of the figure (A or its only channel) the skeleton is fitted to where the tracker starts "
+                     "without a pose (the DAVIS protocol: hold the first frame's with FrameHold)", true}};
     spec_.outputs = {
         {"pose", ValueType::Floats, "every link's start and end point, px: x0 y0 x1 y1 per link"},
         {"velocity", ValueType::Floats, "state change since the previous frame (the next prediction)"},
@@ -118,6 +121,7 @@ class Track final : public DeclaredNode {
         {"iterations", ParamType::Int, int64_t(10), "solver iterations per level at most"},
         {"step", ParamType::Float, 3.0, "px between template samples"},
         {"search", ParamType::Float, 32.0, "px of translation searched before the fit (large motion; 0: none)"},
+        {"angle_search", ParamType::Float, 0.0, "radians each link's angle is searched before the fit (0: none; off: it measured worse on astaire)"},
         {"huber", ParamType::Float, 1.345, "robust loss threshold, in robust standard deviations"},
         {"background_weight", ParamType::Float, 2.0, "pull of the background difference"},
         {"min_scale", ParamType::Float, 0.25, "shortest a link may get, as a fraction of its length"},
@@ -149,6 +153,7 @@ class Track final : public DeclaredNode {
     opts.step = p.number("step");
     opts.huber = p.number("huber");
     opts.search = std::clamp(p.number("search"), 0.0, 512.0);
+    opts.angle_search = std::clamp(p.number("angle_search"), 0.0, 3.2);
     opts.background_weight = p.number("background_weight");
     opts.min_scale = p.number("min_scale");
     opts.max_scale = p.number("max_scale");
@@ -169,13 +174,24 @@ class Track final : public DeclaredNode {
     if (!prev_pose || p.keyed_here("pose")) {
       // (Re)start: the user's pose is taken as given and the templates are cut from this frame.
       const auto& pose = p.floats("pose");
-      if (pose.empty())
-        throw GraphError("Track needs the figure's pose at its first frame (pose: x0 y0 x1 y1 per link, or "
-                         "`swgraph correct`)", "", "pose", t);
-      try {
-        state = sk.state_from_endpoints(pose);
-      } catch (const std::exception& e) {
-        throw GraphError(e.what(), "", "pose", t);
+      if (!pose.empty()) {
+        try {
+          state = sk.state_from_endpoints(pose);
+        } catch (const std::exception& e) {
+          throw GraphError(e.what(), "", "pose", t);
+        }
+      } else if (ctx.input("init_mask")) {
+        const Image& m = ctx.image("init_mask");
+        if (m.width != image.width || m.height != image.height)
+          throw GraphError("the mask's format differs from the image's", "", "init_mask", t);
+        try {
+          state = fig::fit_to_mask(sk, pixels::binary_mask(m, 0.5, "init_mask", t), nullptr, opts);
+        } catch (const std::exception& e) {
+          throw GraphError(e.what(), "", "init_mask", t);
+        }
+      } else {
+        throw GraphError("Track needs the figure's pose where it starts (pose: x0 y0 x1 y1 per link, a key from "
+                         "`swgraph correct`, or an init_mask)", "", "pose", t);
       }
       for (const auto& l : sk.links)
         if (l.scale_index >= 0) {

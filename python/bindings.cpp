@@ -10,6 +10,7 @@
 #include "graph/engine.h"
 #include "graph/error.h"
 #include "nodes/common/skeleton.h"
+#include "nodes/common/tracker.h"
 #include "nodes/register.h"
 
 namespace py = pybind11;
@@ -467,6 +468,23 @@ PYBIND11_MODULE(_core, m) {
   m.def("skeleton_state", [](const std::string& path, std::vector<double> pose, double size) {
     return figure::Skeleton::load(path, size).state_from_endpoints(pose);
   }, py::arg("path"), py::arg("pose"), py::arg("size") = 1.0, "The state vector of a pose");
+
+  m.def("fit_pose_to_mask", [](const std::string& path, double size,
+                               py::array_t<uint8_t, py::array::c_style | py::array::forcecast> mask,
+                               std::optional<std::vector<double>> start_pose) {
+    if (mask.ndim() != 2) throw std::invalid_argument("the mask is H x W");
+    const figure::Skeleton sk = figure::Skeleton::load(path, size);
+    cv::Mat m(int(mask.shape(0)), int(mask.shape(1)), CV_8U, const_cast<uint8_t*>(mask.data()));
+    std::vector<double> start;
+    if (start_pose) start = sk.state_from_endpoints(*start_pose);
+    std::vector<double> state;
+    {
+      py::gil_scoped_release nogil;
+      state = figure::fit_to_mask(sk, m, start_pose ? &start : nullptr, figure::TrackOptions());
+    }
+    return sk.endpoints(state);
+  }, py::arg("path"), py::arg("size"), py::arg("mask"), py::arg("start_pose") = py::none(),
+     "The pose of the skeleton fitted to a mask (nonzero: figure), from start_pose or from several upright starts");
 
   m.def("node_types", [] {
     py::list l;

@@ -33,6 +33,20 @@ int matte_channel(const Image& image) {
   return a >= 0 ? a : (image.nchannels() == 1 ? 0 : -1);
 }
 
+cv::Mat binary_mask(const Image& matte, double threshold, const std::string& port, int frame) {
+  const int c = matte_channel(matte);
+  if (c < 0) throw GraphError("the mask has no A channel (and more than one channel)", "", port, frame);
+  cv::Mat out(matte.height, matte.width, CV_8U, cv::Scalar(0));
+  const Box box = matte.data.intersected(Box{0, 0, matte.width, matte.height});
+  for (int y = box.y0; y < box.y1; ++y) {
+    const float* p = matte.row(y) + size_t(box.x0 - matte.data.x0) * matte.nchannels() + c;
+    uchar* o = out.ptr<uchar>(y);
+    for (int x = box.x0; x < box.x1; ++x, p += matte.nchannels())
+      if (*p > threshold) o[x] = 255;
+  }
+  return out;
+}
+
 void unpremultiply(Image& image) { scale_by_alpha(image, true); }
 void premultiply(Image& image) { scale_by_alpha(image, false); }
 

@@ -22,6 +22,10 @@ void require_full_frame(const Image& image, const std::string& port, int frame);
 // The channel that holds a matte: A, or the only channel; -1 if neither.
 int matte_channel(const Image& image);
 
+// 255 where the matte channel exceeds `threshold`, over the image's whole format (CV_8U).
+// Throws a GraphError naming port and frame if the image has no matte channel.
+cv::Mat binary_mask(const Image& matte, double threshold, const std::string& port = "", int frame = 0);
+
 // Divide colour by alpha where alpha > 0 (and multiply back).
 void unpremultiply(Image& image);
 void premultiply(Image& image);

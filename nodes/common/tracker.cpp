@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
 
 #include <ceres/ceres.h>
 #include <opencv2/imgproc.hpp>
@@ -57,7 +58,8 @@ struct Plane {
   }
   // Bilinear value (and gradient, when asked) at frame position x; false outside.
   bool at(const cv::Vec2d& x, float* v, float* dx = nullptr, float* dy = nullptr) const {
-    const double u = x[0] - origin.x, w = x[1] - origin.y;
+    // Pixel centres sit at +0.5 (as in OpenEXR and Nuke): position x is between pixels x-0.5 and x+0.5.
+    const double u = x[0] - 0.5 - origin.x, w = x[1] - 0.5 - origin.y;
     if (!(u >= 0 && w >= 0 && u < value.cols - 1 && w < value.rows - 1)) return false;
     const int iu = int(u), iw = int(w);
     const float a = float(u - iu), b = float(w - iw);
@@ -218,48 +220,91 @@ cv::Mat figure_evidence(const cv::Mat& image, const cv::Mat& background, const c
   return f;
 }
 
-// Large motion: the figure's translation found by exhaustive search on the
-// coarsest level (a truncated-quadratic cost on a subset of the samples), so
-// that the descent starts inside its basin. Returns the best root shift.
-cv::Vec2d search_translation(const Skeleton& sk, const TemplateGrid& grid, const Templates& t, int level,
-                             const Plane& image, const Plane* evidence, const std::vector<double>& state,
-                             double range, double step, double evidence_weight) {
-  const Posed p = sk.forward(state);
-  std::vector<cv::Vec2d> at;
-  std::vector<size_t> which;
-  for (size_t k = 0; k < grid.samples.size(); ++k)
-    if (t.weight[k] > 0 && k % 3 == 0) {
-      at.push_back(sample_point(p, grid.samples[k]));
+// Large motion: before the descent, an exhaustive search on a coarse level
+// puts the pose inside the descent's basin: first the whole figure's
+// translation, then each link's angle in turn (parents first, each link on
+// its own samples, its children carried along). The cost is a truncated
+// quadratic on every third usable sample, so occluded samples cannot dominate.
+class CoarseSearch {
+ public:
+  CoarseSearch(const Skeleton& sk, const TemplateGrid& grid, const Templates& t, int level, const Plane& image,
+               const Plane* evidence, double evidence_weight)
+      : sk_(sk), grid_(grid), t_(t), level_(level), image_(image), evidence_(evidence),
+        evidence_weight_(evidence_weight) {
+    for (size_t k = 0; k < grid.samples.size(); ++k)
+      if (t.weight[k] > 0 && k % 3 == 0) used_.push_back(k);
+  }
+
+  void translation(std::vector<double>& state, double range, double step) const {
+    const Posed p = sk_.forward(state);
+    std::vector<cv::Vec2d> at;
+    std::vector<size_t> which;
+    for (size_t k : used_) {
+      at.push_back(sample_point(p, grid_.samples[k]));
       which.push_back(k);
     }
-  if (at.empty()) return {0, 0};
-  const double cap = 0.15 * 0.15;  // a colour error this large counts as a mismatch, however large
-  double best = 1e300;
-  cv::Vec2d best_shift(0, 0);
-  const int n = int(std::floor(range / step));
-  for (int j = -n; j <= n; ++j)
-    for (int i = -n; i <= n; ++i) {
-      const cv::Vec2d shift(i * step, j * step);
-      double cost = 1e-9 * shift.dot(shift);  // ties go to the prediction
-      for (size_t s = 0; s < at.size(); ++s) {
-        float v[3], e = 0.5f;
-        if (!image.at(at[s] + shift, v)) {
-          cost += cap;
-          continue;
+    if (at.empty()) return;
+    double best = 1e300;
+    cv::Vec2d best_shift(0, 0);
+    const int n = int(std::floor(range / step));
+    for (int j = -n; j <= n; ++j)
+      for (int i = -n; i <= n; ++i) {
+        const cv::Vec2d shift(i * step, j * step);
+        double c = 1e-9 * shift.dot(shift);  // ties go to the prediction
+        for (size_t s = 0; s < at.size(); ++s) c += cost(at[s] + shift, which[s]);
+        if (c < best) {
+          best = c;
+          best_shift = shift;
         }
-        const cv::Vec3f& c = t.colour[size_t(level)][which[s]];
-        const double d = ((v[0] - c[0]) * (v[0] - c[0]) + (v[1] - c[1]) * (v[1] - c[1]) +
-                          (v[2] - c[2]) * (v[2] - c[2])) / 3.0;
-        cost += std::min(d, cap);
-        if (evidence && evidence->at(at[s] + shift, &e)) cost += cap * evidence_weight * (1 - e) * (1 - e) / 4;
       }
-      if (cost < best) {
-        best = cost;
-        best_shift = shift;
+    state[0] += best_shift[0];
+    state[1] += best_shift[1];
+  }
+
+  void angles(std::vector<double>& state, double range, double step) const {
+    const int n = int(std::floor(range / step));
+    for (size_t i = 0; i < sk_.links.size(); ++i) {
+      std::vector<size_t> own;
+      for (size_t k : used_)
+        if (grid_.samples[k].link == int(i)) own.push_back(k);
+      if (own.size() < 4) continue;
+      const double start = state[2 + i];
+      double best = 1e300, best_angle = start;
+      for (int j = -n; j <= n; ++j) {
+        state[2 + i] = start + j * step;
+        const Posed p = sk_.forward(state);
+        double c = 1e-9 * j * j;
+        for (size_t k : own) c += cost(sample_point(p, grid_.samples[k]), k);
+        if (c < best) {
+          best = c;
+          best_angle = state[2 + i];
+        }
       }
+      state[2 + i] = best_angle;
     }
-  return best_shift;
-}
+  }
+
+ private:
+  double cost(const cv::Vec2d& x, size_t k) const {
+    constexpr double cap = 0.15 * 0.15;  // a colour error this large counts as a mismatch, however large
+    float v[3], e = 0.5f;
+    if (!image_.at(x, v)) return cap;
+    const cv::Vec3f& c = t_.colour[size_t(level_)][k];
+    const double d = ((v[0] - c[0]) * (v[0] - c[0]) + (v[1] - c[1]) * (v[1] - c[1]) + (v[2] - c[2]) * (v[2] - c[2])) / 3.0;
+    double total = std::min(d, cap);
+    if (evidence_ && evidence_->at(x, &e)) total += cap * evidence_weight_ * (1 - e) * (1 - e) / 4;
+    return total;
+  }
+
+  const Skeleton& sk_;
+  const TemplateGrid& grid_;
+  const Templates& t_;
+  int level_;
+  const Plane& image_;
+  const Plane* evidence_;
+  double evidence_weight_;
+  std::vector<size_t> used_;
+};
 
 }  // namespace
 
@@ -334,15 +379,14 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
   inv_prior[0] = inv_prior[1] = 1.0 / opts.prior_position;
   for (size_t k = 2 + n; k < size_t(d); ++k) inv_prior[k] = 1.0 / opts.prior_scale;
 
-  if (opts.search > 0) {
+  if (opts.search > 0 || opts.angle_search > 0) {
     const int l = opts.levels - 1;
-    const Plane plane(image(roi), roi.tl(), std::max(2.0, blur_sigma(l)));
-    const Plane ev = evidence.empty() ? Plane() : Plane(evidence, roi.tl(), std::max(2.0, blur_sigma(l)));
-    const cv::Vec2d shift = search_translation(sk, grid, templates, l, plane, evidence.empty() ? nullptr : &ev,
-                                               res.state, opts.search, std::max(2.0, blur_sigma(l)),
-                                               opts.background_weight);
-    res.state[0] += shift[0];
-    res.state[1] += shift[1];
+    const double sigma = std::max(2.0, blur_sigma(l));
+    const Plane plane(image(roi), roi.tl(), sigma);
+    const Plane ev = evidence.empty() ? Plane() : Plane(evidence, roi.tl(), sigma);
+    const CoarseSearch search(sk, grid, templates, l, plane, evidence.empty() ? nullptr : &ev, opts.background_weight);
+    if (opts.search > 0) search.translation(res.state, opts.search, sigma);
+    if (opts.angle_search > 0) search.angles(res.state, opts.angle_search, 0.05);
   }
 
   PoseCache cache{sk, {}, {}};
@@ -427,6 +471,157 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
   return res;
 }
 
+namespace {
+
+// A template sample should lie inside the mask: its distance to the mask, in units of 4 px.
+class InsideCost final : public ceres::CostFunction {
+ public:
+  InsideCost(PoseCache& cache, const Sample& s, const Plane& outside) : cache_(cache), s_(s), outside_(outside) {
+    set_num_residuals(1);
+    mutable_parameter_block_sizes()->push_back(cache.sk.dof());
+  }
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    const Posed& p = cache_.at(params[0]);
+    const int d = cache_.sk.dof();
+    float v = 0, gx = 0, gy = 0;
+    if (!outside_.at(sample_point(p, s_), &v, &gx, &gy)) v = 50, gx = gy = 0;  // far outside the canvas
+    residuals[0] = v / 4;
+    if (jacobians && jacobians[0]) {
+      std::vector<double> J(size_t(2 * d));
+      cache_.sk.point_jacobian(p, s_.link, s_.f, s_.b, J.data());
+      for (int k = 0; k < d; ++k) jacobians[0][k] = (gx * J[size_t(k)] + gy * J[size_t(d + k)]) / 4;
+    }
+    return true;
+  }
+
+ private:
+  PoseCache& cache_;
+  Sample s_;
+  const Plane& outside_;
+};
+
+// A mask pixel should be covered: its distance outside the nearest capsule, in units of 4 px.
+class CoverCost final : public ceres::CostFunction {
+ public:
+  CoverCost(PoseCache& cache, cv::Vec2d m) : cache_(cache), m_(m) {
+    set_num_residuals(1);
+    mutable_parameter_block_sizes()->push_back(cache.sk.dof());
+  }
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    const Posed& p = cache_.at(params[0]);
+    const Skeleton& sk = cache_.sk;
+    const int d = sk.dof();
+    double best = 1e300, best_f = 0;
+    int link = 0;
+    for (size_t i = 0; i < sk.links.size(); ++i) {
+      const cv::Vec2d ab = p.end(int(i)) - p.joint[i];
+      const double len2 = ab.dot(ab);
+      const double f = len2 > 0 ? std::clamp((m_ - p.joint[i]).dot(ab) / len2, 0.0, 1.0) : 0.0;
+      const double gap = cv::norm(m_ - (p.joint[i] + ab * f)) - sk.links[i].width / 2;
+      if (gap < best) { best = gap; best_f = f; link = int(i); }
+    }
+    residuals[0] = std::max(0.0, best) / 4;
+    if (jacobians && jacobians[0]) {
+      std::fill(jacobians[0], jacobians[0] + d, 0.0);
+      if (best > 0) {
+        const cv::Vec2d c = p.joint[link] + p.direction[link] * (best_f * p.length[link]);
+        const cv::Vec2d u = (m_ - c) / std::max(1e-9, cv::norm(m_ - c));
+        std::vector<double> J(size_t(2 * d));
+        sk.point_jacobian(p, link, best_f, 0.0, J.data());
+        for (int k = 0; k < d; ++k) jacobians[0][k] = -(u[0] * J[size_t(k)] + u[1] * J[size_t(d + k)]) / 4;
+      }
+    }
+    return true;
+  }
+
+ private:
+  PoseCache& cache_;
+  cv::Vec2d m_;
+};
+
+}  // namespace
+
+std::vector<double> fit_to_mask(const Skeleton& sk, const cv::Mat& mask, const std::vector<double>* start,
+                                const TrackOptions& opts, double* cost_out) {
+  const size_t n = sk.links.size();
+  const int d = sk.dof();
+  const cv::Rect box = cv::boundingRect(mask);
+  if (box.area() == 0) throw std::runtime_error("the mask is empty: nothing to fit the figure to");
+  // Distance to the mask outside it, on a canvas padded so links may hang over the frame edge.
+  const int pad = 64;
+  cv::Mat canvas(mask.rows + 2 * pad, mask.cols + 2 * pad, CV_8U, cv::Scalar(255));
+  canvas(cv::Rect(pad, pad, mask.cols, mask.rows)).setTo(0, mask);
+  cv::Mat outside;
+  cv::distanceTransform(canvas, outside, cv::DIST_L2, 3);
+  const Plane outside_plane(outside, cv::Point(-pad, -pad), 1.0);
+  std::vector<cv::Vec2d> points;  // mask pixels on a grid of about 800
+  const int step = std::max(1, int(std::sqrt(double(cv::countNonZero(mask)) / 800.0)));
+  for (int y = box.y; y < box.y + box.height; y += step)
+    for (int x = box.x; x < box.x + box.width; x += step)
+      if (mask.at<uchar>(y, x)) points.emplace_back(x + 0.5, y + 0.5);
+  const TemplateGrid grid = TemplateGrid::make(sk, std::max(opts.step, 4.0));
+
+  std::vector<std::vector<double>> starts;
+  if (start) {
+    starts.push_back(*start);
+  } else {
+    // Upright, hips near the middle of the mask; arms down, out or up, legs together or apart.
+    const double cx = box.x + box.width / 2.0, cy = box.y + 0.5 * box.height;
+    const double kPi = 3.14159265358979323846;
+    for (double arms : {0.0, 75.0, 145.0})
+      for (double legs : {0.0, 25.0}) {
+        std::vector<double> s = sk.rest_state(cx, cy);
+        for (size_t i = 0; i < n; ++i) {
+          const Link& l = sk.links[i];
+          if (l.parent != 0 || std::abs(l.angle) < kPi / 2) continue;  // limbs on the torso only
+          const double side = l.angle > 0 ? -1 : 1;  // which way this limb turns away from the torso
+          if (l.length < sk.links[0].length && l.along > 0.5) s[2 + i] += side * arms * kPi / 180;  // an arm
+          else if (l.along < 0.5) s[2 + i] += side * legs * kPi / 180;                                // a leg
+        }
+        starts.push_back(s);
+      }
+  }
+  std::vector<double> best_state;
+  double best_cost = 1e300;
+  for (std::vector<double> state : starts) {
+    for (const Link& l : sk.links)
+      if (l.scale_index >= 0) {
+        double& s = state[2 + n + size_t(l.scale_index)];
+        s = std::clamp(s, opts.min_scale, opts.max_scale);
+      }
+    PoseCache cache{sk, {}, {}};
+    ceres::Problem problem;
+    ceres::LossFunction* loss = new ceres::HuberLoss(1.0);
+    for (const Sample& smp : grid.samples) problem.AddResidualBlock(new InsideCost(cache, smp, outside_plane), loss, state.data());
+    for (const cv::Vec2d& m : points) problem.AddResidualBlock(new CoverCost(cache, m), loss, state.data());
+    std::vector<double> inv(size_t(d), 0.0), mean = state;
+    for (size_t k = 2 + n; k < size_t(d); ++k) { inv[k] = 1.0 / 0.5; mean[k] = 1.0; }  // lengths: near the skeleton's
+    for (size_t k = 2; k < 2 + n; ++k) inv[k] = 1.0 / 3.0;
+    problem.AddResidualBlock(new PriorCost(mean, inv), nullptr, state.data());
+    for (const Link& l : sk.links)
+      if (l.scale_index >= 0) {
+        problem.SetParameterLowerBound(state.data(), int(2 + n) + l.scale_index, opts.min_scale);
+        problem.SetParameterUpperBound(state.data(), int(2 + n) + l.scale_index, opts.max_scale);
+      }
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+    so.max_num_iterations = 100;
+    so.num_threads = 1;
+    so.logging_type = ceres::SILENT;
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, &problem, &summary);
+    bool finite = true;
+    for (double v : state) finite = finite && std::isfinite(v);
+    if (summary.IsSolutionUsable() && finite && summary.final_cost < best_cost) {
+      best_cost = summary.final_cost;
+      best_state = state;
+    }
+  }
+  if (best_state.empty()) throw std::runtime_error("the figure could not be fitted to the mask");
+  if (cost_out) *cost_out = best_cost;
+  return best_state;
+}
+
 cv::Mat render_matte(const Skeleton& sk, const std::vector<double>& state, cv::Size size, cv::Rect* box) {
   const Posed p = sk.forward(state);
   cv::Mat m(size, CV_32F, cv::Scalar(0.0f));
@@ -445,7 +640,7 @@ cv::Mat render_matte(const Skeleton& sk, const std::vector<double>& state, cv::S
       float* o = m.ptr<float>(y);
       for (int x = lb.x; x < lb.x + lb.width; ++x) {
         // Coverage of the pixel: 1 inside, 0 outside, linear across the one-pixel edge.
-        const float c = float(std::clamp(r - segment_distance({double(x), double(y)}, a, b) + 0.5, 0.0, 1.0));
+        const float c = float(std::clamp(r - segment_distance({x + 0.5, y + 0.5}, a, b) + 0.5, 0.0, 1.0));
         o[x] = std::max(o[x], c);
       }
     }

@@ -28,6 +28,7 @@ struct TrackOptions {
   double saturation = 1.0;     // colour at or above this in any channel is clipped: not used
   double margin = 60.0;        // px around the predicted figure the fit may reach
   double search = 32.0;        // px of root translation searched exhaustively before the descent (large motion)
+  double angle_search = 0.0;   // radians each link's angle is searched, parents first (fast limbs)
 };
 
 // Where a link's template samples sit: f along the link (0..1 of its scaled
@@ -68,6 +69,13 @@ struct TrackResult {
 TrackResult track(const Skeleton& skeleton, const TemplateGrid& grid, const Templates& templates,
                   const cv::Mat& image, const cv::Mat& background, const std::vector<double>& predicted,
                   const TrackOptions& opts);
+
+// Initialisation from a mask (the DAVIS protocol: the first frame's mask is
+// given): the skeleton fitted so that its capsules lie inside the mask and
+// cover it (Ceres, from several starting poses, or from `start` when given),
+// without any appearance. mask: CV_8U, nonzero on the figure.
+std::vector<double> fit_to_mask(const Skeleton& skeleton, const cv::Mat& mask, const std::vector<double>* start,
+                                const TrackOptions& opts, double* cost = nullptr);
 
 // The coarse figure matte: every link's capsule (its width, round ends),
 // antialiased, as a CV_32F image of `size` (values 0..1); `box` receives the covered pixels.

@@ -304,6 +304,83 @@ def bench_davis(args):
     return 0
 
 
+def _track_graph(preset, n, coupled, model="translation", iterations=2):
+    from .graph import Graph
+    from .synth import Scene
+    scene = Scene(preset)
+    g = Graph(frames=f"0-{n - 1}")
+    g.node("Synth", "plate", preset=preset)
+    pose0 = scene.truth(0).joints.reshape(-1).tolist()
+    if coupled:
+        g.node("Track", "track", image="plate.image", background="register.prior_background", pose=pose0)
+        g.node("RegisterBG", "register", image="plate.image", mask="track.matte", model=model)
+        g.couple(["track", "register"], iterations)
+    else:
+        g.node("Track", "track", image="plate.image", pose=pose0)
+    return g, scene
+
+
+def bench_track(args):
+    """Track on the synthetic presets with the pose given at frame 0 only: mean joint error, coarse-matte J,
+    RegisterBG corner error inside the coupled loop, ms per frame; then the simulated user's corrections."""
+    import tempfile
+    from . import metrics
+    from .effort import full_alpha, simulate_user
+    print(f"Track benchmark: {args.frames} frames at 854x480 per scene, {platform.machine()}, {os.cpu_count()} cores; "
+          f"pose given at frame 0 only; joint error = mean distance of every link's two end points to the truth (px)")
+    print(f"{'scene':13s} {'graph':22s} {'ms/frame':>8s} {'joint err':>9s} {'median':>7s} {'J mean':>7s} "
+          f"{'J<0.6':>6s} {'corner err':>10s}")
+    rows = []
+    for preset in args.presets.split(","):
+        for label, coupled in (("Track alone", False), ("Track+RegisterBG x2", True)):
+            with tempfile.TemporaryDirectory() as tmp:
+                g, scene = _track_graph(preset, args.frames, coupled)
+                renders = [scene.render(t) for t in range(args.frames)]  # truth, outside the timing
+                report = g.run(nodes=["track"], jobs=1, cache=tmp)
+                spent = sum(v["seconds"] for k, v in report["nodes"].items() if k in ("track", "register"))
+                errs, js, corner = [], [], []
+                for t in range(args.frames):
+                    pose = np.asarray(g.value("track.pose", t, cache=tmp)).reshape(-1, 2, 2)
+                    errs.append(float(np.linalg.norm(pose - scene.truth(t).joints, axis=2).mean()))
+                    js.append(metrics.jaccard(full_alpha(g.value("track.matte", t, cache=tmp)) > 0.5,
+                                              renders[t]["alpha"] > 0.5))
+                    if coupled:
+                        corner.append(metrics.corner_error(g.value("register.to_frame0", t, cache=tmp)["matrix"],
+                                                           scene.truth(t).to_frame0, 854, 480))
+            row = {"scene": preset, "graph": label, "ms": 1000 * spent / args.frames, "joint_err": float(np.mean(errs)),
+                   "joint_err_median": float(np.median(errs)), "j_mean": float(np.mean(js)),
+                   "j_below": int(sum(j < 0.6 for j in js)), "corner_err": float(np.mean(corner)) if corner else None}
+            rows.append(row)
+            print(f"{preset:13s} {label:22s} {row['ms']:8.1f} {row['joint_err']:9.2f} {row['joint_err_median']:7.2f} "
+                  f"{row['j_mean']:7.3f} {row['j_below']:6d} " + (f"{row['corner_err']:10.3f}" if corner else f"{'-':>10s}"))
+    print("\nsimulated user (paper 2.1: a correction wherever the coarse matte's J < 0.6; it re-initialises "
+          "the tracker from the true pose there), Track+RegisterBG x2:")
+    effort = []
+    for preset in args.presets.split(","):
+        with tempfile.TemporaryDirectory() as tmp:
+            g, scene = _track_graph(preset, args.frames, True)
+            masks = {}
+
+            def truth_mask(t):
+                if t not in masks:
+                    masks[t] = scene.render(t)["alpha"] > 0.5
+                return masks[t]
+
+            res = simulate_user(g, "track", list(range(args.frames)), lambda t: scene.truth(t).joints.reshape(-1),
+                                truth_mask, tmp)
+        n_corr = len(res["corrections"])
+        errs = [float(np.linalg.norm(res["pose"][t].reshape(-1, 2, 2) - scene.truth(t).joints, axis=2).mean())
+                for t in range(args.frames)]
+        effort.append({"scene": preset, "corrections": res["corrections"], "per_100": 100 * n_corr / args.frames,
+                       "j_mean": float(np.mean(res["j"])), "joint_err": float(np.mean(errs))})
+        print(f"  {preset:13s} {n_corr} corrections in {args.frames} frames = {100 * n_corr / args.frames:.1f} per 100; "
+              f"then J mean {np.mean(res['j']):.3f}, joint err {np.mean(errs):.2f} px; at frames {res['corrections']}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"runs": rows, "effort": effort}, f, indent=2)
+    return 0
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m swgraph.bench")
     sub = p.add_subparsers(dest="which", required=True)
@@ -323,6 +400,12 @@ def main(argv=None):
     dv = sub.add_parser("davis", help="a DAVIS background graph scored on its real frames")
     dv.add_argument("graph")
     dv.set_defaults(fn=bench_davis)
+    tr = sub.add_parser("track", help="Track (alone and coupled with RegisterBG) on synthetic scenes, and the "
+                        "simulated user's corrections")
+    tr.add_argument("--presets", default="astaire,fast,occlusion")
+    tr.add_argument("--frames", type=int, default=170)
+    tr.add_argument("--json")
+    tr.set_defaults(fn=bench_track)
     gr = sub.add_parser("graph", help="cold and warm `swgraph run` of a graph file")
     gr.add_argument("graph")
     gr.add_argument("--repeats", type=int, default=3)

@@ -142,3 +142,30 @@ def test_the_dancer_is_followed_through_the_first_frames():
     for t in range(8):
         err = np.linalg.norm(np.asarray(g.value("track.pose", t)).reshape(-1, 2, 2) - scene.truth(t).joints, axis=2)
         assert err[:3].mean() < 2.0, (t, err.mean(axis=1))
+
+
+def test_fitted_to_a_mask_the_skeleton_covers_it():
+    """DAVIS protocol: no pose, only the first frame's mask; the skeleton is fitted to it."""
+    g = swgraph.Graph(frames="0-3")
+    f = g.node("TestFigure", "fig", shift=[2.0, 0.0])
+    g.node("TestFigureMask", "mask", image=f.image)
+    g.node("FrameHold", "first", image="mask.matte", frame=0)
+    g.node("Track", "track", image=f.image, skeleton="upper_body", init_mask="first.image")
+    truth = g.value("mask.matte", 0).pixels[..., 0] > 0.5
+    from swgraph.effort import full_alpha
+    from swgraph import metrics
+    j = metrics.jaccard(full_alpha(g.value("track.matte", 0)) > 0.5, truth)
+    assert j > 0.75, j
+    # A silhouette fixes the limbs, not exactly where along them the joints are;
+    # the tracker then holds that fit: its error does not grow.
+    errs = joint_errors(g, 4)
+    assert np.isfinite(errs).all() and errs[0] < 20 and errs.max() < errs[0] + 2, errs
+
+
+def test_an_empty_first_mask_is_a_clear_error():
+    g = swgraph.Graph(frames="0-1")
+    f = g.node("TestFigure", "fig", texture="none")
+    g.node("TestFigureMask", "mask", image=f.image)
+    g.node("Track", "track", image=f.image, skeleton="upper_body", init_mask="mask.matte")
+    with pytest.raises(swgraph.GraphError, match="init_mask.*empty|empty.*init_mask"):
+        g.run(nodes=["track"])

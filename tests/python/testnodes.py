@@ -124,3 +124,21 @@ class TestFigure:
                     img[..., k] = np.where(inside, c, img[..., k])
         img = np.minimum(img * ctx.param("gain"), 1.0)
         return {"image": img.astype(np.float32), "pose": sk.joint_positions(state).reshape(-1)}
+
+
+@swgraph.register_node
+class TestFigureMask:
+    doc = "TestFigure's figure as a mask: where the image differs from its background"
+    inputs = [("image", "Image", "a TestFigure image")]
+    outputs = [("matte", "Image", "A")]
+    params = [("background", "choice", "textured", "TestFigure's background", ["textured", "flat"])]
+
+    def compute(self, ctx):
+        im = ctx.input("image").pixels[..., :3]
+        h, w = im.shape[:2]
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
+        if ctx.param("background") == "textured":
+            bg = np.stack([0.3 + 0.1 * np.sin(xx * 0.07 + 2 * k) * np.cos(yy * 0.05 - k) for k in range(3)], -1)
+        else:
+            bg = np.full((h, w, 3), 0.3)
+        return {"matte": (np.abs(im - bg).max(-1) > 1e-3).astype(np.float32)[..., None]}
