@@ -1,29 +1,38 @@
 # The paper's experiment on the synthetic dancer clip, growing as nodes land.
 # Now: the generated `astaire` clip (170 frames, 854x480, a 19-DOF dancer, a
-# panning camera); its background registered and reconstructed by RegisterBG
-# (masked by the ground-truth matte until Track lands and is coupled with it)
-# and accumulated into a mosaic in frame 0's coordinates;
-# and the dancer spliced onto a new stage with that matte. The segmentation
-# nodes (Track, MattePrior, SplineRefine) will replace the ground-truth matte,
-# and the 3-D compositing nodes the flat stage.
+# panning camera). The user aligns the stick figure at frame 0 (track.pose);
+# Track and RegisterBG then run coupled, frame by frame (paper 2.1, steps 1-7):
+# the tracked figure masks the background registration, the registered
+# background helps the tracker. The background is reconstructed and
+# accumulated into a mosaic in frame 0's coordinates, and the dancer is
+# spliced onto a new stage with the coarse matte. Correct the tracker where it
+# slips (`swgraph pose` / `swgraph correct`, see the README); MattePrior and
+# SplineRefine will refine the matte, and the 3-D compositing nodes the stage.
 frames: 0-169
 nodes:
   plate:
     type: Synth
     preset: astaire
+  track:
+    type: Track
+    image: plate.image
+    background: register.prior_background
+    skeleton: full19
+    # frame 0's pose: every link's start and end point (x0 y0 x1 y1), link by link
+    pose: [427.0, 277.49, 427.0, 159.49, 427.0, 159.49, 440.62, 121.88, 403.0, 168.93, 396.37, 229.88, 396.37, 229.88, 367.63, 260.55, 451.0, 168.93, 443.64, 228.64, 443.64, 228.64, 418.48, 268.21, 413.0, 277.49, 383.36, 350.68, 383.36, 350.68, 408.42, 426.65, 441.0, 277.49, 417.63, 353.05, 417.63, 353.05, 362.09, 410.63]
   register:
     type: RegisterBG
     image: plate.image
-    mask: plate.alpha
+    mask: track.matte
     model: auto                # picks translation here, frame by frame, by GRIC
   mosaic:
     type: Mosaic
     background: register.background
     to_frame0: register.to_frame0
-  figure:                      # ground-truth matte for now
+  figure:                      # the coarse matte, until MattePrior and SplineRefine refine it
     type: Premult
     image: plate.image
-    matte: plate.alpha
+    matte: track.matte
   stage:
     type: CheckerBoard
     size: 60
@@ -34,6 +43,10 @@ nodes:
     type: Over
     A: figure.image
     B: stage.image
+  write_matte:
+    type: Write
+    image: track.matte
+    path: out/astaire/matte.####.png
   write_plate:
     type: Write
     image: plate.image
@@ -55,4 +68,6 @@ nodes:
     image: comp.image
     path: out/astaire/comp.####.jpg
     preview: out/astaire/comp.mp4
-outputs: [write_plate, write_background, write_mosaic, write_comp, write_preview]
+coupled:
+  - {nodes: [track, register], iterations: 2}
+outputs: [write_plate, write_matte, write_background, write_mosaic, write_comp, write_preview]

@@ -1,7 +1,10 @@
-# DAVIS dance-twirl: the background registered with the annotations standing in for
-# the figure's matte until Track lands, reconstructed, and accumulated into a
-# mosaic. Any DAVIS-format clip runs the same by --set of the two paths and
-# the frame range.
+# DAVIS dance-twirl, the semi-supervised protocol: only the first frame's mask is
+# given. Track fits the skeleton to it and then tracks the figure, coupled
+# with RegisterBG (paper 2.1): the tracked figure masks the background
+# registration, the registered background helps the tracker. The background is
+# reconstructed and accumulated into a mosaic. Any DAVIS-format clip runs the
+# same by --set of the two paths, the frame range and track.size (the figure's
+# height over the skeleton's, about 320 px).
 frames: 0-89
 nodes:
   plate:
@@ -11,15 +14,30 @@ nodes:
     type: Read
     path: ../../shared/data/davis2016/Annotations/480p/dance-twirl/#####.png
     colorspace: raw              # 0 / 255 labels, not colour
+  first_mask:
+    type: FrameHold              # the protocol gives frame 0's mask only
+    image: masks.image
+    frame: 0
+  track:
+    type: Track
+    image: plate.image
+    background: register.prior_background
+    init_mask: first_mask.image
+    skeleton: full19
+    size: 1.15
   register:
     type: RegisterBG
     image: plate.image
-    mask: masks.image
+    mask: track.matte
     model: auto
   mosaic:
     type: Mosaic
     background: register.background
     to_frame0: register.to_frame0
+  write_matte:
+    type: Write
+    image: track.matte
+    path: out/dance-twirl/matte.####.png
   write_background:
     type: Write
     image: register.background
@@ -28,4 +46,6 @@ nodes:
     type: Write
     image: mosaic.mosaic
     path: out/dance-twirl/mosaic.####.exr
-outputs: [write_background, write_mosaic]
+coupled:
+  - {nodes: [track, register], iterations: 2}
+outputs: [write_matte, write_background, write_mosaic]

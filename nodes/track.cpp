@@ -122,6 +122,9 @@ class Track final : public DeclaredNode {
         {"step", ParamType::Float, 3.0, "px between template samples"},
         {"search", ParamType::Float, 32.0, "px of translation searched before the fit (large motion; 0: none)"},
         {"angle_search", ParamType::Float, 0.0, "radians each link's angle is searched before the fit (0: none; off: it measured worse on astaire)"},
+        {"momentum", ParamType::Float, 0.5, "fraction of the last frame's motion the prediction carries on (1: constant velocity; 0.5 measured better on astaire and fast)"},
+        {"loss", ParamType::Choice, std::string("huber"), "robust loss per template sample",
+         {"huber", "cauchy", "tukey"}},
         {"huber", ParamType::Float, 1.345, "robust loss threshold, in robust standard deviations"},
         {"background_weight", ParamType::Float, 2.0, "pull of the background difference"},
         {"min_scale", ParamType::Float, 0.25, "shortest a link may get, as a fraction of its length"},
@@ -152,6 +155,7 @@ class Track final : public DeclaredNode {
     opts.iterations = int(std::clamp<int64_t>(p.integer("iterations"), 1, 100));
     opts.step = p.number("step");
     opts.huber = p.number("huber");
+    opts.loss = p.string("loss");
     opts.search = std::clamp(p.number("search"), 0.0, 512.0);
     opts.angle_search = std::clamp(p.number("angle_search"), 0.0, 3.2);
     opts.background_weight = p.number("background_weight");
@@ -205,7 +209,7 @@ class Track final : public DeclaredNode {
       templates = templates_of(grid, std::get<Image>(*ctx.previous("templates")), opts.levels, t);
       std::vector<double> predicted = previous;
       if (v.size() == previous.size())
-        for (size_t k = 0; k < v.size(); ++k) predicted[k] += v[k];
+        for (size_t k = 0; k < v.size(); ++k) predicted[k] += p.number("momentum") * v[k];
       cv::Mat background;
       if (ValuePtr bg = ctx.input("background"))
         background = rgba_of(std::get<Image>(*bg), image.width, image.height, t);

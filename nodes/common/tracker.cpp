@@ -401,7 +401,9 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
     ceres::Problem::Options po;
     po.enable_fast_removal = false;
     ceres::Problem problem(po);
-    ceres::LossFunction* loss = new ceres::HuberLoss(opts.huber);
+    ceres::LossFunction* loss = opts.loss == "cauchy" ? static_cast<ceres::LossFunction*>(new ceres::CauchyLoss(opts.huber))
+                                : opts.loss == "tukey" ? static_cast<ceres::LossFunction*>(new ceres::TukeyLoss(3.5 * opts.huber))
+                                                       : new ceres::HuberLoss(opts.huber);
     bool any = false;
     for (size_t k = 0; k < grid.samples.size(); ++k) {
       if (templates.weight[k] <= 0) continue;

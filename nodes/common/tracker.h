@@ -9,6 +9,7 @@
 // nothing) and bounds on the length scales; a failed fit returns the
 // prediction and says so, never NaN.
 #pragma once
+#include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -22,6 +23,7 @@ struct TrackOptions {
   int iterations = 10;         // Levenberg-Marquardt iterations per level at most
   double step = 3.0;           // px between template samples
   double huber = 1.345;        // robust loss threshold, in robust standard deviations
+  std::string loss = "huber";  // huber, cauchy, or tukey (redescending: occluded samples stop counting)
   double background_weight = 2.0;  // cost of a template sample on background-coloured pixels
   double prior_position = 25.0, prior_angle = 0.6, prior_scale = 0.25;  // prior widths (px, rad, 1)
   double min_scale = 0.25, max_scale = 1.6;

@@ -301,7 +301,44 @@ def bench_davis(args):
     print(f"final mosaic carried into each frame vs the frame, over ground-truth background it covers: "
           f"PSNR mean {np.mean(mos_psnr):.2f} dB, worst {np.min(mos_psnr):.2f} dB, coverage {np.mean(coverage):.3f}")
     print("models chosen:", {m: models.count(m) for m in sorted(set(models))})
+    if "track" in graph.nodes:
+        _davis_track(graph, args)
     return 0
+
+
+def _davis_track(graph, args):
+    """The coarse matte of a graph's Track node (started from frame 0's mask only) against the annotations,
+    and the simulated user's corrections (each re-fits the skeleton to that frame's true mask, starting
+    from the tracked pose)."""
+    import tempfile
+    from . import metrics
+    from .effort import full_alpha, simulate_user
+    from .skeleton import SKELETON_DIR
+    first, last = graph.range
+    frames = list(range(first, last + 1))
+    gts = [graph.value("masks.image", t).pixels[..., 0] > 0.5 for t in frames]
+    preds = [full_alpha(graph.value("track.matte", t)) > 0.5 for t in frames]
+    jf = metrics.j_and_f(preds, gts)
+    flagged = sum(graph.value("track.flagged", t) > 0 for t in frames)
+    print(f"coarse matte (Track, first-frame mask only) vs annotations: J mean {jf['J_mean']:.3f}, "
+          f"F mean {jf['F_mean']:.3f} (frame 0, fitted to its mask: J {jf['J'][0]:.3f}); "
+          f"{sum(j < 0.6 for j in jf['J'])} frames with J < 0.6; {flagged} frames flagged by Track")
+    if not args.effort:
+        return
+    node = graph.nodes["track"]
+    name = node.params.get("skeleton", "full19")
+    skeleton = name if os.path.exists(name) else os.path.join(SKELETON_DIR, name + ".yaml")
+    size = float(node.params.get("size", 1.0))
+    with tempfile.TemporaryDirectory() as tmp:
+        def correct_pose(t):
+            current = [float(v) for v in graph.value("track.pose", t, cache=tmp)]
+            return _core.fit_pose_to_mask(skeleton, size, gts[t - first].astype(np.uint8), current)
+
+        res = simulate_user(graph, "track", frames, correct_pose, lambda t: gts[t - first], tmp)
+    n = len(res["corrections"])
+    print(f"simulated user (a correction wherever J < 0.6, the skeleton re-fitted to that frame's true mask): "
+          f"{n} corrections in {len(frames)} frames = {100 * n / len(frames):.1f} per 100; then J mean "
+          f"{np.mean(res['j'][1:]):.3f}; at frames {res['corrections']}")
 
 
 def _track_graph(preset, n, coupled, model="translation", iterations=2):
@@ -381,6 +418,77 @@ def bench_track(args):
     return 0
 
 
+def bench_background(args):
+    """Background reconstruction on synthetic astaire: the coupled Track + RegisterBG -> Mosaic against the
+    paper's Figure 2 baseline (the whole frame stabilised by its dominant motion, then a per-pixel temporal
+    median), both carried back into every frame and scored against the true clean background."""
+    import tempfile
+    import cv2
+    from . import metrics
+    from .graph import Graph
+    from .synth import Scene
+    n = args.frames
+    scene = Scene("astaire")
+    renders = [scene.render(t) for t in range(n)]
+    truth_bg = [r["background"] for r in renders]
+    h, w = truth_bg[0].shape[:2]
+
+    def score(canvas, seen, origin, to0):
+        """PSNR of a frame-0 canvas carried into each frame, over the pixels it has, and its coverage."""
+        psnr, cover = [], []
+        shift = np.array([[1, 0, -origin[0]], [0, 1, -origin[1]], [0, 0, 1.0]])
+        for t in range(n):
+            M = shift @ to0[t]
+            back = cv2.warpPerspective(canvas, M, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+            ok = cv2.warpPerspective(seen.astype(np.uint8), M, (w, h), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP) > 0
+            psnr.append(metrics.psnr(np.clip(back[ok], 0, 1), np.clip(truth_bg[t][ok], 0, 1)))
+            cover.append(ok.mean())
+        return float(np.mean(psnr)), float(np.min(psnr)), float(np.mean(cover))
+
+    print(f"Background reconstruction, synthetic astaire, {n} frames at 854x480, {platform.machine()}, "
+          f"{os.cpu_count()} cores; each result carried back into every frame vs the true clean background")
+    with tempfile.TemporaryDirectory() as tmp:
+        g, _ = _track_graph("astaire", n, True, model="auto")
+        g.node("Mosaic", "mosaic", background="register.background", to_frame0="register.to_frame0")
+        t0 = time.perf_counter()
+        g.run(nodes=["mosaic"], jobs=1, cache=tmp)
+        ours_s = time.perf_counter() - t0
+        mos = g.value("mosaic.mosaic", n - 1, cache=tmp)
+        to0 = [np.asarray(g.value("register.to_frame0", t, cache=tmp)["matrix"]) for t in range(n)]
+        x0, y0, x1, y1 = mos.data_window
+        ours = score(np.ascontiguousarray(mos.pixels[..., :3]), mos.pixels[..., 3] > 0.999, (x0, y0), to0)
+    # Figure 2: dominant motion of the whole frame (pyramid ECC, nothing masked), then a median.
+    t0 = time.perf_counter()
+    greys = [(r["image"] @ np.array([0.2126, 0.7152, 0.0722], np.float32)).astype(np.float32) for r in renders]
+    full = np.full((h, w), 255, np.uint8)
+    base_to0, prev_w, acc = [np.eye(3)], np.eye(3), np.eye(3)
+    for t in range(1, n):
+        wt = _ecc_pyramid(cv2, greys[t - 1], greys[t], full, cv2.MOTION_TRANSLATION, 4, prev_w)
+        prev_w = wt
+        acc = acc @ np.linalg.inv(wt)
+        base_to0.append(acc.copy())
+    corners = np.array([[0, 0, 1], [w, 0, 1], [0, h, 1], [w, h, 1]], np.float64).T
+    pts = np.hstack([(M @ corners)[:2] / (M @ corners)[2] for M in base_to0])
+    bx0, by0 = np.floor(pts.min(axis=1)).astype(int)
+    bx1, by1 = np.ceil(pts.max(axis=1)).astype(int)
+    shift = np.array([[1, 0, -bx0], [0, 1, -by0], [0, 0, 1.0]])
+    stack = np.full((n, by1 - by0, bx1 - bx0, 3), np.nan, np.float32)
+    for t in range(n):
+        M = shift @ base_to0[t]
+        warped = cv2.warpPerspective(renders[t]["image"], M, (bx1 - bx0, by1 - by0), flags=cv2.INTER_LINEAR,
+                                     borderValue=(np.nan, np.nan, np.nan))
+        stack[t] = warped
+    median = np.nanmedian(stack, axis=0)
+    base_s = time.perf_counter() - t0
+    seen = np.isfinite(median).all(axis=-1)
+    baseline = score(np.nan_to_num(median).astype(np.float32), seen, (bx0, by0), base_to0)
+    print(f"{'method':58s} {'PSNR mean':>9s} {'worst':>6s} {'coverage':>8s} {'seconds':>8s}")
+    print(f"{'Track + RegisterBG (auto) x2 -> Mosaic (ours)':58s} {ours[0]:9.2f} {ours[1]:6.2f} {ours[2]:8.3f} {ours_s:8.1f}")
+    print(f"{'dominant-motion stabilisation (pyramid ECC) + median (Fig. 2)':58s} {baseline[0]:9.2f} {baseline[1]:6.2f} "
+          f"{baseline[2]:8.3f} {base_s:8.1f}")
+    return 0
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m swgraph.bench")
     sub = p.add_subparsers(dest="which", required=True)
@@ -399,6 +507,7 @@ def main(argv=None):
     rb.set_defaults(fn=bench_registerbg)
     dv = sub.add_parser("davis", help="a DAVIS background graph scored on its real frames")
     dv.add_argument("graph")
+    dv.add_argument("--effort", action="store_true", help="also run the simulated user on the Track node")
     dv.set_defaults(fn=bench_davis)
     tr = sub.add_parser("track", help="Track (alone and coupled with RegisterBG) on synthetic scenes, and the "
                         "simulated user's corrections")
@@ -406,6 +515,9 @@ def main(argv=None):
     tr.add_argument("--frames", type=int, default=170)
     tr.add_argument("--json")
     tr.set_defaults(fn=bench_track)
+    bgp = sub.add_parser("background", help="background reconstruction beside the paper's Figure 2 baseline")
+    bgp.add_argument("--frames", type=int, default=170)
+    bgp.set_defaults(fn=bench_background)
     gr = sub.add_parser("graph", help="cold and warm `swgraph run` of a graph file")
     gr.add_argument("graph")
     gr.add_argument("--repeats", type=int, default=3)

@@ -13,10 +13,11 @@ def test_astaire_graph_runs_end_to_end(tmp_path):
     r = run_cli("run", tmp_path / "astaire.yaml", "--frames", "0-2", "--quiet", "--stats", tmp_path / "s.json")
     assert r.returncode == 0, r.stderr
     out = tmp_path / "out" / "astaire"
-    for name in ("plate.0002.png", "background.0002.exr", "mosaic.0002.exr", "comp.0002.exr", "comp.0002.jpg"):
+    for name in ("plate.0002.png", "matte.0002.png", "background.0002.exr", "mosaic.0002.exr", "comp.0002.exr",
+                 "comp.0002.jpg"):
         assert (out / name).exists(), name
     r = run_cli("dot", tmp_path / "astaire.yaml")
-    assert r.returncode == 0 and '"plate" -> "register"' in r.stdout
+    assert r.returncode == 0 and '"plate" -> "register"' in r.stdout and '"track" -> "register"' in r.stdout
 
 
 @pytest.mark.skipif(shared_data_path() is None, reason="../shared/data is absent (a user's checkout has no ../shared)")
