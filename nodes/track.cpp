@@ -96,7 +96,7 @@ class Track final : public DeclaredNode {
     spec_.type = "Track";
     spec_.doc = "Tracks a 2-D scaled-prismatic figure: templates from the frame where its pose is given, the "
                 "pose predicted at constant velocity and fitted to each frame (Ceres), helped by the background.";
-    spec_.version = 1;
+    spec_.version = 2;
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"background", ValueType::Image,
@@ -111,6 +111,8 @@ class Track final : public DeclaredNode {
         {"matte", ValueType::Image, "the coarse figure matte: the links' capsules (A)"},
         {"templates", ValueType::Image, "the appearance templates, one block of rows per link"},
         {"residual", ValueType::Number, "median colour error of the templates at the fitted pose"},
+        {"reference_residual", ValueType::Number,
+         "the residual of the first frame tracked since the last (re)start: what a good fit looks like here"},
         {"flagged", ValueType::Number, "1 where the fit degraded: a frame for the user to check"}};
     spec_.params = {
         {"skeleton", ParamType::Path, std::string("full19"), "skeleton file, or the name of a built-in one"},
@@ -129,7 +131,7 @@ class Track final : public DeclaredNode {
         {"background_weight", ParamType::Float, 2.0, "pull of the background difference"},
         {"min_scale", ParamType::Float, 0.25, "shortest a link may get, as a fraction of its length"},
         {"max_scale", ParamType::Float, 1.6, "longest a link may get"},
-        {"flag_residual", ParamType::Float, 0.06, "flag frames whose residual exceeds this"},
+        {"flag_ratio", ParamType::Float, 2.5, "flag frames whose residual exceeds this many reference residuals"},
         {"flag_evidence", ParamType::Float, 0.4, "flag frames where the figure looks this much like the background"},
     };
   }
@@ -172,7 +174,7 @@ class Track final : public DeclaredNode {
 
     std::vector<double> state, velocity(size_t(sk.dof()), 0.0);
     fig::Templates templates;
-    double residual = 0;
+    double residual = 0, reference = 0;
     bool flagged = false;
     ValuePtr prev_pose = ctx.previous("pose");
     if (!prev_pose || p.keyed_here("pose")) {
@@ -218,7 +220,10 @@ class Track final : public DeclaredNode {
       for (size_t k = 0; k < state.size(); ++k) velocity[k] = state[k] - previous[k];
       for (size_t k = 2; k < 2 + n; ++k) velocity[k] = std::remainder(velocity[k], 2 * 3.14159265358979323846);
       residual = res.residual;
-      flagged = !res.solved || res.usable < 0.5 || res.structure < 1e-3 || res.residual > p.number("flag_residual") ||
+      const double previous_reference = std::get<double>(*ctx.previous("reference_residual"));
+      // At least 1% of white: below that, differences are sensor noise, not a slipping fit.
+      reference = previous_reference > 0 ? previous_reference : std::max(residual, 0.01);
+      flagged = !res.solved || res.usable < 0.5 || res.structure < 1e-3 || residual > p.number("flag_ratio") * reference ||
                 (res.evidence >= 0 && res.evidence < p.number("flag_evidence"));
     }
 
@@ -232,6 +237,7 @@ class Track final : public DeclaredNode {
             {"matte", std::make_shared<const Value>(std::move(matte))},
             {"templates", std::make_shared<const Value>(atlas_of(grid, templates))},
             {"residual", number(residual)},
+            {"reference_residual", number(reference)},
             {"flagged", number(flagged ? 1.0 : 0.0)}};
   }
 };

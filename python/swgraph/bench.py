@@ -478,7 +478,10 @@ def bench_background(args):
         warped = cv2.warpPerspective(renders[t]["image"], M, (bx1 - bx0, by1 - by0), flags=cv2.INTER_LINEAR,
                                      borderValue=(np.nan, np.nan, np.nan))
         stack[t] = warped
-    median = np.nanmedian(stack, axis=0)
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # pixels no frame saw: NaN, marked unseen below
+        median = np.nanmedian(stack, axis=0)
     base_s = time.perf_counter() - t0
     seen = np.isfinite(median).all(axis=-1)
     baseline = score(np.nan_to_num(median).astype(np.float32), seen, (bx0, by0), base_to0)

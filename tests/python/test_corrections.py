@@ -83,7 +83,8 @@ def test_correct_then_run_recomputes_only_frames_from_the_key_and_matches_a_cold
     assert "# the tracker under test" in text and "so that the tracker loses it there" in text
 
     s = run(path)
-    assert s["track"]["computed"] == 6 * 6 and s["track"]["cached"] == 4 * 6  # 6 outputs, frames 4-9
+    outputs = len(swgraph.node_types()["Track"]["outputs"])
+    assert s["track"]["computed"] == 6 * outputs and s["track"]["cached"] == 4 * outputs  # frames 4-9 only
     assert s["out"]["computed"] == 6
     g = swgraph.load(str(path))
     assert all(error(g, t, cache) < 0.5 for t in range(10))
