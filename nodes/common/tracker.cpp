@@ -183,8 +183,9 @@ std::vector<double> colour_errors(const Skeleton& sk, const TemplateGrid& grid, 
     if (!image.at(sample_point(p, grid.samples[k]), v)) continue;
     ++n_inside;
     const cv::Vec3f& c = t.colour[size_t(level)][k];
-    err.push_back(std::sqrt(((v[0] - c[0]) * (v[0] - c[0]) + (v[1] - c[1]) * (v[1] - c[1]) +
-                             (v[2] - c[2]) * (v[2] - c[2])) / 3.0));
+    const double e = std::sqrt(((v[0] - c[0]) * (v[0] - c[0]) + (v[1] - c[1]) * (v[1] - c[1]) +
+                                (v[2] - c[2]) * (v[2] - c[2])) / 3.0);
+    if (std::isfinite(e)) err.push_back(e);  // a NaN pixel is no evidence either way
   }
   if (inside) *inside = n_inside;
   return err;
@@ -202,9 +203,10 @@ cv::Mat figure_evidence(const cv::Mat& image, const cv::Mat& background, const c
     float* o = d2.ptr<float>(y);
     for (int x = 0; x < roi.width; ++x) {
       const float a = bg[x][3];
-      if (a < 0.5f) continue;
+      if (!(a >= 0.5f)) continue;
       float s = 0;
       for (int c = 0; c < 3; ++c) s += (im[x][c] - bg[x][c] / a) * (im[x][c] - bg[x][c] / a);
+      if (!std::isfinite(s)) continue;  // unknown: neither figure nor background
       o[x] = s;
       if (((x ^ y) & 3) == 0) diffs.push_back(std::sqrt(s));
     }
@@ -454,7 +456,10 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
     for (size_t k = 0; k < grid.samples.size(); ++k) {
       float v[3], gx[3], gy[3];
       if (templates.weight[k] <= 0 || !finest.at(sample_point(p, grid.samples[k]), v, gx, gy)) continue;
-      for (int c = 0; c < 3; ++c) sum += std::hypot(gx[c], gy[c]) / 3;
+      double g = 0;
+      for (int c = 0; c < 3; ++c) g += std::hypot(gx[c], gy[c]) / 3;
+      if (!std::isfinite(g)) continue;
+      sum += g;
       ++count;
     }
     res.structure = count ? sum / count : 0.0;

@@ -330,11 +330,13 @@ def _davis_track(graph, args):
     skeleton = name if os.path.exists(name) else os.path.join(SKELETON_DIR, name + ".yaml")
     size = float(node.params.get("size", 1.0))
     with tempfile.TemporaryDirectory() as tmp:
+        cache = _core.Cache(tmp, 1 << 30)
+
         def correct_pose(t):
-            current = [float(v) for v in graph.value("track.pose", t, cache=tmp)]
+            current = [float(v) for v in graph.value("track.pose", t, cache=cache)]
             return _core.fit_pose_to_mask(skeleton, size, gts[t - first].astype(np.uint8), current)
 
-        res = simulate_user(graph, "track", frames, correct_pose, lambda t: gts[t - first], tmp)
+        res = simulate_user(graph, "track", frames, correct_pose, lambda t: gts[t - first], cache)
     n = len(res["corrections"])
     print(f"simulated user (a correction wherever J < 0.6, the skeleton re-fitted to that frame's true mask): "
           f"{n} corrections in {len(frames)} frames = {100 * n / len(frames):.1f} per 100; then J mean "
@@ -363,37 +365,33 @@ def bench_track(args):
     import tempfile
     from . import metrics
     from .effort import full_alpha, simulate_user
+    from .synth import Scene
     print(f"Track benchmark: {args.frames} frames at 854x480 per scene, {platform.machine()}, {os.cpu_count()} cores; "
           f"pose given at frame 0 only; joint error = mean distance of every link's two end points to the truth (px)")
     print(f"{'scene':13s} {'graph':22s} {'ms/frame':>8s} {'joint err':>9s} {'median':>7s} {'J mean':>7s} "
           f"{'J<0.6':>6s} {'corner err':>10s}")
     rows = []
-    for preset in args.presets.split(","):
+    for preset in ([] if args.no_runs else args.presets.split(",")):
         for label, coupled in (("Track alone", False), ("Track+RegisterBG x2", True)):
             with tempfile.TemporaryDirectory() as tmp:
+                cache = _core.Cache(tmp, 1 << 30)  # released with the run (open_cache would keep it)
                 g, scene = _track_graph(preset, args.frames, coupled)
-                renders = [scene.render(t) for t in range(args.frames)]  # truth, outside the timing
-                report = g.run(nodes=["track"], jobs=1, cache=tmp)
+                truth = [scene.render(t)["alpha"] > 0.5 for t in range(args.frames)]  # outside the timing
+                report = g.run(nodes=["track"], jobs=1, cache=cache)
                 spent = sum(v["seconds"] for k, v in report["nodes"].items() if k in ("track", "register"))
                 errs, js, corner = [], [], []
                 for t in range(args.frames):
-                    pose = np.asarray(g.value("track.pose", t, cache=tmp)).reshape(-1, 2, 2)
+                    pose = np.asarray(g.value("track.pose", t, cache=cache)).reshape(-1, 2, 2)
                     errs.append(float(np.linalg.norm(pose - scene.truth(t).joints, axis=2).mean()))
-                    js.append(metrics.jaccard(full_alpha(g.value("track.matte", t, cache=tmp)) > 0.5,
-                                              renders[t]["alpha"] > 0.5))
+                    js.append(metrics.jaccard(full_alpha(g.value("track.matte", t, cache=cache)) > 0.5, truth[t]))
                     if coupled:
-                        corner.append(metrics.corner_error(g.value("register.to_frame0", t, cache=tmp)["matrix"],
+                        corner.append(metrics.corner_error(g.value("register.to_frame0", t, cache=cache)["matrix"],
                                                            scene.truth(t).to_frame0, 854, 480))
-            row = {"scene": preset, "graph": label, "ms": 1000 * spent / args.frames, "joint_err": float(np.mean(errs)),
-                   "joint_err_median": float(np.median(errs)), "j_mean": float(np.mean(js)),
-                   "j_below": int(sum(j < 0.6 for j in js)), "corner_err": float(np.mean(corner)) if corner else None}
-            rows.append(row)
-            print(f"{preset:13s} {label:22s} {row['ms']:8.1f} {row['joint_err']:9.2f} {row['joint_err_median']:7.2f} "
-                  f"{row['j_mean']:7.3f} {row['j_below']:6d} " + (f"{row['corner_err']:10.3f}" if corner else f"{'-':>10s}"))
+                del cache
     print("\nsimulated user (paper 2.1: a correction wherever the coarse matte's J < 0.6; it re-initialises "
           "the tracker from the true pose there), Track+RegisterBG x2:")
     effort = []
-    for preset in args.presets.split(","):
+    for preset in ([] if args.no_effort else args.presets.split(",")):
         with tempfile.TemporaryDirectory() as tmp:
             g, scene = _track_graph(preset, args.frames, True)
             masks = {}
@@ -404,7 +402,7 @@ def bench_track(args):
                 return masks[t]
 
             res = simulate_user(g, "track", list(range(args.frames)), lambda t: scene.truth(t).joints.reshape(-1),
-                                truth_mask, tmp)
+                                truth_mask, _core.Cache(tmp, 1 << 30))
         n_corr = len(res["corrections"])
         errs = [float(np.linalg.norm(res["pose"][t].reshape(-1, 2, 2) - scene.truth(t).joints, axis=2).mean())
                 for t in range(args.frames)]
@@ -412,9 +410,32 @@ def bench_track(args):
                        "j_mean": float(np.mean(res["j"])), "joint_err": float(np.mean(errs))})
         print(f"  {preset:13s} {n_corr} corrections in {args.frames} frames = {100 * n_corr / args.frames:.1f} per 100; "
               f"then J mean {np.mean(res['j']):.3f}, joint err {np.mean(errs):.2f} px; at frames {res['corrections']}")
+    # Speed against error: the knobs that trade one for the other, Track alone on the first frames of astaire.
+    m = min(args.frames, 60)
+    print(f"\nspeed against error, Track alone, astaire frames 0-{m - 1} (step: px between template samples; "
+          f"levels: blur levels; iterations: solver iterations per level)")
+    print(f"{'step':>5s} {'levels':>6s} {'iters':>5s} {'ms/frame':>9s} {'joint err':>9s} {'J mean':>7s}")
+    sweep = []
+    scene = Scene("astaire")
+    truth = [scene.render(t)["alpha"] > 0.5 for t in range(m)]
+    for step, levels, iterations in [(2, 3, 10), (3, 3, 10), (4, 3, 10), (6, 3, 10), (3, 1, 10), (3, 2, 10),
+                                     (3, 4, 10), (3, 3, 5), (3, 3, 20)]:
+        with tempfile.TemporaryDirectory() as tmp:
+            cache = _core.Cache(tmp, 1 << 30)
+            g, _ = _track_graph("astaire", m, False)
+            g.nodes["track"].set("step", float(step)).set("levels", levels).set("iterations", iterations)
+            report = g.run(nodes=["track"], jobs=1, cache=cache)
+            errs = [float(np.linalg.norm(np.asarray(g.value("track.pose", t, cache=cache)).reshape(-1, 2, 2) -
+                                         scene.truth(t).joints, axis=2).mean()) for t in range(m)]
+            js = [metrics.jaccard(full_alpha(g.value("track.matte", t, cache=cache)) > 0.5, truth[t]) for t in range(m)]
+        r = {"step": step, "levels": levels, "iterations": iterations,
+             "ms": 1000 * report["nodes"]["track"]["seconds"] / m, "joint_err": float(np.mean(errs)),
+             "j_mean": float(np.mean(js))}
+        sweep.append(r)
+        print(f"{step:5d} {levels:6d} {iterations:5d} {r['ms']:9.1f} {r['joint_err']:9.2f} {r['j_mean']:7.3f}")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"runs": rows, "effort": effort}, f, indent=2)
+            json.dump({"runs": rows, "effort": effort, "sweep": sweep}, f, indent=2)
     return 0
 
 
@@ -516,6 +537,8 @@ def main(argv=None):
                         "simulated user's corrections")
     tr.add_argument("--presets", default="astaire,fast,occlusion")
     tr.add_argument("--frames", type=int, default=170)
+    tr.add_argument("--no-runs", action="store_true", help="skip the per-scene runs (only the effort and the sweep)")
+    tr.add_argument("--no-effort", action="store_true", help="skip the simulated user")
     tr.add_argument("--json")
     tr.set_defaults(fn=bench_track)
     bgp = sub.add_parser("background", help="background reconstruction beside the paper's Figure 2 baseline")

@@ -1,0 +1,116 @@
+// The tracker's kinematics and its guards, checked directly (the node's behaviour on whole
+// clips is tested from Python, tests/python/test_track.py).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "nodes/common/skeleton.h"
+#include "nodes/common/tracker.h"
+
+using namespace swg::figure;
+
+namespace {
+
+Skeleton full19() { return Skeleton::load(std::string(SWGRAPH_SOURCE_DIR) + "/python/swgraph/skeletons/full19.yaml"); }
+
+std::vector<double> random_state(const Skeleton& sk, cv::RNG& rng) {
+  std::vector<double> s = sk.rest_state(300, 250);
+  for (size_t i = 0; i < sk.links.size(); ++i) s[2 + i] += rng.uniform(-1.0, 1.0);
+  for (int k = 0; k < sk.n_scales; ++k) s[2 + sk.links.size() + size_t(k)] = rng.uniform(0.3, 1.5);
+  return s;
+}
+
+cv::Vec2d point(const Skeleton& sk, const std::vector<double>& s, int link, double f, double b) {
+  const Posed p = sk.forward(s);
+  const cv::Vec2d d = p.direction[link];
+  return p.joint[link] + d * (f * p.length[link]) + cv::Vec2d(-d[1], d[0]) * b;
+}
+
+}  // namespace
+
+TEST(Skeleton, PointJacobianMatchesFiniteDifferences) {
+  const Skeleton sk = full19();
+  cv::RNG rng(7);
+  const int d = sk.dof();
+  for (int trial = 0; trial < 10; ++trial) {
+    const std::vector<double> s = random_state(sk, rng);
+    const Posed posed = sk.forward(s);
+    for (int link = 0; link < int(sk.links.size()); ++link) {
+      const double f = rng.uniform(0.0, 1.0), b = rng.uniform(-8.0, 8.0);
+      std::vector<double> J(size_t(2 * d));
+      sk.point_jacobian(posed, link, f, b, J.data());
+      for (int k = 0; k < d; ++k) {
+        std::vector<double> hi = s, lo = s;
+        hi[size_t(k)] += 1e-6;
+        lo[size_t(k)] -= 1e-6;
+        const cv::Vec2d g = (point(sk, hi, link, f, b) - point(sk, lo, link, f, b)) / 2e-6;
+        EXPECT_NEAR(J[size_t(k)], g[0], 1e-4) << "link " << link << " dof " << k;
+        EXPECT_NEAR(J[size_t(d + k)], g[1], 1e-4) << "link " << link << " dof " << k;
+      }
+    }
+  }
+}
+
+TEST(Skeleton, PoseAndStateRoundTripAndAZeroLengthLinkStaysFinite) {
+  const Skeleton sk = full19();
+  cv::RNG rng(3);
+  const std::vector<double> s = random_state(sk, rng);
+  const std::vector<double> pose = sk.endpoints(s);
+  const std::vector<double> back = sk.endpoints(sk.state_from_endpoints(pose));
+  for (size_t k = 0; k < pose.size(); ++k) EXPECT_NEAR(back[k], pose[k], 1e-9);
+  std::vector<double> collapsed = pose;
+  collapsed[4 * 3 + 2] = collapsed[4 * 3];  // l_forearm's end on its start
+  collapsed[4 * 3 + 3] = collapsed[4 * 3 + 1];
+  for (double v : sk.state_from_endpoints(collapsed)) EXPECT_TRUE(std::isfinite(v));
+  EXPECT_THROW(sk.state_from_endpoints({1, 2, 3}), std::runtime_error);
+}
+
+TEST(Tracker, AFrameOfNaNsGivesThePredictionAndSaysSo) {
+  const Skeleton sk = full19();
+  const TrackOptions opts;
+  const TemplateGrid grid = TemplateGrid::make(sk, opts.step);
+  cv::Mat image(480, 640, CV_32FC3);
+  cv::randu(image, 0.0, 1.0);
+  const std::vector<double> s = sk.rest_state(320, 260);
+  const Templates t = capture(sk, grid, s, image, opts);
+  cv::Mat bad(image.size(), CV_32FC3, cv::Scalar::all(std::nan("")));
+  const TrackResult r = track(sk, grid, t, bad, cv::Mat(), s, opts);
+  for (double v : r.state) ASSERT_TRUE(std::isfinite(v));
+  for (size_t k = 0; k < s.size(); ++k) EXPECT_NEAR(r.state[k], s[k], 1e-9);
+  EXPECT_FALSE(r.solved && r.structure > 1e-3);  // Track flags it
+  EXPECT_TRUE(std::isfinite(r.residual) && std::isfinite(r.structure));
+}
+
+TEST(Tracker, RecoversAShiftedFigureOnNoise) {
+  const Skeleton sk = full19();
+  const TrackOptions opts;
+  const TemplateGrid grid = TemplateGrid::make(sk, opts.step);
+  cv::Mat noise(480, 640, CV_32FC3), image;
+  cv::randu(noise, 0.0, 1.0);
+  cv::GaussianBlur(noise, image, cv::Size(0, 0), 2.0);
+  const std::vector<double> s = sk.rest_state(320, 260);
+  const Templates t = capture(sk, grid, s, image, opts);
+  cv::Mat moved;
+  const cv::Matx23d shift(1, 0, 9, 0, 1, -6);  // the whole picture 9 px right, 6 px up
+  cv::warpAffine(image, moved, shift, image.size(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
+  const TrackResult r = track(sk, grid, t, moved, cv::Mat(), s, opts);
+  EXPECT_TRUE(r.solved);
+  EXPECT_NEAR(r.state[0], 329, 0.1);
+  EXPECT_NEAR(r.state[1], 254, 0.1);
+}
+
+TEST(Tracker, TheMaskFitCoversARenderedFigure) {
+  const Skeleton sk = full19();
+  std::vector<double> s = sk.rest_state(320, 240);
+  s[2 + 2] -= 1.2;  // an arm raised
+  cv::Rect box;
+  const cv::Mat matte = render_matte(sk, s, cv::Size(640, 480), &box);
+  cv::Mat mask = matte > 0.5f;
+  const std::vector<double> fit = fit_to_mask(sk, mask, nullptr, TrackOptions());
+  const cv::Mat again = render_matte(sk, fit, cv::Size(640, 480), &box) > 0.5f;
+  const double inter = cv::countNonZero(mask & again), uni = cv::countNonZero(mask | again);
+  EXPECT_GT(inter / uni, 0.8);
+  EXPECT_THROW(fit_to_mask(sk, cv::Mat::zeros(480, 640, CV_8U), nullptr, TrackOptions()), std::runtime_error);
+}
