@@ -119,7 +119,7 @@ class Track final : public DeclaredNode {
         {"size", ParamType::Float, 1.0, "the figure's size relative to the skeleton file"},
         {"pose", ParamType::Floats, std::vector<double>{},
          "the pose at the first frame; a key at frame k is a correction: the tracker restarts there"},
-        {"levels", ParamType::Int, int64_t(3), "blur levels, coarse to fine"},
+        {"levels", ParamType::Int, int64_t(2), "blur levels, coarse to fine (2 measured best on astaire and occlusion)"},
         {"iterations", ParamType::Int, int64_t(10), "solver iterations per level at most"},
         {"step", ParamType::Float, 3.0, "px between template samples"},
         {"search", ParamType::Float, 32.0, "px of translation searched before the fit (large motion; 0: none)"},

@@ -19,7 +19,7 @@
 namespace swg::figure {
 
 struct TrackOptions {
-  int levels = 3;              // blur levels, coarse (sigma 2^(levels-1) px) to fine (none)
+  int levels = 2;              // blur levels, coarse (sigma 2^(levels-1) px) to fine (none)
   int iterations = 10;         // Levenberg-Marquardt iterations per level at most
   double step = 3.0;           // px between template samples
   double huber = 1.345;        // robust loss threshold, in robust standard deviations

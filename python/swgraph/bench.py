@@ -418,8 +418,8 @@ def bench_track(args):
     sweep = []
     scene = Scene("astaire")
     truth = [scene.render(t)["alpha"] > 0.5 for t in range(m)]
-    for step, levels, iterations in [(2, 3, 10), (3, 3, 10), (4, 3, 10), (6, 3, 10), (3, 1, 10), (3, 2, 10),
-                                     (3, 4, 10), (3, 3, 5), (3, 3, 20)]:
+    for step, levels, iterations in [(2, 2, 10), (3, 2, 10), (4, 2, 10), (6, 2, 10), (3, 1, 10), (3, 3, 10),
+                                     (3, 4, 10), (3, 2, 5), (3, 2, 20)]:
         with tempfile.TemporaryDirectory() as tmp:
             cache = _core.Cache(tmp, 1 << 30)
             g, _ = _track_graph("astaire", m, False)
