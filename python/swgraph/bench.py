@@ -388,6 +388,13 @@ def bench_track(args):
                         corner.append(metrics.corner_error(g.value("register.to_frame0", t, cache=cache)["matrix"],
                                                            scene.truth(t).to_frame0, 854, 480))
                 del cache
+            row = {"scene": preset, "graph": label, "ms": 1000 * spent / args.frames, "joint_err": float(np.mean(errs)),
+                   "joint_err_median": float(np.median(errs)), "j_mean": float(np.mean(js)),
+                   "j_below": int(sum(j < 0.6 for j in js)), "corner_err": float(np.mean(corner)) if corner else None}
+            rows.append(row)
+            print(f"{preset:13s} {label:22s} {row['ms']:8.1f} {row['joint_err']:9.2f} {row['joint_err_median']:7.2f} "
+                  f"{row['j_mean']:7.3f} {row['j_below']:6d} " + (f"{row['corner_err']:10.3f}" if corner else f"{'-':>10s}"),
+                  flush=True)
     print("\nsimulated user (paper 2.1: a correction wherever the coarse matte's J < 0.6; it re-initialises "
           "the tracker from the true pose there), Track+RegisterBG x2:")
     effort = []
