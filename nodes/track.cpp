@@ -17,8 +17,7 @@ namespace fig = swg::figure;
 
 cv::Mat rgb_of(const Image& im, const std::string& port, int frame) {
   pixels::require_full_frame(im, port, frame);
-  const int r = im.channel("R"), g = im.channel("G"), b = im.channel("B");
-  if (r < 0 || g < 0 || b < 0) throw GraphError("needs R, G and B channels", "", port, frame);
+  const auto [r, g, b] = pixels::rgb_channels(im, port, frame);
   cv::Mat out(im.height, im.width, CV_32FC3);
   const int nc = im.nchannels();
   for (int y = 0; y < im.height; ++y) {

@@ -28,6 +28,12 @@ void require_full_frame(const Image& image, const std::string& port, int frame) 
     throw GraphError("needs an image whose data window is its whole format", "", port, frame);
 }
 
+std::array<int, 3> rgb_channels(const Image& image, const std::string& port, int frame) {
+  const std::array<int, 3> c{image.channel("R"), image.channel("G"), image.channel("B")};
+  if (c[0] < 0 || c[1] < 0 || c[2] < 0) throw GraphError("needs R, G and B channels", "", port, frame);
+  return c;
+}
+
 int matte_channel(const Image& image) {
   const int a = image.channel("A");
   return a >= 0 ? a : (image.nchannels() == 1 ? 0 : -1);

@@ -1,5 +1,6 @@
 // Small pixel helpers shared by nodes.
 #pragma once
+#include <array>
 #include <functional>
 #include <string>
 
@@ -18,6 +19,9 @@ inline void parallel_rows(int y_begin, int y_end, const std::function<void(int, 
 
 // Throws a GraphError naming port and frame unless the image's data window is its whole format.
 void require_full_frame(const Image& image, const std::string& port, int frame);
+
+// Indices of R, G and B; throws a GraphError naming port and frame if one is missing.
+std::array<int, 3> rgb_channels(const Image& image, const std::string& port, int frame);
 
 // The channel that holds a matte: A, or the only channel; -1 if neither.
 int matte_channel(const Image& image);
