@@ -78,11 +78,13 @@ struct Plane {
 };
 
 // Forward kinematics shared by every residual block at one state (Ceres
-// evaluates them one after another at the same parameters).
+// evaluates them one after another at the same parameters, on one thread),
+// and one scratch buffer for a point's Jacobian.
 struct PoseCache {
   const Skeleton& sk;
   std::vector<double> state;
   Posed posed;
+  std::vector<double> jacobian;
   const Posed& at(const double* s) {
     const size_t n = size_t(sk.dof());
     if (state.size() != n || std::memcmp(state.data(), s, n * sizeof(double)) != 0) {
@@ -90,6 +92,12 @@ struct PoseCache {
       posed = sk.forward(state);
     }
     return posed;
+  }
+  // d(point)/d(state), 2 x dof row-major, valid until the next call.
+  const double* point_jacobian(int link, double f, double b) {
+    jacobian.resize(size_t(2 * sk.dof()));
+    sk.point_jacobian(posed, link, f, b, jacobian.data());
+    return jacobian.data();
   }
 };
 
@@ -118,11 +126,7 @@ class SampleCost final : public ceres::CostFunction {
     for (int c = 0; c < 3; ++c) residuals[c] = (v[c] - colour_[c]) * inv_sigma_;
     if (evidence_) residuals[3] = evidence_weight_ * (1.0 - e);
     if (jacobians && jacobians[0]) {
-      double J[2 * 32];
-      std::vector<double> big;
-      double* jp = J;
-      if (d > 32) { big.resize(size_t(2 * d)); jp = big.data(); }
-      cache_.sk.point_jacobian(p, s_.link, s_.f, s_.b, jp);
+      const double* jp = cache_.point_jacobian(s_.link, s_.f, s_.b);
       double* out = jacobians[0];
       for (int c = 0; c < 3; ++c)
         for (int k = 0; k < d; ++k) out[c * d + k] = inv_sigma_ * (gx[c] * jp[k] + gy[c] * jp[d + k]);
@@ -494,9 +498,8 @@ class InsideCost final : public ceres::CostFunction {
     if (!outside_.at(sample_point(p, s_), &v, &gx, &gy)) v = 50, gx = gy = 0;  // far outside the canvas
     residuals[0] = v / 4;
     if (jacobians && jacobians[0]) {
-      std::vector<double> J(size_t(2 * d));
-      cache_.sk.point_jacobian(p, s_.link, s_.f, s_.b, J.data());
-      for (int k = 0; k < d; ++k) jacobians[0][k] = (gx * J[size_t(k)] + gy * J[size_t(d + k)]) / 4;
+      const double* J = cache_.point_jacobian(s_.link, s_.f, s_.b);
+      for (int k = 0; k < d; ++k) jacobians[0][k] = (gx * J[k] + gy * J[d + k]) / 4;
     }
     return true;
   }
@@ -533,9 +536,8 @@ class CoverCost final : public ceres::CostFunction {
       if (best > 0) {
         const cv::Vec2d c = p.joint[link] + p.direction[link] * (best_f * p.length[link]);
         const cv::Vec2d u = (m_ - c) / std::max(1e-9, cv::norm(m_ - c));
-        std::vector<double> J(size_t(2 * d));
-        sk.point_jacobian(p, link, best_f, 0.0, J.data());
-        for (int k = 0; k < d; ++k) jacobians[0][k] = -(u[0] * J[size_t(k)] + u[1] * J[size_t(d + k)]) / 4;
+        const double* J = cache_.point_jacobian(link, best_f, 0.0);
+        for (int k = 0; k < d; ++k) jacobians[0][k] = -(u[0] * J[k] + u[1] * J[d + k]) / 4;
       }
     }
     return true;

@@ -37,8 +37,9 @@ def figure_graph(frames, track=None, **figure):
 
 
 def joint_errors(g, frames):
-    return np.array([np.abs(np.asarray(g.value("track.pose", t)) - g.value("fig.pose", t)).reshape(-1, 2, 2)
-                     .__pow__(2).sum(-1).__pow__(0.5).mean() for t in range(frames)])
+    """Per frame: the mean distance of every link's two end points to the truth (px)."""
+    return np.array([np.linalg.norm((np.asarray(g.value("track.pose", t)) - g.value("fig.pose", t)).reshape(-1, 2),
+                                    axis=1).mean() for t in range(frames)])
 
 
 def test_a_textured_figure_is_followed_to_a_fraction_of_a_pixel():

@@ -73,6 +73,14 @@ class TestWindowSum:
         return {"sum": float(sum(v for v in vals if v is not None))}
 
 
+def _figure_background(h, w, kind):
+    """TestFigure's background (TestFigureMask tells the figure from it)."""
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
+    if kind == "textured":
+        return np.stack([0.3 + 0.1 * np.sin(xx * 0.07 + 2 * k) * np.cos(yy * 0.05 - k) for k in range(3)], -1)
+    return np.full((h, w, 3), 0.3)
+
+
 @swgraph.register_node
 class TestFigure:
     doc = "A figure of a skeleton moving at known speeds over a background, for Track's hard cases"
@@ -102,10 +110,7 @@ class TestFigure:
                 state[2 + i] += (-0.8 * side if "upper" in l.name else 0.0) + ctx.param("spin") * t * (1 if "upper" in l.name else -0.5)
         state[2 + len(sk.links)] += ctx.param("grow") * t
         yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
-        if ctx.param("background") == "textured":
-            img = np.stack([0.3 + 0.1 * np.sin(xx * 0.07 + 2 * k) * np.cos(yy * 0.05 - k) for k in range(3)], -1)
-        else:
-            img = np.full((h, w, 3), 0.3)
+        img = _figure_background(h, w, ctx.param("background"))
         joints, dirs, lengths = sk.forward(state)
         if ctx.param("texture") != "none":
             for i, l in enumerate(sk.links):
@@ -135,10 +140,5 @@ class TestFigureMask:
 
     def compute(self, ctx):
         im = ctx.input("image").pixels[..., :3]
-        h, w = im.shape[:2]
-        yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
-        if ctx.param("background") == "textured":
-            bg = np.stack([0.3 + 0.1 * np.sin(xx * 0.07 + 2 * k) * np.cos(yy * 0.05 - k) for k in range(3)], -1)
-        else:
-            bg = np.full((h, w, 3), 0.3)
+        bg = _figure_background(im.shape[0], im.shape[1], ctx.param("background"))
         return {"matte": (np.abs(im - bg).max(-1) > 1e-3).astype(np.float32)[..., None]}
