@@ -294,7 +294,8 @@ def bench_davis(args):
         prev = (frame, bg)
     models = [graph.value("register.transform", t)["model"] for t in range(first + 1, last + 1)]
     print(f"DAVIS background benchmark: {args.graph}, frames {first}-{last}, {platform.machine()}, "
-          f"{os.cpu_count()} cores, one run ({seconds:.1f} s, RegisterBG "
+          f"{os.cpu_count()} cores, one run ({seconds:.1f} s, "
+          f"{'Track + RegisterBG' if 'track' in graph.nodes else 'RegisterBG'} "
           f"{1000 * report['nodes']['register']['seconds'] / (last - first + 1):.0f} ms/frame)")
     print(f"registered previous frame vs frame, over ground-truth background: PSNR mean {np.mean(reg_psnr):.2f} dB, "
           f"worst {np.min(reg_psnr):.2f} dB")
