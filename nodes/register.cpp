@@ -2,10 +2,12 @@
 
 #include "nodes/checkerboard.h"
 #include "nodes/framehold.h"
+#include "nodes/matte_prior.h"
 #include "nodes/mosaic.h"
 #include "nodes/over.h"
 #include "nodes/premult.h"
 #include "nodes/read.h"
+#include "nodes/spline_refine.h"
 #include "nodes/register_bg.h"
 #include "nodes/track.h"
 #include "nodes/write.h"
@@ -23,6 +25,8 @@ void register_builtin() {
     register_mosaic();
     register_track();
     register_framehold();
+    register_matte_prior();
+    register_spline_refine();
     return true;
   }();
   (void)done;

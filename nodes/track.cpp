@@ -15,38 +15,6 @@ namespace {
 
 namespace fig = swg::figure;
 
-cv::Mat rgb_of(const Image& im, const std::string& port, int frame) {
-  pixels::require_full_frame(im, port, frame);
-  const auto [r, g, b] = pixels::rgb_channels(im, port, frame);
-  cv::Mat out(im.height, im.width, CV_32FC3);
-  const int nc = im.nchannels();
-  for (int y = 0; y < im.height; ++y) {
-    const float* p = im.row(y);
-    cv::Vec3f* o = out.ptr<cv::Vec3f>(y);
-    for (int x = 0; x < im.width; ++x, p += nc) o[x] = cv::Vec3f(p[r], p[g], p[b]);
-  }
-  return out;
-}
-
-// The background input as premultiplied RGBA over the whole frame (A = 0 where never seen).
-cv::Mat rgba_of(const Image& im, int width, int height, int frame) {
-  const int r = im.channel("R"), g = im.channel("G"), b = im.channel("B"), a = im.channel("A");
-  if (r < 0 || g < 0 || b < 0 || a < 0) throw GraphError("needs R, G, B and A channels", "", "background", frame);
-  if (im.width != width || im.height != height)
-    throw GraphError("the background's format differs from the image's", "", "background", frame);
-  cv::Mat out(height, width, CV_32FC4, cv::Scalar::all(0));
-  const int nc = im.nchannels();
-  for (int y = std::max(0, im.data.y0); y < std::min(height, im.data.y1); ++y) {
-    const float* row = im.row(y);
-    cv::Vec4f* o = out.ptr<cv::Vec4f>(y);
-    for (int x = std::max(0, im.data.x0); x < std::min(width, im.data.x1); ++x) {
-      const float* p = row + size_t(x - im.data.x0) * nc;
-      o[x] = cv::Vec4f(p[r], p[g], p[b], p[a]);
-    }
-  }
-  return out;
-}
-
 // The templates as an image a user can look at: one block of rows per link,
 // channels L<level>.R/G/B for each blur level and W (0: sample not used).
 std::vector<std::string> atlas_channels(int levels) {
@@ -95,7 +63,7 @@ class Track final : public DeclaredNode {
     spec_.type = "Track";
     spec_.doc = "Tracks a 2-D scaled-prismatic figure: templates from the frame where its pose is given, the "
                 "pose predicted at constant velocity and fitted to each frame (Ceres), helped by the background.";
-    spec_.version = 2;
+    spec_.version = 3;
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"background", ValueType::Image,
@@ -112,7 +80,10 @@ class Track final : public DeclaredNode {
         {"residual", ValueType::Number, "median colour error of the templates at the fitted pose"},
         {"reference_residual", ValueType::Number,
          "the residual of the first frame tracked since the last (re)start: what a good fit looks like here"},
-        {"flagged", ValueType::Number, "1 where the fit degraded: a frame for the user to check"}};
+        {"flagged", ValueType::Number, "1 where the fit degraded: a frame for the user to check"},
+        {"confidence", ValueType::Number,
+         "how far to trust the pose, 0..1: reference_residual / residual, 1 where the tracker (re)starts, 0 where "
+         "flagged (MattePrior blurs its prior by it)"}};
     spec_.params = {
         {"skeleton", ParamType::Path, std::string("full19"), "skeleton file, or the name of a built-in one"},
         {"size", ParamType::Float, 1.0, "the figure's size relative to the skeleton file"},
@@ -168,13 +139,14 @@ class Track final : public DeclaredNode {
       throw GraphError("needs 0 < min_scale < max_scale", "", "min_scale", t);
     const fig::TemplateGrid grid = fig::TemplateGrid::make(sk, opts.step);
     const Image& image = ctx.image("image");
-    const cv::Mat rgb = rgb_of(image, "image", t);
+    const cv::Mat rgb = pixels::rgb_mat(image, "image", t);
     const size_t n = sk.links.size();
 
     std::vector<double> state, velocity(size_t(sk.dof()), 0.0);
     fig::Templates templates;
     double residual = 0, reference = 0;
     bool flagged = false;
+    double confidence = 1;
     ValuePtr prev_pose = ctx.previous("pose");
     if (!prev_pose || p.keyed_here("pose")) {
       // (Re)start: the user's pose is taken as given and the templates are cut from this frame.
@@ -213,7 +185,7 @@ class Track final : public DeclaredNode {
         for (size_t k = 0; k < v.size(); ++k) predicted[k] += p.number("momentum") * v[k];
       cv::Mat background;
       if (ValuePtr bg = ctx.input("background"))
-        background = rgba_of(std::get<Image>(*bg), image.width, image.height, t);
+        background = pixels::rgba_mat(std::get<Image>(*bg), image.width, image.height, "background", t);
       const fig::TrackResult res = fig::track(sk, grid, templates, rgb, background, predicted, opts);
       state = res.state;
       for (size_t k = 0; k < state.size(); ++k) velocity[k] = state[k] - previous[k];
@@ -224,20 +196,20 @@ class Track final : public DeclaredNode {
       reference = previous_reference > 0 ? previous_reference : std::max(residual, 0.01);
       flagged = !res.solved || res.usable < 0.5 || res.structure < 1e-3 || residual > p.number("flag_ratio") * reference ||
                 (res.evidence >= 0 && res.evidence < p.number("flag_evidence"));
+      confidence = flagged ? 0.0 : std::min(1.0, reference / std::max(residual, 1e-9));
     }
 
     cv::Rect box;
     const cv::Mat m = fig::render_matte(sk, state, rgb.size(), &box);
-    Image matte(image.width, image.height, Box{box.x, box.y, box.x + box.width, box.y + box.height}, {"A"});
-    for (int y = box.y; y < box.y + box.height; ++y)
-      std::copy(m.ptr<float>(y) + box.x, m.ptr<float>(y) + box.x + box.width, matte.row(y));
+    Image matte = pixels::image_of(m, box, "A");
     return {{"pose", floats(sk.endpoints(state))},
             {"velocity", floats(velocity)},
             {"matte", std::make_shared<const Value>(std::move(matte))},
             {"templates", std::make_shared<const Value>(atlas_of(grid, templates))},
             {"residual", number(residual)},
             {"reference_residual", number(reference)},
-            {"flagged", number(flagged ? 1.0 : 0.0)}};
+            {"flagged", number(flagged ? 1.0 : 0.0)},
+            {"confidence", number(confidence)}};
   }
 };
 

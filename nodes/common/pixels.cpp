@@ -1,5 +1,7 @@
 #include "nodes/common/pixels.h"
 
+#include <algorithm>
+
 #include "graph/error.h"
 
 namespace swg::pixels {
@@ -51,6 +53,57 @@ cv::Mat binary_mask(const Image& matte, double threshold, const std::string& por
       if (*p > threshold) o[x] = 255;
   }
   return out;
+}
+
+cv::Mat matte_mat(const Image& matte, const std::string& port, int frame) {
+  const int c = matte_channel(matte);
+  if (c < 0) throw GraphError("the matte has no A channel (and more than one channel)", "", port, frame);
+  cv::Mat out(matte.height, matte.width, CV_32F, cv::Scalar(0));
+  const Box box = matte.data.intersected(Box{0, 0, matte.width, matte.height});
+  const int nc = matte.nchannels();
+  for (int y = box.y0; y < box.y1; ++y) {
+    const float* p = matte.row(y) + size_t(box.x0 - matte.data.x0) * nc + c;
+    float* o = out.ptr<float>(y);
+    for (int x = box.x0; x < box.x1; ++x, p += nc) o[x] = *p;
+  }
+  return out;
+}
+
+cv::Mat rgb_mat(const Image& image, const std::string& port, int frame) {
+  require_full_frame(image, port, frame);
+  const auto [r, g, b] = rgb_channels(image, port, frame);
+  cv::Mat out(image.height, image.width, CV_32FC3);
+  const int nc = image.nchannels();
+  for (int y = 0; y < image.height; ++y) {
+    const float* p = image.row(y);
+    cv::Vec3f* o = out.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < image.width; ++x, p += nc) o[x] = cv::Vec3f(p[r], p[g], p[b]);
+  }
+  return out;
+}
+
+cv::Mat rgba_mat(const Image& image, int width, int height, const std::string& port, int frame) {
+  const auto [r, g, b] = rgb_channels(image, port, frame);
+  const int a = image.channel("A");  // none: an opaque plate, seen everywhere it has data
+  if (image.width != width || image.height != height)
+    throw GraphError("its format differs from the image's", "", port, frame);
+  cv::Mat out(height, width, CV_32FC4, cv::Scalar::all(0));
+  const Box box = image.data.intersected(Box{0, 0, width, height});
+  const int nc = image.nchannels();
+  for (int y = box.y0; y < box.y1; ++y) {
+    const float* p = image.row(y) + size_t(box.x0 - image.data.x0) * nc;
+    cv::Vec4f* o = out.ptr<cv::Vec4f>(y);
+    for (int x = box.x0; x < box.x1; ++x, p += nc) o[x] = cv::Vec4f(p[r], p[g], p[b], a < 0 ? 1.0f : p[a]);
+  }
+  return out;
+}
+
+Image image_of(const cv::Mat& mat, const cv::Rect& window, const std::string& channel) {
+  CV_Assert(mat.type() == CV_32F);
+  Image im(mat.cols, mat.rows, Box{window.x, window.y, window.x + window.width, window.y + window.height}, {channel});
+  for (int y = window.y; y < window.y + window.height; ++y)
+    std::copy(mat.ptr<float>(y) + window.x, mat.ptr<float>(y) + window.x + window.width, im.row(y));
+  return im;
 }
 
 void unpremultiply(Image& image) { scale_by_alpha(image, true); }

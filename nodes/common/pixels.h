@@ -30,6 +30,19 @@ int matte_channel(const Image& image);
 // Throws a GraphError naming port and frame if the image has no matte channel.
 cv::Mat binary_mask(const Image& matte, double threshold, const std::string& port = "", int frame = 0);
 
+// The matte channel over the whole format as CV_32F (0 outside the data window).
+cv::Mat matte_mat(const Image& matte, const std::string& port = "", int frame = 0);
+
+// R, G, B of a full-frame image as CV_32FC3 (throws naming port and frame otherwise).
+cv::Mat rgb_mat(const Image& image, const std::string& port, int frame);
+
+// R, G, B, A over a width x height format as CV_32FC4 (0 outside the data window; A = 1 where the image has
+// no A); the format must match.
+cv::Mat rgba_mat(const Image& image, int width, int height, const std::string& port, int frame);
+
+// One channel named `channel` holding `mat` (CV_32F, the whole format) inside `window`.
+Image image_of(const cv::Mat& mat, const cv::Rect& window, const std::string& channel);
+
 // Divide colour by alpha where alpha > 0 (and multiply back).
 void unpremultiply(Image& image);
 void premultiply(Image& image);

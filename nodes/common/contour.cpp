@@ -1,0 +1,531 @@
+#include "nodes/common/contour.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <opencv2/imgproc.hpp>
+
+namespace swg::contour {
+
+namespace {
+
+using Polygon = std::vector<cv::Point2d>;
+
+double sigmoid(double x) { return x >= 0 ? 1 / (1 + std::exp(-x)) : std::exp(x) / (1 + std::exp(x)); }
+
+double cross(cv::Point2d a, cv::Point2d b) { return a.x * b.y - a.y * b.x; }
+
+double signed_area(const Polygon& p) {
+  double a = 0;
+  for (size_t i = 0; i < p.size(); ++i) a += cross(p[i], p[(i + 1) % p.size()]);
+  return 0.5 * a;
+}
+
+// Proper crossing of segments ab and cd (touching at an end point does not count).
+bool segments_cross(cv::Point2d a, cv::Point2d b, cv::Point2d c, cv::Point2d d) {
+  const double d1 = cross(b - a, c - a), d2 = cross(b - a, d - a);
+  const double d3 = cross(d - c, a - c), d4 = cross(d - c, b - c);
+  return ((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0));
+}
+
+// log(a p_f(d) + (1 - a) (1 - p_f(d))) with p_f(d) = 1 / (1 + exp(d / s)), tabulated over the band's
+// integer offsets d and alpha quantised to 1/256: equation 2 per pixel without a log per evaluation.
+class ProfileTable {
+ public:
+  static constexpr int kLevels = 256;
+  ProfileTable(int band, double sharpness) : band_(band), table_(size_t(2 * band + 1) * (kLevels + 1)) {
+    const double s = std::max(sharpness, 1e-3);  // s -> 0 is a step; never divide by zero
+    for (int d = -band; d <= band; ++d) {
+      const double pf = sigmoid(-d / s);
+      for (int q = 0; q <= kLevels; ++q) {
+        // alpha kept off exact 0 and 1: a single contrary pixel costs about 9 nats, not infinity
+        const double a = std::clamp(double(q) / kLevels, 1e-4, 1 - 1e-4);
+        table_[size_t(d + band) * (kLevels + 1) + size_t(q)] = float(std::log(a * pf + (1 - a) * (1 - pf)));
+      }
+    }
+  }
+  int band() const { return band_; }
+  float operator()(int d, float alpha) const {
+    const int q = std::clamp(int(alpha * kLevels + 0.5f), 0, kLevels);
+    return table_[size_t(d + band_) * (kLevels + 1) + size_t(q)];
+  }
+
+ private:
+  int band_;
+  std::vector<float> table_;
+};
+
+// The matte sampled between pixels (pixel centres at +0.5), 0 outside the frame: background.
+float sample(const cv::Mat& alpha, double x, double y) {
+  const double fx = x - 0.5, fy = y - 0.5;
+  const int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
+  const float ax = float(fx - x0), ay = float(fy - y0);
+  auto at = [&](int xx, int yy) {
+    return (xx < 0 || yy < 0 || xx >= alpha.cols || yy >= alpha.rows) ? 0.0f : alpha.at<float>(yy, xx);
+  };
+  return (1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x0 + 1, y0)) + ay * ((1 - ax) * at(x0, y0 + 1) + ax * at(x0 + 1, y0 + 1));
+}
+
+// Equation 2's log-likelihood of the boundary passing through point c with outward normal n, the curve
+// shifted by each offset in [-search, search]: out[offset + search].
+void profile(const cv::Mat& alpha, const ProfileTable& table, cv::Point2d c, cv::Point2d n, int search,
+             std::vector<float>& values, std::vector<float>& out) {
+  const int w = table.band(), reach = search + w;
+  values.resize(size_t(2 * reach + 1));
+  for (int t = -reach; t <= reach; ++t) values[size_t(t + reach)] = sample(alpha, c.x + t * n.x, c.y + t * n.y);
+  out.assign(size_t(2 * search + 1), 0.0f);
+  for (int delta = -search; delta <= search; ++delta) {
+    float s = 0;
+    for (int d = -w; d <= w; ++d) s += table(d, values[size_t(delta + d + reach)]);
+    out[size_t(delta + search)] = s;
+  }
+}
+
+cv::Point2d outward(cv::Point2d tangent) {
+  const double l = std::hypot(tangent.x, tangent.y);
+  return l > 1e-12 ? cv::Point2d(tangent.y / l, -tangent.x / l) : cv::Point2d(0, 0);
+}
+
+// The log-likelihood of a straight segment a -> b (samples 1 px apart, end points excluded: they
+// belong to both of a vertex's edges).
+double segment_likelihood(const cv::Mat& alpha, const ProfileTable& table, cv::Point2d a, cv::Point2d b) {
+  const double len = std::hypot(b.x - a.x, b.y - a.y);
+  if (len < 1e-9) return 0;
+  const cv::Point2d n = outward(b - a);
+  const int m = std::max(1, int(std::ceil(len)));
+  std::vector<float> values, out;
+  double e = 0;
+  for (int j = 0; j < m; ++j) {
+    const double f = (j + 0.5) / m;
+    profile(alpha, table, a + (b - a) * f, n, 0, values, out);
+    e += out[0];
+  }
+  return e;
+}
+
+// --- clamped cubic B-splines ------------------------------------------------------------------------
+
+std::vector<double> bezier_knots() { return {0, 0, 0, 0, 1, 1, 1, 1}; }
+
+// The four non-zero basis functions at u and the index of the first (Cox-de Boor).
+int basis(const std::vector<double>& knots, int n, double u, double N[4]) {
+  int k = 3;
+  while (k < n - 1 && u >= knots[size_t(k + 1)]) ++k;
+  double left[4], right[4];
+  N[0] = 1;
+  for (int j = 1; j <= 3; ++j) {
+    left[j] = u - knots[size_t(k + 1 - j)];
+    right[j] = knots[size_t(k + j)] - u;
+    double saved = 0;
+    for (int r = 0; r < j; ++r) {
+      const double denom = right[r + 1] + left[j - r];
+      const double tmp = denom != 0 ? N[r] / denom : 0;
+      N[r] = saved + right[r + 1] * tmp;
+      saved = left[j - r] * tmp;
+    }
+    N[j] = saved;
+  }
+  return k - 3;
+}
+
+struct Sampled {
+  std::vector<double> u;
+  std::vector<cv::Point2d> point, normal;
+  std::vector<int> first;                // index of the first of the four controls each sample uses
+  std::vector<std::array<double, 4>> N;  // their weights
+};
+
+Sampled sample_spline(const Edge& e, double spacing, bool with_ends) {
+  Sampled s;
+  const int n = e.n();
+  const double u_end = e.knots.back();
+  const int m = std::max(2, int(std::ceil(e.length() / spacing)));
+  for (int j = with_ends ? 0 : 1; j <= (with_ends ? m : m - 1); ++j) {
+    const double u = u_end * j / m;
+    std::array<double, 4> N{};
+    const int f = basis(e.knots, n, std::min(u, u_end * (1 - 1e-12)), N.data());
+    cv::Point2d p(0, 0);
+    for (int k = 0; k < 4; ++k) p += N[size_t(k)] * e.controls[size_t(f + k)];
+    if (j == m) p = e.controls.back();
+    s.u.push_back(u);
+    s.point.push_back(p);
+    s.first.push_back(f);
+    s.N.push_back(N);
+  }
+  // Normals from neighbouring samples: dense enough (about 1 px) for a central difference.
+  const size_t count = s.point.size();
+  s.normal.resize(count);
+  for (size_t j = 0; j < count; ++j) {
+    const cv::Point2d a = j > 0 ? s.point[j - 1] : (with_ends ? s.point[j] : e.controls.front());
+    const cv::Point2d b = j + 1 < count ? s.point[j + 1] : (with_ends ? s.point[j] : e.controls.back());
+    s.normal[j] = outward(b - a);
+  }
+  return s;
+}
+
+// Boehm's knot insertion: the same curve with one more control point, at parameter u.
+Edge insert_knot(const Edge& e, double u) {
+  const int n = e.n();
+  int k = 3;
+  while (k < n - 1 && u >= e.knots[size_t(k + 1)]) ++k;
+  Edge out;
+  out.knots = e.knots;
+  out.knots.insert(out.knots.begin() + k + 1, u);
+  out.controls.resize(size_t(n + 1));
+  for (int i = 0; i <= n; ++i) {
+    if (i <= k - 3) {
+      out.controls[size_t(i)] = e.controls[size_t(i)];
+    } else if (i > k) {
+      out.controls[size_t(i)] = e.controls[size_t(i - 1)];
+    } else {
+      const double a = (u - e.knots[size_t(i)]) / (e.knots[size_t(i + 3)] - e.knots[size_t(i)]);
+      out.controls[size_t(i)] = (1 - a) * e.controls[size_t(i - 1)] + a * e.controls[size_t(i)];
+    }
+  }
+  return out;
+}
+
+struct EdgeFit {
+  double log_likelihood = 0;
+  int samples = 0;
+  std::vector<double> span_gain;  // per knot span: what searching along the normals would still gain
+};
+
+// Equation 2 over the edge's samples at the curve itself, and what each span could still gain.
+EdgeFit evaluate(const Edge& e, const cv::Mat& alpha, const ProfileTable& table, int search) {
+  const Sampled s = sample_spline(e, 1.0, false);
+  EdgeFit fit;
+  const int spans = e.n() - 3;
+  fit.span_gain.assign(size_t(spans), 0.0);
+  std::vector<float> values, out;
+  for (size_t j = 0; j < s.point.size(); ++j) {
+    profile(alpha, table, s.point[j], s.normal[j], search, values, out);
+    const float here = out[size_t(search)];
+    fit.log_likelihood += here;
+    fit.span_gain[size_t(std::clamp(s.first[j], 0, spans - 1))] += *std::max_element(out.begin(), out.end()) - here;
+  }
+  fit.samples = int(s.point.size());
+  return fit;
+}
+
+// Control points (the end points fixed) fitted by alternating a search along the normals with a
+// least-squares solve of the controls to the points found: the active contour step.
+void fit_edge(Edge& e, const cv::Mat& alpha, const ProfileTable& table, const RefineOptions& o) {
+  const int n = e.n(), free = n - 2;
+  if (free <= 0) return;
+  std::vector<float> values, out;
+  for (int it = 0; it < o.iterations; ++it) {
+    const Sampled s = sample_spline(e, 1.0, false);
+    cv::Mat A(free, free, CV_64F, cv::Scalar(0)), bx(free, 1, CV_64F, cv::Scalar(0)), by(free, 1, CV_64F, cv::Scalar(0));
+    double moved = 0;
+    for (size_t j = 0; j < s.point.size(); ++j) {
+      profile(alpha, table, s.point[j], s.normal[j], o.search, values, out);
+      int best = o.search;  // ties stay put
+      for (int d = 1; d <= o.search; ++d)
+        for (int sign : {-1, 1})
+          if (out[size_t(o.search + sign * d)] > out[size_t(best)]) best = o.search + sign * d;
+      double offset = best - o.search;
+      if (best > 0 && best < 2 * o.search) {  // sub-pixel: the parabola through the peak
+        const double l = out[size_t(best - 1)], c = out[size_t(best)], r = out[size_t(best + 1)];
+        const double den = l - 2 * c + r;
+        if (den < 0) offset += std::clamp(0.5 * (l - r) / den, -0.5, 0.5);
+      }
+      const float spread = *std::max_element(out.begin(), out.end()) - *std::min_element(out.begin(), out.end());
+      const double w = std::min(1.0, double(spread));  // a flat profile (no evidence) pulls nowhere
+      const cv::Point2d target = s.point[j] + offset * s.normal[j];
+      moved += w * std::abs(offset);
+      // Least squares: sum_j w |sum_k N_jk P_k - target_j|^2, the fixed end points moved to the right side.
+      cv::Point2d rhs = target;
+      const int f = s.first[j];
+      for (int k = 0; k < 4; ++k) {
+        const int ik = f + k;
+        if (ik == 0 || ik == n - 1) rhs -= s.N[j][size_t(k)] * e.controls[size_t(ik)];
+      }
+      for (int k = 0; k < 4; ++k) {
+        const int ik = f + k - 1;
+        if (ik < 0 || ik >= free) continue;
+        bx.at<double>(ik) += w * s.N[j][size_t(k)] * rhs.x;
+        by.at<double>(ik) += w * s.N[j][size_t(k)] * rhs.y;
+        for (int l = 0; l < 4; ++l) {
+          const int il = f + l - 1;
+          if (il >= 0 && il < free) A.at<double>(ik, il) += w * s.N[j][size_t(k)] * s.N[j][size_t(l)];
+        }
+      }
+    }
+    // A weak pull towards the current controls keeps spans without evidence where they are.
+    const double damping = 0.05;
+    for (int k = 0; k < free; ++k) {
+      A.at<double>(k, k) += damping;
+      bx.at<double>(k) += damping * e.controls[size_t(k + 1)].x;
+      by.at<double>(k) += damping * e.controls[size_t(k + 1)].y;
+    }
+    cv::Mat x, y;
+    if (!cv::solve(A, bx, x, cv::DECOMP_CHOLESKY) || !cv::solve(A, by, y, cv::DECOMP_CHOLESKY)) return;
+    for (int k = 0; k < free; ++k) {
+      const cv::Point2d p(x.at<double>(k), y.at<double>(k));
+      if (std::isfinite(p.x) && std::isfinite(p.y)) e.controls[size_t(k + 1)] = p;
+    }
+    if (moved < 0.05 * double(s.point.size())) break;  // converged: the samples barely move
+  }
+}
+
+// Every edge of every curve as a polyline about `spacing` px apart (for the crossing test and rasterizing).
+std::vector<std::vector<Polygon>> polylines(const std::vector<Curve>& curves, double spacing) {
+  std::vector<std::vector<Polygon>> out(curves.size());
+  for (size_t c = 0; c < curves.size(); ++c)
+    for (const Edge& e : curves[c].edges) out[c].push_back(sample_edge(e, spacing));
+  return out;
+}
+
+cv::Rect2d bounds(const Polygon& p) {
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (const auto& q : p) {
+    x0 = std::min(x0, q.x), y0 = std::min(y0, q.y), x1 = std::max(x1, q.x), y1 = std::max(y1, q.y);
+  }
+  return p.empty() ? cv::Rect2d() : cv::Rect2d(x0, y0, x1 - x0, y1 - y0);
+}
+
+// Does edge (c, k)'s polyline cross any other edge's, or itself?
+bool edge_crosses(const std::vector<std::vector<Polygon>>& lines, size_t c, size_t k) {
+  const Polygon& me = lines[c][k];
+  const cv::Rect2d mine = bounds(me);
+  for (size_t c2 = 0; c2 < lines.size(); ++c2)
+    for (size_t k2 = 0; k2 < lines[c2].size(); ++k2) {
+      const Polygon& other = lines[c2][k2];
+      const bool self = c2 == c && k2 == k;
+      if (!self) {
+        const cv::Rect2d theirs = bounds(other);
+        // (straight edges have boxes of zero width or height: compare the extents directly)
+        if (theirs.x > mine.x + mine.width + 1 || mine.x > theirs.x + theirs.width + 1 ||
+            theirs.y > mine.y + mine.height + 1 || mine.y > theirs.y + theirs.height + 1)
+          continue;
+      }
+      for (size_t i = 0; i + 1 < me.size(); ++i)
+        for (size_t j = self ? i + 2 : 0; j + 1 < other.size(); ++j)
+          if (segments_cross(me[i], me[i + 1], other[j], other[j + 1])) return true;
+    }
+  return false;
+}
+
+// The template outline as polygons: outer boundaries counter-clockwise in signed area, holes the other way.
+std::vector<std::pair<Polygon, bool>> initial_polygons(const cv::Mat& initial, double scale, const RefineOptions& o) {
+  cv::Mat binary = initial > 0;
+  std::vector<std::vector<cv::Point>> contours;
+  std::vector<cv::Vec4i> hierarchy;
+  cv::findContours(binary, contours, hierarchy, cv::RETR_CCOMP, cv::CHAIN_APPROX_NONE);
+  std::vector<std::pair<Polygon, bool>> out;
+  for (size_t i = 0; i < contours.size(); ++i) {
+    if (std::abs(cv::contourArea(contours[i])) < o.min_area) continue;
+    const bool hole = hierarchy[i][3] >= 0;
+    std::vector<cv::Point> simple;
+    cv::approxPolyDP(contours[i], simple, std::max(0.5, o.tolerance), true);
+    if (simple.size() < 3) continue;
+    Polygon p;
+    for (const cv::Point& q : simple) p.push_back(cv::Point2d(q.x + 0.5, q.y + 0.5) * scale);
+    if ((signed_area(p) > 0) == hole) std::reverse(p.begin(), p.end());
+    out.push_back({p, hole});
+  }
+  return out;
+}
+
+bool polygon_crosses(const std::vector<std::pair<Polygon, bool>>& polys, size_t c, size_t i) {
+  const Polygon& p = polys[c].first;
+  const size_t n = p.size();
+  const cv::Point2d a = p[(i + n - 1) % n], v = p[i], b = p[(i + 1) % n];
+  for (size_t c2 = 0; c2 < polys.size(); ++c2) {
+    const Polygon& q = polys[c2].first;
+    for (size_t j = 0; j < q.size(); ++j) {
+      const size_t j1 = (j + 1) % q.size();
+      if (c2 == c && (j == i || j1 == i || j == (i + n - 1) % n || j1 == (i + 1) % n)) {
+        // edges sharing a vertex with the moved ones: only the opposite pair can cross properly
+        if (c2 == c && j == (i + 1) % n && j1 != (i + n - 1) % n && segments_cross(a, v, q[j], q[j1])) return true;
+        if (c2 == c && j1 == (i + n - 1) % n && j != (i + 1) % n && segments_cross(v, b, q[j], q[j1])) return true;
+        continue;
+      }
+      if (segments_cross(a, v, q[j], q[j1]) || segments_cross(v, b, q[j], q[j1])) return true;
+    }
+  }
+  return false;
+}
+
+// Step 2: each vertex moved (pattern search, 1 px steps) to raise the likelihood of its two edges.
+void adjust_vertices(std::vector<std::pair<Polygon, bool>>& polys, const cv::Mat& alpha, const ProfileTable& table,
+                     int radius) {
+  for (int sweep = 0; sweep < 2; ++sweep)
+    for (size_t c = 0; c < polys.size(); ++c) {
+      Polygon& p = polys[c].first;
+      const size_t n = p.size();
+      for (size_t i = 0; i < n; ++i) {
+        const cv::Point2d a = p[(i + n - 1) % n], b = p[(i + 1) % n], start = p[i];
+        auto score = [&](cv::Point2d v) {
+          return segment_likelihood(alpha, table, a, v) + segment_likelihood(alpha, table, v, b);
+        };
+        double best = score(p[i]);
+        for (int step = 0; step < 2 * radius; ++step) {
+          cv::Point2d best_v = p[i];
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const cv::Point2d v = p[i] + cv::Point2d(dx, dy);
+              if ((dx == 0 && dy == 0) || std::abs(v.x - start.x) > radius || std::abs(v.y - start.y) > radius) continue;
+              const double s = score(v);
+              if (s > best + 1e-6) {
+                const cv::Point2d keep = p[i];
+                p[i] = v;
+                const bool crosses = polygon_crosses(polys, c, i);
+                p[i] = keep;
+                if (!crosses) {
+                  best = s;
+                  best_v = v;
+                }
+              }
+            }
+          if (best_v == p[i]) break;
+          p[i] = best_v;
+        }
+      }
+    }
+}
+
+}  // namespace
+
+double Edge::length() const {
+  double l = 0;
+  for (size_t i = 1; i < controls.size(); ++i) l += cv::norm(controls[i] - controls[i - 1]);
+  return l;
+}
+
+std::vector<cv::Point2d> sample_edge(const Edge& e, double spacing) {
+  if (e.n() < 4 || e.knots.size() != size_t(e.n() + 4)) return e.controls;
+  return sample_spline(e, spacing, true).point;
+}
+
+std::vector<Curve> refine(const cv::Mat& alpha, const cv::Mat& initial, const RefineOptions& o, RefineSummary* summary) {
+  CV_Assert(alpha.type() == CV_32F && initial.type() == CV_8U && alpha.size() == initial.size());
+  cv::Mat a = alpha.clone();
+  cv::patchNaNs(a, 0);
+  cv::min(cv::max(a, 0.0), 1.0, a);
+  const ProfileTable table(std::max(1, o.band), o.sharpness);
+
+  // Steps 1 and 2, coarse to fine: the polygon, its vertices moved at each pyramid level.
+  std::vector<cv::Mat> pyramid{a};
+  for (int l = 1; l < std::clamp(o.levels, 1, 5); ++l) {
+    cv::Mat down;
+    cv::resize(pyramid.back(), down, cv::Size((pyramid.back().cols + 1) / 2, (pyramid.back().rows + 1) / 2), 0, 0,
+               cv::INTER_AREA);
+    pyramid.push_back(down);
+  }
+  const int top = int(pyramid.size()) - 1;
+  auto polys = initial_polygons(initial, std::ldexp(1.0, -top), o);
+  for (int l = top; l >= 0; --l) {
+    if (l < top)
+      for (auto& p : polys)
+        for (auto& v : p.first) v *= 2.0;
+    adjust_vertices(polys, pyramid[size_t(l)], table, o.vertex_radius);
+  }
+
+  // Step 3: each edge a spline, control points inserted while they pay for themselves.
+  RefineSummary sum;
+  std::vector<Curve> curves(polys.size());
+  std::vector<std::vector<Edge>> splines(polys.size());
+  for (size_t c = 0; c < polys.size(); ++c) {
+    const Polygon& p = polys[c].first;
+    curves[c].hole = polys[c].second;
+    for (size_t i = 0; i < p.size(); ++i) {
+      const cv::Point2d u = p[i], v = p[(i + 1) % p.size()];
+      Edge e;
+      e.controls = {u, u + (v - u) / 3.0, u + (v - u) * (2.0 / 3.0), v};
+      e.knots = bezier_knots();
+      splines[c].push_back(e);
+      curves[c].edges.push_back(e);
+    }
+  }
+  const int max_controls = std::max(4, o.max_controls);
+  for (size_t c = 0; c < splines.size(); ++c)
+    for (size_t k = 0; k < splines[c].size(); ++k) {
+      Edge& e = splines[c][k];
+      const Edge straight = e;
+      fit_edge(e, a, table, o);
+      EdgeFit fit = evaluate(e, a, table, o.search);
+      const double cost = o.mdl * std::log(std::max(2, fit.samples));  // 2 coordinates x (1/2) log N
+      while (e.n() < max_controls) {
+        const size_t worst = size_t(std::max_element(fit.span_gain.begin(), fit.span_gain.end()) - fit.span_gain.begin());
+        if (fit.span_gain[worst] <= cost) break;  // nothing left there worth a control point
+        const double u = 0.5 * (e.knots[worst + 3] + e.knots[worst + 4]);
+        Edge more = insert_knot(e, u);
+        fit_edge(more, a, table, o);
+        const EdgeFit more_fit = evaluate(more, a, table, o.search);
+        if (more_fit.log_likelihood - fit.log_likelihood <= cost) break;
+        e = std::move(more);
+        fit = more_fit;
+        ++sum.insertions;
+      }
+      curves[c].edges[k] = e;
+      const auto lines = polylines(curves, 1.0);
+      if (edge_crosses(lines, c, k)) {
+        e = straight;  // undone: the straight edge of a polygon that does not cross itself
+        curves[c].edges[k] = straight;
+        ++sum.undone;
+      }
+    }
+  if (summary) {
+    for (size_t c = 0; c < splines.size(); ++c) {
+      sum.curves += 1;
+      sum.vertices += int(splines[c].size());
+      for (const Edge& e : splines[c]) {
+        sum.controls += e.n() - 1;  // each edge's last control is the next edge's first
+        sum.log_likelihood += evaluate(e, a, table, 0).log_likelihood;
+      }
+    }
+    *summary = sum;
+  }
+  return curves;
+}
+
+cv::Mat rasterize(const std::vector<Curve>& curves, cv::Size size) {
+  cv::Mat inside(size, CV_8U, cv::Scalar(0));
+  constexpr int kShift = 4;  // 1/16 px vertices
+  for (bool holes : {false, true}) {
+    std::vector<std::vector<cv::Point>> polys;
+    for (const Curve& c : curves) {
+      if (c.hole != holes) continue;
+      std::vector<cv::Point> poly;
+      for (const Edge& e : c.edges) {
+        const Polygon pts = sample_edge(e, 0.5);
+        for (size_t j = 0; j + 1 < pts.size(); ++j)  // the last point is the next edge's first
+          poly.emplace_back(int(std::lround((pts[j].x - 0.5) * (1 << kShift))), int(std::lround((pts[j].y - 0.5) * (1 << kShift))));
+      }
+      if (poly.size() >= 3) polys.push_back(std::move(poly));
+    }
+    if (!polys.empty()) cv::fillPoly(inside, polys, cv::Scalar(holes ? 0 : 255), cv::LINE_8, kShift);
+  }
+  return inside;
+}
+
+cv::Mat signed_distance(const cv::Mat& inside) {
+  CV_Assert(inside.type() == CV_8U);
+  cv::Mat outside = inside == 0, din, dout;
+  cv::distanceTransform(inside, din, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  cv::distanceTransform(outside, dout, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  cv::Mat d(inside.size(), CV_32F);
+  const bool none_inside = cv::countNonZero(inside) == 0, all_inside = cv::countNonZero(outside) == 0;
+  for (int y = 0; y < inside.rows; ++y)
+    for (int x = 0; x < inside.cols; ++x) {
+      float v;
+      if (none_inside) v = 1e6f;  // no figure: far outside everywhere
+      else if (all_inside) v = -1e6f;
+      else v = inside.at<uint8_t>(y, x) ? -(din.at<float>(y, x) - 0.5f) : dout.at<float>(y, x) - 0.5f;
+      d.at<float>(y, x) = v;
+    }
+  return d;
+}
+
+bool self_intersects(const std::vector<Curve>& curves) {
+  const auto lines = polylines(curves, 1.0);
+  for (size_t c = 0; c < lines.size(); ++c)
+    for (size_t k = 0; k < lines[c].size(); ++k)
+      if (edge_crosses(lines, c, k)) return true;
+  return false;
+}
+
+}  // namespace swg::contour

@@ -1,0 +1,59 @@
+// MattePrior's maths (paper section 2.2, equation 1): the probability that a pixel is the figure, given
+// the tracker's template shape and the pixel's difference to the reconstructed background. Everything
+// is a log-likelihood ratio added to the prior's logit and squashed by a stable sigmoid, so saturated or
+// never-seen pixels (ratio 0) leave the prior alone, and priors of exactly 0 or 1 stay exactly 0 or 1.
+#pragma once
+#include <cmath>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+namespace swg::matting {
+
+struct PriorOptions {
+  double blur = 3.0;            // px: the prior's Gaussian blur at full tracker confidence
+  double max_blur = 12.0;       // px: its blur at zero confidence
+  bool colour = true;           // differences in linear RGB (true) or in luminance
+  double noise = 0.0;           // the background noise sigma; 0: estimated, 1.4826 x MAD
+  double min_noise = 0.002;     // floor on sigma (a noise-free synthetic clip has MAD 0)
+  std::string figure_model = "constant";  // "constant" or "colour" (a histogram of the figure's colours)
+  double figure_spread = 1.0;   // constant model: differences are uniform over [-spread, spread] per channel
+  double saturation = 0.995;    // a channel at or above this (in the frame or the background) is clipped
+  double sure = 0.9;            // the colour models learn from pixels whose prior is this sure
+};
+
+// What the estimate found, for the node's outputs and the benchmark.
+struct PriorSummary {
+  double sigma = 0;       // background noise sigma used (mean over channels)
+  int noise_samples = 0;  // pixels it was estimated from
+  double blur = 0;        // the blur applied, px
+  int evidence = 0;       // pixels where the frame had a say (not clipped, background seen)
+};
+
+// The blur width for a tracker confidence in [0, 1] (NaN or missing: 1).
+double blur_for_confidence(const PriorOptions& o, double confidence);
+
+// The figure prior p(figure | X): `shape` (CV_32F, the template matte, 0..1) blurred by `blur` px.
+cv::Mat shape_prior(const cv::Mat& shape, double blur);
+
+// Per-pixel log p(I' | figure) - log p(I' | background) (CV_32F). `image` CV_32FC3 linear RGB;
+// `background` CV_32FC4 premultiplied RGBA (A = 1 where ever seen) or empty (then only the colour
+// models speak, or nothing). Pixels with no evidence get 0. `prior` picks the pixels the noise level
+// and the colour models learn from.
+cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, const cv::Mat& prior,
+                             const PriorOptions& o, PriorSummary* summary = nullptr);
+
+// sigmoid(logit(prior) + llr), exact at prior 0 and 1, finite for any finite llr (CV_32F).
+cv::Mat posterior(const cv::Mat& prior, const cv::Mat& llr);
+
+// One pixel of the above: the stable form both MattePrior and SplineRefine use.
+inline double posterior(double prior, double llr) {
+  if (!(prior > 0)) return 0.0;
+  if (!(prior < 1)) return 1.0;
+  // prior / (prior + (1 - prior) e^-llr), written so that the exponential never overflows.
+  if (llr >= 0) return prior / (prior + (1 - prior) * std::exp(-llr));
+  const double e = std::exp(llr);
+  return prior * e / (prior * e + (1 - prior));
+}
+
+}  // namespace swg::matting

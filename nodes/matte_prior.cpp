@@ -1,0 +1,115 @@
+#include "nodes/matte_prior.h"
+
+#include <cmath>
+
+#include "graph/error.h"
+#include "graph/node.h"
+#include "nodes/common/matting.h"
+#include "nodes/common/pixels.h"
+
+namespace swg::nodes {
+
+namespace {
+
+class MattePrior final : public DeclaredNode {
+ public:
+  MattePrior() {
+    spec_.type = "MattePrior";
+    spec_.doc = "The probability that each pixel is the figure (paper equation 1): the coarse matte blurred by the "
+                "tracker's uncertainty, times how unlike the reconstructed background the pixel looks.";
+    spec_.version = 1;
+    spec_.inputs = {
+        {"image", ValueType::Image, "the frame (linear RGB)"},
+        {"coarse", ValueType::Image, "the figure's shape: Track.matte (A or its only channel), or any matte or trimap"},
+        {"background", ValueType::Image,
+         "the background without the figure, RGBA, A = 1 where seen (RegisterBG.prior_background)", true},
+        {"confidence", ValueType::Number, "the tracker's confidence 0..1 (Track.confidence): widens the blur", true}};
+    spec_.outputs = {{"matte", ValueType::Image, "p(figure | X, I'): the probabilistic matte (A)"},
+                     {"prior", ValueType::Image, "p(figure | X): the blurred shape (A)"},
+                     {"likelihood", ValueType::Image,
+                      "log p(I' | figure) - log p(I' | background) (L; 0 where the frame has no say)"},
+                     {"noise", ValueType::Number, "the background noise sigma used"}};
+    spec_.params = {
+        {"blur", ParamType::Float, 3.0, "px: the shape's Gaussian blur where the tracker is confident"},
+        {"max_blur", ParamType::Float, 12.0, "px: its blur at zero confidence"},
+        {"difference", ParamType::Choice, std::string("rgb"), "differences in linear RGB or in luminance",
+         {"rgb", "luminance"}},
+        {"noise", ParamType::Float, 0.0, "background noise sigma; 0: estimated from the frame (1.4826 x MAD)"},
+        {"min_noise", ParamType::Float, 0.002, "the least sigma used (a noise-free frame has a MAD of 0)"},
+        {"figure_model", ParamType::Choice, std::string("constant"),
+         "the figure's likelihood: constant (the paper), or a histogram of the colours the prior is sure of",
+         {"constant", "colour"}},
+        {"figure_spread", ParamType::Float, 1.0,
+         "constant model: figure-background differences are uniform over +-spread per channel"},
+        {"saturation", ParamType::Float, 0.995, "a channel at or above this is clipped: no evidence there"},
+        {"sure", ParamType::Float, 0.9, "the colour models and the noise estimate learn where the prior is this sure"},
+    };
+  }
+
+  Outputs compute(const ComputeContext& ctx) const override {
+    const Params& p = ctx.params();
+    const int t = ctx.frame();
+    matting::PriorOptions o;
+    o.blur = p.number("blur");
+    o.max_blur = p.number("max_blur");
+    o.colour = p.string("difference") == "rgb";
+    o.noise = p.number("noise");
+    o.min_noise = p.number("min_noise");
+    o.figure_model = p.string("figure_model");
+    o.figure_spread = p.number("figure_spread");
+    o.saturation = p.number("saturation");
+    o.sure = p.number("sure");
+    if (!(o.blur >= 0 && o.blur <= 200)) throw GraphError("blur must be 0 to 200 px", "", "blur", t);
+    if (!(o.max_blur >= 0 && o.max_blur <= 200)) throw GraphError("max_blur must be 0 to 200 px", "", "max_blur", t);
+    if (!(o.min_noise > 0)) throw GraphError("min_noise must be positive", "", "min_noise", t);
+    if (!(o.noise >= 0)) throw GraphError("noise must be 0 (estimate) or positive", "", "noise", t);
+    if (!(o.figure_spread > 0)) throw GraphError("figure_spread must be positive", "", "figure_spread", t);
+    if (!(o.sure > 0.5 && o.sure < 1)) throw GraphError("sure must be between 0.5 and 1", "", "sure", t);
+
+    const Image& image = ctx.image("image");
+    const cv::Mat rgb = pixels::rgb_mat(image, "image", t);
+    const Image& coarse = ctx.image("coarse");
+    if (coarse.width != image.width || coarse.height != image.height)
+      throw GraphError("the coarse matte's format differs from the image's", "", "coarse", t);
+    cv::Mat background;
+    if (ctx.input("background"))
+      background = pixels::rgba_mat(ctx.image("background"), image.width, image.height, "background", t);
+    double confidence = 1;
+    if (ValuePtr c = ctx.input("confidence")) confidence = std::get<double>(*c);
+    const double blur = matting::blur_for_confidence(o, confidence);
+
+    // Work in the shape's data window grown by the blur's reach (and a margin of background to learn from);
+    // outside it the prior, and so the matte, is 0.
+    const int grow = int(std::ceil(3 * blur)) + 8;
+    const Box frame{0, 0, image.width, image.height};
+    const Box d = coarse.data.intersected(frame);
+    cv::Rect window;
+    if (d.width() > 0 && d.height() > 0)
+      window = cv::Rect(d.x0 - grow, d.y0 - grow, d.width() + 2 * grow, d.height() + 2 * grow) &
+               cv::Rect(0, 0, image.width, image.height);
+    const cv::Mat shape = pixels::matte_mat(coarse, "coarse", t);
+    cv::Mat prior(shape.size(), CV_32F, cv::Scalar(0)), llr(shape.size(), CV_32F, cv::Scalar(0));
+    cv::Mat alpha(shape.size(), CV_32F, cv::Scalar(0));
+    matting::PriorSummary summary;
+    if (!window.empty()) {
+      const cv::Mat prior_w = matting::shape_prior(shape(window), blur);
+      prior_w.copyTo(prior(window));
+      const cv::Mat llr_w = matting::log_likelihood_ratio(rgb(window), background.empty() ? cv::Mat() : background(window),
+                                                          prior_w, o, &summary);
+      llr_w.copyTo(llr(window));
+      matting::posterior(prior_w, llr_w).copyTo(alpha(window));
+    } else {
+      summary.sigma = o.noise > 0 ? o.noise : o.min_noise;
+    }
+    return {{"matte", std::make_shared<const Value>(pixels::image_of(alpha, window, "A"))},
+            {"prior", std::make_shared<const Value>(pixels::image_of(prior, window, "A"))},
+            {"likelihood", std::make_shared<const Value>(pixels::image_of(llr, window, "L"))},
+            {"noise", std::make_shared<const Value>(summary.sigma)}};
+  }
+};
+
+}  // namespace
+
+void register_matte_prior() { Registry::instance().add(std::make_shared<MattePrior>()); }
+
+}  // namespace swg::nodes

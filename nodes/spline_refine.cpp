@@ -1,0 +1,143 @@
+#include "nodes/spline_refine.h"
+
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "graph/error.h"
+#include "graph/node.h"
+#include "nodes/common/contour.h"
+#include "nodes/common/matting.h"
+#include "nodes/common/pixels.h"
+
+namespace swg::nodes {
+
+namespace {
+
+// The contour as numbers: curves, then per curve: hole (0/1), edges, then per edge: n, its n + 4 knots
+// and its n control points x y. (python: swgraph.contour.decode)
+Floats encode(const std::vector<contour::Curve>& curves) {
+  Floats f{double(curves.size())};
+  for (const auto& c : curves) {
+    f.push_back(c.hole ? 1 : 0);
+    f.push_back(double(c.edges.size()));
+    for (const auto& e : c.edges) {
+      f.push_back(e.n());
+      f.insert(f.end(), e.knots.begin(), e.knots.end());
+      for (const auto& p : e.controls) {
+        f.push_back(p.x);
+        f.push_back(p.y);
+      }
+    }
+  }
+  return f;
+}
+
+class SplineRefine final : public DeclaredNode {
+ public:
+  SplineRefine() {
+    spec_.type = "SplineRefine";
+    spec_.doc = "Fits a closed boundary of cubic B-splines to a probabilistic matte (paper equation 2: polygon from "
+                "the template outline, vertices moved, edges fitted with control points added where needed) and "
+                "renders the final matte from it.";
+    spec_.version = 1;
+    spec_.inputs = {
+        {"matte", ValueType::Image, "p(figure | X, I'): MattePrior.matte (A or its only channel)"},
+        {"coarse", ValueType::Image, "the template matte whose outline starts the boundary (Track.matte); "
+                                     "without it, the matte above 0.5", true},
+        {"likelihood", ValueType::Image,
+         "MattePrior.likelihood: with it the soft matte is p(figure | B, I'), without it p(figure | B)", true}};
+    spec_.outputs = {{"matte", ValueType::Image, "the final soft matte (A)"},
+                     {"binary", ValueType::Image, "inside the boundary: 1, else 0 (A)"},
+                     {"contour", ValueType::Floats,
+                      "the boundary: curves; per curve hole, edges; per edge n, n + 4 knots, n control points x y"},
+                     {"controls", ValueType::Number, "control points in the boundary (its complexity)"}};
+    spec_.params = {
+        {"sharpness", ParamType::Float, 1.0, "s, px: the width of the sigmoid profile across the boundary"},
+        {"tolerance", ParamType::Float, 2.5, "px: how far the initial polygon may stray from the template outline"},
+        {"vertex_radius", ParamType::Int, int64_t(4), "px each polygon vertex is searched"},
+        {"band", ParamType::Int, int64_t(6), "px either side of the boundary the fit looks at"},
+        {"search", ParamType::Int, int64_t(4), "px each point of an edge looks along its normal per iteration"},
+        {"iterations", ParamType::Int, int64_t(6), "fit iterations per number of control points"},
+        {"max_controls", ParamType::Int, int64_t(12), "control points per edge at most (end points included)"},
+        {"levels", ParamType::Int, int64_t(1), "pyramid levels the vertices are moved over (coarse to fine)"},
+        {"min_area", ParamType::Float, 16.0, "px^2: smaller regions of the initial outline are dropped"},
+        {"mdl", ParamType::Float, 1.0, "weight of a control point's description length (higher: smoother)"},
+    };
+  }
+
+  Outputs compute(const ComputeContext& ctx) const override {
+    const Params& p = ctx.params();
+    const int t = ctx.frame();
+    contour::RefineOptions o;
+    o.sharpness = p.number("sharpness");
+    o.tolerance = p.number("tolerance");
+    o.vertex_radius = int(std::clamp<int64_t>(p.integer("vertex_radius"), 0, 64));
+    o.band = int(std::clamp<int64_t>(p.integer("band"), 1, 64));
+    o.search = int(std::clamp<int64_t>(p.integer("search"), 0, 64));
+    o.iterations = int(std::clamp<int64_t>(p.integer("iterations"), 0, 100));
+    o.max_controls = int(std::clamp<int64_t>(p.integer("max_controls"), 4, 64));
+    o.levels = int(std::clamp<int64_t>(p.integer("levels"), 1, 5));
+    o.min_area = p.number("min_area");
+    o.mdl = p.number("mdl");
+    if (!(o.sharpness >= 0 && o.sharpness <= 100)) throw GraphError("sharpness must be 0 to 100 px", "", "sharpness", t);
+    if (!(o.tolerance >= 0)) throw GraphError("tolerance must be at least 0", "", "tolerance", t);
+    if (!(o.mdl >= 0)) throw GraphError("mdl must be at least 0", "", "mdl", t);
+
+    const Image& matte = ctx.image("matte");
+    const cv::Mat alpha = pixels::matte_mat(matte, "matte", t);
+    cv::Mat initial;
+    if (ctx.input("coarse")) {
+      const Image& coarse = ctx.image("coarse");
+      if (coarse.width != matte.width || coarse.height != matte.height)
+        throw GraphError("the coarse matte's format differs from the matte's", "", "coarse", t);
+      initial = pixels::binary_mask(coarse, 0.5, "coarse", t);
+    } else {
+      initial = alpha > 0.5f;
+    }
+    contour::RefineSummary summary;
+    const std::vector<contour::Curve> curves = contour::refine(alpha, initial, o, &summary);
+    const cv::Mat inside = contour::rasterize(curves, alpha.size());
+
+    // The soft matte reaches about 12 s past the boundary (beyond that the profile is below 1e-5).
+    cv::Rect window;
+    if (cv::countNonZero(inside) > 0) {
+      const int grow = int(std::ceil(12 * std::max(o.sharpness, 0.1))) + 2;
+      const cv::Rect box = cv::boundingRect(inside);
+      window = cv::Rect(box.x - grow, box.y - grow, box.width + 2 * grow, box.height + 2 * grow) &
+               cv::Rect(0, 0, alpha.cols, alpha.rows);
+    }
+    cv::Mat soft(alpha.size(), CV_32F, cv::Scalar(0)), binary(alpha.size(), CV_32F, cv::Scalar(0));
+    if (!window.empty()) {
+      inside(window).convertTo(binary(window), CV_32F, 1.0 / 255);
+      const cv::Mat d = contour::signed_distance(inside(window));
+      cv::Mat llr;
+      if (ctx.input("likelihood")) {
+        const Image& l = ctx.image("likelihood");
+        if (l.width != matte.width || l.height != matte.height)
+          throw GraphError("the likelihood's format differs from the matte's", "", "likelihood", t);
+        if (l.nchannels() != 1) throw GraphError("needs one channel (MattePrior.likelihood)", "", "likelihood", t);
+        llr = pixels::matte_mat(l, "likelihood", t)(window);
+      }
+      const double s = std::max(o.sharpness, 1e-3);
+      for (int y = 0; y < window.height; ++y) {
+        float* out = soft.ptr<float>(window.y + y) + window.x;
+        for (int x = 0; x < window.width; ++x) {
+          const double z = -d.at<float>(y, x) / s;  // p(figure | B) = 1 / (1 + exp(d / s)) = sigmoid(-d / s)
+          const double pb = z >= 0 ? 1 / (1 + std::exp(-z)) : std::exp(z) / (1 + std::exp(z));
+          out[x] = float(llr.empty() ? pb : matting::posterior(pb, double(llr.at<float>(y, x))));
+        }
+      }
+    }
+    return {{"matte", std::make_shared<const Value>(pixels::image_of(soft, window, "A"))},
+            {"binary", std::make_shared<const Value>(pixels::image_of(binary, window, "A"))},
+            {"contour", std::make_shared<const Value>(encode(curves))},
+            {"controls", std::make_shared<const Value>(double(summary.controls))}};
+  }
+};
+
+}  // namespace
+
+void register_spline_refine() { Registry::instance().add(std::make_shared<SplineRefine>()); }
+
+}  // namespace swg::nodes
