@@ -38,6 +38,12 @@ if(SKBUILD OR SWGRAPH_BUILD_PYTHON)
   find_package(pybind11 CONFIG REQUIRED)
   pybind11_add_module(_core MODULE python/bindings.cpp)
   target_link_libraries(_core PRIVATE swgraph_core)
+  # The matting benchmark's baseline, cv::alphamat::infoFlow: the PyPI cv2 wheels are built without it.
+  find_package(OpenCV QUIET COMPONENTS alphamat)
+  if(OpenCV_alphamat_FOUND OR TARGET opencv_alphamat)
+    target_link_libraries(_core PRIVATE opencv_alphamat)
+    target_compile_definitions(_core PRIVATE SWGRAPH_HAVE_ALPHAMAT)
+  endif()
   install(TARGETS _core LIBRARY DESTINATION swgraph)
 endif()
 

@@ -6,6 +6,11 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#ifdef SWGRAPH_HAVE_ALPHAMAT
+#include <opencv2/core.hpp>  // alphamat.hpp does not include what it uses
+#include <opencv2/alphamat.hpp>
+#endif
+
 #include "graph/cache.h"
 #include "graph/engine.h"
 #include "graph/error.h"
@@ -485,6 +490,26 @@ PYBIND11_MODULE(_core, m) {
     return sk.endpoints(state);
   }, py::arg("path"), py::arg("size"), py::arg("mask"), py::arg("start_pose") = py::none(),
      "The pose of the skeleton fitted to a mask (nonzero: figure), from start_pose or from several upright starts");
+
+#ifdef SWGRAPH_HAVE_ALPHAMAT
+  m.def("info_flow", [](py::array_t<uint8_t, py::array::c_style | py::array::forcecast> bgr,
+                        py::array_t<uint8_t, py::array::c_style | py::array::forcecast> trimap) {
+    if (bgr.ndim() != 3 || bgr.shape(2) != 3) throw std::invalid_argument("the image is H x W x 3 uint8 BGR");
+    if (trimap.ndim() != 2 || trimap.shape(0) != bgr.shape(0) || trimap.shape(1) != bgr.shape(1))
+      throw std::invalid_argument("the trimap is H x W uint8, the image's size");
+    const cv::Mat im(int(bgr.shape(0)), int(bgr.shape(1)), CV_8UC3, const_cast<uint8_t*>(bgr.data()));
+    const cv::Mat tm(int(trimap.shape(0)), int(trimap.shape(1)), CV_8U, const_cast<uint8_t*>(trimap.data()));
+    cv::Mat alpha;
+    {
+      py::gil_scoped_release nogil;
+      cv::alphamat::infoFlow(im, tm, alpha);
+    }
+    py::array_t<uint8_t> out({alpha.rows, alpha.cols});
+    for (int y = 0; y < alpha.rows; ++y) std::copy(alpha.ptr<uint8_t>(y), alpha.ptr<uint8_t>(y) + alpha.cols, out.mutable_data(y, 0));
+    return out;
+  }, py::arg("bgr"), py::arg("trimap"),
+     "cv::alphamat::infoFlow (the matting benchmark's baseline; the PyPI cv2 lacks alphamat): uint8 alpha");
+#endif
 
   m.def("node_types", [] {
     py::list l;
