@@ -12,6 +12,11 @@ namespace {
 
 using Polygon = std::vector<cv::Point2d>;
 
+// How far the boundary fit trusts one pixel of the matte: at most 95% (about 3 nats), because pixels are
+// not independent and the matte is a model's guess; without it a single confident pixel would outweigh
+// the description length of a control point.
+constexpr double kTrust = 0.05;
+
 double sigmoid(double x) { return x >= 0 ? 1 / (1 + std::exp(-x)) : std::exp(x) / (1 + std::exp(x)); }
 
 double cross(cv::Point2d a, cv::Point2d b) { return a.x * b.y - a.y * b.x; }
@@ -22,11 +27,16 @@ double signed_area(const Polygon& p) {
   return 0.5 * a;
 }
 
-// Proper crossing of segments ab and cd (touching at an end point does not count).
+// Do segments ab and cd meet (crossing, touching, or overlapping along a line)? Callers leave out the
+// pairs that share an end point by construction.
 bool segments_cross(cv::Point2d a, cv::Point2d b, cv::Point2d c, cv::Point2d d) {
   const double d1 = cross(b - a, c - a), d2 = cross(b - a, d - a);
   const double d3 = cross(d - c, a - c), d4 = cross(d - c, b - c);
-  return ((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0));
+  if (((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0))) return true;
+  auto on = [](cv::Point2d p, cv::Point2d q, cv::Point2d r) {  // r on segment pq, given collinear
+    return std::min(p.x, q.x) <= r.x && r.x <= std::max(p.x, q.x) && std::min(p.y, q.y) <= r.y && r.y <= std::max(p.y, q.y);
+  };
+  return (d1 == 0 && on(a, b, c)) || (d2 == 0 && on(a, b, d)) || (d3 == 0 && on(c, d, a)) || (d4 == 0 && on(c, d, b));
 }
 
 // log(a p_f(d) + (1 - a) (1 - p_f(d))) with p_f(d) = 1 / (1 + exp(d / s)), tabulated over the band's
@@ -39,8 +49,7 @@ class ProfileTable {
     for (int d = -band; d <= band; ++d) {
       const double pf = sigmoid(-d / s);
       for (int q = 0; q <= kLevels; ++q) {
-        // alpha kept off exact 0 and 1: a single contrary pixel costs about 9 nats, not infinity
-        const double a = std::clamp(double(q) / kLevels, 1e-4, 1 - 1e-4);
+        const double a = std::clamp(double(q) / kLevels, kTrust, 1 - kTrust);
         table_[size_t(d + band) * (kLevels + 1) + size_t(q)] = float(std::log(a * pf + (1 - a) * (1 - pf)));
       }
     }
@@ -67,6 +76,53 @@ float sample(const cv::Mat& alpha, double x, double y) {
   return (1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x0 + 1, y0)) + ay * ((1 - ax) * at(x0, y0 + 1) + ax * at(x0 + 1, y0 + 1));
 }
 
+// Equation 2 in the sharp limit (s -> 0) over the whole region a boundary encloses: the sum of
+// logit(alpha) inside it, up to a constant. By Green's theorem that is a line integral of the row sums of
+// logit along the boundary, so an edge's share is computed from the edge alone, and, unlike a sum over
+// samples along the curve, it does not favour shorter curves.
+class RegionScore {
+ public:
+  explicit RegionScore(const cv::Mat& alpha) : rows_(alpha.rows), cols_(alpha.cols), sums_(alpha.rows, alpha.cols + 1, CV_64F) {
+    for (int y = 0; y < rows_; ++y) {
+      double* c = sums_.ptr<double>(y);
+      const float* a = alpha.ptr<float>(y);
+      c[0] = 0;
+      for (int x = 0; x < cols_; ++x) {
+        const double v = std::clamp(double(a[x]), kTrust, 1 - kTrust);
+        c[x + 1] = c[x] + std::log(v / (1 - v));
+      }
+    }
+  }
+  // The edge's share: sum over the pixel rows it crosses of +-(logit summed left of it), + going down.
+  double edge(cv::Point2d p, cv::Point2d q) const {
+    if (p.y == q.y) return 0;
+    const double sign = q.y > p.y ? 1 : -1;
+    const double y0 = std::min(p.y, q.y), y1 = std::max(p.y, q.y);
+    double e = 0;
+    for (int k = std::max(0, int(std::ceil(y0 - 0.5))); k < rows_ && k + 0.5 < y1; ++k) {
+      const double yc = k + 0.5, x = p.x + (yc - p.y) * (q.x - p.x) / (q.y - p.y);
+      e += sign * left_sum(k, x);
+    }
+    return e;
+  }
+  double polyline(const std::vector<cv::Point2d>& pts) const {
+    double e = 0;
+    for (size_t i = 0; i + 1 < pts.size(); ++i) e += edge(pts[i], pts[i + 1]);
+    return e;
+  }
+
+ private:
+  double left_sum(int row, double x) const {  // pixels count by the part of them left of x
+    const double* c = sums_.ptr<double>(row);
+    if (x <= 0) return 0;
+    if (x >= cols_) return c[cols_];
+    const int j = int(x);
+    return c[j] + (x - j) * (c[j + 1] - c[j]);
+  }
+  int rows_, cols_;
+  cv::Mat sums_;
+};
+
 // Equation 2's log-likelihood of the boundary passing through point c with outward normal n, the curve
 // shifted by each offset in [-search, search]: out[offset + search].
 void profile(const cv::Mat& alpha, const ProfileTable& table, cv::Point2d c, cv::Point2d n, int search,
@@ -85,23 +141,6 @@ void profile(const cv::Mat& alpha, const ProfileTable& table, cv::Point2d c, cv:
 cv::Point2d outward(cv::Point2d tangent) {
   const double l = std::hypot(tangent.x, tangent.y);
   return l > 1e-12 ? cv::Point2d(tangent.y / l, -tangent.x / l) : cv::Point2d(0, 0);
-}
-
-// The log-likelihood of a straight segment a -> b (samples 1 px apart, end points excluded: they
-// belong to both of a vertex's edges).
-double segment_likelihood(const cv::Mat& alpha, const ProfileTable& table, cv::Point2d a, cv::Point2d b) {
-  const double len = std::hypot(b.x - a.x, b.y - a.y);
-  if (len < 1e-9) return 0;
-  const cv::Point2d n = outward(b - a);
-  const int m = std::max(1, int(std::ceil(len)));
-  std::vector<float> values, out;
-  double e = 0;
-  for (int j = 0; j < m; ++j) {
-    const double f = (j + 0.5) / m;
-    profile(alpha, table, a + (b - a) * f, n, 0, values, out);
-    e += out[0];
-  }
-  return e;
 }
 
 // --- clamped cubic B-splines ------------------------------------------------------------------------
@@ -187,22 +226,22 @@ Edge insert_knot(const Edge& e, double u) {
 }
 
 struct EdgeFit {
-  double log_likelihood = 0;
+  double log_likelihood = 0;  // the edge's share of the region score
   int samples = 0;
   std::vector<double> span_gain;  // per knot span: what searching along the normals would still gain
 };
 
 // Equation 2 over the edge's samples at the curve itself, and what each span could still gain.
-EdgeFit evaluate(const Edge& e, const cv::Mat& alpha, const ProfileTable& table, int search) {
+EdgeFit evaluate(const Edge& e, const cv::Mat& alpha, const ProfileTable& table, const RegionScore& region, int search) {
   const Sampled s = sample_spline(e, 1.0, false);
   EdgeFit fit;
+  fit.log_likelihood = region.polyline(sample_spline(e, 0.5, true).point);
   const int spans = e.n() - 3;
   fit.span_gain.assign(size_t(spans), 0.0);
   std::vector<float> values, out;
   for (size_t j = 0; j < s.point.size(); ++j) {
     profile(alpha, table, s.point[j], s.normal[j], search, values, out);
     const float here = out[size_t(search)];
-    fit.log_likelihood += here;
     fit.span_gain[size_t(std::clamp(s.first[j], 0, spans - 1))] += *std::max_element(out.begin(), out.end()) - here;
   }
   fit.samples = int(s.point.size());
@@ -254,7 +293,7 @@ void fit_edge(Edge& e, const cv::Mat& alpha, const ProfileTable& table, const Re
       }
     }
     // A weak pull towards the current controls keeps spans without evidence where they are.
-    const double damping = 0.05;
+    const double damping = 0.5;
     for (int k = 0; k < free; ++k) {
       A.at<double>(k, k) += damping;
       bx.at<double>(k) += damping * e.controls[size_t(k + 1)].x;
@@ -268,6 +307,15 @@ void fit_edge(Edge& e, const cv::Mat& alpha, const ProfileTable& table, const Re
     }
     if (moved < 0.05 * double(s.point.size())) break;  // converged: the samples barely move
   }
+}
+
+// The straight edge between an edge's end points, as a single cubic.
+Edge straight_edge(const Edge& e) {
+  const cv::Point2d u = e.controls.front(), v = e.controls.back();
+  Edge s;
+  s.controls = {u, u + (v - u) / 3.0, u + (v - u) * (2.0 / 3.0), v};
+  s.knots = bezier_knots();
+  return s;
 }
 
 // Every edge of every curve as a polyline about `spacing` px apart (for the crossing test and rasterizing).
@@ -301,10 +349,24 @@ bool edge_crosses(const std::vector<std::vector<Polygon>>& lines, size_t c, size
             theirs.y > mine.y + mine.height + 1 || mine.y > theirs.y + theirs.height + 1)
           continue;
       }
+      const size_t edges = lines[c].size();
+      const bool next = c2 == c && k2 == (k + 1) % edges, prev = c2 == c && (k2 + 1) % edges == k;
       for (size_t i = 0; i + 1 < me.size(); ++i)
-        for (size_t j = self ? i + 2 : 0; j + 1 < other.size(); ++j)
+        for (size_t j = self ? i + 2 : 0; j + 1 < other.size(); ++j) {
+          // the segments that meet at a shared vertex by construction
+          if (next && i + 2 == me.size() && j == 0) continue;
+          if (prev && i == 0 && j + 2 == other.size()) continue;
           if (segments_cross(me[i], me[i + 1], other[j], other[j + 1])) return true;
+        }
     }
+  return false;
+}
+
+bool polygon_self_crosses(const Polygon& p) {
+  const size_t n = p.size();
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = i + 2; j < n; ++j)
+      if (!(i == 0 && j == n - 1) && segments_cross(p[i], p[(i + 1) % n], p[j], p[(j + 1) % n])) return true;
   return false;
 }
 
@@ -318,11 +380,18 @@ std::vector<std::pair<Polygon, bool>> initial_polygons(const cv::Mat& initial, d
   for (size_t i = 0; i < contours.size(); ++i) {
     if (std::abs(cv::contourArea(contours[i])) < o.min_area) continue;
     const bool hole = hierarchy[i][3] >= 0;
-    std::vector<cv::Point> simple;
-    cv::approxPolyDP(contours[i], simple, std::max(0.5, o.tolerance), true);
-    if (simple.size() < 3) continue;
+    // Simplified (approxPolyDP can cut across a narrow gap, so a polygon that crosses itself is simplified
+    // less, down to the outline as it is); a region of a few pixels keeps its outline too.
     Polygon p;
-    for (const cv::Point& q : simple) p.push_back(cv::Point2d(q.x + 0.5, q.y + 0.5) * scale);
+    for (double tol = std::max(0.5, o.tolerance);; tol /= 2) {
+      std::vector<cv::Point> simple;
+      if (tol >= 0.5) cv::approxPolyDP(contours[i], simple, tol, true);
+      if (simple.size() < 4) simple = contours[i];
+      p.clear();
+      for (const cv::Point& q : simple) p.push_back(cv::Point2d(q.x + 0.5, q.y + 0.5) * scale);
+      if (tol < 0.5 || !polygon_self_crosses(p)) break;
+    }
+    if (p.size() < 3) continue;
     if ((signed_area(p) > 0) == hole) std::reverse(p.begin(), p.end());
     out.push_back({p, hole});
   }
@@ -332,15 +401,18 @@ std::vector<std::pair<Polygon, bool>> initial_polygons(const cv::Mat& initial, d
 bool polygon_crosses(const std::vector<std::pair<Polygon, bool>>& polys, size_t c, size_t i) {
   const Polygon& p = polys[c].first;
   const size_t n = p.size();
-  const cv::Point2d a = p[(i + n - 1) % n], v = p[i], b = p[(i + 1) % n];
+  const size_t prev = (i + n - 1) % n, next = (i + 1) % n;
+  const cv::Point2d a = p[prev], v = p[i], b = p[next];
   for (size_t c2 = 0; c2 < polys.size(); ++c2) {
     const Polygon& q = polys[c2].first;
     for (size_t j = 0; j < q.size(); ++j) {
       const size_t j1 = (j + 1) % q.size();
-      if (c2 == c && (j == i || j1 == i || j == (i + n - 1) % n || j1 == (i + 1) % n)) {
-        // edges sharing a vertex with the moved ones: only the opposite pair can cross properly
-        if (c2 == c && j == (i + 1) % n && j1 != (i + n - 1) % n && segments_cross(a, v, q[j], q[j1])) return true;
-        if (c2 == c && j1 == (i + n - 1) % n && j != (i + 1) % n && segments_cross(v, b, q[j], q[j1])) return true;
+      if (c2 == c) {
+        if (j == prev || j == i) continue;  // the two moved edges themselves
+        // a segment that shares an end point with one moved edge is only tested against the other
+        const bool touches_av = j1 == prev, touches_vb = j == next;
+        if (!touches_av && segments_cross(a, v, q[j], q[j1])) return true;
+        if (!touches_vb && segments_cross(v, b, q[j], q[j1])) return true;
         continue;
       }
       if (segments_cross(a, v, q[j], q[j1]) || segments_cross(v, b, q[j], q[j1])) return true;
@@ -349,17 +421,18 @@ bool polygon_crosses(const std::vector<std::pair<Polygon, bool>>& polys, size_t 
   return false;
 }
 
-// Step 2: each vertex moved (pattern search, 1 px steps) to raise the likelihood of its two edges.
-void adjust_vertices(std::vector<std::pair<Polygon, bool>>& polys, const cv::Mat& alpha, const ProfileTable& table,
-                     int radius) {
-  for (int sweep = 0; sweep < 2; ++sweep)
+// Step 2: each vertex moved (pattern search, 1 px steps, at most `radius` per sweep) to raise the
+// likelihood of its two edges; sweeps repeat while vertices still move.
+void adjust_vertices(std::vector<std::pair<Polygon, bool>>& polys, const RegionScore& region, int radius) {
+  for (int sweep = 0; sweep < 4; ++sweep) {
+    bool moved = false;
     for (size_t c = 0; c < polys.size(); ++c) {
       Polygon& p = polys[c].first;
       const size_t n = p.size();
       for (size_t i = 0; i < n; ++i) {
         const cv::Point2d a = p[(i + n - 1) % n], b = p[(i + 1) % n], start = p[i];
         auto score = [&](cv::Point2d v) {
-          return segment_likelihood(alpha, table, a, v) + segment_likelihood(alpha, table, v, b);
+          return region.edge(a, v) + region.edge(v, b);
         };
         double best = score(p[i]);
         for (int step = 0; step < 2 * radius; ++step) {
@@ -382,9 +455,13 @@ void adjust_vertices(std::vector<std::pair<Polygon, bool>>& polys, const cv::Mat
             }
           if (best_v == p[i]) break;
           p[i] = best_v;
+          moved = true;
+
         }
       }
     }
+    if (!moved) break;
+  }
 }
 
 }  // namespace
@@ -421,7 +498,7 @@ std::vector<Curve> refine(const cv::Mat& alpha, const cv::Mat& initial, const Re
     if (l < top)
       for (auto& p : polys)
         for (auto& v : p.first) v *= 2.0;
-    adjust_vertices(polys, pyramid[size_t(l)], table, o.vertex_radius);
+    adjust_vertices(polys, RegionScore(pyramid[size_t(l)]), o.vertex_radius);
   }
 
   // Step 3: each edge a spline, control points inserted while they pay for themselves.
@@ -441,40 +518,54 @@ std::vector<Curve> refine(const cv::Mat& alpha, const cv::Mat& initial, const Re
     }
   }
   const int max_controls = std::max(4, o.max_controls);
+  const RegionScore region(a);
   for (size_t c = 0; c < splines.size(); ++c)
     for (size_t k = 0; k < splines[c].size(); ++k) {
       Edge& e = splines[c][k];
-      const Edge straight = e;
-      fit_edge(e, a, table, o);
-      EdgeFit fit = evaluate(e, a, table, o.search);
+      EdgeFit fit = evaluate(e, a, table, region, o.search);
+      Edge fitted = e;
+      fit_edge(fitted, a, table, o);
+      const EdgeFit fitted_fit = evaluate(fitted, a, table, region, o.search);
+      if (fitted_fit.log_likelihood >= fit.log_likelihood) {
+        e = fitted;
+        fit = fitted_fit;
+      }
       const double cost = o.mdl * std::log(std::max(2, fit.samples));  // 2 coordinates x (1/2) log N
       while (e.n() < max_controls) {
         const size_t worst = size_t(std::max_element(fit.span_gain.begin(), fit.span_gain.end()) - fit.span_gain.begin());
-        if (fit.span_gain[worst] <= cost) break;  // nothing left there worth a control point
+        if (fit.span_gain[worst] <= 0) break;  // the normals see nothing better anywhere
         const double u = 0.5 * (e.knots[worst + 3] + e.knots[worst + 4]);
         Edge more = insert_knot(e, u);
         fit_edge(more, a, table, o);
-        const EdgeFit more_fit = evaluate(more, a, table, o.search);
+        const EdgeFit more_fit = evaluate(more, a, table, region, o.search);
         if (more_fit.log_likelihood - fit.log_likelihood <= cost) break;
         e = std::move(more);
         fit = more_fit;
         ++sum.insertions;
       }
       curves[c].edges[k] = e;
-      const auto lines = polylines(curves, 1.0);
-      if (edge_crosses(lines, c, k)) {
-        e = straight;  // undone: the straight edge of a polygon that does not cross itself
-        curves[c].edges[k] = straight;
-        ++sum.undone;
-      }
     }
+  // Undo fits that make the boundary cross itself (checked once all edges are fitted: an edge may cross
+  // its neighbour's chord and not its neighbour's fit). The straight polygon never crosses, so this ends.
+  for (bool changed = true; changed;) {
+    changed = false;
+    const auto lines = polylines(curves, 1.0);
+    for (size_t c = 0; c < curves.size(); ++c)
+      for (size_t k = 0; k < curves[c].edges.size(); ++k)
+        if (curves[c].edges[k].n() > 4 || curves[c].edges[k].controls[1] != straight_edge(curves[c].edges[k]).controls[1])
+          if (edge_crosses(lines, c, k)) {
+            curves[c].edges[k] = splines[c][k] = straight_edge(curves[c].edges[k]);
+            ++sum.undone;
+            changed = true;
+          }
+  }
   if (summary) {
     for (size_t c = 0; c < splines.size(); ++c) {
       sum.curves += 1;
       sum.vertices += int(splines[c].size());
       for (const Edge& e : splines[c]) {
         sum.controls += e.n() - 1;  // each edge's last control is the next edge's first
-        sum.log_likelihood += evaluate(e, a, table, 0).log_likelihood;
+        sum.log_likelihood += evaluate(e, a, table, region, 0).log_likelihood;
       }
     }
     *summary = sum;
@@ -483,21 +574,30 @@ std::vector<Curve> refine(const cv::Mat& alpha, const cv::Mat& initial, const Re
 }
 
 cv::Mat rasterize(const std::vector<Curve>& curves, cv::Size size) {
-  cv::Mat inside(size, CV_8U, cv::Scalar(0));
-  constexpr int kShift = 4;  // 1/16 px vertices
-  for (bool holes : {false, true}) {
-    std::vector<std::vector<cv::Point>> polys;
-    for (const Curve& c : curves) {
-      if (c.hole != holes) continue;
-      std::vector<cv::Point> poly;
-      for (const Edge& e : c.edges) {
-        const Polygon pts = sample_edge(e, 0.5);
-        for (size_t j = 0; j + 1 < pts.size(); ++j)  // the last point is the next edge's first
-          poly.emplace_back(int(std::lround((pts[j].x - 0.5) * (1 << kShift))), int(std::lround((pts[j].y - 0.5) * (1 << kShift))));
+  // Scanlines through pixel centres, even-odd over every curve (holes included): a pixel is inside when
+  // its centre is. (cv::fillPoly also fills the pixels the outline touches: half a pixel too much all round.)
+  std::vector<std::vector<double>> crossings(size_t(size.height));
+  for (const Curve& c : curves)
+    for (const Edge& e : c.edges) {
+      const Polygon pts = sample_edge(e, 0.5);
+      for (size_t j = 0; j + 1 < pts.size(); ++j) {
+        const cv::Point2d p = pts[j], q = pts[j + 1];
+        if (p.y == q.y) continue;
+        const double y0 = std::min(p.y, q.y), y1 = std::max(p.y, q.y);
+        for (int k = std::max(0, int(std::ceil(y0 - 0.5))); k < size.height && k + 0.5 < y1; ++k)
+          crossings[size_t(k)].push_back(p.x + (k + 0.5 - p.y) * (q.x - p.x) / (q.y - p.y));
       }
-      if (poly.size() >= 3) polys.push_back(std::move(poly));
     }
-    if (!polys.empty()) cv::fillPoly(inside, polys, cv::Scalar(holes ? 0 : 255), cv::LINE_8, kShift);
+  cv::Mat inside(size, CV_8U, cv::Scalar(0));
+  for (int k = 0; k < size.height; ++k) {
+    auto& xs = crossings[size_t(k)];
+    std::sort(xs.begin(), xs.end());
+    uint8_t* row = inside.ptr<uint8_t>(k);
+    for (size_t i = 0; i + 1 < xs.size(); i += 2) {
+      // pixels j with centre j + 0.5 in [xs[i], xs[i + 1])
+      const int j0 = std::max(0, int(std::ceil(xs[i] - 0.5))), j1 = std::min(size.width, int(std::ceil(xs[i + 1] - 0.5)));
+      for (int j = j0; j < j1; ++j) row[j] = 255;
+    }
   }
   return inside;
 }

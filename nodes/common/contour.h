@@ -2,12 +2,13 @@
 // B-spline edges fitted to a probabilistic matte under the sigmoid profile p(figure | B) = 1/(1+exp(d/s)).
 //
 // 1. An initial polygon from the template matte's outline (outer boundaries and holes).
-// 2. Each vertex moved, within `vertex_radius`, to maximise the profile likelihood of its two edges.
+// 2. Each vertex moved, `vertex_radius` per sweep, to maximise equation 2 over the region its two edges
+//    enclose (in the sharp limit: logit(alpha) summed inside, by Green's theorem from the edges alone).
 // 3. Each edge an open clamped cubic B-spline with its end points fixed: fitted by searching along the
 //    curve's normals for the best profile offset and solving the control points by least squares;
-//    control points inserted (knot insertion) in the worst span while the likelihood gain pays for
-//    them by a description-length (BIC) criterion; a fit that would make the boundary cross itself is
-//    undone.
+//    control points inserted (knot insertion) in the span the normals see most to gain, kept while the
+//    region score's gain pays for them by a description-length criterion (log N nats per control point,
+//    N samples on the edge); a fit that would make the boundary cross itself is undone.
 #pragma once
 #include <vector>
 
@@ -46,7 +47,7 @@ struct Curve {
 
 struct RefineSummary {
   int curves = 0, vertices = 0, controls = 0, insertions = 0, undone = 0;
-  double log_likelihood = 0;  // equation 2's log, summed over the band, at the result
+  double log_likelihood = 0;  // equation 2 in the sharp limit: logit(alpha) summed inside, up to a constant
 };
 
 // Points along an edge, about `spacing` px apart, end points included.

@@ -77,7 +77,8 @@ cv::Mat shape_prior(const cv::Mat& shape, double blur) {
   cv::Mat p;
   shape.convertTo(p, CV_32F);
   cv::patchNaNs(p, 0);
-  if (blur > 0.05) cv::GaussianBlur(p, p, cv::Size(0, 0), blur, blur, cv::BORDER_CONSTANT);
+  // Replicated at the window's edge: there it is either the frame's edge or far from the shape (0).
+  if (blur > 0.05) cv::GaussianBlur(p, p, cv::Size(0, 0), blur, blur, cv::BORDER_REPLICATE);
   cv::min(cv::max(p, 0.0), 1.0, p);
   return p;
 }

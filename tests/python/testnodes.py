@@ -142,3 +142,22 @@ class TestFigureMask:
         im = ctx.input("image").pixels[..., :3]
         bg = _figure_background(im.shape[0], im.shape[1], ctx.param("background"))
         return {"matte": (np.abs(im - bg).max(-1) > 1e-3).astype(np.float32)[..., None]}
+
+
+# Arrays a test made, served by TestPlanes under a key (one key per test: the key is what is hashed).
+PLANES = {}
+
+
+@swgraph.register_node
+class TestPlanes:
+    doc = "Images a test put in testnodes.PLANES[key]: each output is (array, channels) or absent"
+    version = 1
+    disk_cache = False
+    outputs = [("image", "Image", "RGB"), ("background", "Image", "RGBA"), ("matte", "Image", "A"),
+               ("truth", "Image", "A")]
+    params = [("key", "string", "", "PLANES key")]
+
+    def compute(self, ctx):
+        from swgraph.synthnode import swimage
+        planes = PLANES[ctx.param("key")]
+        return {port: swimage(a, channels) for port, (a, channels) in planes.items()}

@@ -1,0 +1,113 @@
+// SplineRefine's and MattePrior's maths, checked directly (the nodes on frames: tests/python/test_matte.py).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "nodes/common/contour.h"
+#include "nodes/common/matting.h"
+
+using namespace swg;
+
+namespace {
+
+// A soft matte of a shape (CV_8U 0/255), as MattePrior would give it: a little blurred.
+cv::Mat soft(const cv::Mat& shape, double blur = 1.0) {
+  cv::Mat a;
+  shape.convertTo(a, CV_32F, 1.0 / 255);
+  cv::GaussianBlur(a, a, cv::Size(0, 0), blur);
+  return a;
+}
+
+double iou(const cv::Mat& a, const cv::Mat& b) {
+  return double(cv::countNonZero(a & b)) / std::max(1, cv::countNonZero(a | b));
+}
+
+}  // namespace
+
+TEST(Contour, TwoLobesThatNearlyTouchGiveABoundaryThatDoesNotCrossItself) {
+  // A U whose arms are 2 px apart: fitting each edge alone would let the arms' boundaries cross.
+  cv::Mat shape(120, 160, CV_8U, cv::Scalar(0));
+  cv::rectangle(shape, cv::Rect(40, 30, 35, 60), cv::Scalar(255), cv::FILLED);
+  cv::rectangle(shape, cv::Rect(77, 30, 35, 60), cv::Scalar(255), cv::FILLED);
+  cv::rectangle(shape, cv::Rect(40, 84, 72, 6), cv::Scalar(255), cv::FILLED);
+  contour::RefineOptions o;
+  o.search = 8;
+  o.vertex_radius = 6;
+  contour::RefineSummary summary;
+  const auto curves = contour::refine(soft(shape, 2.0), shape, o, &summary);
+  ASSERT_FALSE(curves.empty());
+  EXPECT_FALSE(contour::self_intersects(curves));
+  EXPECT_GT(iou(contour::rasterize(curves, shape.size()), shape), 0.9);
+}
+
+TEST(Contour, KnotInsertionKeepsTheEndPointsAndTheCurveIsFinite) {
+  cv::Mat shape(100, 100, CV_8U, cv::Scalar(0));
+  cv::circle(shape, cv::Point(50, 50), 30, cv::Scalar(255), cv::FILLED);
+  contour::RefineOptions o;
+  o.sharpness = 0.0;  // a step profile: must stay finite
+  const auto curves = contour::refine(soft(shape), shape, o);
+  ASSERT_EQ(curves.size(), 1u);
+  const auto& edges = curves[0].edges;
+  for (size_t k = 0; k < edges.size(); ++k) {
+    const auto pts = contour::sample_edge(edges[k], 1.0);
+    EXPECT_EQ(pts.front(), edges[k].controls.front());
+    EXPECT_EQ(pts.back(), edges[k].controls.back());
+    EXPECT_EQ(edges[k].controls.back(), edges[(k + 1) % edges.size()].controls.front());  // closed
+    for (const auto& p : pts) {
+      ASSERT_TRUE(std::isfinite(p.x) && std::isfinite(p.y));
+      EXPECT_NEAR(std::hypot(p.x - 50.5, p.y - 50.5), 30.5, 1.5);
+    }
+  }
+}
+
+TEST(Contour, RasterizingCountsAPixelWhenItsCentreIsInside) {
+  contour::Curve square;
+  const cv::Point2d c[4] = {{10, 10}, {30, 10}, {30, 20}, {10, 20}};
+  for (int i = 0; i < 4; ++i) {
+    const cv::Point2d u = c[i], v = c[(i + 1) % 4];
+    square.edges.push_back({{u, u + (v - u) / 3.0, u + (v - u) * (2.0 / 3.0), v}, {0, 0, 0, 0, 1, 1, 1, 1}});
+  }
+  const cv::Mat inside = contour::rasterize({square}, cv::Size(40, 30));
+  EXPECT_EQ(cv::countNonZero(inside), 20 * 10);  // exactly its area, not its outline as well
+  const cv::Mat d = contour::signed_distance(inside);
+  EXPECT_NEAR(d.at<float>(15, 20), -4.5, 0.1);  // pixel centre (20.5, 15.5): 4.5 px inside
+  EXPECT_NEAR(d.at<float>(15, 35), 5.5, 0.1);  // centre 35.5, the edge at 30
+}
+
+TEST(Contour, AnEmptyAndAFullMatte) {
+  const cv::Mat none(50, 50, CV_8U, cv::Scalar(0)), all(50, 50, CV_8U, cv::Scalar(255));
+  EXPECT_TRUE(contour::refine(soft(none), none, {}).empty());
+  const auto curves = contour::refine(soft(all), all, {});
+  const cv::Mat inside = contour::rasterize(curves, all.size());
+  EXPECT_GT(cv::countNonZero(inside), 50 * 50 * 0.9);
+  const cv::Mat d = contour::signed_distance(none);
+  EXPECT_TRUE(cv::checkRange(d));
+}
+
+TEST(Matting, PosteriorIsExactAtCertainPriorsAndFiniteForHugeEvidence) {
+  EXPECT_EQ(matting::posterior(0.0, 50.0), 0.0);
+  EXPECT_EQ(matting::posterior(1.0, -50.0), 1.0);
+  EXPECT_EQ(matting::posterior(0.5, 0.0), 0.5);
+  for (double llr : {-1e6, -50.0, 50.0, 1e6}) {
+    const double p = matting::posterior(0.3, llr);
+    EXPECT_TRUE(std::isfinite(p) && p >= 0 && p <= 1) << llr;
+  }
+  EXPECT_NEAR(matting::posterior(0.2, std::log(4.0)), 0.5, 1e-12);  // odds 1/4 x 4
+}
+
+TEST(Matting, NoiseIsEstimatedRobustlyAndNeverZero) {
+  cv::RNG rng(3);
+  cv::Mat bg(80, 80, CV_32FC4, cv::Scalar(0.4, 0.4, 0.4, 1)), image(80, 80, CV_32FC3), prior(80, 80, CV_32F, cv::Scalar(0));
+  for (int y = 0; y < 80; ++y)
+    for (int x = 0; x < 80; ++x) image.at<cv::Vec3f>(y, x) = cv::Vec3f(0.4f + float(rng.gaussian(0.02)), 0.4f + float(rng.gaussian(0.02)), 0.4f + float(rng.gaussian(0.02)));
+  // A tenth of the frame is an unexpected bright object the prior does not know: MAD ignores it.
+  image(cv::Rect(0, 0, 80, 8)).setTo(cv::Scalar(0.9, 0.9, 0.9));
+  matting::PriorOptions o;
+  matting::PriorSummary s;
+  matting::log_likelihood_ratio(image, bg, prior, o, &s);
+  EXPECT_NEAR(s.sigma, 0.02, 0.005);
+  matting::log_likelihood_ratio(cv::Mat(80, 80, CV_32FC3, cv::Scalar(0.4, 0.4, 0.4)), bg, prior, o, &s);
+  EXPECT_NEAR(s.sigma, o.min_noise, 1e-12);
+}
