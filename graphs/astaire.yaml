@@ -5,9 +5,10 @@
 # the tracked figure masks the background registration, the registered
 # background helps the tracker. The background is reconstructed and
 # accumulated into a mosaic in frame 0's coordinates, and the dancer is
-# spliced onto a new stage with the coarse matte. Correct the tracker where it
-# slips (`swgraph pose` / `swgraph correct`, see the README); MattePrior and
-# SplineRefine will refine the matte, and the 3-D compositing nodes the stage.
+# spliced onto a new stage with the refined matte. Correct the tracker where it
+# slips (`swgraph pose` / `swgraph correct`, see the README). MattePrior and
+# SplineRefine refine the coarse matte (paper 2.2); the 3-D compositing nodes
+# will build the stage.
 frames: 0-169
 nodes:
   plate:
@@ -29,10 +30,22 @@ nodes:
     type: Mosaic
     background: register.background
     to_frame0: register.to_frame0
-  figure:                      # the coarse matte, until MattePrior and SplineRefine refine it
+  matte_prior:                 # paper 2.2, equation 1: the coarse matte x the background difference
+    type: MattePrior
+    image: plate.image
+    coarse: track.matte
+    background: register.prior_background
+    confidence: track.confidence
+    figure_model: colour       # measured better than the paper's constant (README)
+  refine:                      # the B-spline boundary and the final matte
+    type: SplineRefine
+    matte: matte_prior.matte
+    coarse: track.matte
+    likelihood: matte_prior.likelihood
+  figure:
     type: Premult
     image: plate.image
-    matte: track.matte
+    matte: refine.matte
   stage:
     type: CheckerBoard
     size: 60
@@ -45,8 +58,12 @@ nodes:
     B: stage.image
   write_matte:
     type: Write
-    image: track.matte
+    image: refine.matte
     path: out/astaire/matte.####.png
+  write_coarse_matte:
+    type: Write
+    image: track.matte
+    path: out/astaire/coarse_matte.####.png
   write_plate:
     type: Write
     image: plate.image
@@ -70,4 +87,4 @@ nodes:
     preview: out/astaire/comp.mp4
 coupled:
   - {nodes: [track, register], iterations: 2}
-outputs: [write_plate, write_matte, write_background, write_mosaic, write_comp, write_preview]
+outputs: [write_plate, write_matte, write_coarse_matte, write_background, write_mosaic, write_comp, write_preview]

@@ -34,10 +34,26 @@ nodes:
     type: Mosaic
     background: register.background
     to_frame0: register.to_frame0
+  matte_prior:                 # paper 2.2, equation 1: the coarse matte x the background difference
+    type: MattePrior
+    image: plate.image
+    coarse: track.matte
+    background: register.prior_background
+    confidence: track.confidence
+    figure_model: colour
+  refine:                      # the B-spline boundary and the final matte
+    type: SplineRefine
+    matte: matte_prior.matte
+    coarse: track.matte
+    likelihood: matte_prior.likelihood
   write_matte:
     type: Write
-    image: track.matte
+    image: refine.matte
     path: out/dance-twirl/matte.####.png
+  write_coarse_matte:
+    type: Write
+    image: track.matte
+    path: out/dance-twirl/coarse_matte.####.png
   write_background:
     type: Write
     image: register.background
@@ -48,4 +64,4 @@ nodes:
     path: out/dance-twirl/mosaic.####.exr
 coupled:
   - {nodes: [track, register], iterations: 2}
-outputs: [write_matte, write_background, write_mosaic]
+outputs: [write_matte, write_coarse_matte, write_background, write_mosaic]

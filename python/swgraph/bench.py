@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from . import _core
+from .graph import Graph
 from .graphfile import load
 
 ENGINE_GRAPH = """\
@@ -521,6 +522,150 @@ def bench_background(args):
     return 0
 
 
+def _matte_sources(clip, n):
+    """A graph ending in MattePrior -> SplineRefine (nodes track, matte_prior, refine, and register when
+    coupled), the frames it scores and their true masks."""
+    from .synth import Scene
+    if clip in ("astaire", "fast", "occlusion"):
+        g, scene = _track_graph(clip, n, True)
+        g.node("MattePrior", "matte_prior", image="plate.image", coarse="track.matte",
+               background="register.prior_background", confidence="track.confidence", figure_model="colour")
+        g.node("SplineRefine", "refine", matte="matte_prior.matte", coarse="track.matte",
+               likelihood="matte_prior.likelihood")
+        frames = list(range(n))
+        return g, frames, lambda t: scene.render(t)["alpha"] > 0.5
+    graph = load(clip if os.path.exists(clip) else os.path.join("graphs", clip + ".yaml"))  # run from the checkout
+    first, last = graph.range
+    frames = list(range(first, min(last, first + n - 1) + 1))
+    return graph, frames, lambda t: graph.value("masks.image", t).pixels[..., 0] > 0.5
+
+
+def bench_matte(args):
+    """J and F of the coarse matte, MattePrior and SplineRefine against the truth, beside MOG2 on stabilised
+    frames and grabCut seeded from the prior, on the same frames in one run; then the alphamatting images."""
+    from . import baselines, metrics
+    from .effort import full_alpha
+    print(f"Matte benchmark: {platform.machine()}, {os.cpu_count()} cores; J and F over all frames but the first "
+          f"(DAVIS: frame 0's mask given only); grabCut on every {args.grabcut_step}th frame (its own row)")
+    for clip in args.clips.split(","):
+        with tempfile.TemporaryDirectory() as tmp:
+            cache = _core.Cache(tmp, 2 << 30)
+            g, frames, truth_at = _matte_sources(clip, args.frames)
+            report = g.run(nodes=["refine"], frames=f"{frames[0]}-{frames[-1]}", cache=cache)
+            ms = {k: 1000 * report["nodes"][k]["seconds"] / len(frames) for k in ("matte_prior", "refine", "track")}
+            truth = [truth_at(t) for t in frames]
+            rows = {}
+            for label, port, cut in (("coarse (Track)", "track.matte", 0.5), ("MattePrior", "matte_prior.matte", 0.5),
+                                     ("SplineRefine binary", "refine.binary", 0.5),
+                                     ("SplineRefine soft > 0.5", "refine.matte", 0.5)):
+                rows[label] = [full_alpha(g.value(port, t, cache=cache)) > cut for t in frames]
+            images = [np.clip(g.value("plate.image", t, cache=cache).pixels[..., :3], 0, 1) for t in frames]
+            to0 = [np.asarray(g.value("register.to_frame0", t, cache=cache)["matrix"]) for t in frames]
+            t0 = time.perf_counter()
+            rows["MOG2, stabilised"] = baselines.mog2_stabilised(images, to0)
+            mog_ms = 1000 * (time.perf_counter() - t0) / len(frames)
+            print(f"\n{clip}: frames {frames[0]}-{frames[-1]}; ms/frame: Track {ms['track']:.1f} (with RegisterBG), "
+                  f"MattePrior {ms['matte_prior']:.1f}, SplineRefine {ms['refine']:.1f}, MOG2 {mog_ms:.1f}")
+            print(f"  {'matte':30s} {'J mean':>7s} {'F mean':>7s}")
+            for label, preds in rows.items():
+                jf = metrics.j_and_f(preds, truth)
+                print(f"  {label:30s} {jf['J_mean']:7.3f} {jf['F_mean']:7.3f}", flush=True)
+            sub = list(range(0, len(frames), args.grabcut_step)) if len(frames) > args.grabcut_step else list(range(len(frames)))
+            t0 = time.perf_counter()
+            cut = [baselines.grabcut_from_prior(images[i], full_alpha(g.value("matte_prior.prior", frames[i], cache=cache)))
+                   for i in sub]
+            gc_ms = 1000 * (time.perf_counter() - t0) / len(sub)
+            for label, preds in (("grabCut from the prior", cut),
+                                 ("SplineRefine binary, same frames", [rows["SplineRefine binary"][i] for i in sub])):
+                jf = metrics.j_and_f(preds, [truth[i] for i in sub], skip_first=True)
+                print(f"  {label:30s} {jf['J_mean']:7.3f} {jf['F_mean']:7.3f}" +
+                      (f"   ({gc_ms:.0f} ms/frame)" if label.startswith("grab") else ""), flush=True)
+    if args.sweep:
+        _bench_matte_sweep(args)
+    if args.alphamatting:
+        _bench_alphamatting(args)
+    return 0
+
+
+def _bench_matte_sweep(args):
+    """ms per frame against J and F for SplineRefine's control points, iterations and pyramid levels (one
+    tracked astaire run shared by all settings)."""
+    from . import metrics
+    from .effort import full_alpha
+    n = args.sweep_frames
+    settings = [{}, {"iterations": 2}, {"iterations": 12}, {"max_controls": 4}, {"max_controls": 6},
+                {"max_controls": 24}, {"levels": 2}, {"levels": 3}, {"search": 2}, {"search": 8}, {"mdl": 4.0}]
+    with tempfile.TemporaryDirectory() as tmp:
+        cache = _core.Cache(tmp, 2 << 30)
+        g, frames, truth_at = _matte_sources("astaire", n)
+        g.run(nodes=["matte_prior"], cache=cache)
+        truth = [truth_at(t) for t in frames]
+        print(f"\nSplineRefine sweep (astaire frames 0-{n - 1}, MattePrior computed once; each setting on its own, "
+              f"the rest at their defaults)")
+        print(f"  {'setting':22s} {'ms/frame':>8s} {'J':>6s} {'F':>6s} {'controls':>8s}")
+        for k, setting in enumerate(settings):
+            name = f"sweep{k}"
+            g.node("SplineRefine", name, matte="matte_prior.matte", coarse="track.matte",
+                   likelihood="matte_prior.likelihood", **setting)
+            times = []
+            for run in range(3):
+                # a new cache key for this node alone (upstream stays cached), the same result: a median of 3
+                g.nodes[name].set("mdl", float(setting.get("mdl", 1.0)) + 1e-9 * run)
+                report = g.run(nodes=[name], cache=cache)
+                times.append(1000 * report["nodes"][name]["seconds"] / n)
+            preds = [full_alpha(g.value(f"{name}.binary", t, cache=cache)) > 0.5 for t in frames]
+            jf = metrics.j_and_f(preds, truth)
+            controls = np.mean([g.value(f"{name}.controls", t, cache=cache) for t in frames])
+            label = ", ".join(f"{a}={b}" for a, b in setting.items()) or "defaults"
+            print(f"  {label:22s} {statistics.median(times):8.1f} {jf['J_mean']:6.3f} {jf['F_mean']:6.3f} {controls:8.0f}",
+                  flush=True)
+
+
+def _bench_alphamatting(args):
+    """Soft mattes on the alphamatting.com images with a trimap as the prior (no background plate: the colour
+    models of MattePrior decide), SAD and MSE over the trimap's unknown region, beside infoFlow."""
+    import cv2
+    from . import baselines, metrics
+    from .effort import full_alpha
+    root = os.path.join(args.data, "alphamatting")
+    if not os.path.isdir(root):
+        print(f"alphamatting: {root} is absent, skipped")
+        return
+    names = sorted(os.listdir(os.path.join(root, "gt_training_lowres")))
+    print(f"\nalphamatting (Trimap{args.trimap}; SAD = sum |alpha - truth| / 1000 and MSE over the unknown region)")
+    print(f"  {'image':8s} {'MattePrior SAD':>14s} {'MSE':>7s} {'+SplineRefine':>13s} {'MSE':>7s} {'infoFlow SAD':>12s} "
+          f"{'MSE':>7s} {'ms ours':>8s} {'ms infoFlow':>11s}")
+    sums = np.zeros(6)
+    for name in names[:args.images]:
+        with tempfile.TemporaryDirectory() as tmp:
+            tri = cv2.imread(os.path.join(root, "trimap_training_lowres", f"Trimap{args.trimap}", name), cv2.IMREAD_GRAYSCALE)
+            cv2.imwrite(os.path.join(tmp, "trimap.png"), tri)  # one channel: the matte (the file may be RGB)
+            g = Graph(frames="0")
+            g.node("Read", "plate", path=os.path.join(root, "input_training_lowres", name))
+            g.node("Read", "trimap", path=os.path.join(tmp, "trimap.png"), colorspace="raw")
+            g.node("MattePrior", "matte_prior", image="plate.image", coarse="trimap.image", blur=0.0, max_blur=0.0,
+                   figure_model="colour")
+            g.node("SplineRefine", "refine", matte="matte_prior.matte", likelihood="matte_prior.likelihood")
+            cache = _core.Cache(tmp, 1 << 30)
+            t0 = time.perf_counter()
+            g.run(nodes=["refine"], cache=cache)
+            ours_ms = 1000 * (time.perf_counter() - t0)
+            gt = cv2.imread(os.path.join(root, "gt_training_lowres", name), cv2.IMREAD_GRAYSCALE) / 255.0
+            unknown = (tri > 0) & (tri < 255)
+            a_prior = full_alpha(g.value("matte_prior.matte", 0, cache=cache))
+            a_refine = full_alpha(g.value("refine.matte", 0, cache=cache))
+            t0 = time.perf_counter()
+            a_flow = baselines.info_flow(cv2.imread(os.path.join(root, "input_training_lowres", name)), tri)
+            flow_ms = 1000 * (time.perf_counter() - t0)
+        row = [metrics.sad(a_prior, gt, unknown), metrics.mse(a_prior, gt, unknown), metrics.sad(a_refine, gt, unknown),
+               metrics.mse(a_refine, gt, unknown), metrics.sad(a_flow, gt, unknown), metrics.mse(a_flow, gt, unknown)]
+        sums += row
+        print(f"  {name[:-4]:8s} {row[0]:14.2f} {row[1]:7.4f} {row[2]:13.2f} {row[3]:7.4f} {row[4]:12.2f} {row[5]:7.4f} "
+              f"{ours_ms:8.0f} {flow_ms:11.0f}", flush=True)
+    m = sums / max(1, min(len(names), args.images))
+    print(f"  {'mean':8s} {m[0]:14.2f} {m[1]:7.4f} {m[2]:13.2f} {m[3]:7.4f} {m[4]:12.2f} {m[5]:7.4f}")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m swgraph.bench")
     sub = p.add_subparsers(dest="which", required=True)
@@ -552,6 +697,18 @@ def main(argv=None):
     bgp = sub.add_parser("background", help="background reconstruction beside the paper's Figure 2 baseline")
     bgp.add_argument("--frames", type=int, default=170)
     bgp.set_defaults(fn=bench_background)
+    mt = sub.add_parser("matte", help="MattePrior and SplineRefine (J, F) beside MOG2 and grabCut, and the "
+                        "alphamatting images beside infoFlow")
+    mt.add_argument("--clips", default="astaire,dance-twirl,breakdance")
+    mt.add_argument("--frames", type=int, default=170, help="frames per clip at most")
+    mt.add_argument("--grabcut-step", type=int, default=5)
+    mt.add_argument("--alphamatting", action="store_true")
+    mt.add_argument("--sweep", action="store_true", help="SplineRefine speed against error as its settings change")
+    mt.add_argument("--sweep-frames", type=int, default=40)
+    mt.add_argument("--trimap", type=int, default=1)
+    mt.add_argument("--images", type=int, default=8)
+    mt.add_argument("--data", default=os.path.join("..", "shared", "data"))
+    mt.set_defaults(fn=bench_matte)
     gr = sub.add_parser("graph", help="cold and warm `swgraph run` of a graph file")
     gr.add_argument("graph")
     gr.add_argument("--repeats", type=int, default=3)
