@@ -10,6 +10,7 @@
 #include "nodes/spline_refine.h"
 #include "nodes/register_bg.h"
 #include "nodes/track.h"
+#include "nodes/warp.h"
 #include "nodes/write.h"
 
 namespace swg::nodes {
@@ -27,6 +28,7 @@ void register_builtin() {
     register_framehold();
     register_matte_prior();
     register_spline_refine();
+    register_warp();
     return true;
   }();
   (void)done;

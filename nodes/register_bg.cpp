@@ -50,7 +50,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 2;
+    spec_.version = 3;
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};
@@ -61,7 +61,10 @@ class RegisterBG final : public DeclaredNode {
         {"confidence", ValueType::Number, "fraction of the frame that fits the motion (0..1)"},
         {"prior_background", ValueType::Image,
          "the previous frame's reconstructed background registered into this frame, RGBA (A = 0 where "
-         "never seen): what the background looked like before this frame, for Track to difference against"}};
+         "never seen): what the background looked like before this frame, for Track to difference against"},
+        {"unsettled", ValueType::Image,
+         "per pixel, the frames in a row it has differed from the background (n): a change is taken into the "
+         "background only once it persists"}};
     spec_.params = {
         {"model", ParamType::Choice, std::string("auto"),
          "motion model; auto picks the simplest the frame supports by Torr's GRIC",
@@ -72,6 +75,10 @@ class RegisterBG final : public DeclaredNode {
         {"mask_threshold", ParamType::Float, 0.5, "matte values above this are figure"},
         {"mask_grow", ParamType::Int, int64_t(3), "px the figure mask is grown by (its edge is neither layer)"},
         {"stride", ParamType::Int, int64_t(2), "sample every n-th pixel each way at full resolution"},
+        {"persistence", ParamType::Int, int64_t(8),
+         "frames a pixel outside the mask must differ from the background before the background takes it (parts "
+         "of the figure the mask misses move on sooner; 1: take every frame as it is)"},
+        {"change_threshold", ParamType::Float, 0.05, "a difference (any of R, G, B, linear) that counts as a change"},
     };
   }
   Outputs compute(const ComputeContext& ctx) const override {
@@ -96,6 +103,9 @@ class RegisterBG final : public DeclaredNode {
     double confidence = 1.0;
     Image bg(image.width, image.height, Box{0, 0, image.width, image.height}, {"R", "G", "B", "A"});
     Image prior(image.width, image.height, Box{0, 0, image.width, image.height}, {"R", "G", "B", "A"});
+    Image unsettled(image.width, image.height, Box{0, 0, image.width, image.height}, {"n"});
+    const float persistence = float(std::max<int64_t>(1, p.integer("persistence")));
+    const float threshold = float(p.number("change_threshold"));
     const int r = image.channel("R"), g = image.channel("G"), b = image.channel("B");
     const int nc = image.nchannels();
     if (prev_bg) {
@@ -132,13 +142,37 @@ class RegisterBG final : public DeclaredNode {
       cv::Mat carried(prior.height, prior.width, CV_32FC4, prior.pixels.data());
       cv::warpPerspective(prev_mat, carried, H, carried.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
                           cv::BORDER_CONSTANT, cv::Scalar::all(0));
+      cv::Mat count;  // the previous frame's counts, carried through the motion (nearest: they are counts)
+      if (ValuePtr u = ctx.previous("unsettled")) {
+        const Image& pu = std::get<Image>(*u);
+        const cv::Mat pm(pu.height, pu.width, CV_32F, const_cast<float*>(pu.pixels.data()));
+        cv::warpPerspective(pm, count, H, cv::Size(image.width, image.height), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP,
+                            cv::BORDER_CONSTANT, cv::Scalar(0));
+      } else {
+        count = cv::Mat::zeros(image.height, image.width, CV_32F);
+      }
       for (int y = 0; y < image.height; ++y) {
         const float* src = image.row(y);
         const uchar* use = cur_mask.ptr<uchar>(y);
         const float* old = carried.ptr<float>(y);
+        const float* n_old = count.ptr<float>(y);
         float* o = bg.row(y);
+        float* n = unsettled.row(y);
         for (int x = 0; x < image.width; ++x, src += nc, o += 4, old += 4) {
-          if (use[x]) {
+          bool take = use[x] != 0;
+          if (take && old[3] > 0.999f) {
+            // A seen background that the frame contradicts: more likely a part of the figure the mask
+            // missed than a change of the scene, until it has lasted `persistence` frames.
+            const float inv = 1.0f / old[3];
+            const float d = std::max({std::fabs(src[r] - old[0] * inv), std::fabs(src[g] - old[1] * inv),
+                                      std::fabs(src[b] - old[2] * inv)});
+            if (d > threshold) {
+              n[x] = n_old[x] + 1;
+              take = n[x] >= persistence;
+              if (take) n[x] = 0;
+            }
+          }
+          if (take) {
             o[0] = src[r]; o[1] = src[g]; o[2] = src[b]; o[3] = 1.0f;
           } else {
             o[0] = old[0]; o[1] = old[1]; o[2] = old[2]; o[3] = old[3];  // premultiplied: unseen stays 0
@@ -160,7 +194,8 @@ class RegisterBG final : public DeclaredNode {
             {"to_frame0", transform_value(to0_prev * H, model)},
             {"background", std::make_shared<const Value>(std::move(bg))},
             {"confidence", std::make_shared<const Value>(confidence)},
-            {"prior_background", std::make_shared<const Value>(std::move(prior))}};
+            {"prior_background", std::make_shared<const Value>(std::move(prior))},
+            {"unsettled", std::make_shared<const Value>(std::move(unsettled))}};
   }
 };
 

@@ -40,7 +40,7 @@ class SplineRefine final : public DeclaredNode {
     spec_.doc = "Fits a closed boundary of cubic B-splines to a probabilistic matte (paper equation 2: polygon from "
                 "the template outline, vertices moved, edges fitted with control points added where needed) and "
                 "renders the final matte from it.";
-    spec_.version = 1;
+    spec_.version = 2;
     spec_.inputs = {
         {"matte", ValueType::Image, "p(figure | X, I'): MattePrior.matte (A or its only channel)"},
         {"coarse", ValueType::Image, "the template matte whose outline starts the boundary (Track.matte); "
@@ -58,10 +58,10 @@ class SplineRefine final : public DeclaredNode {
         {"vertex_radius", ParamType::Int, int64_t(4), "px each polygon vertex is searched"},
         {"band", ParamType::Int, int64_t(6), "px either side of the boundary the fit looks at"},
         {"search", ParamType::Int, int64_t(4), "px each point of an edge looks along its normal per iteration"},
-        {"iterations", ParamType::Int, int64_t(6), "fit iterations per number of control points"},
-        {"max_controls", ParamType::Int, int64_t(12), "control points per edge at most (end points included)"},
+        {"iterations", ParamType::Int, int64_t(3), "fit iterations per number of control points (3: as good as 12 on astaire, README)"},
+        {"max_controls", ParamType::Int, int64_t(8), "control points per edge at most (end points included)"},
         {"levels", ParamType::Int, int64_t(1), "pyramid levels the vertices are moved over (coarse to fine)"},
-        {"min_area", ParamType::Float, 16.0, "px^2: smaller regions of the initial outline are dropped"},
+        {"min_area", ParamType::Float, 64.0, "px^2: smaller regions of the initial outline are dropped"},
         {"mdl", ParamType::Float, 1.0, "weight of a control point's description length (higher: smoother)"},
     };
   }
@@ -120,14 +120,17 @@ class SplineRefine final : public DeclaredNode {
         llr = pixels::matte_mat(l, "likelihood", t)(window);
       }
       const double s = std::max(o.sharpness, 1e-3);
-      for (int y = 0; y < window.height; ++y) {
-        float* out = soft.ptr<float>(window.y + y) + window.x;
-        for (int x = 0; x < window.width; ++x) {
-          const double z = -d.at<float>(y, x) / s;  // p(figure | B) = 1 / (1 + exp(d / s)) = sigmoid(-d / s)
-          const double pb = z >= 0 ? 1 / (1 + std::exp(-z)) : std::exp(z) / (1 + std::exp(z));
-          out[x] = float(llr.empty() ? pb : matting::posterior(pb, double(llr.at<float>(y, x))));
+      pixels::parallel_rows(0, window.height, [&](int y0, int y1) {
+        for (int y = y0; y < y1; ++y) {
+          float* out = soft.ptr<float>(window.y + y) + window.x;
+          const float* dist = d.ptr<float>(y);
+          for (int x = 0; x < window.width; ++x) {
+            const double z = -dist[x] / s;  // p(figure | B) = 1 / (1 + exp(d / s)) = sigmoid(-d / s)
+            const double pb = z >= 0 ? 1 / (1 + std::exp(-z)) : std::exp(z) / (1 + std::exp(z));
+            out[x] = float(llr.empty() ? pb : matting::posterior(pb, double(llr.at<float>(y, x))));
+          }
         }
-      }
+      });
     }
     return {{"matte", std::make_shared<const Value>(pixels::image_of(soft, window, "A"))},
             {"binary", std::make_shared<const Value>(pixels::image_of(binary, window, "A"))},

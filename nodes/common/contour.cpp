@@ -1,6 +1,7 @@
 #include "nodes/common/contour.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -83,14 +84,18 @@ float sample(const cv::Mat& alpha, double x, double y) {
 class RegionScore {
  public:
   explicit RegionScore(const cv::Mat& alpha) : rows_(alpha.rows), cols_(alpha.cols), sums_(alpha.rows, alpha.cols + 1, CV_64F) {
+    constexpr int kSteps = 1024;  // logit tabulated: a log per pixel of the frame would dominate the node
+    std::array<double, kSteps + 1> logit;
+    for (int q = 0; q <= kSteps; ++q) {
+      const double v = std::clamp(double(q) / kSteps, kTrust, 1 - kTrust);
+      logit[size_t(q)] = std::log(v / (1 - v));
+    }
     for (int y = 0; y < rows_; ++y) {
       double* c = sums_.ptr<double>(y);
       const float* a = alpha.ptr<float>(y);
       c[0] = 0;
-      for (int x = 0; x < cols_; ++x) {
-        const double v = std::clamp(double(a[x]), kTrust, 1 - kTrust);
-        c[x + 1] = c[x] + std::log(v / (1 - v));
-      }
+      for (int x = 0; x < cols_; ++x)
+        c[x + 1] = c[x] + logit[size_t(std::clamp(int(a[x] * kSteps + 0.5f), 0, kSteps))];
     }
   }
   // The edge's share: sum over the pixel rows it crosses of +-(logit summed left of it), + going down.
@@ -372,7 +377,11 @@ bool polygon_self_crosses(const Polygon& p) {
 
 // The template outline as polygons: outer boundaries counter-clockwise in signed area, holes the other way.
 std::vector<std::pair<Polygon, bool>> initial_polygons(const cv::Mat& initial, double scale, const RefineOptions& o) {
+  // Specks and pinholes of a noisy matte's outline would each become a curve of their own.
   cv::Mat binary = initial > 0;
+  const cv::Mat disc = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5));
+  cv::morphologyEx(binary, binary, cv::MORPH_OPEN, disc);
+  cv::morphologyEx(binary, binary, cv::MORPH_CLOSE, disc);
   std::vector<std::vector<cv::Point>> contours;
   std::vector<cv::Vec4i> hierarchy;
   cv::findContours(binary, contours, hierarchy, cv::RETR_CCOMP, cv::CHAIN_APPROX_NONE);
@@ -403,10 +412,16 @@ bool polygon_crosses(const std::vector<std::pair<Polygon, bool>>& polys, size_t 
   const size_t n = p.size();
   const size_t prev = (i + n - 1) % n, next = (i + 1) % n;
   const cv::Point2d a = p[prev], v = p[i], b = p[next];
+  // Only segments that come within reach of the two moved edges can cross them.
+  const double x0 = std::min({a.x, v.x, b.x}), x1 = std::max({a.x, v.x, b.x});
+  const double y0 = std::min({a.y, v.y, b.y}), y1 = std::max({a.y, v.y, b.y});
   for (size_t c2 = 0; c2 < polys.size(); ++c2) {
     const Polygon& q = polys[c2].first;
     for (size_t j = 0; j < q.size(); ++j) {
       const size_t j1 = (j + 1) % q.size();
+      if (std::max(q[j].x, q[j1].x) < x0 || std::min(q[j].x, q[j1].x) > x1 || std::max(q[j].y, q[j1].y) < y0 ||
+          std::min(q[j].y, q[j1].y) > y1)
+        continue;
       if (c2 == c) {
         if (j == prev || j == i) continue;  // the two moved edges themselves
         // a segment that shares an end point with one moved edge is only tested against the other
@@ -437,26 +452,27 @@ void adjust_vertices(std::vector<std::pair<Polygon, bool>>& polys, const RegionS
         double best = score(p[i]);
         for (int step = 0; step < 2 * radius; ++step) {
           cv::Point2d best_v = p[i];
+          double best_step = best;
           for (int dy = -1; dy <= 1; ++dy)
             for (int dx = -1; dx <= 1; ++dx) {
               const cv::Point2d v = p[i] + cv::Point2d(dx, dy);
               if ((dx == 0 && dy == 0) || std::abs(v.x - start.x) > radius || std::abs(v.y - start.y) > radius) continue;
               const double s = score(v);
-              if (s > best + 1e-6) {
-                const cv::Point2d keep = p[i];
-                p[i] = v;
-                const bool crosses = polygon_crosses(polys, c, i);
-                p[i] = keep;
-                if (!crosses) {
-                  best = s;
-                  best_v = v;
-                }
+              if (s > best_step + 1e-6) {
+                best_step = s;
+                best_v = v;
               }
             }
           if (best_v == p[i]) break;
+          // The step is taken only if the polygon still does not cross itself (checked once per step).
+          const cv::Point2d keep = p[i];
           p[i] = best_v;
+          if (polygon_crosses(polys, c, i)) {
+            p[i] = keep;
+            break;
+          }
+          best = best_step;
           moved = true;
-
         }
       }
     }
@@ -519,8 +535,14 @@ std::vector<Curve> refine(const cv::Mat& alpha, const cv::Mat& initial, const Re
   }
   const int max_controls = std::max(4, o.max_controls);
   const RegionScore region(a);
+  // Edges are fitted independently (their end points are fixed): in parallel, each writing its own.
+  std::vector<std::pair<size_t, size_t>> jobs;
   for (size_t c = 0; c < splines.size(); ++c)
-    for (size_t k = 0; k < splines[c].size(); ++k) {
+    for (size_t k = 0; k < splines[c].size(); ++k) jobs.push_back({c, k});
+  std::vector<int> insertions(jobs.size(), 0);
+  cv::parallel_for_(cv::Range(0, int(jobs.size())), [&](const cv::Range& range) {
+    for (int job = range.start; job < range.end; ++job) {
+      const auto [c, k] = jobs[size_t(job)];
       Edge& e = splines[c][k];
       EdgeFit fit = evaluate(e, a, table, region, o.search);
       Edge fitted = e;
@@ -541,10 +563,12 @@ std::vector<Curve> refine(const cv::Mat& alpha, const cv::Mat& initial, const Re
         if (more_fit.log_likelihood - fit.log_likelihood <= cost) break;
         e = std::move(more);
         fit = more_fit;
-        ++sum.insertions;
+        ++insertions[size_t(job)];
       }
       curves[c].edges[k] = e;
     }
+  });
+  for (int n : insertions) sum.insertions += n;
   // Undo fits that make the boundary cross itself (checked once all edges are fitted: an edge may cross
   // its neighbour's chord and not its neighbour's fit). The straight polygon never crosses, so this ends.
   for (bool changed = true; changed;) {
@@ -605,8 +629,8 @@ cv::Mat rasterize(const std::vector<Curve>& curves, cv::Size size) {
 cv::Mat signed_distance(const cv::Mat& inside) {
   CV_Assert(inside.type() == CV_8U);
   cv::Mat outside = inside == 0, din, dout;
-  cv::distanceTransform(inside, din, cv::DIST_L2, cv::DIST_MASK_PRECISE);
-  cv::distanceTransform(outside, dout, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  cv::distanceTransform(inside, din, cv::DIST_L2, cv::DIST_MASK_5);  // within 2% of exact, several times faster
+  cv::distanceTransform(outside, dout, cv::DIST_L2, cv::DIST_MASK_5);
   cv::Mat d(inside.size(), CV_32F);
   const bool none_inside = cv::countNonZero(inside) == 0, all_inside = cv::countNonZero(outside) == 0;
   for (int y = 0; y < inside.rows; ++y)

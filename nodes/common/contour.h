@@ -22,10 +22,10 @@ struct RefineOptions {
   int vertex_radius = 4;       // px a polygon vertex is searched
   int band = 6;                // px either side of the curve the likelihood is measured over
   int search = 4;              // px each curve sample looks along its normal per iteration
-  int iterations = 6;          // fit iterations per number of control points
-  int max_controls = 12;       // control points per edge at most (end points included)
+  int iterations = 3;          // fit iterations per number of control points
+  int max_controls = 8;        // control points per edge at most (end points included)
   int levels = 1;              // pyramid levels (coarse to fine); 1: full resolution only
-  double min_area = 16;        // px^2: smaller regions of the initial outline are dropped
+  double min_area = 64;        // px^2: smaller regions of the initial outline are dropped
   double mdl = 1.0;            // weight of the description-length cost of a control point
 };
 

@@ -94,7 +94,8 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
   // Evidence: the pixel is not clipped and (with a background) that background was seen.
   cv::Mat evidence(image.size(), CV_8U, cv::Scalar(0));
   cv::Mat difference(image.size(), CV_32FC3, cv::Scalar::all(0));
-  for (int y = 0; y < rows; ++y) {
+  pixels::parallel_rows(0, rows, [&](int row0, int row1) {
+  for (int y = row0; y < row1; ++y) {
     const cv::Vec3f* im = image.ptr<cv::Vec3f>(y);
     uint8_t* e = evidence.ptr<uint8_t>(y);
     cv::Vec3f* d = difference.ptr<cv::Vec3f>(y);
@@ -110,6 +111,7 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
       e[x] = 1;
     }
   }
+  });
 
   // The background noise, per channel, from pixels the prior calls background (all of them if too few).
   std::array<double, 3> sigma{o.min_noise, o.min_noise, o.min_noise};
@@ -156,8 +158,8 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
   const double log_uniform = -channels * std::log(2 * std::max(o.figure_spread, 1e-6));
 
   cv::Mat llr(image.size(), CV_32F, cv::Scalar(0));
-  int evidence_pixels = 0;
-  for (int y = 0; y < rows; ++y) {
+  pixels::parallel_rows(0, rows, [&](int row0, int row1) {
+  for (int y = row0; y < row1; ++y) {
     const cv::Vec3f* im = image.ptr<cv::Vec3f>(y);
     const cv::Vec3f* d = difference.ptr<cv::Vec3f>(y);
     const uint8_t* e = evidence.ptr<uint8_t>(y);
@@ -176,15 +178,15 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
       }
       const double log_figure = use_figure_colours ? figure.log_density(im[x]) : log_uniform;
       out[x] = float(std::clamp(log_figure - log_background, -kLlrLimit, kLlrLimit));
-      ++evidence_pixels;
     }
   }
+  });
   if (summary) {
     double s = 0;
     for (int c = 0; c < channels; ++c) s += sigma[size_t(c)];
     summary->sigma = s / channels;
     summary->noise_samples = noise_samples;
-    summary->evidence = evidence_pixels;
+    summary->evidence = cv::countNonZero(evidence);
   }
   return llr;
 }
