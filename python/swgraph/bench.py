@@ -530,8 +530,7 @@ def _matte_sources(clip, n):
         g, scene = _track_graph(clip, n, True)
         g.node("MattePrior", "matte_prior", image="plate.image", coarse="track.matte",
                background="register.prior_background", confidence="track.confidence", figure_model="colour")
-        g.node("SplineRefine", "refine", matte="matte_prior.matte", coarse="track.matte",
-               likelihood="matte_prior.likelihood")
+        g.node("SplineRefine", "refine", matte="matte_prior.matte", likelihood="matte_prior.likelihood")
         frames = list(range(n))
         return g, frames, lambda t: scene.render(t)["alpha"] > 0.5
     graph = load(clip if os.path.exists(clip) else os.path.join("graphs", clip + ".yaml"))  # run from the checkout
@@ -551,13 +550,19 @@ def bench_matte(args):
         with tempfile.TemporaryDirectory() as tmp:
             cache = _core.Cache(tmp, 2 << 30)
             g, frames, truth_at = _matte_sources(clip, args.frames)
-            report = g.run(nodes=["refine"], frames=f"{frames[0]}-{frames[-1]}", cache=cache)
-            ms = {k: 1000 * report["nodes"][k]["seconds"] / len(frames) for k in ("matte_prior", "refine", "track")}
+            # the paper's start: the boundary from the template matte's outline (the graphs start from the matte's)
+            g.node("SplineRefine", "refine_coarse", matte="matte_prior.matte", coarse="track.matte",
+                   likelihood="matte_prior.likelihood")
+            report = g.run(nodes=["refine", "refine_coarse"], frames=f"{frames[0]}-{frames[-1]}", cache=cache)
+            ms = {k: 1000 * report["nodes"][k]["seconds"] / len(frames)
+                  for k in ("matte_prior", "refine", "refine_coarse", "track")}
             truth = [truth_at(t) for t in frames]
             rows = {}
             for label, port, cut in (("coarse (Track)", "track.matte", 0.5), ("MattePrior", "matte_prior.matte", 0.5),
                                      ("SplineRefine binary", "refine.binary", 0.5),
-                                     ("SplineRefine soft > 0.5", "refine.matte", 0.5)):
+                                     ("SplineRefine soft > 0.5", "refine.matte", 0.5),
+                                     ("SplineRefine from Track's outline", "refine_coarse.binary", 0.5),
+                                     ("  its soft > 0.5", "refine_coarse.matte", 0.5)):
                 rows[label] = [full_alpha(g.value(port, t, cache=cache)) > cut for t in frames]
             images = [np.clip(g.value("plate.image", t, cache=cache).pixels[..., :3], 0, 1) for t in frames]
             to0 = [np.asarray(g.value("register.to_frame0", t, cache=cache)["matrix"]) for t in frames]
@@ -565,7 +570,8 @@ def bench_matte(args):
             rows["MOG2, stabilised"] = baselines.mog2_stabilised(images, to0)
             mog_ms = 1000 * (time.perf_counter() - t0) / len(frames)
             print(f"\n{clip}: frames {frames[0]}-{frames[-1]}; ms/frame: Track {ms['track']:.1f} (with RegisterBG), "
-                  f"MattePrior {ms['matte_prior']:.1f}, SplineRefine {ms['refine']:.1f}, MOG2 {mog_ms:.1f}")
+                  f"MattePrior {ms['matte_prior']:.1f}, SplineRefine {ms['refine']:.1f} (from Track's outline "
+                  f"{ms['refine_coarse']:.1f}), MOG2 {mog_ms:.1f}")
             print(f"  {'matte':30s} {'J mean':>7s} {'F mean':>7s}")
             for label, preds in rows.items():
                 jf = metrics.j_and_f(preds, truth)
@@ -593,8 +599,8 @@ def _bench_matte_sweep(args):
     from . import metrics
     from .effort import full_alpha
     n = args.sweep_frames
-    settings = [{}, {"iterations": 2}, {"iterations": 12}, {"max_controls": 4}, {"max_controls": 6},
-                {"max_controls": 24}, {"levels": 2}, {"levels": 3}, {"search": 2}, {"search": 8}, {"mdl": 4.0}]
+    settings = [{}, {"iterations": 1}, {"iterations": 6}, {"max_controls": 4}, {"max_controls": 12},
+                {"levels": 2}, {"levels": 3}, {"search": 2}, {"search": 8}, {"mdl": 4.0}, {"sharpness": 0.5}]
     with tempfile.TemporaryDirectory() as tmp:
         cache = _core.Cache(tmp, 2 << 30)
         g, frames, truth_at = _matte_sources("astaire", n)
@@ -605,8 +611,7 @@ def _bench_matte_sweep(args):
         print(f"  {'setting':22s} {'ms/frame':>8s} {'J':>6s} {'F':>6s} {'controls':>8s}")
         for k, setting in enumerate(settings):
             name = f"sweep{k}"
-            g.node("SplineRefine", name, matte="matte_prior.matte", coarse="track.matte",
-                   likelihood="matte_prior.likelihood", **setting)
+            g.node("SplineRefine", name, matte="matte_prior.matte", likelihood="matte_prior.likelihood", **setting)
             times = []
             for run in range(3):
                 # a new cache key for this node alone (upstream stays cached), the same result: a median of 3

@@ -195,3 +195,22 @@ def test_bad_parameters_and_inputs_name_the_port():
     g.node("MattePrior", "prior", image="src.image", coarse="src.matte")
     with pytest.raises(GraphError, match="coarse.*format"):
         g.value("prior.matte", 0)
+
+
+def test_warp_moves_an_image_by_its_transform_and_back():
+    image, _, _ = scene()
+    key = f"matte-{next(_keys)}"
+    testnodes.PLANES[key] = {"image": (image, ["R", "G", "B"]), "background": (np.zeros((H, W, 4), np.float32), list("RGBA")),
+                             "matte": (np.zeros((H, W, 1), np.float32), ["A"]), "truth": (np.zeros((40, 60, 1), np.float32), ["A"])}
+    g = swgraph.Graph(frames="0")
+    g.node("TestPlanes", "src", key=key)
+    g.node("TestTransform", "shift", dx=7.0, dy=-3.0)
+    g.node("Warp", "moved", image="src.image", transform="shift.transform")
+    g.node("Warp", "back", image="moved.image", transform="shift.transform", invert=True)
+    g.node("Warp", "small", image="src.image", transform="shift.transform", format="src.truth", filter="nearest")
+    moved = g.value("moved.image", 0).pixels
+    np.testing.assert_allclose(moved[:-3, 7:], image[3:, :-7], atol=1e-6)  # image pixel (x, y) -> (x + 7, y - 3)
+    assert np.abs(moved[:, :7]).max() == 0  # nothing came from outside
+    back = g.value("back.image", 0).pixels
+    np.testing.assert_allclose(back[3:, :-7], image[3:, :-7], atol=1e-6)
+    assert g.value("small.image", 0).pixels.shape == (40, 60, 3)

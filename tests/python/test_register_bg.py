@@ -52,11 +52,18 @@ def test_holes_under_the_figure_are_filled_from_earlier_frames():
     truth = r["background"]
     psnr = metrics.psnr(np.clip(bg[..., :3][filled], 0, 1), np.clip(truth[filled], 0, 1))
     assert psnr > 28, psnr
-    # Away from the figure (its mask grown by mask_grow = 3 px) the background is this frame's own.
+    # Away from the figure (its mask grown by mask_grow = 3 px) the background is this frame's own, except
+    # where the frame contradicts what was seen before (the moving occluder): held until it persists.
     grown = cv2.dilate(under.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))) > 0
     own = ~grown
-    assert (bg[..., 3][own] == 1).all()
-    np.testing.assert_array_equal(bg[..., :3][own], r["image"][own])
+    taken = own & (bg[..., :3] == r["image"]).all(axis=-1) & (bg[..., 3] == 1)
+    assert taken.sum() > 0.95 * own.sum()
+    held = own & ~taken
+    prior = g.value("rb.prior_background", t).pixels
+    seen = prior[..., 3:4]
+    change = np.abs(r["image"] - prior[..., :3] / np.maximum(seen, 1e-6)).max(axis=-1)
+    assert (change[held] > 0.05).all() and (seen[..., 0][held] > 0.999).all()
+    assert (g.value("rb.unsettled", t).pixels[..., 0][held] >= 1).all()
 
 
 def test_nothing_to_register_on_is_a_sensible_answer_not_nan(tmp_path):
@@ -88,3 +95,22 @@ def test_flat_image_and_no_mask():
     g.run(nodes=["rb"])
     for t in range(3):
         assert np.isfinite(np.array(g.value("rb.transform", t)["matrix"])).all()
+
+
+def test_a_figure_the_mask_misses_stays_out_of_the_background_unless_it_stays_put():
+    """Nothing masks the sliding square: the background takes a change only once it has lasted
+    `persistence` frames, so the square never enters it, and where it stood at frame 0 (taken as seen,
+    there being nothing before) it is cleared once the change has persisted."""
+    errors = {}
+    for persistence in (1, 8):
+        g = swgraph.Graph(frames="0-14")
+        g.node("TestSlidingSquare", "sq", speed=10.0)
+        g.node("RegisterBG", "rb", image="sq.image", model="translation", persistence=persistence)
+        t = 14
+        bg = g.value("rb.background", t).pixels[..., :3]
+        truth = g.value("sq.background", t).pixels
+        now = g.value("sq.square", t).pixels[..., 0] > 0.5
+        first = g.value("sq.square", 0).pixels[..., 0] > 0.5
+        errors[persistence] = (np.abs(bg - truth)[now].max(), np.abs(bg - truth)[first].max())
+    assert errors[1][0] > 0.3  # taken as it is: the square is in the background where it is now
+    assert errors[8][0] < 1e-6 and errors[8][1] < 1e-6, errors

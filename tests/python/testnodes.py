@@ -161,3 +161,35 @@ class TestPlanes:
         from swgraph.synthnode import swimage
         planes = PLANES[ctx.param("key")]
         return {port: swimage(a, channels) for port, (a, channels) in planes.items()}
+
+
+@swgraph.register_node
+class TestTransform:
+    doc = "A translation by (dx, dy) px"
+    version = 1
+    outputs = [("transform", "Transform", "the translation")]
+    params = [("dx", "float", 0.0, "x shift"), ("dy", "float", 0.0, "y shift")]
+
+    def compute(self, ctx):
+        return {"transform": {"matrix": [1, 0, ctx.param("dx"), 0, 1, ctx.param("dy"), 0, 0, 1],
+                              "model": "translation"}}
+
+
+@swgraph.register_node
+class TestSlidingSquare:
+    doc = "A static textured background with a square sliding across it (no mask says where)"
+    version = 1
+    disk_cache = False
+    outputs = [("image", "Image", "RGB"), ("background", "Image", "RGB"), ("square", "Image", "A")]
+    params = [("speed", "float", 10.0, "px per frame")]
+
+    def compute(self, ctx):
+        from swgraph.synthnode import swimage
+        h, w = 80, 200
+        y, x = np.mgrid[0:h, 0:w].astype(np.float32)
+        bg = np.stack([0.3 + 0.1 * np.sin(x / 5), 0.3 + 0.1 * np.cos(y / 4), 0.3 + 0.05 * np.sin((x + y) / 7)], -1)
+        x0 = 20 + ctx.param("speed") * ctx.frame
+        square = ((x >= x0) & (x < x0 + 20) & (y >= 30) & (y < 50)).astype(np.float32)
+        image = square[..., None] * np.array([0.9, 0.1, 0.1], np.float32) + (1 - square[..., None]) * bg
+        return {"image": swimage(image, ["R", "G", "B"]), "background": swimage(bg, ["R", "G", "B"]),
+                "square": swimage(square[..., None], ["A"])}
