@@ -40,7 +40,7 @@ class SplineRefine final : public DeclaredNode {
     spec_.doc = "Fits a closed boundary of cubic B-splines to a probabilistic matte (paper equation 2: polygon from "
                 "the template outline, vertices moved, edges fitted with control points added where needed) and "
                 "renders the final matte from it.";
-    spec_.version = 2;
+    spec_.version = 3;
     spec_.inputs = {
         {"matte", ValueType::Image, "p(figure | X, I'): MattePrior.matte (A or its only channel)"},
         {"coarse", ValueType::Image, "the template matte whose outline starts the boundary (Track.matte); "
@@ -95,8 +95,21 @@ class SplineRefine final : public DeclaredNode {
     } else {
       initial = alpha > 0.5f;
     }
+    // Work inside the inputs' data windows grown by how far the boundary can move: the matte is 0 beyond.
+    Box reach = matte.data;
+    if (ctx.input("coarse")) reach = reach.united(ctx.image("coarse").data);
+    reach = reach.intersected(Box{0, 0, alpha.cols, alpha.rows});
+    std::vector<contour::Curve> curves;
     contour::RefineSummary summary;
-    const std::vector<contour::Curve> curves = contour::refine(alpha, initial, o, &summary);
+    if (reach.width() > 0 && reach.height() > 0) {
+      const int grow = (o.vertex_radius << (o.levels - 1)) * 4 + o.search * o.iterations * 2 + o.band + 16;
+      const cv::Rect work = cv::Rect(reach.x0 - grow, reach.y0 - grow, reach.width() + 2 * grow, reach.height() + 2 * grow) &
+                            cv::Rect(0, 0, alpha.cols, alpha.rows);
+      curves = contour::refine(alpha(work).clone(), initial(work).clone(), o, &summary);
+      for (auto& c : curves)
+        for (auto& e : c.edges)
+          for (auto& q : e.controls) q += cv::Point2d(work.x, work.y);
+    }
     const cv::Mat inside = contour::rasterize(curves, alpha.size());
 
     // The soft matte reaches about 12 s past the boundary (beyond that the profile is below 1e-5).

@@ -95,22 +95,22 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
   cv::Mat evidence(image.size(), CV_8U, cv::Scalar(0));
   cv::Mat difference(image.size(), CV_32FC3, cv::Scalar::all(0));
   pixels::parallel_rows(0, rows, [&](int row0, int row1) {
-  for (int y = row0; y < row1; ++y) {
-    const cv::Vec3f* im = image.ptr<cv::Vec3f>(y);
-    uint8_t* e = evidence.ptr<uint8_t>(y);
-    cv::Vec3f* d = difference.ptr<cv::Vec3f>(y);
-    for (int x = 0; x < cols; ++x) {
-      if (clipped(im[x], o.saturation)) continue;
-      if (have_background) {
-        const cv::Vec4f b = background.ptr<cv::Vec4f>(y)[x];
-        if (!(b[3] > 0.999f)) continue;
-        const cv::Vec3f bg(b[0] / b[3], b[1] / b[3], b[2] / b[3]);
-        if (clipped(bg, o.saturation)) continue;
-        d[x] = o.colour ? cv::Vec3f(im[x] - bg) : cv::Vec3f(luminance(im[x]) - luminance(bg), 0, 0);
+    for (int y = row0; y < row1; ++y) {
+      const cv::Vec3f* im = image.ptr<cv::Vec3f>(y);
+      uint8_t* e = evidence.ptr<uint8_t>(y);
+      cv::Vec3f* d = difference.ptr<cv::Vec3f>(y);
+      for (int x = 0; x < cols; ++x) {
+        if (clipped(im[x], o.saturation)) continue;
+        if (have_background) {
+          const cv::Vec4f b = background.ptr<cv::Vec4f>(y)[x];
+          if (!(b[3] > 0.999f)) continue;
+          const cv::Vec3f bg(b[0] / b[3], b[1] / b[3], b[2] / b[3]);
+          if (clipped(bg, o.saturation)) continue;
+          d[x] = o.colour ? cv::Vec3f(im[x] - bg) : cv::Vec3f(luminance(im[x]) - luminance(bg), 0, 0);
+        }
+        e[x] = 1;
       }
-      e[x] = 1;
     }
-  }
   });
 
   // The background noise, per channel, from pixels the prior calls background (all of them if too few).
@@ -159,27 +159,27 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
 
   cv::Mat llr(image.size(), CV_32F, cv::Scalar(0));
   pixels::parallel_rows(0, rows, [&](int row0, int row1) {
-  for (int y = row0; y < row1; ++y) {
-    const cv::Vec3f* im = image.ptr<cv::Vec3f>(y);
-    const cv::Vec3f* d = difference.ptr<cv::Vec3f>(y);
-    const uint8_t* e = evidence.ptr<uint8_t>(y);
-    float* out = llr.ptr<float>(y);
-    for (int x = 0; x < cols; ++x) {
-      if (!e[x]) continue;
-      double log_background;
-      if (have_background) {
-        double q = 0;
-        for (int c = 0; c < channels; ++c) q += double(d[x][c]) * d[x][c] / (sigma[size_t(c)] * sigma[size_t(c)]);
-        log_background = log_norm - 0.5 * q;
-      } else if (use_background_colours) {
-        log_background = rest.log_density(im[x]);
-      } else {
-        continue;  // nothing to compare the pixel with: the prior decides
+    for (int y = row0; y < row1; ++y) {
+      const cv::Vec3f* im = image.ptr<cv::Vec3f>(y);
+      const cv::Vec3f* d = difference.ptr<cv::Vec3f>(y);
+      const uint8_t* e = evidence.ptr<uint8_t>(y);
+      float* out = llr.ptr<float>(y);
+      for (int x = 0; x < cols; ++x) {
+        if (!e[x]) continue;
+        double log_background;
+        if (have_background) {
+          double q = 0;
+          for (int c = 0; c < channels; ++c) q += double(d[x][c]) * d[x][c] / (sigma[size_t(c)] * sigma[size_t(c)]);
+          log_background = log_norm - 0.5 * q;
+        } else if (use_background_colours) {
+          log_background = rest.log_density(im[x]);
+        } else {
+          continue;  // nothing to compare the pixel with: the prior decides
+        }
+        const double log_figure = use_figure_colours ? figure.log_density(im[x]) : log_uniform;
+        out[x] = float(std::clamp(log_figure - log_background, -kLlrLimit, kLlrLimit));
       }
-      const double log_figure = use_figure_colours ? figure.log_density(im[x]) : log_uniform;
-      out[x] = float(std::clamp(log_figure - log_background, -kLlrLimit, kLlrLimit));
     }
-  }
   });
   if (summary) {
     double s = 0;

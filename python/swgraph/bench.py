@@ -546,7 +546,7 @@ def bench_matte(args):
     from .effort import full_alpha
     print(f"Matte benchmark: {platform.machine()}, {os.cpu_count()} cores; J and F over all frames but the first "
           f"(DAVIS: frame 0's mask given only); grabCut on every {args.grabcut_step}th frame (its own row)")
-    for clip in args.clips.split(","):
+    for clip in [c for c in args.clips.split(",") if c]:  # --clips "": only the sweep and alphamatting
         with tempfile.TemporaryDirectory() as tmp:
             cache = _core.Cache(tmp, 2 << 30)
             g, frames, truth_at = _matte_sources(clip, args.frames)
@@ -609,6 +609,7 @@ def _bench_matte_sweep(args):
         print(f"\nSplineRefine sweep (astaire frames 0-{n - 1}, MattePrior computed once; each setting on its own, "
               f"the rest at their defaults)")
         print(f"  {'setting':22s} {'ms/frame':>8s} {'J':>6s} {'F':>6s} {'controls':>8s}")
+        points = []
         for k, setting in enumerate(settings):
             name = f"sweep{k}"
             g.node("SplineRefine", name, matte="matte_prior.matte", likelihood="matte_prior.likelihood", **setting)
@@ -624,6 +625,43 @@ def _bench_matte_sweep(args):
             label = ", ".join(f"{a}={b}" for a, b in setting.items()) or "defaults"
             print(f"  {label:22s} {statistics.median(times):8.1f} {jf['J_mean']:6.3f} {jf['F_mean']:6.3f} {controls:8.0f}",
                   flush=True)
+            points.append((label, statistics.median(times), jf["J_mean"], jf["F_mean"]))
+    if args.plot:
+        _plot_speed_against_error(points, args.plot)
+        print(f"  plot: {args.plot}")
+
+
+def _plot_speed_against_error(points, path):
+    """ms per frame (x) against J (filled) and F (hollow), one labelled point per setting, as a PNG."""
+    import cv2
+    w, h, left, bottom, top, right = 900, 560, 70, 50, 30, 250
+    img = np.full((h, w, 3), 255, np.uint8)
+    xs = [p[1] for p in points]
+    ys = [v for p in points for v in p[2:]]
+    x0, x1 = 0.0, max(xs) * 1.1
+    y0, y1 = np.floor(min(ys) * 50) / 50, np.ceil(max(ys) * 50) / 50 + 0.01
+    px = lambda x: int(left + (x - x0) / (x1 - x0) * (w - left - right))  # noqa: E731
+    py = lambda y: int(h - bottom - (y - y0) / (y1 - y0) * (h - bottom - top))  # noqa: E731
+    cv2.line(img, (left, h - bottom), (w - right, h - bottom), (0, 0, 0), 1)
+    cv2.line(img, (left, h - bottom), (left, top), (0, 0, 0), 1)
+    for k in range(6):
+        x = x0 + (x1 - x0) * k / 5
+        cv2.putText(img, f"{x:.0f}", (px(x) - 10, h - bottom + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
+        y = y0 + (y1 - y0) * k / 5
+        cv2.putText(img, f"{y:.3f}", (8, py(y) + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
+    cv2.putText(img, "ms per frame", (w // 2 - 120, h - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
+    cv2.putText(img, "SplineRefine: J (filled), F (ring)", (left + 10, top - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
+                (0, 0, 0), 1)
+    colours = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
+               (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207), (0, 0, 0)]
+    for k, (label, ms, j, f) in enumerate(points):
+        c = colours[k % len(colours)][::-1]
+        cv2.circle(img, (px(ms), py(j)), 5, c, -1, cv2.LINE_AA)
+        cv2.circle(img, (px(ms), py(f)), 5, c, 1, cv2.LINE_AA)
+        cv2.circle(img, (w - right + 15, top + 20 + 22 * k), 5, c, -1, cv2.LINE_AA)
+        cv2.putText(img, label, (w - right + 28, top + 25 + 22 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    cv2.imwrite(path, img)
 
 
 def _bench_alphamatting(args):
@@ -710,6 +748,8 @@ def main(argv=None):
     mt.add_argument("--alphamatting", action="store_true")
     mt.add_argument("--sweep", action="store_true", help="SplineRefine speed against error as its settings change")
     mt.add_argument("--sweep-frames", type=int, default=40)
+    mt.add_argument("--plot", default=os.path.join("out", "bench", "matte_sweep.png"),
+                    help="where the sweep's plot goes ('' for none)")
     mt.add_argument("--trimap", type=int, default=1)
     mt.add_argument("--images", type=int, default=8)
     mt.add_argument("--data", default=os.path.join("..", "shared", "data"))

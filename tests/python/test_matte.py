@@ -119,6 +119,10 @@ def test_saturated_and_never_seen_pixels_leave_the_prior_alone():
     np.testing.assert_array_equal(a[:, :40], p[:, :40])
     np.testing.assert_array_equal(a[:, 120:], p[:, 120:])
     assert np.abs(a[:, 50:110] - p[:, 50:110]).max() > 0.5  # elsewhere the frame does speak
+    # A frame clipped everywhere: the prior alone, and a boundary fitted to it.
+    g = graph(np.ones_like(image), bg, coarse, prior={"blur": 2.0, "max_blur": 2.0})
+    np.testing.assert_array_equal(alpha(g, "prior.matte"), alpha(g, "prior.prior"))
+    assert metrics.jaccard(alpha(g, "refine.binary") > 0.5, coarse > 0.5) > 0.9
 
 
 def test_a_noise_free_frame_and_a_near_zero_sharpness_stay_finite():
