@@ -367,11 +367,17 @@ bool edge_crosses(const std::vector<std::vector<Polygon>>& lines, size_t c, size
   return false;
 }
 
+// Proper crossings only: a digital outline touches itself wherever the region is one pixel wide, and that
+// is no reason to keep every pixel of it as a vertex.
 bool polygon_self_crosses(const Polygon& p) {
   const size_t n = p.size();
   for (size_t i = 0; i < n; ++i)
-    for (size_t j = i + 2; j < n; ++j)
-      if (!(i == 0 && j == n - 1) && segments_cross(p[i], p[(i + 1) % n], p[j], p[(j + 1) % n])) return true;
+    for (size_t j = i + 2; j < n; ++j) {
+      if (i == 0 && j == n - 1) continue;
+      const cv::Point2d a = p[i], b = p[(i + 1) % n], c = p[j], d = p[(j + 1) % n];
+      const double d1 = cross(b - a, c - a), d2 = cross(b - a, d - a), d3 = cross(d - c, a - c), d4 = cross(d - c, b - c);
+      if (((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0))) return true;
+    }
   return false;
 }
 

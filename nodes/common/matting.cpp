@@ -119,11 +119,13 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
   if (have_background) {
     for (int pass = 0; pass < 2 && noise_samples < 32; ++pass) {
       std::array<std::vector<float>, 3> v;
-      for (int y = 0; y < rows; ++y) {
+      // Every other pixel each way: a quarter of the work, the same median to well within its own noise.
+      const int stride = rows * cols > 40000 ? 2 : 1;
+      for (int y = 0; y < rows; y += stride) {
         const float* p = prior.ptr<float>(y);
         const uint8_t* e = evidence.ptr<uint8_t>(y);
         const cv::Vec3f* d = difference.ptr<cv::Vec3f>(y);
-        for (int x = 0; x < cols; ++x)
+        for (int x = 0; x < cols; x += stride)
           if (e[x] && (pass == 1 || p[x] <= background_sure))
             for (int c = 0; c < channels; ++c) v[size_t(c)].push_back(d[x][c]);
       }
