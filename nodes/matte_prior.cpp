@@ -17,7 +17,7 @@ class MattePrior final : public DeclaredNode {
     spec_.type = "MattePrior";
     spec_.doc = "The probability that each pixel is the figure (paper equation 1): the coarse matte blurred by the "
                 "tracker's uncertainty, times how unlike the reconstructed background the pixel looks.";
-    spec_.version = 3;
+    spec_.version = 4;
     spec_.inputs = {
         {"image", ValueType::Image, "the frame (linear RGB)"},
         {"coarse", ValueType::Image, "the figure's shape: Track.matte (A or its only channel), or any matte or trimap"},
@@ -43,6 +43,9 @@ class MattePrior final : public DeclaredNode {
          "constant model: figure-background differences are uniform over +-spread per channel"},
         {"saturation", ParamType::Float, 0.995, "a channel at or above this is clipped: no evidence there"},
         {"sure", ParamType::Float, 0.9, "the colour models and the noise estimate learn where the prior is this sure"},
+        {"shift", ParamType::Int, int64_t(0),
+         "px: each pixel is compared with the best-matching background pixel this near (registration error at "
+         "the background's edges; 1 measured no better in J and 50% slower: README)"},
     };
   }
 
@@ -59,6 +62,7 @@ class MattePrior final : public DeclaredNode {
     o.figure_spread = p.number("figure_spread");
     o.saturation = p.number("saturation");
     o.sure = p.number("sure");
+    o.shift = int(std::clamp<int64_t>(p.integer("shift"), 0, 3));
     if (!(o.blur >= 0 && o.blur <= 200)) throw GraphError("blur must be 0 to 200 px", "", "blur", t);
     if (!(o.max_blur >= 0 && o.max_blur <= 200)) throw GraphError("max_blur must be 0 to 200 px", "", "max_blur", t);
     if (!(o.min_noise > 0)) throw GraphError("min_noise must be positive", "", "min_noise", t);

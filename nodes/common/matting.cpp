@@ -104,8 +104,24 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
         if (have_background) {
           const cv::Vec4f b = background.ptr<cv::Vec4f>(y)[x];
           if (!(b[3] > 0.999f)) continue;
-          const cv::Vec3f bg(b[0] / b[3], b[1] / b[3], b[2] / b[3]);
+          cv::Vec3f bg(b[0] / b[3], b[1] / b[3], b[2] / b[3]);
           if (clipped(bg, o.saturation)) continue;
+          // Registration is good to a fraction of a pixel, not exact: at the background's own edges the
+          // nearest match within `shift` px is the difference (else every edge would look like the figure).
+          float best = cv::norm(im[x] - bg, cv::NORM_L2SQR);
+          for (int dy = -o.shift; dy <= o.shift; ++dy)
+            for (int dx = -o.shift; dx <= o.shift; ++dx) {
+              const int yy = y + dy, xx = x + dx;
+              if ((dx == 0 && dy == 0) || yy < 0 || xx < 0 || yy >= rows || xx >= cols) continue;
+              const cv::Vec4f q = background.ptr<cv::Vec4f>(yy)[xx];
+              if (!(q[3] > 0.999f)) continue;
+              const cv::Vec3f c(q[0] / q[3], q[1] / q[3], q[2] / q[3]);
+              const float e2 = cv::norm(im[x] - c, cv::NORM_L2SQR);
+              if (e2 < best) {
+                best = e2;
+                bg = c;
+              }
+            }
           d[x] = o.colour ? cv::Vec3f(im[x] - bg) : cv::Vec3f(luminance(im[x]) - luminance(bg), 0, 0);
         }
         e[x] = 1;

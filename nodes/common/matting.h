@@ -20,6 +20,7 @@ struct PriorOptions {
   double figure_spread = 1.0;   // constant model: differences are uniform over [-spread, spread] per channel
   double saturation = 0.995;    // a channel at or above this (in the frame or the background) is clipped
   double sure = 0.9;            // the colour models learn from pixels whose prior is this sure
+  int shift = 0;                // px: the background is matched within this (registration error at edges)
 };
 
 // What the estimate found, for the node's outputs and the benchmark.
