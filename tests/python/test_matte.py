@@ -218,3 +218,19 @@ def test_warp_moves_an_image_by_its_transform_and_back():
     back = g.value("back.image", 0).pixels
     np.testing.assert_allclose(back[3:, :-7], image[3:, :-7], atol=1e-6)
     assert g.value("small.image", 0).pixels.shape == (40, 60, 3)
+
+
+def test_shift_forgives_a_background_registered_a_pixel_off():
+    y, x = np.mgrid[0:H, 0:W]
+    stripes = np.where((x // 6) % 2 == 0, 0.2, 0.6).astype(np.float32)  # sharp edges every 6 px
+    bg = np.dstack([stripes, stripes, stripes])
+    image, _, truth = scene()
+    image = np.where(truth[..., None] > 0.5, image, bg).astype(np.float32)
+    misregistered = np.roll(bg, 1, axis=1)  # the plate one pixel off
+    prior = {"blur": 8.0, "max_blur": 8.0}
+    outside = (truth < 0.01) & (disc(45) > 0)  # near the figure, where the blurred prior is not 0
+    false = {}
+    for shift in (0, 1):
+        g = graph(image, misregistered, disc(30), prior=dict(prior, shift=shift))
+        false[shift] = (alpha(g, "prior.matte")[outside] > 0.5).mean()
+    assert false[0] > 0.05 and false[1] < 0.01, false
