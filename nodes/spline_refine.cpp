@@ -138,8 +138,7 @@ class SplineRefine final : public DeclaredNode {
           float* out = soft.ptr<float>(window.y + y) + window.x;
           const float* dist = d.ptr<float>(y);
           for (int x = 0; x < window.width; ++x) {
-            const double z = -dist[x] / s;  // p(figure | B) = 1 / (1 + exp(d / s)) = sigmoid(-d / s)
-            const double pb = z >= 0 ? 1 / (1 + std::exp(-z)) : std::exp(z) / (1 + std::exp(z));
+            const double pb = matting::sigmoid(-dist[x] / s);  // p(figure | B) = 1 / (1 + exp(d / s))
             out[x] = float(llr.empty() ? pb : matting::posterior(pb, double(llr.at<float>(y, x))));
           }
         }

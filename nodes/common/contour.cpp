@@ -7,6 +7,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "nodes/common/matting.h"
+
 namespace swg::contour {
 
 namespace {
@@ -17,8 +19,6 @@ using Polygon = std::vector<cv::Point2d>;
 // not independent and the matte is a model's guess; without it a single confident pixel would outweigh
 // the description length of a control point.
 constexpr double kTrust = 0.05;
-
-double sigmoid(double x) { return x >= 0 ? 1 / (1 + std::exp(-x)) : std::exp(x) / (1 + std::exp(x)); }
 
 double cross(cv::Point2d a, cv::Point2d b) { return a.x * b.y - a.y * b.x; }
 
@@ -48,7 +48,7 @@ class ProfileTable {
   ProfileTable(int band, double sharpness) : band_(band), table_(size_t(2 * band + 1) * (kLevels + 1)) {
     const double s = std::max(sharpness, 1e-3);  // s -> 0 is a step; never divide by zero
     for (int d = -band; d <= band; ++d) {
-      const double pf = sigmoid(-d / s);
+      const double pf = matting::sigmoid(-d / s);
       for (int q = 0; q <= kLevels; ++q) {
         const double a = std::clamp(double(q) / kLevels, kTrust, 1 - kTrust);
         table_[size_t(d + band) * (kLevels + 1) + size_t(q)] = float(std::log(a * pf + (1 - a) * (1 - pf)));

@@ -47,6 +47,9 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
 // sigmoid(logit(prior) + llr), exact at prior 0 and 1, finite for any finite llr (CV_32F).
 cv::Mat posterior(const cv::Mat& prior, const cv::Mat& llr);
 
+// 1 / (1 + e^-x) without overflow for any x.
+inline double sigmoid(double x) { return x >= 0 ? 1 / (1 + std::exp(-x)) : std::exp(x) / (1 + std::exp(x)); }
+
 // One pixel of the above: the stable form both MattePrior and SplineRefine use.
 inline double posterior(double prior, double llr) {
   if (!(prior > 0)) return 0.0;
