@@ -586,11 +586,32 @@ def bench_matte(args):
                 jf = metrics.j_and_f(preds, [truth[i] for i in sub], skip_first=True)
                 print(f"  {label:30s} {jf['J_mean']:7.3f} {jf['F_mean']:7.3f}" +
                       (f"   ({gc_ms:.0f} ms/frame)" if label.startswith("grab") else ""), flush=True)
+    if args.effort:
+        _bench_matte_effort(args)
     if args.sweep:
         _bench_matte_sweep(args)
     if args.alphamatting:
         _bench_alphamatting(args)
     return 0
+
+
+def _bench_matte_effort(args):
+    """The simulated user of the paper's count, judging the final matte: on synthetic astaire a correction (the
+    true pose keyed on Track) wherever SplineRefine's binary matte has J < 0.6; and the same user judging the
+    coarse matte, in the same run."""
+    from .effort import simulate_user
+    from .synth import Scene
+    scene = Scene("astaire")
+    for port in ("refine.binary", "track.matte"):
+        with tempfile.TemporaryDirectory() as tmp:
+            cache = _core.Cache(tmp, 2 << 30)
+            g, frames, truth_at = _matte_sources("astaire", args.frames)
+            res = simulate_user(g, "track", frames, lambda t: scene.truth(t).joints.reshape(-1).tolist(), truth_at,
+                                cache, matte=port)
+        n = len(res["corrections"])
+        print(f"\nsimulated user on astaire judging {port} (a correction from the true pose wherever J < 0.6): "
+              f"{n} corrections in {len(frames)} frames = {100 * n / len(frames):.1f} per 100; then J mean "
+              f"{np.mean(res['j'][1:]):.3f}; at frames {res['corrections']}", flush=True)
 
 
 def _bench_matte_sweep(args):
@@ -747,6 +768,7 @@ def main(argv=None):
     mt.add_argument("--grabcut-step", type=int, default=5)
     mt.add_argument("--alphamatting", action="store_true")
     mt.add_argument("--sweep", action="store_true", help="SplineRefine speed against error as its settings change")
+    mt.add_argument("--effort", action="store_true", help="the simulated user on astaire, judging the final matte")
     mt.add_argument("--sweep-frames", type=int, default=40)
     mt.add_argument("--plot", default=os.path.join("out", "bench", "matte_sweep.png"),
                     help="where the sweep's plot goes ('' for none)")
