@@ -77,6 +77,17 @@ float sample(const cv::Mat& alpha, double x, double y) {
   return (1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x0 + 1, y0)) + ay * ((1 - ax) * at(x0, y0 + 1) + ax * at(x0 + 1, y0 + 1));
 }
 
+// fn(row, x) for every pixel row whose centre (row + 0.5) the segment p -> q crosses, half-open in y so
+// that a vertex shared by two segments is crossed once: the scanline rule of both the region score and
+// the rasterizer.
+template <typename Fn>
+void for_each_row_crossing(cv::Point2d p, cv::Point2d q, int rows, Fn&& fn) {
+  if (p.y == q.y) return;
+  const double y0 = std::min(p.y, q.y), y1 = std::max(p.y, q.y);
+  for (int k = std::max(0, int(std::ceil(y0 - 0.5))); k < rows && k + 0.5 < y1; ++k)
+    fn(k, p.x + (k + 0.5 - p.y) * (q.x - p.x) / (q.y - p.y));
+}
+
 // Equation 2 in the sharp limit (s -> 0) over the whole region a boundary encloses: the sum of
 // logit(alpha) inside it, up to a constant. By Green's theorem that is a line integral of the row sums of
 // logit along the boundary, so an edge's share is computed from the edge alone, and, unlike a sum over
@@ -100,14 +111,9 @@ class RegionScore {
   }
   // The edge's share: sum over the pixel rows it crosses of +-(logit summed left of it), + going down.
   double edge(cv::Point2d p, cv::Point2d q) const {
-    if (p.y == q.y) return 0;
     const double sign = q.y > p.y ? 1 : -1;
-    const double y0 = std::min(p.y, q.y), y1 = std::max(p.y, q.y);
     double e = 0;
-    for (int k = std::max(0, int(std::ceil(y0 - 0.5))); k < rows_ && k + 0.5 < y1; ++k) {
-      const double yc = k + 0.5, x = p.x + (yc - p.y) * (q.x - p.x) / (q.y - p.y);
-      e += sign * left_sum(k, x);
-    }
+    for_each_row_crossing(p, q, rows_, [&](int row, double x) { e += sign * left_sum(row, x); });
     return e;
   }
   double polyline(const std::vector<cv::Point2d>& pts) const {
@@ -152,10 +158,16 @@ cv::Point2d outward(cv::Point2d tangent) {
 
 std::vector<double> bezier_knots() { return {0, 0, 0, 0, 1, 1, 1, 1}; }
 
-// The four non-zero basis functions at u and the index of the first (Cox-de Boor).
-int basis(const std::vector<double>& knots, int n, double u, double N[4]) {
+// The knot span [knots[k], knots[k + 1]) holding u (3 <= k <= n - 1 for n controls).
+int span_of(const std::vector<double>& knots, int n, double u) {
   int k = 3;
   while (k < n - 1 && u >= knots[size_t(k + 1)]) ++k;
+  return k;
+}
+
+// The four non-zero basis functions at u and the index of the first (Cox-de Boor).
+int basis(const std::vector<double>& knots, int n, double u, double N[4]) {
+  const int k = span_of(knots, n, u);
   double left[4], right[4];
   N[0] = 1;
   for (int j = 1; j <= 3; ++j) {
@@ -174,7 +186,6 @@ int basis(const std::vector<double>& knots, int n, double u, double N[4]) {
 }
 
 struct Sampled {
-  std::vector<double> u;
   std::vector<cv::Point2d> point, normal;
   std::vector<int> first;                // index of the first of the four controls each sample uses
   std::vector<std::array<double, 4>> N;  // their weights
@@ -192,7 +203,6 @@ Sampled sample_spline(const Edge& e, double spacing, bool with_ends) {
     cv::Point2d p(0, 0);
     for (int k = 0; k < 4; ++k) p += N[size_t(k)] * e.controls[size_t(f + k)];
     if (j == m) p = e.controls.back();
-    s.u.push_back(u);
     s.point.push_back(p);
     s.first.push_back(f);
     s.N.push_back(N);
@@ -211,8 +221,7 @@ Sampled sample_spline(const Edge& e, double spacing, bool with_ends) {
 // Boehm's knot insertion: the same curve with one more control point, at parameter u.
 Edge insert_knot(const Edge& e, double u) {
   const int n = e.n();
-  int k = 3;
-  while (k < n - 1 && u >= e.knots[size_t(k + 1)]) ++k;
+  const int k = span_of(e.knots, n, u);
   Edge out;
   out.knots = e.knots;
   out.knots.insert(out.knots.begin() + k + 1, u);
@@ -314,9 +323,8 @@ void fit_edge(Edge& e, const cv::Mat& alpha, const ProfileTable& table, const Re
   }
 }
 
-// The straight edge between an edge's end points, as a single cubic.
-Edge straight_edge(const Edge& e) {
-  const cv::Point2d u = e.controls.front(), v = e.controls.back();
+// The straight edge u -> v as a single cubic.
+Edge straight_edge(cv::Point2d u, cv::Point2d v) {
   Edge s;
   s.controls = {u, u + (v - u) / 3.0, u + (v - u) * (2.0 / 3.0), v};
   s.knots = bezier_knots();
@@ -526,30 +534,22 @@ std::vector<Curve> refine(const cv::Mat& alpha, const cv::Mat& initial, const Re
   // Step 3: each edge a spline, control points inserted while they pay for themselves.
   RefineSummary sum;
   std::vector<Curve> curves(polys.size());
-  std::vector<std::vector<Edge>> splines(polys.size());
+  std::vector<std::pair<size_t, size_t>> jobs;
   for (size_t c = 0; c < polys.size(); ++c) {
     const Polygon& p = polys[c].first;
     curves[c].hole = polys[c].second;
     for (size_t i = 0; i < p.size(); ++i) {
-      const cv::Point2d u = p[i], v = p[(i + 1) % p.size()];
-      Edge e;
-      e.controls = {u, u + (v - u) / 3.0, u + (v - u) * (2.0 / 3.0), v};
-      e.knots = bezier_knots();
-      splines[c].push_back(e);
-      curves[c].edges.push_back(e);
+      curves[c].edges.push_back(straight_edge(p[i], p[(i + 1) % p.size()]));
+      jobs.push_back({c, i});
     }
   }
   const int max_controls = std::max(4, o.max_controls);
   const RegionScore region(a);
   // Edges are fitted independently (their end points are fixed): in parallel, each writing its own.
-  std::vector<std::pair<size_t, size_t>> jobs;
-  for (size_t c = 0; c < splines.size(); ++c)
-    for (size_t k = 0; k < splines[c].size(); ++k) jobs.push_back({c, k});
   std::vector<int> insertions(jobs.size(), 0);
   cv::parallel_for_(cv::Range(0, int(jobs.size())), [&](const cv::Range& range) {
     for (int job = range.start; job < range.end; ++job) {
-      const auto [c, k] = jobs[size_t(job)];
-      Edge& e = splines[c][k];
+      Edge& e = curves[jobs[size_t(job)].first].edges[jobs[size_t(job)].second];
       EdgeFit fit = evaluate(e, a, table, region, o.search);
       Edge fitted = e;
       fit_edge(fitted, a, table, o);
@@ -571,7 +571,6 @@ std::vector<Curve> refine(const cv::Mat& alpha, const cv::Mat& initial, const Re
         fit = more_fit;
         ++insertions[size_t(job)];
       }
-      curves[c].edges[k] = e;
     }
   });
   for (int n : insertions) sum.insertions += n;
@@ -581,21 +580,23 @@ std::vector<Curve> refine(const cv::Mat& alpha, const cv::Mat& initial, const Re
     changed = false;
     const auto lines = polylines(curves, 1.0);
     for (size_t c = 0; c < curves.size(); ++c)
-      for (size_t k = 0; k < curves[c].edges.size(); ++k)
-        if (curves[c].edges[k].n() > 4 || curves[c].edges[k].controls[1] != straight_edge(curves[c].edges[k]).controls[1])
-          if (edge_crosses(lines, c, k)) {
-            curves[c].edges[k] = splines[c][k] = straight_edge(curves[c].edges[k]);
-            ++sum.undone;
-            changed = true;
-          }
+      for (size_t k = 0; k < curves[c].edges.size(); ++k) {
+        Edge& e = curves[c].edges[k];
+        Edge straight = straight_edge(e.controls.front(), e.controls.back());
+        if (e.controls != straight.controls && edge_crosses(lines, c, k)) {
+          e = std::move(straight);
+          ++sum.undone;
+          changed = true;
+        }
+      }
   }
   if (summary) {
-    for (size_t c = 0; c < splines.size(); ++c) {
+    for (const Curve& c : curves) {
       sum.curves += 1;
-      sum.vertices += int(splines[c].size());
-      for (const Edge& e : splines[c]) {
+      sum.vertices += int(c.edges.size());
+      for (const Edge& e : c.edges) {
         sum.controls += e.n() - 1;  // each edge's last control is the next edge's first
-        sum.log_likelihood += evaluate(e, a, table, region, 0).log_likelihood;
+        sum.log_likelihood += region.polyline(sample_spline(e, 0.5, true).point);
       }
     }
     *summary = sum;
@@ -610,13 +611,9 @@ cv::Mat rasterize(const std::vector<Curve>& curves, cv::Size size) {
   for (const Curve& c : curves)
     for (const Edge& e : c.edges) {
       const Polygon pts = sample_edge(e, 0.5);
-      for (size_t j = 0; j + 1 < pts.size(); ++j) {
-        const cv::Point2d p = pts[j], q = pts[j + 1];
-        if (p.y == q.y) continue;
-        const double y0 = std::min(p.y, q.y), y1 = std::max(p.y, q.y);
-        for (int k = std::max(0, int(std::ceil(y0 - 0.5))); k < size.height && k + 0.5 < y1; ++k)
-          crossings[size_t(k)].push_back(p.x + (k + 0.5 - p.y) * (q.x - p.x) / (q.y - p.y));
-      }
+      for (size_t j = 0; j + 1 < pts.size(); ++j)
+        for_each_row_crossing(pts[j], pts[j + 1], size.height,
+                              [&](int row, double x) { crossings[size_t(row)].push_back(x); });
     }
   cv::Mat inside(size, CV_8U, cv::Scalar(0));
   for (int k = 0; k < size.height; ++k) {
