@@ -10,7 +10,7 @@ endif()
 
 option(SWGRAPH_BUILD_TESTS "Build the C++ tests (GoogleTest, run by ctest)" OFF)
 
-find_package(OpenCV REQUIRED COMPONENTS core imgproc)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc calib3d)
 find_package(OpenImageIO REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
@@ -28,6 +28,9 @@ add_library(swgraph_core STATIC
   nodes/common/skeleton.cpp nodes/common/tracker.cpp nodes/track.cpp nodes/framehold.cpp
   nodes/common/matting.cpp nodes/matte_prior.cpp nodes/common/contour.cpp nodes/spline_refine.cpp nodes/warp.cpp
   nodes/read.cpp nodes/write.cpp nodes/over.cpp nodes/premult.cpp nodes/checkerboard.cpp nodes/register_bg.cpp nodes/mosaic.cpp nodes/register.cpp)
+# Image-based rendering (paper section 3).
+target_sources(swgraph_core PRIVATE nodes/common/ibr.cpp nodes/trifocal_transfer.cpp)
+target_sources(swgraph_core PRIVATE nodes/depth_paint.cpp)
 target_include_directories(swgraph_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(swgraph_core PUBLIC ${OpenCV_LIBS} OpenImageIO::OpenImageIO PkgConfig::OCIO
                       PkgConfig::XXHASH PkgConfig::YAMLCPP Ceres::ceres Threads::Threads)

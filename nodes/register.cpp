@@ -1,6 +1,8 @@
 #include "nodes/register.h"
 
 #include "nodes/checkerboard.h"
+#include "nodes/depth_paint.h"
+#include "nodes/trifocal_transfer.h"
 #include "nodes/framehold.h"
 #include "nodes/matte_prior.h"
 #include "nodes/mosaic.h"
@@ -29,6 +31,8 @@ void register_builtin() {
     register_matte_prior();
     register_spline_refine();
     register_warp();
+    register_trifocal_transfer();
+    register_depth_paint();
     return true;
   }();
   (void)done;

@@ -1,0 +1,172 @@
+#include "nodes/trifocal_transfer.h"
+
+#include <cmath>
+#include <stdexcept>
+
+#include "graph/error.h"
+#include "graph/node.h"
+#include "nodes/common/ibr.h"
+
+namespace swg::nodes {
+
+namespace {
+
+// The geometry output's layout, in one place (python/swgraph/ibr.py decodes it).
+enum GeometryField {
+  kModel = 0,        // 0 depth (synthetic pair), 1 fundamental, 2 homography
+  kFocal = 1,        // px
+  kFocalSource = 2,  // 0 given, 1 estimated (Bougnoux), 2 default
+  kGricF = 3,
+  kGricH = 4,
+  kSigma = 5,
+  kSamples = 6,
+  kInliers = 7,
+  kF = 8,              // 9, row-major
+  kR = 17,             // 9: the second reference view's rotation
+  kT = 26,             // 3: its translation (unit length for a measured pair)
+  kPlaneNormal = 29,   // 3
+  kPlaneDistance = 32,
+  kGeometrySize = 33
+};
+
+Floats geometry_of(const ibr::PairGeometry& g) {
+  Floats out(kGeometrySize, 0.0);
+  out[kModel] = g.model == "depth" ? 0 : g.model == "fundamental" ? 1 : 2;
+  out[kFocal] = g.camera.focal;
+  out[kFocalSource] = g.focal_source == "given" ? 0 : g.focal_source == "estimated" ? 1 : 2;
+  out[kGricF] = std::isfinite(g.gric_f) ? g.gric_f : -1;
+  out[kGricH] = std::isfinite(g.gric_h) ? g.gric_h : -1;
+  out[kSigma] = g.sigma;
+  out[kSamples] = g.samples;
+  out[kInliers] = g.inliers;
+  for (int i = 0; i < 9; ++i) out[size_t(kF + i)] = g.F.val[i];
+  for (int i = 0; i < 9; ++i) out[size_t(kR + i)] = g.second.R.val[i];
+  for (int i = 0; i < 3; ++i) out[size_t(kT + i)] = g.second.t[i];
+  for (int i = 0; i < 3; ++i) out[size_t(kPlaneNormal + i)] = g.plane_normal[i];
+  out[kPlaneDistance] = g.plane_distance;
+  return out;
+}
+
+// The correspondence image's u v over the layer's data window (NaN where it has no data).
+cv::Mat flow_over(const Image& corr, const Box& win, int t) {
+  const int cu = corr.channel("u"), cv_ = corr.channel("v");
+  if (cu < 0 || cv_ < 0) throw GraphError("the correspondences need channels u and v", "", "correspondence", t);
+  cv::Mat flow(win.height(), win.width(), CV_32FC2, cv::Scalar::all(std::nanf("")));
+  const Box both = win.intersected(corr.data);
+  const int nc = corr.nchannels();
+  for (int y = both.y0; y < both.y1; ++y) {
+    const float* row = corr.row(y);
+    for (int x = both.x0; x < both.x1; ++x)
+      flow.at<cv::Vec2f>(y - win.y0, x - win.x0) = cv::Vec2f(row[size_t(x - corr.data.x0) * nc + cu],
+                                                              row[size_t(x - corr.data.x0) * nc + cv_]);
+  }
+  return flow;
+}
+
+class TrifocalTransfer final : public DeclaredNode {
+ public:
+  TrifocalTransfer() {
+    spec_.type = "TrifocalTransfer";
+    spec_.doc = "Renders a layer from a virtual camera by point-line-point transfer through the trilinear tensor "
+                "of its reference pair and the virtual camera, nearest surface first (paper 3.2). The pair is a "
+                "layer with depth (Z), or the layer and dense correspondences to a second view, from which F, the "
+                "focal length and the second camera are estimated (a homography where the scene is planar or the "
+                "camera only turned).";
+    spec_.version = 1;
+    spec_.inputs = {
+        {"layer", ValueType::Image, "the reference view: R G B, optional A, Z (depth) and L (layer id)"},
+        {"correspondence", ValueType::Image,
+         "channels u v: each pixel's position in a second view of the scene minus its own (NaN unknown)", true},
+        {"hidden", ValueType::Image,
+         "the layers' pixels the reference view hides (LayerMerge.hidden), transferred alike into `exposed`", true}};
+    spec_.outputs = {
+        {"image", ValueType::Image, "the virtual view: R G B A, Z (depth in the view), L, sx sy (source pixel); "
+                                    "all 0 where nothing landed (holes)"},
+        {"exposed", ValueType::Image, "the hidden pixels in the virtual view, same channels (HoleFill's input)"},
+        {"geometry", ValueType::Floats,
+         "the pair: model, focal, focal source, GRIC of F and H, noise, samples, inliers, F, R, t, plane "
+         "(swgraph.ibr.decode_geometry)"}};
+    spec_.params = {
+        {"camera", ParamType::Floats, std::vector<double>{0, 0, 0, 0, 0, 0},
+         "the virtual camera: centre tx ty tz in the reference camera's frame (scene units; baselines of the "
+         "pair with correspondences) and tilt, pan, roll in degrees",
+         {}, 6},
+        {"focal", ParamType::Float, 0.0,
+         "focal length, px; 0: estimated from the pair (Bougnoux) where it can be, else a 50-degree field of view"},
+        {"threshold", ParamType::Float, 1.0, "px: inlier distance when fitting F and H to the correspondences"},
+        {"stride", ParamType::Int, int64_t(8),
+         "one correspondence per stride x stride block for the fit (neighbours are not independent evidence)"}};
+  }
+
+  Outputs compute(const ComputeContext& ctx) const override {
+    const Params& p = ctx.params();
+    const int t = ctx.frame();
+    const Image& layer = ctx.image("layer");
+    const std::vector<double>& cam = p.floats("camera");
+    for (double v : cam)
+      if (!std::isfinite(v)) throw GraphError("the camera has a value that is not finite", "", "camera", t);
+    if (!(p.number("focal") >= 0)) throw GraphError("focal must be 0 (estimate) or positive", "", "focal", t);
+    if (!(p.number("threshold") > 0)) throw GraphError("threshold must be positive", "", "threshold", t);
+    if (p.integer("stride") < 1) throw GraphError("stride must be at least 1", "", "stride", t);
+    const ibr::Pose view = ibr::pose_of(cam);
+    const int w = layer.width, h = layer.height;
+
+    ibr::PairGeometry pair;
+    cv::Mat flow;
+    if (ctx.input("correspondence")) {
+      // estimate_pair sees the flow's own pixel grid: exact only for a data window at the origin.
+      if (layer.data.x0 != 0 || layer.data.y0 != 0)
+        throw GraphError("with correspondences the layer's data window must start at 0, 0", "", "layer", t);
+      flow = flow_over(ctx.image("correspondence"), layer.data, t);
+      ibr::PairOptions o;
+      o.focal = p.number("focal");
+      o.threshold = p.number("threshold");
+      o.stride = int(p.integer("stride"));
+      try {
+        pair = ibr::estimate_pair(flow, w, h, o);
+      } catch (const std::invalid_argument& e) {
+        throw GraphError(e.what(), "", "correspondence", t);
+      }
+    } else {
+      if (layer.channel("Z") < 0)
+        throw GraphError("the layer has no Z channel and no correspondences are connected", "", "layer", t);
+      pair.camera = ibr::camera_for(w, h, p.number("focal"));
+      pair.focal_source = p.number("focal") > 0 ? "given" : "default";
+      pair.second.t = cv::Vec3d(-1, 0, 0);
+    }
+
+    auto render = [&](const Image& l, const std::string& port) {
+      try {
+        if (l.channel("R") < 0 || l.channel("G") < 0 || l.channel("B") < 0)
+          throw std::invalid_argument("the layer has no R, G and B channels");
+        if (flow.empty()) return ibr::render_view(l, pair.camera, view, w, h);
+        if (!(l.data == layer.data)) throw std::invalid_argument("its data window differs from the layer's");
+        return ibr::render_view(l, pair, flow, view, w, h);
+      } catch (const std::invalid_argument& e) {
+        throw GraphError(e.what(), "", port, t);
+      }
+    };
+    Outputs out;
+    out["image"] = std::make_shared<const Value>(render(layer, "layer"));
+    if (ctx.input("hidden")) {
+      const Image& hidden = ctx.image("hidden");
+      if (hidden.width != w || hidden.height != h)
+        throw GraphError("the hidden pixels' format differs from the layer's", "", "hidden", t);
+      if (!flow.empty() && hidden.channel("Z") < 0)
+        throw GraphError("hidden pixels need their depth (Z)", "", "hidden", t);
+      out["exposed"] = std::make_shared<const Value>(flow.empty() ? render(hidden, "hidden")
+                                                                  : ibr::render_view(hidden, pair.camera, view, w, h));
+    } else {
+      out["exposed"] = std::make_shared<const Value>(
+          Image(w, h, Box{0, 0, 0, 0}, {"R", "G", "B", "A", "Z", "L", "sx", "sy"}));
+    }
+    out["geometry"] = std::make_shared<const Value>(geometry_of(pair));
+    return out;
+  }
+};
+
+}  // namespace
+
+void register_trifocal_transfer() { Registry::instance().add(std::make_shared<TrifocalTransfer>()); }
+
+}  // namespace swg::nodes
