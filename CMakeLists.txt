@@ -29,7 +29,8 @@ add_library(swgraph_core STATIC
   nodes/common/matting.cpp nodes/matte_prior.cpp nodes/common/contour.cpp nodes/spline_refine.cpp nodes/warp.cpp
   nodes/read.cpp nodes/write.cpp nodes/over.cpp nodes/premult.cpp nodes/checkerboard.cpp nodes/register_bg.cpp nodes/mosaic.cpp nodes/register.cpp)
 # Image-based rendering (paper section 3).
-target_sources(swgraph_core PRIVATE nodes/common/ibr.cpp nodes/trifocal_transfer.cpp)
+target_sources(swgraph_core PRIVATE nodes/common/ibr.cpp nodes/trifocal_transfer.cpp nodes/common/holes.cpp nodes/hole_fill.cpp
+  nodes/layer_merge.cpp nodes/video_layer.cpp)
 target_sources(swgraph_core PRIVATE nodes/depth_paint.cpp)
 target_include_directories(swgraph_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(swgraph_core PUBLIC ${OpenCV_LIBS} OpenImageIO::OpenImageIO PkgConfig::OCIO

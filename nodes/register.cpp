@@ -4,6 +4,8 @@
 #include "nodes/depth_paint.h"
 #include "nodes/trifocal_transfer.h"
 #include "nodes/framehold.h"
+#include "nodes/hole_fill.h"
+#include "nodes/layer_merge.h"
 #include "nodes/matte_prior.h"
 #include "nodes/mosaic.h"
 #include "nodes/over.h"
@@ -12,6 +14,7 @@
 #include "nodes/spline_refine.h"
 #include "nodes/register_bg.h"
 #include "nodes/track.h"
+#include "nodes/video_layer.h"
 #include "nodes/warp.h"
 #include "nodes/write.h"
 
@@ -33,6 +36,9 @@ void register_builtin() {
     register_warp();
     register_trifocal_transfer();
     register_depth_paint();
+    register_hole_fill();
+    register_layer_merge();
+    register_video_layer();
     return true;
   }();
   (void)done;

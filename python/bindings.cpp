@@ -14,6 +14,8 @@
 #include "graph/cache.h"
 #include "graph/engine.h"
 #include "graph/error.h"
+#include "nodes/common/holes.h"
+#include "nodes/common/ibr.h"
 #include "nodes/common/skeleton.h"
 #include "nodes/common/tracker.h"
 #include "nodes/register.h"
@@ -490,6 +492,113 @@ PYBIND11_MODULE(_core, m) {
     return sk.endpoints(state);
   }, py::arg("path"), py::arg("size"), py::arg("mask"), py::arg("start_pose") = py::none(),
      "The pose of the skeleton fitted to a mask (nonzero: figure), from start_pose or from several upright starts");
+
+  // Image-based rendering on arrays (benchmarks and tests call the C++ directly, as the nodes do).
+  auto to_array = [](const Image& im) {
+    py::array_t<float> a({py::ssize_t(im.data.height()), py::ssize_t(im.data.width()), py::ssize_t(im.nchannels())});
+    std::copy(im.pixels.begin(), im.pixels.end(), a.mutable_data());
+    return a;
+  };
+  auto pair_dict = [](const ibr::PairGeometry& g) {
+    py::dict d;
+    d["model"] = g.model;
+    d["focal"] = g.camera.focal;
+    d["focal_source"] = g.focal_source;
+    d["gric_f"] = g.gric_f;
+    d["gric_h"] = g.gric_h;
+    d["sigma"] = g.sigma;
+    d["samples"] = g.samples;
+    d["inliers"] = g.inliers;
+    d["F"] = std::vector<double>(g.F.val, g.F.val + 9);
+    d["R"] = std::vector<double>(g.second.R.val, g.second.R.val + 9);
+    d["t"] = std::vector<double>{g.second.t[0], g.second.t[1], g.second.t[2]};
+    const cv::Vec3d c = -(g.second.R.t() * g.second.t);
+    d["centre"] = std::vector<double>{c[0], c[1], c[2]};
+    return d;
+  };
+  m.def("ibr_render", [to_array](py::array_t<float, py::array::c_style | py::array::forcecast> layer,
+                                 std::vector<std::string> channels, double focal, std::vector<double> camera) {
+    const Image im = image_from_array(layer, channels, 0, 0, 0, 0);
+    Image out;
+    {
+      py::gil_scoped_release nogil;
+      out = ibr::render_view(im, ibr::camera_for(im.width, im.height, focal), ibr::pose_of(camera), im.width, im.height);
+    }
+    return to_array(out);
+  }, py::arg("layer"), py::arg("channels"), py::arg("focal"), py::arg("camera"),
+     "TrifocalTransfer of a layer with depth: H x W x 8 (R G B A Z L sx sy), holes all 0");
+  m.def("ibr_pair", [pair_dict](py::array_t<float, py::array::c_style | py::array::forcecast> flow, double focal,
+                                double threshold, int stride) {
+    if (flow.ndim() != 3 || flow.shape(2) != 2) throw std::invalid_argument("the correspondences are H x W x 2 (u, v)");
+    const cv::Mat f(int(flow.shape(0)), int(flow.shape(1)), CV_32FC2, const_cast<float*>(flow.data()));
+    ibr::PairOptions o;
+    o.focal = focal;
+    o.threshold = threshold;
+    o.stride = stride;
+    ibr::PairGeometry g;
+    {
+      py::gil_scoped_release nogil;
+      g = ibr::estimate_pair(f, f.cols, f.rows, o);
+    }
+    return pair_dict(g);
+  }, py::arg("flow"), py::arg("focal") = 0.0, py::arg("threshold") = 1.0, py::arg("stride") = 8,
+     "The pair geometry TrifocalTransfer estimates from dense correspondences");
+  m.def("ibr_render_pair", [to_array](py::array_t<float, py::array::c_style | py::array::forcecast> layer,
+                                      std::vector<std::string> channels,
+                                      py::array_t<float, py::array::c_style | py::array::forcecast> flow, double focal,
+                                      std::vector<double> camera, double threshold, int stride) {
+    const Image im = image_from_array(layer, channels, 0, 0, 0, 0);
+    if (flow.ndim() != 3 || flow.shape(2) != 2 || flow.shape(0) != im.height || flow.shape(1) != im.width)
+      throw std::invalid_argument("the correspondences are H x W x 2 (u, v), the layer's size");
+    const cv::Mat f(im.height, im.width, CV_32FC2, const_cast<float*>(flow.data()));
+    ibr::PairOptions o;
+    o.focal = focal;
+    o.threshold = threshold;
+    o.stride = stride;
+    Image out;
+    {
+      py::gil_scoped_release nogil;
+      const ibr::PairGeometry g = ibr::estimate_pair(f, im.width, im.height, o);
+      out = ibr::render_view(im, g, f, ibr::pose_of(camera), im.width, im.height);
+    }
+    return to_array(out);
+  }, py::arg("layer"), py::arg("channels"), py::arg("flow"), py::arg("focal"), py::arg("camera"),
+     py::arg("threshold") = 1.0, py::arg("stride") = 8,
+     "TrifocalTransfer through the pair measured from correspondences: H x W x 8");
+  m.def("ibr_fill_holes", [to_array](py::array_t<float, py::array::c_style | py::array::forcecast> view,
+                                     py::array_t<float, py::array::c_style | py::array::forcecast> reference,
+                                     std::vector<std::string> reference_channels, py::object exposed,
+                                     double max_radius, int search, bool intralayer, bool interlayer) {
+    const std::vector<std::string> vch = {"R", "G", "B", "A", "Z", "L", "sx", "sy"};
+    const Image v = image_from_array(view, vch, 0, 0, 0, 0);
+    const Image r = image_from_array(reference, reference_channels, 0, 0, 0, 0);
+    Image e;
+    const bool have_exposed = !exposed.is_none();
+    if (have_exposed) e = image_from_array(py::array_t<float>::ensure(exposed), vch, 0, 0, 0, 0);
+    ibr::HoleFillOptions o;
+    o.max_radius = max_radius;
+    o.search = search;
+    o.intralayer = intralayer;
+    o.interlayer = interlayer;
+    cv::Mat kinds;
+    ibr::HoleFillSummary s;
+    Image out;
+    {
+      py::gil_scoped_release nogil;
+      out = ibr::fill_holes(v, r, have_exposed ? &e : nullptr, o, &kinds, &s);
+    }
+    py::array_t<uint8_t> k({kinds.rows, kinds.cols});
+    for (int y = 0; y < kinds.rows; ++y) std::copy(kinds.ptr<uint8_t>(y), kinds.ptr<uint8_t>(y) + kinds.cols, k.mutable_data(y, 0));
+    py::dict d;
+    d["intralayer"] = s.intralayer;
+    d["interlayer"] = s.interlayer;
+    d["filled_intralayer"] = s.filled_intralayer;
+    d["filled_interlayer"] = s.filled_interlayer;
+    d["open"] = s.open;
+    return py::make_tuple(to_array(out), k, d);
+  }, py::arg("view"), py::arg("reference"), py::arg("reference_channels"), py::arg("exposed") = py::none(),
+     py::arg("max_radius") = 8.0, py::arg("search") = 8, py::arg("intralayer") = true, py::arg("interlayer") = true,
+     "HoleFill on arrays: (R G B A Z L image, HoleKind map, summary)");
 
 #ifdef SWGRAPH_HAVE_ALPHAMAT
   m.def("info_flow", [](py::array_t<uint8_t, py::array::c_style | py::array::forcecast> bgr,

@@ -1,0 +1,38 @@
+// Hole filling for views made by forward mapping (paper 3.3). Two kinds of hole, never blended:
+// - intralayer: surrounded by one layer's pixels (a surface stretched by the new view). Filled by Greene
+//   and Heckbert's Elliptical Weighted Average of the layer's own texels: the hole pixel's footprint is
+//   mapped back into the reference view through the local affine fit of the inverse map (sx, sy) of the
+//   pixels around it, widened by a unit reconstruction filter, its axes clamped to [0.5, max_radius] px.
+// - interlayer: bordered by different layers (a disocclusion). Filled only from the layers' hidden pixels
+//   forward-mapped into the same view (TrifocalTransfer.exposed), nearest first; what they do not cover
+//   stays open.
+#pragma once
+#include <opencv2/core.hpp>
+
+#include "graph/value.h"
+
+namespace swg::ibr {
+
+enum HoleKind : uint8_t { kCovered = 0, kIntralayer = 1, kInterlayer = 2, kOpen = 3 };
+
+struct HoleFillOptions {
+  bool intralayer = true;   // EWA (else intralayer holes stay open)
+  bool interlayer = true;   // from the exposed pixels (else interlayer holes stay open)
+  double max_radius = 8;    // px: the largest EWA ellipse axis in the reference view
+  int search = 8;           // px: how far to look for a hole pixel's neighbours of its layer
+};
+
+struct HoleFillSummary {
+  int intralayer = 0, interlayer = 0;  // hole pixels of each kind
+  int filled_intralayer = 0, filled_interlayer = 0;
+  int open = 0;  // hole pixels left unfilled, of either kind or bordering nothing
+};
+
+// view: channels R G B A Z L sx sy over its whole format (render_view's); reference: the layer it was
+// rendered from (R G B, optional A and L); exposed: render_view of the hidden pixels, or null.
+// Returns R G B A Z L; `kinds` (optional) receives a CV_8U map of HoleKind per pixel, filled or not
+// (kOpen marks what was left).
+Image fill_holes(const Image& view, const Image& reference, const Image* exposed, const HoleFillOptions& options,
+                 cv::Mat* kinds = nullptr, HoleFillSummary* summary = nullptr);
+
+}  // namespace swg::ibr

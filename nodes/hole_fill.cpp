@@ -1,0 +1,80 @@
+#include "nodes/hole_fill.h"
+
+#include <stdexcept>
+
+#include "graph/error.h"
+#include "graph/node.h"
+#include "nodes/common/holes.h"
+
+namespace swg::nodes {
+
+namespace {
+
+class HoleFill final : public DeclaredNode {
+ public:
+  HoleFill() {
+    spec_.type = "HoleFill";
+    spec_.doc = "Fills a TrifocalTransfer view's holes by kind, never blending the two: holes inside one layer by "
+                "Elliptical Weighted Average of that layer's texels in the reference view; holes between layers "
+                "(disocclusions) from the hidden pixels forward-mapped into the view, nearest first.";
+    spec_.version = 1;
+    spec_.inputs = {{"image", ValueType::Image, "the view: TrifocalTransfer.image"},
+                    {"reference", ValueType::Image, "the layer the view was rendered from (TrifocalTransfer.layer)"},
+                    {"exposed", ValueType::Image, "TrifocalTransfer.exposed: the hidden pixels in the view", true}};
+    spec_.outputs = {{"image", ValueType::Image, "the filled view: R G B A Z L"},
+                     {"holes", ValueType::Image,
+                      "channel `kind`: 0 covered, 1 filled within a layer, 2 filled between layers, 3 left open"},
+                     {"summary", ValueType::Floats,
+                      "hole pixels within layers, between layers, filled within, filled between, left open"}};
+    spec_.params = {
+        {"intralayer", ParamType::Choice, std::string("ewa"), "holes inside one layer", {"ewa", "none"}},
+        {"interlayer", ParamType::Choice, std::string("exposed"), "holes between layers", {"exposed", "none"}},
+        {"max_radius", ParamType::Float, 8.0, "px: the largest EWA footprint axis in the reference view"},
+        {"search", ParamType::Int, int64_t(8), "px: how far a hole pixel looks for its layer's neighbours"}};
+  }
+
+  Outputs compute(const ComputeContext& ctx) const override {
+    const Params& p = ctx.params();
+    const int t = ctx.frame();
+    ibr::HoleFillOptions o;
+    o.intralayer = p.string("intralayer") == "ewa";
+    o.interlayer = p.string("interlayer") == "exposed";
+    o.max_radius = p.number("max_radius");
+    o.search = int(p.integer("search"));
+    if (!(o.max_radius >= 0.5 && o.max_radius <= 256))
+      throw GraphError("max_radius must be 0.5 to 256 px", "", "max_radius", t);
+    if (o.search < 1 || o.search > 256) throw GraphError("search must be 1 to 256 px", "", "search", t);
+    const Image& view = ctx.image("image");
+    const Image& reference = ctx.image("reference");
+    const Image* exposed = ctx.input("exposed") ? &ctx.image("exposed") : nullptr;
+    if (exposed && exposed->data.empty()) exposed = nullptr;  // TrifocalTransfer had nothing hidden
+    cv::Mat kinds;
+    ibr::HoleFillSummary s;
+    Image filled;
+    try {
+      filled = ibr::fill_holes(view, reference, exposed, o, &kinds, &s);
+    } catch (const std::invalid_argument& e) {
+      const std::string what = e.what();
+      const std::string port = what.find("reference") != std::string::npos ? "reference"
+                               : what.find("exposed") != std::string::npos ? "exposed"
+                                                                           : "image";
+      throw GraphError(what, "", port, t);
+    }
+    Image holes(view.width, view.height, Box{0, 0, view.width, view.height}, {"kind"});
+    for (int y = 0; y < view.height; ++y)
+      for (int x = 0; x < view.width; ++x) holes.row(y)[x] = float(kinds.at<uchar>(y, x));
+    Outputs out;
+    out["image"] = std::make_shared<const Value>(std::move(filled));
+    out["holes"] = std::make_shared<const Value>(std::move(holes));
+    out["summary"] = std::make_shared<const Value>(Floats{double(s.intralayer), double(s.interlayer),
+                                                          double(s.filled_intralayer), double(s.filled_interlayer),
+                                                          double(s.open)});
+    return out;
+  }
+};
+
+}  // namespace
+
+void register_hole_fill() { Registry::instance().add(std::make_shared<HoleFill>()); }
+
+}  // namespace swg::nodes

@@ -1,0 +1,131 @@
+// HoleFill's two kinds of hole, by construction.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "nodes/common/holes.h"
+#include "nodes/common/ibr.h"
+
+namespace swg::ibr {
+namespace {
+
+constexpr int kW = 200, kH = 150;
+
+// A layer of smooth colour (an exact function of the source position) at constant depth and id.
+Image plane_layer(double depth, float id, Box box = Box{0, 0, kW, kH}) {
+  Image im(kW, kH, box, {"R", "G", "B", "A", "Z", "L"});
+  for (int y = box.y0; y < box.y1; ++y)
+    for (int x = box.x0; x < box.x1; ++x) {
+      float* p = im.row(y) + size_t(x - box.x0) * 6;
+      p[0] = float(0.2 + 0.6 * x / kW), p[1] = float(0.3 + 0.5 * y / kH), p[2] = 0.5f, p[3] = 1;
+      p[4] = float(depth), p[5] = id;
+    }
+  return im;
+}
+
+const float* at(const Image& im, int x, int y) { return im.row(y) + size_t(x - im.data.x0) * im.nchannels(); }
+
+TEST(HoleFill, CracksOfAMagnifiedLayerAreFilledByEwaFromTheLayerItself) {
+  const Camera c = camera_for(kW, kH, 200);
+  const Image layer = plane_layer(4.0, 0);
+  const Image view = render_view(layer, c, pose_of({0, 0, 1.2, 0, 0, 0}), kW, kH);  // 1.43x: cracks
+  int holes = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) holes += at(view, x, y)[3] > 0 ? 0 : 1;
+  ASSERT_GT(holes, kW * kH / 10);
+  cv::Mat kinds;
+  HoleFillSummary s;
+  const Image out = fill_holes(view, layer, nullptr, HoleFillOptions{}, &kinds, &s);
+  EXPECT_EQ(s.intralayer, holes);
+  EXPECT_EQ(s.interlayer, 0);
+  EXPECT_EQ(s.filled_intralayer, holes);
+  EXPECT_EQ(s.open, 0);
+  // The colour is linear in the source position: the EWA average at the mapped-back footprint is exact
+  // up to the footprint's truncation; compare with the true source of each view pixel.
+  const double zoom = 4.0 / (4.0 - 1.2);
+  double worst = 0;
+  for (int y = 2; y < kH - 2; ++y)
+    for (int x = 2; x < kW - 2; ++x) {
+      if (kinds.at<uchar>(y, x) != kIntralayer) continue;
+      const double sx = (x + 0.5 - kW / 2.0) / zoom + kW / 2.0;
+      const double sy = (y + 0.5 - kH / 2.0) / zoom + kH / 2.0;
+      worst = std::max(worst, std::abs(at(out, x, y)[0] - (0.2 + 0.6 * (sx - 0.5) / kW)));
+      worst = std::max(worst, std::abs(at(out, x, y)[1] - (0.3 + 0.5 * (sy - 0.5) / kH)));
+      ASSERT_NEAR(at(out, x, y)[4], 4.0 - 1.2, 1e-3);
+    }
+  EXPECT_LT(worst, 0.004);  // about a third of a source pixel's colour step
+}
+
+TEST(HoleFill, DisocclusionIsFilledOnlyFromTheExposedPixelsNeverBlended) {
+  const Camera c = camera_for(kW, kH, 200);
+  // Reference composite: a far plane (id 0) with a near square (id 1, flat colour) in front; hidden: the
+  // far plane's pixels behind the square.
+  Image back = plane_layer(8.0, 0);
+  Image composite = back;
+  Image hidden(kW, kH, Box{0, 0, kW, kH}, {"R", "G", "B", "A", "Z", "L"});
+  for (int y = 50; y < 100; ++y)
+    for (int x = 80; x < 120; ++x) {
+      float* p = composite.row(y) + size_t(x) * 6;
+      float* q = hidden.row(y) + size_t(x) * 6;
+      for (int k = 0; k < 6; ++k) q[k] = p[k];
+      p[0] = 1, p[1] = 0, p[2] = 0, p[4] = 2, p[5] = 1;
+    }
+  const Pose view = pose_of({0.4, 0, 0, 0, 0, 0});  // the square moves 40 px left, the plane 10
+  const Image v = render_view(composite, c, view, kW, kH);
+  const Image exposed = render_view(hidden, c, view, kW, kH);
+  cv::Mat kinds;
+  HoleFillSummary s;
+  const Image out = fill_holes(v, composite, &exposed, HoleFillOptions{}, &kinds, &s);
+  ASSERT_GT(s.interlayer, 50 * 20);  // the 30 px strip the square uncovered, 50 rows
+  EXPECT_EQ(s.filled_interlayer, s.interlayer);
+  int checked = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      if (kinds.at<uchar>(y, x) != kInterlayer) continue;
+      const float* o = at(out, x, y);
+      const float* e = at(exposed, x, y);
+      for (int k = 0; k < 4; ++k) ASSERT_EQ(o[k], e[k]);  // exactly the exposed pixel: nothing mixed in
+      EXPECT_EQ(o[5], 0.0f);
+      EXPECT_NE(o[0], 1.0f);  // not the square's red
+      ++checked;
+    }
+  EXPECT_EQ(checked, s.interlayer);
+  // Without exposed pixels the disocclusion stays open rather than being smeared from either side.
+  HoleFillSummary none;
+  fill_holes(v, composite, nullptr, HoleFillOptions{}, nullptr, &none);
+  EXPECT_EQ(none.filled_interlayer, 0);
+  EXPECT_GE(none.open, s.interlayer);
+}
+
+TEST(HoleFill, DegenerateAndHugeEllipsesAreClamped) {
+  // A view whose every covered pixel claims the same source (a collapsed map: J = 0) and one whose map is
+  // enormous across and collapsed down (J = diag(1000, 0)): both fill with finite values.
+  for (double scale : {0.0, 1000.0}) {
+    Image v(kW, kH, Box{0, 0, kW, kH}, {"R", "G", "B", "A", "Z", "L", "sx", "sy"});
+    for (int y = 0; y < kH; ++y)
+      for (int x = 0; x < kW; ++x) {
+        if ((x + y) % 3 == 0) continue;  // holes
+        float* p = v.row(y) + size_t(x) * 8;
+        p[0] = p[1] = p[2] = 0.5f, p[3] = 1, p[4] = 3, p[5] = 0;
+        p[6] = float(100 + scale * (x - 100)), p[7] = 75;
+      }
+    const Image ref = plane_layer(3.0, 0);
+    HoleFillOptions o;
+    o.max_radius = 4;
+    HoleFillSummary s;
+    const Image out = fill_holes(v, ref, nullptr, o, nullptr, &s);
+    for (float f : out.pixels) ASSERT_TRUE(std::isfinite(f));
+    EXPECT_GT(s.filled_intralayer, 0) << scale;
+  }
+}
+
+TEST(HoleFill, AnEmptyViewIsAllOpen) {
+  Image v(kW, kH, Box{0, 0, kW, kH}, {"R", "G", "B", "A", "Z", "L", "sx", "sy"});
+  HoleFillSummary s;
+  const Image out = fill_holes(v, plane_layer(3.0, 0), nullptr, HoleFillOptions{}, nullptr, &s);
+  EXPECT_EQ(s.open, kW * kH);
+  for (float f : out.pixels) ASSERT_EQ(f, 0.0f);
+}
+
+}  // namespace
+}  // namespace swg::ibr
