@@ -1,6 +1,9 @@
 // The one pybind11 module: thin wrappers over the engine, generated from the
 // node registry. The GIL is released while the engine runs; Python-defined
 // node types take it back only for their own calls.
+#include <chrono>
+
+#include <opencv2/imgproc.hpp>
 #include <pybind11/functional.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -599,6 +602,54 @@ PYBIND11_MODULE(_core, m) {
   }, py::arg("view"), py::arg("reference"), py::arg("reference_channels"), py::arg("exposed") = py::none(),
      py::arg("max_radius") = 8.0, py::arg("search") = 8, py::arg("intralayer") = true, py::arg("interlayer") = true,
      "HoleFill on arrays: (R G B A Z L image, HoleKind map, summary)");
+
+  m.def("ibr_timings", [](py::array_t<float, py::array::c_style | py::array::forcecast> layer,
+                          py::array_t<float, py::array::c_style | py::array::forcecast> hidden, double focal,
+                          std::vector<double> camera, int repeats) {
+    // Timed in C++ so that array copies across the binding do not count; cv::warpPerspective of the same
+    // float RGBA frame, with the OpenCV the nodes use, in the same loop.
+    const std::vector<std::string> ch = {"R", "G", "B", "A", "Z", "L"};
+    const Image im = image_from_array(layer, ch, 0, 0, 0, 0), hid = image_from_array(hidden, ch, 0, 0, 0, 0);
+    const ibr::Camera cam = ibr::camera_for(im.width, im.height, focal);
+    const ibr::Pose view = ibr::pose_of(camera);
+    cv::Mat rgba(im.height, im.width, CV_32FC4);
+    for (int y = 0; y < im.height; ++y)
+      for (int x = 0; x < im.width; ++x) {
+        const float* p = im.row(y) + size_t(x) * 6;
+        rgba.at<cv::Vec4f>(y, x) = cv::Vec4f(p[0], p[1], p[2], p[3]);
+      }
+    // The homography of the plane at the layer's median depth: the warp a user would otherwise apply.
+    const cv::Matx33d K = cam.K();
+    const cv::Matx33d H = K * view.R * K.inv();
+    std::vector<double> t_transfer, t_hidden, t_fill, t_warp;
+    auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+    py::gil_scoped_release nogil;
+    for (int i = 0; i < repeats; ++i) {
+      auto a = std::chrono::steady_clock::now();
+      const Image v = ibr::render_view(im, cam, view, im.width, im.height);
+      auto b = std::chrono::steady_clock::now();
+      const Image e = ibr::render_view(hid, cam, view, im.width, im.height);
+      auto c = std::chrono::steady_clock::now();
+      const Image f = ibr::fill_holes(v, im, &e, ibr::HoleFillOptions{});
+      auto d = std::chrono::steady_clock::now();
+      cv::Mat warped;
+      cv::warpPerspective(rgba, warped, H, rgba.size(), cv::INTER_LINEAR);
+      auto g = std::chrono::steady_clock::now();
+      t_transfer.push_back(ms(a, b));
+      t_hidden.push_back(ms(b, c));
+      t_fill.push_back(ms(c, d));
+      t_warp.push_back(ms(d, g));
+    }
+    py::gil_scoped_acquire gil;
+    py::dict out;
+    out["transfer"] = t_transfer;
+    out["transfer_hidden"] = t_hidden;
+    out["hole_fill"] = t_fill;
+    out["warp_perspective"] = t_warp;
+    out["threads"] = cv::getNumThreads();
+    return out;
+  }, py::arg("layer"), py::arg("hidden"), py::arg("focal"), py::arg("camera"), py::arg("repeats") = 20,
+     "ms per run of each stage of rendering a view (R G B A Z L layer and hidden), and cv::warpPerspective");
 
 #ifdef SWGRAPH_HAVE_ALPHAMAT
   m.def("info_flow", [](py::array_t<uint8_t, py::array::c_style | py::array::forcecast> bgr,

@@ -776,6 +776,14 @@ def main(argv=None):
     mt.add_argument("--images", type=int, default=8)
     mt.add_argument("--data", default=os.path.join("..", "shared", "data"))
     mt.set_defaults(fn=bench_matte)
+    rn = sub.add_parser("render", help="TrifocalTransfer and HoleFill: novel views of the synthetic room and of "
+                        "Middlebury cones against the real views, beside cv2.inpaint and a plain forward warp; speed "
+                        "beside cv::warpPerspective")
+    rn.add_argument("--preset", default="room", choices=["room", "box", "planar"])
+    rn.add_argument("--width", type=int, default=854)
+    rn.add_argument("--height", type=int, default=480)
+    rn.add_argument("--repeats", type=int, default=30)
+    rn.set_defaults(fn=lambda args: __import__("swgraph.bench_ibr", fromlist=["run"]).run(args))
     gr = sub.add_parser("graph", help="cold and warm `swgraph run` of a graph file")
     gr.add_argument("graph")
     gr.add_argument("--repeats", type=int, default=3)

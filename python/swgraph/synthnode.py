@@ -47,6 +47,35 @@ class Synth:
                 "camera": {"matrix": r["truth"].to_frame0, "model": s.p.camera}}
 
 
+@functools.lru_cache(maxsize=4)
+def scene3d(preset, seed, width, height):
+    from . import synth3d
+    return synth3d.scene(preset, width=width, height=height, seed=seed)
+
+
+@register_node
+class Scene3D:
+    doc = ("A synthetic static 3-D scene of textured planes in layers (synth3d presets: room, box, planar): each "
+           "layer alone from the reference camera, and the exact view from the camera param, for judging novel views")
+    version = 1
+    disk_cache = False
+    outputs = [("layer0", "Image", "layer 0 alone (the background): R G B A Z L"),
+               ("layer1", "Image", "layer 1 alone (the middle objects; empty in one-layer presets)"),
+               ("layer2", "Image", "layer 2 alone (the near objects; empty in one-layer presets)"),
+               ("view", "Image", "every layer seen from `camera`, exactly: R G B A Z L")]
+    params = [("preset", "choice", "room", "scene preset", ["room", "box", "planar"]),
+              ("seed", "int", 0, "texture seed"),
+              ("width", "int", 854, "px"), ("height", "int", 480, "px"),
+              ("camera", "floats", [0.0] * 6, "the view's camera: tx ty tz, tilt pan roll (degrees)")]
+
+    def compute(self, ctx):
+        s = scene3d(ctx.param("preset"), ctx.param("seed"), ctx.param("width"), ctx.param("height"))
+        ch = ["R", "G", "B", "A", "Z", "L"]
+        out = {f"layer{i}": swimage(s.layer_image([i], with_id=True), ch) for i in range(3)}
+        out["view"] = swimage(s.layer_image(None, camera=tuple(ctx.param("camera")), with_id=True), ch)
+        return out
+
+
 def swimage(array, channels):
     from ._core import Image
     return Image(np.ascontiguousarray(array, dtype=np.float32), channels)
