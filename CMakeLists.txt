@@ -31,7 +31,7 @@ add_library(swgraph_core STATIC
 # Image-based rendering (paper section 3).
 target_sources(swgraph_core PRIVATE nodes/common/ibr.cpp nodes/trifocal_transfer.cpp nodes/common/holes.cpp nodes/hole_fill.cpp
   nodes/layer_merge.cpp nodes/video_layer.cpp)
-target_sources(swgraph_core PRIVATE nodes/depth_paint.cpp)
+target_sources(swgraph_core PRIVATE nodes/depth_paint.cpp nodes/common/paint.cpp)
 target_include_directories(swgraph_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(swgraph_core PUBLIC ${OpenCV_LIBS} OpenImageIO::OpenImageIO PkgConfig::OCIO
                       PkgConfig::XXHASH PkgConfig::YAMLCPP Ceres::ceres Threads::Threads)

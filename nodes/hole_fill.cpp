@@ -16,21 +16,27 @@ class HoleFill final : public DeclaredNode {
     spec_.type = "HoleFill";
     spec_.doc = "Fills a TrifocalTransfer view's holes by kind, never blending the two: holes inside one layer by "
                 "Elliptical Weighted Average of that layer's texels in the reference view; holes between layers "
-                "(disocclusions) from the hidden pixels forward-mapped into the view, nearest first.";
+                "(disocclusions) from the hidden pixels forward-mapped into the view, nearest first; what neither "
+                "reaches interpolated by pull-push and marked.";
     spec_.version = 1;
     spec_.inputs = {{"image", ValueType::Image, "the view: TrifocalTransfer.image"},
                     {"reference", ValueType::Image, "the layer the view was rendered from (TrifocalTransfer.layer)"},
                     {"exposed", ValueType::Image, "TrifocalTransfer.exposed: the hidden pixels in the view", true}};
     spec_.outputs = {{"image", ValueType::Image, "the filled view: R G B A Z L"},
                      {"holes", ValueType::Image,
-                      "channel `kind`: 0 covered, 1 filled within a layer, 2 filled between layers, 3 left open"},
+                      "channel `kind`: 0 covered, 1 a hole within a layer, 2 between layers (filled so), 3 left "
+                      "open, 4 inpainted"},
                      {"summary", ValueType::Floats,
-                      "hole pixels within layers, between layers, filled within, filled between, left open"}};
+                      "hole pixels within layers, between layers, filled within, filled between, inpainted, open"}};
     spec_.params = {
         {"intralayer", ParamType::Choice, std::string("ewa"), "holes inside one layer", {"ewa", "none"}},
         {"interlayer", ParamType::Choice, std::string("exposed"), "holes between layers", {"exposed", "none"}},
         {"max_radius", ParamType::Float, 8.0, "px: the largest EWA footprint axis in the reference view"},
-        {"search", ParamType::Int, int64_t(8), "px: how far a hole pixel looks for its layer's neighbours"}};
+        {"search", ParamType::Int, int64_t(16), "px: how far a hole pixel looks for its layer's neighbours (EWA)"},
+        {"reach", ParamType::Int, int64_t(64), "px: how far a hole pixel looks for what surrounds it (its kind)"},
+        {"depth_jump", ParamType::Float, 0.1,
+         "relative depth step that marks a disocclusion inside one layer: filled from the farther side only"},
+        {"rest", ParamType::Choice, std::string("inpaint"), "what neither pass fills", {"inpaint", "leave"}}};
   }
 
   Outputs compute(const ComputeContext& ctx) const override {
@@ -41,6 +47,11 @@ class HoleFill final : public DeclaredNode {
     o.interlayer = p.string("interlayer") == "exposed";
     o.max_radius = p.number("max_radius");
     o.search = int(p.integer("search"));
+    o.reach = int(p.integer("reach"));
+    o.depth_jump = p.number("depth_jump");
+    o.inpaint_rest = p.string("rest") == "inpaint";
+    if (o.reach < 1 || o.reach > 4096) throw GraphError("reach must be 1 to 4096 px", "", "reach", t);
+    if (!(o.depth_jump > 0 && o.depth_jump < 100)) throw GraphError("depth_jump must be positive", "", "depth_jump", t);
     if (!(o.max_radius >= 0.5 && o.max_radius <= 256))
       throw GraphError("max_radius must be 0.5 to 256 px", "", "max_radius", t);
     if (o.search < 1 || o.search > 256) throw GraphError("search must be 1 to 256 px", "", "search", t);
@@ -68,7 +79,7 @@ class HoleFill final : public DeclaredNode {
     out["holes"] = std::make_shared<const Value>(std::move(holes));
     out["summary"] = std::make_shared<const Value>(Floats{double(s.intralayer), double(s.interlayer),
                                                           double(s.filled_intralayer), double(s.filled_interlayer),
-                                                          double(s.open)});
+                                                          double(s.inpainted), double(s.open)});
     return out;
   }
 };

@@ -135,31 +135,26 @@ class TrifocalTransfer final : public DeclaredNode {
       pair.second.t = cv::Vec3d(-1, 0, 0);
     }
 
-    auto render = [&](const Image& l, const std::string& port) {
-      try {
-        if (l.channel("R") < 0 || l.channel("G") < 0 || l.channel("B") < 0)
-          throw std::invalid_argument("the layer has no R, G and B channels");
-        if (flow.empty()) return ibr::render_view(l, pair.camera, view, w, h);
-        if (!(l.data == layer.data)) throw std::invalid_argument("its data window differs from the layer's");
-        return ibr::render_view(l, pair, flow, view, w, h);
-      } catch (const std::invalid_argument& e) {
-        throw GraphError(e.what(), "", port, t);
-      }
-    };
-    Outputs out;
-    out["image"] = std::make_shared<const Value>(render(layer, "layer"));
+    const Image* hidden = nullptr;
     if (ctx.input("hidden")) {
-      const Image& hidden = ctx.image("hidden");
-      if (hidden.width != w || hidden.height != h)
+      hidden = &ctx.image("hidden");
+      if (hidden->width != w || hidden->height != h)
         throw GraphError("the hidden pixels' format differs from the layer's", "", "hidden", t);
-      if (!flow.empty() && hidden.channel("Z") < 0)
-        throw GraphError("hidden pixels need their depth (Z)", "", "hidden", t);
-      out["exposed"] = std::make_shared<const Value>(flow.empty() ? render(hidden, "hidden")
-                                                                  : ibr::render_view(hidden, pair.camera, view, w, h));
-    } else {
-      out["exposed"] = std::make_shared<const Value>(
-          Image(w, h, Box{0, 0, 0, 0}, {"R", "G", "B", "A", "Z", "L", "sx", "sy"}));
+      if (hidden->channel("Z") < 0) throw GraphError("hidden pixels need their depth (Z)", "", "hidden", t);
     }
+    ibr::Views views;
+    try {
+      if (layer.channel("R") < 0 || layer.channel("G") < 0 || layer.channel("B") < 0)
+        throw GraphError("the layer has no R, G and B channels", "", "layer", t);
+      views = flow.empty() ? ibr::render_views(layer, hidden, pair.camera, view, w, h)
+                           : ibr::render_views(layer, hidden, pair, flow, view, w, h);
+    } catch (const std::invalid_argument& e) {
+      const std::string what = e.what();
+      throw GraphError(what, "", what.find("hidden") != std::string::npos ? "hidden" : "layer", t);
+    }
+    Outputs out;
+    out["image"] = std::make_shared<const Value>(std::move(views.image));
+    out["exposed"] = std::make_shared<const Value>(std::move(views.exposed));
     out["geometry"] = std::make_shared<const Value>(geometry_of(pair));
     return out;
   }

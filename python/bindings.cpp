@@ -571,7 +571,8 @@ PYBIND11_MODULE(_core, m) {
   m.def("ibr_fill_holes", [to_array](py::array_t<float, py::array::c_style | py::array::forcecast> view,
                                      py::array_t<float, py::array::c_style | py::array::forcecast> reference,
                                      std::vector<std::string> reference_channels, py::object exposed,
-                                     double max_radius, int search, bool intralayer, bool interlayer) {
+                                     double max_radius, int search, bool intralayer, bool interlayer,
+                                     bool inpaint_rest) {
     const std::vector<std::string> vch = {"R", "G", "B", "A", "Z", "L", "sx", "sy"};
     const Image v = image_from_array(view, vch, 0, 0, 0, 0);
     const Image r = image_from_array(reference, reference_channels, 0, 0, 0, 0);
@@ -583,6 +584,7 @@ PYBIND11_MODULE(_core, m) {
     o.search = search;
     o.intralayer = intralayer;
     o.interlayer = interlayer;
+    o.inpaint_rest = inpaint_rest;
     cv::Mat kinds;
     ibr::HoleFillSummary s;
     Image out;
@@ -597,10 +599,12 @@ PYBIND11_MODULE(_core, m) {
     d["interlayer"] = s.interlayer;
     d["filled_intralayer"] = s.filled_intralayer;
     d["filled_interlayer"] = s.filled_interlayer;
+    d["inpainted"] = s.inpainted;
     d["open"] = s.open;
     return py::make_tuple(to_array(out), k, d);
   }, py::arg("view"), py::arg("reference"), py::arg("reference_channels"), py::arg("exposed") = py::none(),
-     py::arg("max_radius") = 8.0, py::arg("search") = 8, py::arg("intralayer") = true, py::arg("interlayer") = true,
+     py::arg("max_radius") = 8.0, py::arg("search") = 16, py::arg("intralayer") = true, py::arg("interlayer") = true,
+     py::arg("inpaint_rest") = true,
      "HoleFill on arrays: (R G B A Z L image, HoleKind map, summary)");
 
   m.def("ibr_timings", [](py::array_t<float, py::array::c_style | py::array::forcecast> layer,
@@ -628,9 +632,9 @@ PYBIND11_MODULE(_core, m) {
       auto a = std::chrono::steady_clock::now();
       const Image v = ibr::render_view(im, cam, view, im.width, im.height);
       auto b = std::chrono::steady_clock::now();
-      const Image e = ibr::render_view(hid, cam, view, im.width, im.height);
+      const ibr::Views both = ibr::render_views(im, &hid, cam, view, im.width, im.height);
       auto c = std::chrono::steady_clock::now();
-      const Image f = ibr::fill_holes(v, im, &e, ibr::HoleFillOptions{});
+      const Image f = ibr::fill_holes(both.image, im, &both.exposed, ibr::HoleFillOptions{});
       auto d = std::chrono::steady_clock::now();
       cv::Mat warped;
       cv::warpPerspective(rgba, warped, H, rgba.size(), cv::INTER_LINEAR);
@@ -643,7 +647,7 @@ PYBIND11_MODULE(_core, m) {
     py::gil_scoped_acquire gil;
     py::dict out;
     out["transfer"] = t_transfer;
-    out["transfer_hidden"] = t_hidden;
+    out["transfer_with_hidden"] = t_hidden;
     out["hole_fill"] = t_fill;
     out["warp_perspective"] = t_warp;
     out["threads"] = cv::getNumThreads();

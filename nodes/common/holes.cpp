@@ -1,6 +1,7 @@
 #include "nodes/common/holes.h"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <stdexcept>
@@ -27,35 +28,64 @@ ViewChannels view_channels(const Image& v) {
   return c;
 }
 
-int layer_id(float l) { return int(std::lround(l)); }
+int layer_id(float l) { return int(l + 0.5f); }  // ids are small non-negative integers
 
 // The local affine map from view pixels to reference pixels (and depth) at a hole pixel, fitted by weighted
-// least squares to the covered pixels of its layer nearby. False where there are too few of them.
+// least squares to the covered pixels of its layer nearby. Where those straddle a depth jump (a
+// disocclusion inside one layer) only the farther surface's are used, and EWA then takes only reference
+// texels at least as far (`min_reference_depth`), so the nearer surface is never smeared into the hole.
+// False where there are too few neighbours.
 struct LocalMap {
   cv::Vec2d source;
   cv::Matx22d J;  // d(source) / d(view pixel)
   double depth;
+  double min_reference_depth = 0;  // 0: any
 };
 
-bool fit_local_map(const Image& view, const ViewChannels& c, int x, int y, int layer, int search, LocalMap& out) {
+struct Sample {
+  double dx, dy, sx, sy, z;
+};
+
+bool fit_local_map(const Image& view, const ViewChannels& c, const Image& ref, int ref_z, int x, int y, int layer,
+                   int search, double depth_jump, LocalMap& out) {
   const int nc = view.nchannels();
+  std::vector<Sample> samples;
   for (int r = 2; r <= std::max(2, search); r *= 2) {
-    cv::Matx33d N = cv::Matx33d::zeros();
-    cv::Matx33d rhs = cv::Matx33d::zeros();  // columns: sx, sy, Z
-    int count = 0;
-    const double s2 = 0.5 * r * r;
+    samples.clear();
+    double zmin = HUGE_VAL, zmax = 0;
     for (int yy = std::max(0, y - r); yy <= std::min(view.height - 1, y + r); ++yy) {
       const float* row = view.row(yy);
       for (int xx = std::max(0, x - r); xx <= std::min(view.width - 1, x + r); ++xx) {
         const float* p = row + size_t(xx) * nc;
         if (!(p[c.a] > 0) || layer_id(p[c.l]) != layer) continue;
-        const double dx = xx - x, dy = yy - y, w = std::exp(-(dx * dx + dy * dy) / (2 * s2));
-        const cv::Vec3d f(1, dx, dy);
-        N += w * f * f.t();
-        const cv::Vec3d v(p[c.sx], p[c.sy], p[c.z]);
-        rhs += w * f * v.t();
-        ++count;
+        samples.push_back({double(xx - x), double(yy - y), p[c.sx], p[c.sy], p[c.z]});
+        zmin = std::min(zmin, double(p[c.z]));
+        zmax = std::max(zmax, double(p[c.z]));
       }
+    }
+    if (samples.size() < 6) continue;
+    const bool jump = zmax > zmin * (1 + depth_jump);
+    const double split = std::sqrt(zmin * zmax);
+    cv::Matx33d N = cv::Matx33d::zeros();
+    cv::Matx33d rhs = cv::Matx33d::zeros();  // columns: sx, sy, Z
+    const double s2 = 0.5 * r * r;
+    int count = 0;
+    double near_ref = 0, far_ref = HUGE_VAL;
+    auto ref_depth = [&](const Sample& q) {
+      const int ix = std::clamp(int(q.sx), ref.data.x0, ref.data.x1 - 1), iy = std::clamp(int(q.sy), ref.data.y0, ref.data.y1 - 1);
+      return double(ref.row(iy)[size_t(ix - ref.data.x0) * ref.nchannels() + ref_z]);
+    };
+    for (const Sample& q : samples) {
+      if (jump && q.z < split) {
+        if (ref_z >= 0) near_ref = std::max(near_ref, ref_depth(q));
+        continue;
+      }
+      if (jump && ref_z >= 0) far_ref = std::min(far_ref, ref_depth(q));
+      const double w = std::exp(-(q.dx * q.dx + q.dy * q.dy) / (2 * s2));
+      const cv::Vec3d f(1, q.dx, q.dy);
+      N += w * f * f.t();
+      rhs += w * f * cv::Vec3d(q.sx, q.sy, q.z).t();
+      ++count;
     }
     if (count < 6) continue;
     const double det = cv::determinant(N);
@@ -64,9 +94,10 @@ bool fit_local_map(const Image& view, const ViewChannels& c, int x, int y, int l
     out.source = cv::Vec2d(coef(0, 0), coef(0, 1));
     out.J = cv::Matx22d(coef(1, 0), coef(2, 0), coef(1, 1), coef(2, 1));
     out.depth = coef(0, 2);
-    if (!(out.depth > 0)) {  // an extrapolated depth past the camera: the neighbours' own, weighted
-      out.depth = rhs(0, 2) / N(0, 0);
-    }
+    if (!(out.depth > 0)) out.depth = rhs(0, 2) / N(0, 0);  // extrapolated past the camera: the mean
+    out.min_reference_depth = 0;
+    if (jump && ref_z >= 0 && far_ref < HUGE_VAL)
+      out.min_reference_depth = far_ref > near_ref ? std::sqrt(far_ref * std::max(near_ref, 1e-30)) : 0;
     return std::isfinite(out.source[0]) && std::isfinite(out.source[1]) && out.depth > 0;
   }
   return false;
@@ -75,19 +106,22 @@ bool fit_local_map(const Image& view, const ViewChannels& c, int x, int y, int l
 // EWA of the reference layer's texels of `layer` under the Gaussian footprint of the map. Writes
 // premultiplied R G B A (texels of other layers are left out; A = 0 texels of the layer count, so edges
 // stay premultiplied). False if no texel of the layer is under the footprint.
-bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, const LocalMap& m, int layer, double max_radius,
-         float* rgba) {
+bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, int rz, const LocalMap& m, int layer,
+         double max_radius, float* rgba) {
   // Footprint: the view pixel (unit variance of 1/4) mapped back, plus the same reconstruction filter.
-  cv::Matx22d V = 0.25 * (m.J * m.J.t() + cv::Matx22d::eye());
-  cv::Matx21d eval;
-  cv::Matx22d evec;
-  cv::eigen(V, eval, evec);
-  const double lo = 0.25, hi = max_radius * max_radius;  // axes (sigma) in [0.5, max_radius] px
-  const double l0 = std::clamp(eval(0), lo, hi), l1 = std::clamp(eval(1), lo, hi);
-  // Clamped covariance, inverted through its eigenvectors (rows of evec).
-  const cv::Vec2d e0(evec(0, 0), evec(0, 1)), e1(evec(1, 0), evec(1, 1));
-  const cv::Matx22d Q = (1 / l0) * cv::Matx22d(e0[0] * e0[0], e0[0] * e0[1], e0[0] * e0[1], e0[1] * e0[1]) +
-                        (1 / l1) * cv::Matx22d(e1[0] * e1[0], e1[0] * e1[1], e1[0] * e1[1], e1[1] * e1[1]);
+  const cv::Matx22d V = 0.25 * (m.J * m.J.t() + cv::Matx22d::eye());
+  // Its eigen-decomposition in closed form (symmetric 2 x 2), axes clamped to [0.5, max_radius] px.
+  const double a = V(0, 0), b = V(0, 1), d = V(1, 1);
+  const double mean = 0.5 * (a + d), diff = std::sqrt(0.25 * (a - d) * (a - d) + b * b);
+  const double lo = 0.25, hi = max_radius * max_radius;
+  const double l0 = std::clamp(mean + diff, lo, hi), l1 = std::clamp(mean - diff, lo, hi);
+  double ex = b, ey = mean + diff - a;  // eigenvector of the larger eigenvalue
+  if (std::abs(ex) + std::abs(ey) < 1e-12) ex = a >= d ? 1 : 0, ey = a >= d ? 0 : 1;
+  const double en = 1 / std::hypot(ex, ey);
+  ex *= en, ey *= en;
+  // Inverse of the clamped covariance: e e'/l0 + f f'/l1 with f the perpendicular of e.
+  const cv::Matx22d Q(ex * ex / l0 + ey * ey / l1, ex * ey / l0 - ex * ey / l1, ex * ey / l0 - ex * ey / l1,
+                      ey * ey / l0 + ex * ex / l1);
   const double extent = 3 * std::sqrt(std::max(l0, l1));
   const int nc = ref.nchannels();
   const Box& win = ref.data;
@@ -101,6 +135,7 @@ bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, const LocalMa
     for (int x = x0; x <= x1; ++x) {
       const float* p = row + size_t(x - win.x0) * nc;
       if (rl >= 0 && layer_id(p[rl]) != layer) continue;
+      if (rz >= 0 && m.min_reference_depth > 0 && !(p[rz] >= m.min_reference_depth)) continue;
       const double dx = x + 0.5 - m.source[0], dy = y + 0.5 - m.source[1];
       const double q = Q(0, 0) * dx * dx + 2 * Q(0, 1) * dx * dy + Q(1, 1) * dy * dy;
       if (q > 9) continue;
@@ -117,6 +152,16 @@ bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, const LocalMa
   return true;
 }
 
+// Does the layer's surface, mapped back through m, land on its own texels in the reference?
+bool covers(const Image& ref, int rl, int ra, int rz, const LocalMap& m, int layer) {
+  const int ix = int(std::floor(m.source[0])), iy = int(std::floor(m.source[1]));
+  if (ix < ref.data.x0 || ix >= ref.data.x1 || iy < ref.data.y0 || iy >= ref.data.y1) return false;
+  const float* p = ref.row(iy) + size_t(ix - ref.data.x0) * ref.nchannels();
+  if (ra >= 0 && !(p[ra] > 0)) return false;
+  if (rl >= 0 && layer_id(p[rl]) != layer) return false;
+  return !(rz >= 0 && m.min_reference_depth > 0 && !(p[rz] >= m.min_reference_depth));
+}
+
 }  // namespace
 
 Image fill_holes(const Image& view, const Image& reference, const Image* exposed, const HoleFillOptions& o,
@@ -125,7 +170,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   if (!(view.data == Box{0, 0, view.width, view.height}))
     throw std::invalid_argument("the view's data window must be its whole format");
   const int rr = reference.channel("R"), rg = reference.channel("G"), rb = reference.channel("B"),
-            ra = reference.channel("A"), rl = reference.channel("L");
+            ra = reference.channel("A"), rl = reference.channel("L"), rz = reference.channel("Z");
   if (rr < 0 || rg < 0 || rb < 0) throw std::invalid_argument("the reference has no R, G and B channels");
   ViewChannels e{};
   if (exposed) {
@@ -135,93 +180,139 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   }
   if (!(o.max_radius >= 0.5 && std::isfinite(o.max_radius)))
     throw std::invalid_argument("max_radius must be at least 0.5 px");
+  if (!(o.depth_jump > 0)) throw std::invalid_argument("depth_jump must be positive");
   const int w = view.width, h = view.height, nc = view.nchannels();
-
-  // Holes and their components; a component's kind from the layers on its border.
-  cv::Mat hole(h, w, CV_8U);
-  for (int y = 0; y < h; ++y) {
-    const float* row = view.row(y);
-    for (int x = 0; x < w; ++x) hole.at<uchar>(y, x) = row[size_t(x) * nc + c.a] > 0 ? 0 : 255;
-  }
-  cv::Mat labels;
-  const int n = cv::connectedComponents(hole, labels, 8, CV_32S);
-  std::vector<int> border_layer(size_t(n), -1);  // -1: none seen yet
-  std::vector<char> mixed(size_t(n), 0);
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) {
-      const int lab = labels.at<int>(y, x);
-      if (lab == 0) continue;
-      const int nx[4] = {x - 1, x + 1, x, x}, ny[4] = {y, y, y - 1, y + 1};
-      for (int k = 0; k < 4; ++k) {
-        if (nx[k] < 0 || nx[k] >= w || ny[k] < 0 || ny[k] >= h || labels.at<int>(ny[k], nx[k]) != 0) continue;
-        const int id = layer_id(view.row(ny[k])[size_t(nx[k]) * nc + c.l]);
-        int& b = border_layer[size_t(lab)];
-        if (b < 0) b = id;
-        else if (b != id) mixed[size_t(lab)] = 1;
-      }
-    }
+  auto covered = [&](int x, int y) { return view.row(y)[size_t(x) * nc + c.a] > 0; };
 
   Image out(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});
   cv::Mat kinds(h, w, CV_8U, cv::Scalar(kCovered));
-  std::atomic<int> filled_intra{0}, filled_inter{0};
+  cv::Mat open(h, w, CV_8U, cv::Scalar(0));
+  std::atomic<int> n_intra{0}, n_inter{0}, f_intra{0}, f_inter{0};
   pixels::parallel_rows(0, h, [&](int y0, int y1) {
-    int fi = 0, fe = 0;
+    int ni = 0, ne = 0, fi = 0, fe = 0;
     for (int y = y0; y < y1; ++y) {
       const float* in = view.row(y);
       float* o6 = out.row(y);
       for (int x = 0; x < w; ++x, o6 += kOut) {
         const float* p = in + size_t(x) * nc;
-        const int lab = labels.at<int>(y, x);
-        if (lab == 0) {
+        if (p[c.a] > 0) {
           o6[0] = p[c.r], o6[1] = p[c.g], o6[2] = p[c.b], o6[3] = p[c.a], o6[4] = p[c.z], o6[5] = p[c.l];
           continue;
         }
-        const int layer = border_layer[size_t(lab)];
+        // The layers around the hole pixel: the first covered pixel in each of the 8 directions, nearest
+        // surface first. A layer whose surface, continued by its local map, covers the pixel (the mapped-back
+        // position lands on its own texels in the reference) has a hole within it (paper 3.3: undersampled,
+        // surrounded by itself): EWA. Where none does, the pixel is between layers (a disocclusion).
+        static const int dx[8] = {-1, 1, 0, 0, -1, 1, -1, 1}, dy[8] = {0, 0, -1, 1, -1, -1, 1, 1};
+        std::array<std::pair<float, int>, 8> around;  // (depth, layer)
+        int n_around = 0;
+        for (int k = 0; k < 8; ++k) {
+          int xx = x + dx[k], yy = y + dy[k];
+          for (int step = 1; step <= o.reach && xx >= 0 && xx < w && yy >= 0 && yy < h;
+               ++step, xx += dx[k], yy += dy[k]) {
+            const float* q = view.row(yy) + size_t(xx) * nc;
+            if (!(q[c.a] > 0)) continue;
+            around[size_t(n_around++)] = {q[c.z], layer_id(q[c.l])};
+            break;
+          }
+        }
+        std::sort(around.begin(), around.begin() + n_around);
         uchar& kind = kinds.at<uchar>(y, x);
-        if (layer < 0) {
-          kind = kOpen;
-        } else if (mixed[size_t(lab)]) {
-          kind = kInterlayer;
-          const float* q = exposed ? exposed->row(y) + size_t(x) * exposed->nchannels() : nullptr;
+        bool within = false;
+        for (int i = 0; i < n_around && !within; ++i) {
+          const int layer = around[size_t(i)].second;
+          bool tried = false;
+          for (int j = 0; j < i; ++j) tried |= around[size_t(j)].second == layer;
+          if (tried) continue;
+          LocalMap m;
+          if (!fit_local_map(view, c, reference, rz, x, y, layer, o.search, o.depth_jump, m) ||
+              !covers(reference, rl, ra, rz, m, layer))
+            continue;
+          within = true;
+          kind = kIntralayer;
+          ++ni;
+          if (o.intralayer && ewa(reference, rr, rg, rb, ra, rl, rz, m, layer, o.max_radius, o6)) {
+            o6[4] = float(m.depth);
+            o6[5] = float(layer);
+            ++fi;
+          }
+        }
+        if (within) {
+          if (o6[3] > 0) continue;
+        } else {
+          kind = kInterlayer;  // no layer's surface reaches it
+          ++ne;
+          const Box& eb = exposed ? exposed->data : Box{};
+          const float* q = exposed && x >= eb.x0 && x < eb.x1 && y >= eb.y0 && y < eb.y1
+                               ? exposed->row(y) + size_t(x - eb.x0) * exposed->nchannels()
+                               : nullptr;
           if (o.interlayer && q && q[e.a] > 0) {
             o6[0] = q[e.r], o6[1] = q[e.g], o6[2] = q[e.b], o6[3] = q[e.a], o6[4] = q[e.z], o6[5] = q[e.l];
             ++fe;
             continue;
           }
-        } else {
-          kind = kIntralayer;
-          LocalMap m;
-          if (o.intralayer && fit_local_map(view, c, x, y, layer, o.search, m) &&
-              ewa(reference, rr, rg, rb, ra, rl, m, layer, o.max_radius, o6)) {
-            o6[4] = float(m.depth);
-            o6[5] = float(layer);
-            ++fi;
-            continue;
-          }
         }
-        // Left open: 0 everywhere; the kind map says it was not filled.
-        kind = kind == kInterlayer || kind == kIntralayer ? uchar(kind | 0x80) : kind;
+        open.at<uchar>(y, x) = 255;
       }
     }
-    filled_intra += fi;
-    filled_inter += fe;
+    n_intra += ni, n_inter += ne, f_intra += fi, f_inter += fe;
   });
 
   HoleFillSummary s;
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) {
-      uchar& k = kinds.at<uchar>(y, x);
-      const bool open = (k & 0x80) || k == kOpen;
-      const uchar base = uchar(k & 0x7f);
-      if (base == kIntralayer) ++s.intralayer;
-      if (base == kInterlayer) ++s.interlayer;
-      if (open) {
-        ++s.open;
-        k = kOpen;
+  s.intralayer = n_intra, s.interlayer = n_inter, s.filled_intralayer = f_intra, s.filled_interlayer = f_inter;
+  s.open = cv::countNonZero(open);
+  if (s.open > 0 && s.open < w * h && o.inpaint_rest) {
+    // What neither pass could fill (nothing of any layer maps there) is interpolated from what was filled
+    // by pull-push (Gortler et al.'s Lumigraph): weighted box averages down a pyramid, then each open pixel
+    // takes the next coarser level's value. Smooth, in float, and marked as such.
+    // One pyramid per channel (OpenCV resizes at most 4 channels at a time); sums are weighted (0 at open).
+    cv::Mat values(h, w, CV_32FC(kOut), out.pixels.data());
+    std::vector<cv::Mat> planes;
+    cv::split(values, planes);
+    cv::Mat weight(h, w, CV_32F);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) weight.at<float>(y, x) = open.at<uchar>(y, x) ? 0.0f : 1.0f;
+    planes.push_back(weight);
+    std::vector<std::vector<cv::Mat>> pyramid{planes};
+    while (pyramid.back()[0].cols > 1 || pyramid.back()[0].rows > 1) {
+      const cv::Size half((pyramid.back()[0].cols + 1) / 2, (pyramid.back()[0].rows + 1) / 2);
+      std::vector<cv::Mat> next(planes.size());
+      for (size_t k = 0; k < planes.size(); ++k) cv::resize(pyramid.back()[k], next[k], half, 0, 0, cv::INTER_AREA);
+      pyramid.push_back(next);
+      if (cv::countNonZero(next[kOut] == 0) == 0) break;  // every pixel of this level has data
+    }
+    // Push: the coarsest level normalised, then each finer level's cells blended toward the coarser
+    // estimate by how empty they are.
+    std::vector<cv::Mat> coarse(kOut);
+    for (int k = 0; k < kOut; ++k) cv::divide(pyramid.back()[size_t(k)], cv::max(pyramid.back()[kOut], 1e-12f), coarse[size_t(k)]);
+    for (int level = int(pyramid.size()) - 2; level >= 0; --level) {
+      const std::vector<cv::Mat>& here = pyramid[size_t(level)];
+      const cv::Mat& wgt = here[kOut];
+      for (int k = 0; k < kOut; ++k) {
+        cv::Mat up, own, mixed;
+        cv::resize(coarse[size_t(k)], up, wgt.size(), 0, 0, cv::INTER_LINEAR);
+        cv::divide(here[size_t(k)], cv::max(wgt, 1e-12f), own);
+        mixed = own.mul(cv::min(wgt, 1.0f)) + up.mul(1.0f - cv::min(wgt, 1.0f));
+        coarse[size_t(k)] = mixed;
       }
     }
-  s.filled_intralayer = filled_intra;
-  s.filled_interlayer = filled_inter;
+    cv::Mat filled;
+    cv::merge(coarse, filled);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        if (!open.at<uchar>(y, x)) continue;
+        float* o6 = out.row(y) + size_t(x) * kOut;
+        const float* v = filled.ptr<float>(y) + size_t(x) * kOut;
+        for (int k = 0; k < kOut; ++k) o6[k] = v[k];
+        o6[5] = float(layer_id(std::max(0.0f, v[5])));
+        kinds.at<uchar>(y, x) = kInpainted;
+      }
+    s.inpainted = s.open;
+    s.open = 0;
+  }
+  for (int y = 0; y < h && s.open > 0; ++y)
+    for (int x = 0; x < w; ++x)
+      if (open.at<uchar>(y, x)) kinds.at<uchar>(y, x) = kOpen;
   if (kinds_out) *kinds_out = kinds;
   if (summary) *summary = s;
   return out;

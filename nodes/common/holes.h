@@ -4,8 +4,10 @@
 //   mapped back into the reference view through the local affine fit of the inverse map (sx, sy) of the
 //   pixels around it, widened by a unit reconstruction filter, its axes clamped to [0.5, max_radius] px.
 // - interlayer: bordered by different layers (a disocclusion). Filled only from the layers' hidden pixels
-//   forward-mapped into the same view (TrifocalTransfer.exposed), nearest first; what they do not cover
-//   stays open.
+//   forward-mapped into the same view (TrifocalTransfer.exposed), nearest first.
+// A hole pixel's kind comes from the first covered pixel in each of the 8 directions from it. What neither
+// pass fills (nothing of any layer maps there: beyond the reference's frame, behind every layer) is
+// interpolated from what was filled by pull-push, and marked so; or left open (all zero).
 #pragma once
 #include <opencv2/core.hpp>
 
@@ -13,25 +15,29 @@
 
 namespace swg::ibr {
 
-enum HoleKind : uint8_t { kCovered = 0, kIntralayer = 1, kInterlayer = 2, kOpen = 3 };
+enum HoleKind : uint8_t { kCovered = 0, kIntralayer = 1, kInterlayer = 2, kOpen = 3, kInpainted = 4 };
 
 struct HoleFillOptions {
   bool intralayer = true;   // EWA (else intralayer holes stay open)
   bool interlayer = true;   // from the exposed pixels (else interlayer holes stay open)
   double max_radius = 8;    // px: the largest EWA ellipse axis in the reference view
-  int search = 8;           // px: how far to look for a hole pixel's neighbours of its layer
+  int search = 16;          // px: how far to look for a hole pixel's neighbours of its layer (the EWA fit)
+  int reach = 64;           // px: how far to look for the covered pixels that classify a hole pixel
+  double depth_jump = 0.1;  // relative depth step between neighbours that marks a disocclusion in one layer
+  bool inpaint_rest = true; // inpaint what neither pass fills (else leave it open)
 };
 
 struct HoleFillSummary {
   int intralayer = 0, interlayer = 0;  // hole pixels of each kind
   int filled_intralayer = 0, filled_interlayer = 0;
-  int open = 0;  // hole pixels left unfilled, of either kind or bordering nothing
+  int inpainted = 0;  // filled by neither pass, inpainted
+  int open = 0;       // left unfilled (inpaint_rest off, or nothing at all to inpaint from)
 };
 
 // view: channels R G B A Z L sx sy over its whole format (render_view's); reference: the layer it was
-// rendered from (R G B, optional A and L); exposed: render_view of the hidden pixels, or null.
-// Returns R G B A Z L; `kinds` (optional) receives a CV_8U map of HoleKind per pixel, filled or not
-// (kOpen marks what was left).
+// rendered from (R G B, optional A, L and Z: with Z, depth jumps are respected); exposed: the hidden pixels
+// in the view (render_views), or null. Returns R G B A Z L; `kinds` (optional) receives a CV_8U map of
+// HoleKind per pixel (kIntralayer, kInterlayer: filled so; kInpainted; kOpen: left all zero).
 Image fill_holes(const Image& view, const Image& reference, const Image* exposed, const HoleFillOptions& options,
                  cv::Mat* kinds = nullptr, HoleFillSummary* summary = nullptr);
 

@@ -126,20 +126,43 @@ struct Transfer {
   Pose view;
 };
 
-// Forward mapping with a depth buffer. match(x, y, x2, depth) gives a pixel's match in the second reference
-// view and its depth in the reference camera, or false where the pixel is not transferred.
-template <class Match>
-Image forward_map(const Image& layer, const Transfer& tr, int width, int height, const Match& match) {
-  const int nc = layer.nchannels();
-  const int cr = layer.channel("R"), cg = layer.channel("G"), cb = layer.channel("B"), ca = layer.channel("A"),
-            cl = layer.channel("L");
-  const Box& win = layer.data;
-  const int ww = win.width();
-  std::vector<std::atomic<uint64_t>> slots(size_t(width) * height);
-  for (auto& s : slots) s.store(kEmpty, std::memory_order_relaxed);
+using Slots = std::vector<std::atomic<uint64_t>>;
 
+Slots empty_slots(size_t n) {
+  Slots slots(n);
+  pixels::parallel_rows(0, int(n / 4096) + 1, [&](int b0, int b1) {
+    for (size_t i = size_t(b0) * 4096; i < std::min(n, size_t(b1) * 4096); ++i) slots[i].store(kEmpty, std::memory_order_relaxed);
+  });
+  return slots;
+}
+
+// Splats every pixel of the layer into the view's depth buffer. match(x, y, px, x2, depth) gives a pixel's
+// match in the second reference view and its depth in the reference camera, or false where the pixel is
+// not transferred. With `only_where_empty`, a pixel lands only where that buffer has nothing (the paper's
+// exposure pass: depth is compared at the holes only).
+template <class Match>
+void splat(const Image& layer, const Transfer& tr, int width, int height, const Match& match, Slots& slots,
+           const Slots* only_where_empty) {
+  const int nc = layer.nchannels();
+  const int ca = layer.channel("A");
+  const Box& win = layer.data;
+  if (win.width() > 65535 || win.height() > 65535) throw std::invalid_argument("the layer is wider or taller than 65535 px");
+  // Everything linear in the pixel's x is stepped along the row: the epipolar line F x1, the tensor
+  // contracted with x1 (M_jk = x1^i T_i^jk) and the view depth per unit reference depth.
+  cv::Vec3d Kx0(tr.Kinv(0, 0), tr.Kinv(1, 0), tr.Kinv(2, 0));
+  const cv::Vec3d r2(tr.view.R(2, 0), tr.view.R(2, 1), tr.view.R(2, 2));
+  const double dz_du = r2.dot(Kx0);
   pixels::parallel_rows(win.y0, win.y1, [&](int y0, int y1) {
+    double Mu[3][3], Mrow[3][3];
+    for (int j = 0; j < 3; ++j)
+      for (int k = 0; k < 3; ++k) Mu[j][k] = tr.T.T[0][j][k];
     for (int y = y0; y < y1; ++y) {
+      const double v = y + 0.5;
+      for (int j = 0; j < 3; ++j)
+        for (int k = 0; k < 3; ++k) Mrow[j][k] = tr.T.T[1][j][k] * v + tr.T.T[2][j][k];
+      const cv::Vec3d e_row(tr.F(0, 1) * v + tr.F(0, 2), tr.F(1, 1) * v + tr.F(1, 2), tr.F(2, 1) * v + tr.F(2, 2));
+      const double z_row = r2.dot(tr.Kinv * cv::Vec3d(0, v, 1));
+      const cv::Matx33d& H = tr.H3;
       const float* row = layer.row(y);
       for (int x = win.x0; x < win.x1; ++x) {
         const float* px = row + size_t(x - win.x0) * nc;
@@ -147,39 +170,54 @@ Image forward_map(const Image& layer, const Transfer& tr, int width, int height,
         cv::Vec2d x2;
         double depth;
         if (!match(x, y, px, x2, depth)) continue;
-        const cv::Vec3d x1(x + 0.5, y + 0.5, 1);
-        cv::Vec3d x3;
+        const double u = x + 0.5;
+        double x3[3];
         if (tr.planar) {
-          x3 = tr.H3 * x1;
+          for (int k = 0; k < 3; ++k) x3[k] = H(k, 0) * u + H(k, 1) * v + H(k, 2);
         } else {
-          const cv::Vec3d epipolar = tr.F * x1;
-          if (!(epipolar[0] * epipolar[0] + epipolar[1] * epipolar[1] > 1e-24)) continue;  // at the epipole
-          x3 = transfer(tr.T, x1, perpendicular_line(epipolar, x2));
+          const double ea = tr.F(0, 0) * u + e_row[0], eb = tr.F(1, 0) * u + e_row[1];
+          if (!(ea * ea + eb * eb > 1e-24)) continue;  // at the epipole: on the baseline, no depth
+          // The line through x2 perpendicular to the epipolar line (perpendicular_line, inlined).
+          const double l0 = -eb, l1 = ea, l2 = eb * x2[0] - ea * x2[1];
+          for (int k = 0; k < 3; ++k)
+            x3[k] = l0 * (Mu[0][k] * u + Mrow[0][k]) + l1 * (Mu[1][k] * u + Mrow[1][k]) + l2 * (Mu[2][k] * u + Mrow[2][k]);
         }
-        const cv::Vec3d X = depth * (tr.Kinv * x1);
-        const double z = tr.view.R(2, 0) * X[0] + tr.view.R(2, 1) * X[1] + tr.view.R(2, 2) * X[2] + tr.view.t[2];
+        const double z = depth * (dz_du * u + z_row) + tr.view.t[2];
         if (!(z > 1e-6 * depth) || !(std::abs(x3[2]) > 1e-300)) continue;  // behind the virtual camera
-        const double u = x3[0] / x3[2], v = x3[1] / x3[2];
-        if (!(u >= 0 && u < width && v >= 0 && v < height)) continue;  // NaN fails too
+        const double inv = 1 / x3[2], tu = x3[0] * inv, tv = x3[1] * inv;
+        if (!(tu >= 0 && tu < width && tv >= 0 && tv < height)) continue;  // NaN fails too
         const float zf = float(z);
         if (!(zf > 0) || !std::isfinite(zf)) continue;
+        const size_t slot = size_t(int(tv)) * width + int(tu);
+        if (only_where_empty && (*only_where_empty)[slot].load(std::memory_order_relaxed) != kEmpty) continue;
         uint32_t bits;
         std::memcpy(&bits, &zf, 4);
-        const uint64_t source = uint64_t(y - win.y0) * ww + (x - win.x0);
-        keep_nearest(slots[size_t(int(v)) * width + int(u)], (uint64_t(bits) << 32) | source);
+        // The source as (row << 16 | column): row-major order for ties, and no division to decode it.
+        const uint64_t source = (uint64_t(y - win.y0) << 16) | uint64_t(x - win.x0);
+        keep_nearest(slots[slot], (uint64_t(bits) << 32) | source);
       }
     }
   });
+}
 
-  Image out(width, height, Box{0, 0, width, height}, {"R", "G", "B", "A", "Z", "L", "sx", "sy"});
-  pixels::parallel_rows(0, height, [&](int y0, int y1) {
+const std::vector<std::string> kViewChannels = {"R", "G", "B", "A", "Z", "L", "sx", "sy"};
+
+// The view from the depth buffer: each pixel its nearest source's colour, depth, id and position, over
+// `window` (outside it nothing landed).
+Image resolve(const Image& layer, const Slots& slots, int width, int height, Box window) {
+  const int nc = layer.nchannels();
+  const int cr = layer.channel("R"), cg = layer.channel("G"), cb = layer.channel("B"), ca = layer.channel("A"),
+            cl = layer.channel("L");
+  const Box& win = layer.data;
+  Image out(width, height, window, kViewChannels);
+  pixels::parallel_rows(window.y0, window.y1, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       float* o = out.row(y);
-      for (int x = 0; x < width; ++x, o += 8) {
+      for (int x = window.x0; x < window.x1; ++x, o += 8) {
         const uint64_t key = slots[size_t(y) * width + x].load(std::memory_order_relaxed);
         if (key == kEmpty) continue;
         const uint32_t source = uint32_t(key & 0xffffffffu), bits = uint32_t(key >> 32);
-        const int sx = win.x0 + int(source % uint32_t(ww)), sy = win.y0 + int(source / uint32_t(ww));
+        const int sx = win.x0 + int(source & 0xffffu), sy = win.y0 + int(source >> 16);
         const float* px = layer.row(sy) + size_t(sx - win.x0) * nc;
         o[0] = px[cr];
         o[1] = px[cg];
@@ -193,6 +231,35 @@ Image forward_map(const Image& layer, const Transfer& tr, int width, int height,
     }
   });
   return out;
+}
+
+// The bounding box of the filled slots (an empty box when none).
+Box filled_box(const Slots& slots, int width, int height) {
+  Box b{width, height, 0, 0};
+  for (int y = 0; y < height; ++y)
+    for (int x = 0; x < width; ++x)
+      if (slots[size_t(y) * width + x].load(std::memory_order_relaxed) != kEmpty) {
+        b.x0 = std::min(b.x0, x), b.x1 = std::max(b.x1, x + 1);
+        b.y0 = std::min(b.y0, y), b.y1 = std::max(b.y1, y + 1);
+      }
+  return b.x1 > b.x0 ? b : Box{0, 0, 0, 0};
+}
+
+template <class Match, class HiddenMatch>
+Views forward_map(const Image& layer, const Image* hidden, const Transfer& tr, int width, int height,
+                  const Match& match, const HiddenMatch& hidden_match) {
+  Slots slots = empty_slots(size_t(width) * height);
+  splat(layer, tr, width, height, match, slots, nullptr);
+  Views v;
+  v.image = resolve(layer, slots, width, height, Box{0, 0, width, height});
+  if (hidden) {
+    Slots exposed = empty_slots(size_t(width) * height);
+    splat(*hidden, tr, width, height, hidden_match, exposed, &slots);
+    v.exposed = resolve(*hidden, exposed, width, height, filled_box(exposed, width, height));
+  } else {
+    v.exposed = Image(width, height, Box{0, 0, 0, 0}, kViewChannels);
+  }
+  return v;
 }
 
 void require_rgb(const Image& layer) {
@@ -369,27 +436,56 @@ cv::Mat depth_from_pair(const PairGeometry& pair, const cv::Mat& flow, double mi
   return depth;
 }
 
-Image render_view(const Image& layer, const Camera& camera, const Pose& view, int width, int height) {
-  require_rgb(layer);
-  const int cz = layer.channel("Z");
-  if (cz < 0) throw std::invalid_argument("the layer has no Z channel");
-  PairGeometry pair;  // synthetic second view one unit to the right: x2 = x1 - K (1, 0, 0) / Z
+namespace {
+
+// A layer with depth: its synthetic second view one unit to the right, x2 = x1 - K (1, 0, 0) / Z.
+PairGeometry depth_pair(const Camera& camera) {
+  PairGeometry pair;
   pair.camera = camera;
   pair.second.t = cv::Vec3d(-1, 0, 0);
-  const Transfer tr = transfer_for(pair, view);
-  const double f = camera.focal;
-  return forward_map(layer, tr, width, height, [&](int x, int y, const float* px, cv::Vec2d& x2, double& depth) {
+  return pair;
+}
+
+auto depth_match(const Image& layer, double focal) {
+  const int cz = layer.channel("Z");
+  if (cz < 0) throw std::invalid_argument("the layer has no Z channel");
+  return [cz, focal](int x, int y, const float* px, cv::Vec2d& x2, double& depth) {
     const double z = px[cz];
     if (!(z > 0) || !std::isfinite(z)) return false;
     depth = z;
-    x2 = cv::Vec2d(x + 0.5 - f / z, y + 0.5);
+    x2 = cv::Vec2d(x + 0.5 - focal / z, y + 0.5);
     return true;
-  });
+  };
 }
 
-Image render_view(const Image& layer, const PairGeometry& pair, const cv::Mat& flow, const Pose& view, int width,
-                  int height) {
+void require_hidden(const Image* hidden, int width, int height) {
+  if (!hidden) return;
+  require_rgb(*hidden);
+  if (hidden->width != width || hidden->height != height)
+    throw std::invalid_argument("the hidden pixels' format differs from the layer's");
+  if (hidden->channel("Z") < 0) throw std::invalid_argument("the hidden pixels have no Z channel");
+}
+
+}  // namespace
+
+Views render_views(const Image& layer, const Image* hidden, const Camera& camera, const Pose& view, int width,
+                   int height) {
   require_rgb(layer);
+  require_hidden(hidden, layer.width, layer.height);
+  const Transfer tr = transfer_for(depth_pair(camera), view);
+  const auto match = depth_match(layer, camera.focal);
+  if (!hidden) return forward_map(layer, nullptr, tr, width, height, match, match);
+  return forward_map(layer, hidden, tr, width, height, match, depth_match(*hidden, camera.focal));
+}
+
+Image render_view(const Image& layer, const Camera& camera, const Pose& view, int width, int height) {
+  return render_views(layer, nullptr, camera, view, width, height).image;
+}
+
+Views render_views(const Image& layer, const Image* hidden, const PairGeometry& pair, const cv::Mat& flow,
+                   const Pose& view, int width, int height) {
+  require_rgb(layer);
+  require_hidden(hidden, layer.width, layer.height);
   if (flow.type() != CV_32FC2 || flow.rows != layer.data.height() || flow.cols != layer.data.width())
     throw std::invalid_argument("the correspondences do not cover the layer's data window");
   const int cz = layer.channel("Z");
@@ -398,7 +494,7 @@ Image render_view(const Image& layer, const PairGeometry& pair, const cv::Mat& f
   const Transfer tr = transfer_for(pair, view);
   const cv::Matx33d Kinv = pair.camera.K().inv();
   const int x0 = layer.data.x0, y0 = layer.data.y0;
-  return forward_map(layer, tr, width, height, [&](int x, int y, const float* px, cv::Vec2d& x2, double& depth) {
+  auto match = [&](int x, int y, const float* px, cv::Vec2d& x2, double& depth) {
     const cv::Vec2f d = flow.at<cv::Vec2f>(y - y0, x - x0);
     if (!std::isfinite(d[0]) || !std::isfinite(d[1])) return false;
     x2 = cv::Vec2d(x + 0.5 + d[0], y + 0.5 + d[1]);
@@ -412,7 +508,28 @@ Image render_view(const Image& layer, const PairGeometry& pair, const cv::Mat& f
       depth = 1e6;  // pure rotation: the scene at infinity, no parallax and no occlusion to order
     }
     return depth > 0 && std::isfinite(depth);
-  });
+  };
+  // Hidden pixels have no correspondences of their own: they go through the same cameras by their depth
+  // (in the pair's units), their match in the second view projected from it.
+  const cv::Matx33d K = pair.camera.K();
+  const Pose& second = pair.second;
+  auto hidden_match = [&, cz_h = hidden ? hidden->channel("Z") : -1](int x, int y, const float* px, cv::Vec2d& x2,
+                                                                     double& depth) {
+    const double z = px[cz_h];
+    if (!(z > 0) || !std::isfinite(z)) return false;
+    const cv::Vec3d X = z * (Kinv * cv::Vec3d(x + 0.5, y + 0.5, 1));
+    const cv::Vec3d q = K * (second.R * X + second.t);
+    if (!(q[2] > 0)) return false;
+    x2 = cv::Vec2d(q[0] / q[2], q[1] / q[2]);
+    depth = z;
+    return true;
+  };
+  return forward_map(layer, hidden, tr, width, height, match, hidden_match);
+}
+
+Image render_view(const Image& layer, const PairGeometry& pair, const cv::Mat& flow, const Pose& view, int width,
+                  int height) {
+  return render_views(layer, nullptr, pair, flow, view, width, height).image;
 }
 
 }  // namespace swg::ibr

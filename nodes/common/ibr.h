@@ -88,6 +88,17 @@ cv::Mat depth_from_pair(const PairGeometry& pair, const cv::Mat& flow, double mi
 // Z is the depth in the view, L the layer id (0 without an L channel) and (sx, sy) the source pixel's
 // centre in the layer; pixels nothing landed on (holes) are all zero.
 Image render_view(const Image& layer, const Camera& camera, const Pose& view, int width, int height);
+// A view and what the layer's hidden pixels (LayerMerge.hidden: R G B A Z [L]) expose in it: `exposed` holds
+// hidden pixels only where `image` has a hole, nearest first, over the bounding box of those (the paper's
+// exposure pass, depth compared at the holes only); same channels.
+struct Views {
+  Image image, exposed;
+};
+Views render_views(const Image& layer, const Image* hidden, const Camera& camera, const Pose& view, int width,
+                   int height);
+Views render_views(const Image& layer, const Image* hidden, const PairGeometry& pair, const cv::Mat& flow,
+                   const Pose& view, int width, int height);
+
 // The same through a measured pair: each pixel's match from `flow` (NaN: not transferred), its depth from
 // the layer's Z or, without one, triangulated; the homography model transfers through the plane.
 Image render_view(const Image& layer, const PairGeometry& pair, const cv::Mat& flow, const Pose& view, int width,

@@ -72,7 +72,8 @@ def _room_graph(preset, width, height, path):
     g.node("TrifocalTransfer", "render", layer="merge2.layer", hidden="merge2.hidden",
            camera=Keyed(list(map(float, path[0])), {t: list(map(float, c)) for t, c in enumerate(path)}))
     g.node("HoleFill", "fill", image="render.image", reference="merge2.layer", exposed="render.exposed")
-    g.node("HoleFill", "fill_within", image="render.image", reference="merge2.layer", interlayer="none")
+    g.node("HoleFill", "fill_within", image="render.image", reference="merge2.layer", interlayer="none",
+           rest="leave")
     return g
 
 
@@ -136,8 +137,11 @@ def bench_cones(views=(3, 4, 5, 6, 0, 1, 7, 8)):
         s = (k - 2) / 4.0
         cam = [*(s * centre), 0.0, 0.0, 0.0]
         view = _core.ibr_render_pair(layer, ["R", "G", "B", "A"], flow, 0.0, cam)
-        filled, kinds, summary = _core.ibr_fill_holes(view, np.dstack([layer, np.zeros((h, w, 1), np.float32)]),
-                                                      ["R", "G", "B", "A", "L"])
+        # The reference with a depth in any consistent units (1 / disparity): HoleFill compares depths only
+        # relatively, to keep a disocclusion's nearer side out of it.
+        ref_z = np.where(np.isfinite(d), 1.0 / np.where(np.isfinite(d), d, 1.0), 0.0).astype(np.float32)
+        filled, kinds, summary = _core.ibr_fill_holes(view, np.dstack([layer, np.zeros((h, w, 1), np.float32),
+                                                                       ref_z[..., None]]), ["R", "G", "B", "A", "L", "Z"])
         truth = data.views[k]
         holes = view[..., 3] <= 0
         # The plain warp: x_k = x - s d, nearest (largest disparity) first.
@@ -213,9 +217,9 @@ def run(args):
             print(f"{r['view']:5d}{100 * r['holes']:6.1f}%" + "".join(f"{r[k]:16.2f}" for k in keys))
 
     sp = bench_speed(args.preset, args.width, args.height, args.repeats)
-    total = sp["transfer"] + sp["transfer_hidden"] + sp["hole_fill"]
+    total = sp["transfer_with_hidden"] + sp["hole_fill"]
     print(f"\nspeed, {args.width}x{args.height}, three layers merged once, median of {args.repeats} runs, "
-          f"{sp['threads']} OpenCV threads (ms): transfer {sp['transfer']:.2f}, hidden pixels "
-          f"{sp['transfer_hidden']:.2f}, HoleFill {sp['hole_fill']:.2f}: {total:.2f} ms = {1000 / total:.0f} frames/s; "
+          f"{sp['threads']} OpenCV threads (ms): transfer alone {sp['transfer']:.2f}, with the hidden pixels' "
+          f"exposure {sp['transfer_with_hidden']:.2f}, HoleFill {sp['hole_fill']:.2f}: {total:.2f} ms = {1000 / total:.0f} frames/s; "
           f"cv::warpPerspective of the float RGBA frame {sp['warp_perspective']:.2f} ms (transfer / warp "
           f"{sp['transfer'] / sp['warp_perspective']:.2f}x)")

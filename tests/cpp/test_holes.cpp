@@ -76,8 +76,11 @@ TEST(HoleFill, DisocclusionIsFilledOnlyFromTheExposedPixelsNeverBlended) {
   cv::Mat kinds;
   HoleFillSummary s;
   const Image out = fill_holes(v, composite, &exposed, HoleFillOptions{}, &kinds, &s);
-  ASSERT_GT(s.interlayer, 50 * 20);  // the 30 px strip the square uncovered, 50 rows
-  EXPECT_EQ(s.filled_interlayer, s.interlayer);
+  // The 30 px strip the square uncovered (50 rows) is filled from the exposed pixels; the 10 px column
+  // beyond the reference's frame at the right has nothing to expose and is inpainted.
+  EXPECT_EQ(s.filled_interlayer, 30 * 50);
+  EXPECT_EQ(s.inpainted, 10 * kH);
+  EXPECT_EQ(s.interlayer, s.filled_interlayer + s.inpainted);
   int checked = 0;
   for (int y = 0; y < kH; ++y)
     for (int x = 0; x < kW; ++x) {
@@ -89,12 +92,22 @@ TEST(HoleFill, DisocclusionIsFilledOnlyFromTheExposedPixelsNeverBlended) {
       EXPECT_NE(o[0], 1.0f);  // not the square's red
       ++checked;
     }
-  EXPECT_EQ(checked, s.interlayer);
-  // Without exposed pixels the disocclusion stays open rather than being smeared from either side.
+  EXPECT_EQ(checked, s.filled_interlayer);
+  // Without exposed pixels the disocclusion is not smeared from either side by EWA: left open, or
+  // inpainted and marked so.
+  HoleFillOptions leave;
+  leave.inpaint_rest = false;
   HoleFillSummary none;
-  fill_holes(v, composite, nullptr, HoleFillOptions{}, nullptr, &none);
+  fill_holes(v, composite, nullptr, leave, nullptr, &none);
   EXPECT_EQ(none.filled_interlayer, 0);
+  EXPECT_EQ(none.filled_intralayer, s.filled_intralayer);
   EXPECT_GE(none.open, s.interlayer);
+  cv::Mat painted_kinds;
+  HoleFillSummary painted;
+  fill_holes(v, composite, nullptr, HoleFillOptions{}, &painted_kinds, &painted);
+  EXPECT_EQ(painted.inpainted, none.open);
+  EXPECT_EQ(painted.open, 0);
+  EXPECT_EQ(cv::countNonZero(painted_kinds == kInpainted), none.open);
 }
 
 TEST(HoleFill, DegenerateAndHugeEllipsesAreClamped) {
