@@ -32,8 +32,8 @@ class HoleFill final : public DeclaredNode {
         {"intralayer", ParamType::Choice, std::string("ewa"), "holes inside one layer", {"ewa", "none"}},
         {"interlayer", ParamType::Choice, std::string("exposed"), "holes between layers", {"exposed", "none"}},
         {"max_radius", ParamType::Float, 8.0, "px: the largest EWA footprint axis in the reference view"},
-        {"search", ParamType::Int, int64_t(16), "px: how far a hole pixel looks for its layer's neighbours (EWA)"},
-        {"reach", ParamType::Int, int64_t(64), "px: how far a hole pixel looks for what surrounds it (its kind)"},
+        {"search", ParamType::Int, int64_t(16),
+         "px: how far a hole pixel looks for the layers around it and their local map (a wider hole is a gap)"},
         {"depth_jump", ParamType::Float, 0.1,
          "relative depth step that marks a disocclusion inside one layer: filled from the farther side only"},
         {"rest", ParamType::Choice, std::string("inpaint"), "what neither pass fills", {"inpaint", "leave"}}};
@@ -47,10 +47,8 @@ class HoleFill final : public DeclaredNode {
     o.interlayer = p.string("interlayer") == "exposed";
     o.max_radius = p.number("max_radius");
     o.search = int(p.integer("search"));
-    o.reach = int(p.integer("reach"));
     o.depth_jump = p.number("depth_jump");
     o.inpaint_rest = p.string("rest") == "inpaint";
-    if (o.reach < 1 || o.reach > 4096) throw GraphError("reach must be 1 to 4096 px", "", "reach", t);
     if (!(o.depth_jump > 0 && o.depth_jump < 100)) throw GraphError("depth_jump must be positive", "", "depth_jump", t);
     if (!(o.max_radius >= 0.5 && o.max_radius <= 256))
       throw GraphError("max_radius must be 0.5 to 256 px", "", "max_radius", t);

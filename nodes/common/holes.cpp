@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <tuple>
 #include <atomic>
 #include <cmath>
 #include <stdexcept>
@@ -42,22 +43,41 @@ struct LocalMap {
   double min_reference_depth = 0;  // 0: any
 };
 
+// exp(-q / 2) for q in [0, 9] (EWA cuts its footprint at q = 4), tabulated: EWA evaluates it per texel.
+double gaussian_of_q(double q) {
+  static const std::array<float, 1025> table = [] {
+    std::array<float, 1025> t{};
+    for (size_t i = 0; i < t.size(); ++i) t[i] = float(std::exp(-0.5 * 9.0 * double(i) / 1024));
+    return t;
+  }();
+  const double f = q * (1024 / 9.0);
+  const int i = std::min(1023, int(f));
+  const double u = f - i;
+  return table[size_t(i)] * (1 - u) + table[size_t(i) + 1] * u;
+}
+
 struct Sample {
   double dx, dy, sx, sy, z;
 };
 
-bool fit_local_map(const Image& view, const ViewChannels& c, const Image& ref, int ref_z, int x, int y, int layer,
-                   int search, double depth_jump, LocalMap& out) {
+// `ids`: the view's layer id per pixel (kNoLayer at holes), compact so that scanning it stays in cache.
+constexpr uchar kNoLayer = 255;
+
+bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids, const Image& ref, int ref_z, int x,
+                   int y, int layer, int first_radius, int search, double depth_jump, LocalMap& out) {
   const int nc = view.nchannels();
-  std::vector<Sample> samples;
-  for (int r = 2; r <= std::max(2, search); r *= 2) {
+  thread_local std::vector<Sample> samples;
+  for (int r = std::max(2, first_radius); r <= std::max(2, search); r *= 2) {
     samples.clear();
     double zmin = HUGE_VAL, zmax = 0;
-    for (int yy = std::max(0, y - r); yy <= std::min(view.height - 1, y + r); ++yy) {
+    // A wide window is sampled sparsely: an affine fit needs a spread of points, not all of them.
+    const int step = std::max(1, r / 4);
+    for (int yy = std::max(0, y - r); yy <= std::min(view.height - 1, y + r); yy += step) {
       const float* row = view.row(yy);
-      for (int xx = std::max(0, x - r); xx <= std::min(view.width - 1, x + r); ++xx) {
+      const uchar* id_row = ids.ptr<uchar>(yy);
+      for (int xx = std::max(0, x - r); xx <= std::min(view.width - 1, x + r); xx += step) {
+        if (id_row[xx] != layer) continue;
         const float* p = row + size_t(xx) * nc;
-        if (!(p[c.a] > 0) || layer_id(p[c.l]) != layer) continue;
         samples.push_back({double(xx - x), double(yy - y), p[c.sx], p[c.sy], p[c.z]});
         zmin = std::min(zmin, double(p[c.z]));
         zmax = std::max(zmax, double(p[c.z]));
@@ -66,9 +86,10 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const Image& ref, i
     if (samples.size() < 6) continue;
     const bool jump = zmax > zmin * (1 + depth_jump);
     const double split = std::sqrt(zmin * zmax);
-    cv::Matx33d N = cv::Matx33d::zeros();
-    cv::Matx33d rhs = cv::Matx33d::zeros();  // columns: sx, sy, Z
-    const double s2 = 0.5 * r * r;
+    // Normal equations of the weighted fit of (sx, sy, Z) to (1, dx, dy), accumulated as scalars.
+    double w0 = 0, wx = 0, wy = 0, wxx = 0, wxy = 0, wyy = 0;
+    double b[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};  // b[feature][value]
+    const double inv_2s2 = 1 / (r * r);
     int count = 0;
     double near_ref = 0, far_ref = HUGE_VAL;
     auto ref_depth = [&](const Sample& q) {
@@ -81,12 +102,15 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const Image& ref, i
         continue;
       }
       if (jump && ref_z >= 0) far_ref = std::min(far_ref, ref_depth(q));
-      const double w = std::exp(-(q.dx * q.dx + q.dy * q.dy) / (2 * s2));
-      const cv::Vec3d f(1, q.dx, q.dy);
-      N += w * f * f.t();
-      rhs += w * f * cv::Vec3d(q.sx, q.sy, q.z).t();
+      const double w = 1 / (1 + (q.dx * q.dx + q.dy * q.dy) * inv_2s2);  // a Cauchy weight: no exp
+      const double wdx = w * q.dx, wdy = w * q.dy;
+      w0 += w, wx += wdx, wy += wdy, wxx += wdx * q.dx, wxy += wdx * q.dy, wyy += wdy * q.dy;
+      const double v[3] = {q.sx, q.sy, q.z};
+      for (int k = 0; k < 3; ++k) b[0][k] += w * v[k], b[1][k] += wdx * v[k], b[2][k] += wdy * v[k];
       ++count;
     }
+    const cv::Matx33d N(w0, wx, wy, wx, wxx, wxy, wy, wxy, wyy);
+    const cv::Matx33d rhs(b[0][0], b[0][1], b[0][2], b[1][0], b[1][1], b[1][2], b[2][0], b[2][1], b[2][2]);
     if (count < 6) continue;
     const double det = cv::determinant(N);
     if (!(det > 1e-9 * std::pow(cv::trace(N), 3))) continue;  // samples on a line: look wider
@@ -122,7 +146,7 @@ bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, int rz, const
   // Inverse of the clamped covariance: e e'/l0 + f f'/l1 with f the perpendicular of e.
   const cv::Matx22d Q(ex * ex / l0 + ey * ey / l1, ex * ey / l0 - ex * ey / l1, ex * ey / l0 - ex * ey / l1,
                       ey * ey / l0 + ex * ex / l1);
-  const double extent = 3 * std::sqrt(std::max(l0, l1));
+  const double extent = 2 * std::sqrt(std::max(l0, l1));  // the footprint cut at 2 sigma (weight e^-2)
   const int nc = ref.nchannels();
   const Box& win = ref.data;
   const int x0 = std::max(win.x0, int(std::floor(m.source[0] - extent))),
@@ -138,8 +162,8 @@ bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, int rz, const
       if (rz >= 0 && m.min_reference_depth > 0 && !(p[rz] >= m.min_reference_depth)) continue;
       const double dx = x + 0.5 - m.source[0], dy = y + 0.5 - m.source[1];
       const double q = Q(0, 0) * dx * dx + 2 * Q(0, 1) * dx * dy + Q(1, 1) * dy * dy;
-      if (q > 9) continue;
-      const double w = std::exp(-0.5 * q);
+      if (q > 4) continue;
+      const double w = gaussian_of_q(q);
       sum[0] += w * p[rr];
       sum[1] += w * p[rg];
       sum[2] += w * p[rb];
@@ -184,6 +208,15 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   const int w = view.width, h = view.height, nc = view.nchannels();
   auto covered = [&](int x, int y) { return view.row(y)[size_t(x) * nc + c.a] > 0; };
 
+  cv::Mat ids(h, w, CV_8U);
+  pixels::parallel_rows(0, h, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      const float* p = view.row(y);
+      uchar* d = ids.ptr<uchar>(y);
+      for (int x = 0; x < w; ++x, p += nc)
+        d[x] = p[c.a] > 0 ? uchar(std::min(layer_id(p[c.l]), int(kNoLayer) - 1)) : kNoLayer;
+    }
+  });
   Image out(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});
   cv::Mat kinds(h, w, CV_8U, cv::Scalar(kCovered));
   cv::Mat open(h, w, CV_8U, cv::Scalar(0));
@@ -204,15 +237,15 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
         // position lands on its own texels in the reference) has a hole within it (paper 3.3: undersampled,
         // surrounded by itself): EWA. Where none does, the pixel is between layers (a disocclusion).
         static const int dx[8] = {-1, 1, 0, 0, -1, 1, -1, 1}, dy[8] = {0, 0, -1, 1, -1, -1, 1, 1};
-        std::array<std::pair<float, int>, 8> around;  // (depth, layer)
+        std::array<std::tuple<float, int, int>, 8> around;  // (depth, layer, distance)
         int n_around = 0;
         for (int k = 0; k < 8; ++k) {
           int xx = x + dx[k], yy = y + dy[k];
-          for (int step = 1; step <= o.reach && xx >= 0 && xx < w && yy >= 0 && yy < h;
+          for (int step = 1; step <= o.search && xx >= 0 && xx < w && yy >= 0 && yy < h;
                ++step, xx += dx[k], yy += dy[k]) {
-            const float* q = view.row(yy) + size_t(xx) * nc;
-            if (!(q[c.a] > 0)) continue;
-            around[size_t(n_around++)] = {q[c.z], layer_id(q[c.l])};
+            const uchar id = ids.at<uchar>(yy, xx);
+            if (id == kNoLayer) continue;
+            around[size_t(n_around++)] = {view.row(yy)[size_t(xx) * nc + c.z], int(id), step};
             break;
           }
         }
@@ -220,12 +253,19 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
         uchar& kind = kinds.at<uchar>(y, x);
         bool within = false;
         for (int i = 0; i < n_around && !within; ++i) {
-          const int layer = around[size_t(i)].second;
+          const int layer = std::get<1>(around[size_t(i)]);
           bool tried = false;
-          for (int j = 0; j < i; ++j) tried |= around[size_t(j)].second == layer;
+          for (int j = 0; j < i; ++j) tried |= std::get<1>(around[size_t(j)]) == layer;
           if (tried) continue;
+          // The fit's window starts where this layer's nearest pixel is (nothing nearer to gather).
+          int nearest = o.search;
+          for (int j = i; j < n_around; ++j)
+            if (std::get<1>(around[size_t(j)]) == layer) nearest = std::min(nearest, std::get<2>(around[size_t(j)]));
+          int first = 2;
+          while (first < nearest) first *= 2;
+          if (first > o.search) continue;
           LocalMap m;
-          if (!fit_local_map(view, c, reference, rz, x, y, layer, o.search, o.depth_jump, m) ||
+          if (!fit_local_map(view, c, ids, reference, rz, x, y, layer, first, o.search, o.depth_jump, m) ||
               !covers(reference, rl, ra, rz, m, layer))
             continue;
           within = true;
@@ -265,48 +305,65 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
     // What neither pass could fill (nothing of any layer maps there) is interpolated from what was filled
     // by pull-push (Gortler et al.'s Lumigraph): weighted box averages down a pyramid, then each open pixel
     // takes the next coarser level's value. Smooth, in float, and marked as such.
-    // One pyramid per channel (OpenCV resizes at most 4 channels at a time); sums are weighted (0 at open).
-    cv::Mat values(h, w, CV_32FC(kOut), out.pixels.data());
-    std::vector<cv::Mat> planes;
-    cv::split(values, planes);
-    cv::Mat weight(h, w, CV_32F);
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x) weight.at<float>(y, x) = open.at<uchar>(y, x) ? 0.0f : 1.0f;
-    planes.push_back(weight);
-    std::vector<std::vector<cv::Mat>> pyramid{planes};
-    while (pyramid.back()[0].cols > 1 || pyramid.back()[0].rows > 1) {
+    // Level 1 (half size) in one pass over the view: weighted sums of each 2 x 2 block, per channel.
+    const int w1 = (w + 1) / 2, h1 = (h + 1) / 2;
+    std::vector<cv::Mat> level1(kOut + 1);
+    for (auto& m : level1) m.create(h1, w1, CV_32F);
+    pixels::parallel_rows(0, h1, [&](int y0, int y1) {
+      for (int y = y0; y < y1; ++y)
+        for (int x = 0; x < w1; ++x) {
+          double acc[kOut + 1] = {0};
+          for (int yy = 2 * y; yy < std::min(h, 2 * y + 2); ++yy)
+            for (int xx = 2 * x; xx < std::min(w, 2 * x + 2); ++xx) {
+              if (open.at<uchar>(yy, xx)) continue;
+              const float* v = out.row(yy) + size_t(xx) * kOut;
+              for (int k = 0; k < kOut; ++k) acc[k] += v[k];
+              acc[kOut] += 1;
+            }
+          for (int k = 0; k <= kOut; ++k) level1[size_t(k)].at<float>(y, x) = float(acc[k] / 4);
+        }
+    });
+    // Coarser levels by OpenCV's area resize, one plane at a time (it resizes at most 4 channels).
+    std::vector<std::vector<cv::Mat>> pyramid{level1};
+    while ((pyramid.back()[0].cols > 1 || pyramid.back()[0].rows > 1) && cv::countNonZero(pyramid.back()[kOut] == 0) > 0) {
       const cv::Size half((pyramid.back()[0].cols + 1) / 2, (pyramid.back()[0].rows + 1) / 2);
-      std::vector<cv::Mat> next(planes.size());
-      for (size_t k = 0; k < planes.size(); ++k) cv::resize(pyramid.back()[k], next[k], half, 0, 0, cv::INTER_AREA);
+      std::vector<cv::Mat> next(kOut + 1);
+      for (int k = 0; k <= kOut; ++k) cv::resize(pyramid.back()[size_t(k)], next[size_t(k)], half, 0, 0, cv::INTER_AREA);
       pyramid.push_back(next);
-      if (cv::countNonZero(next[kOut] == 0) == 0) break;  // every pixel of this level has data
     }
     // Push: the coarsest level normalised, then each finer level's cells blended toward the coarser
-    // estimate by how empty they are.
+    // estimate by how empty they are, down to level 1.
     std::vector<cv::Mat> coarse(kOut);
     for (int k = 0; k < kOut; ++k) cv::divide(pyramid.back()[size_t(k)], cv::max(pyramid.back()[kOut], 1e-12f), coarse[size_t(k)]);
     for (int level = int(pyramid.size()) - 2; level >= 0; --level) {
       const std::vector<cv::Mat>& here = pyramid[size_t(level)];
       const cv::Mat& wgt = here[kOut];
       for (int k = 0; k < kOut; ++k) {
-        cv::Mat up, own, mixed;
+        cv::Mat up, own;
         cv::resize(coarse[size_t(k)], up, wgt.size(), 0, 0, cv::INTER_LINEAR);
         cv::divide(here[size_t(k)], cv::max(wgt, 1e-12f), own);
-        mixed = own.mul(cv::min(wgt, 1.0f)) + up.mul(1.0f - cv::min(wgt, 1.0f));
-        coarse[size_t(k)] = mixed;
+        coarse[size_t(k)] = own.mul(cv::min(wgt, 1.0f)) + up.mul(1.0f - cv::min(wgt, 1.0f));
       }
     }
-    cv::Mat filled;
-    cv::merge(coarse, filled);
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x) {
-        if (!open.at<uchar>(y, x)) continue;
-        float* o6 = out.row(y) + size_t(x) * kOut;
-        const float* v = filled.ptr<float>(y) + size_t(x) * kOut;
-        for (int k = 0; k < kOut; ++k) o6[k] = v[k];
-        o6[5] = float(layer_id(std::max(0.0f, v[5])));
-        kinds.at<uchar>(y, x) = kInpainted;
-      }
+    // Level 0: each open pixel takes level 1 at its position, bilinearly (pixel centres).
+    pixels::parallel_rows(0, h, [&](int y0, int y1) {
+      for (int y = y0; y < y1; ++y)
+        for (int x = 0; x < w; ++x) {
+          if (!open.at<uchar>(y, x)) continue;
+          const double fx = std::clamp((x + 0.5) / 2 - 0.5, 0.0, w1 - 1.0), fy = std::clamp((y + 0.5) / 2 - 0.5, 0.0, h1 - 1.0);
+          const int ix = std::min(int(fx), w1 - 2 < 0 ? 0 : w1 - 2), iy = std::min(int(fy), h1 - 2 < 0 ? 0 : h1 - 2);
+          const int jx = std::min(ix + 1, w1 - 1), jy = std::min(iy + 1, h1 - 1);
+          const double ux = fx - ix, uy = fy - iy;
+          float* o6 = out.row(y) + size_t(x) * kOut;
+          for (int k = 0; k < kOut; ++k) {
+            const cv::Mat& m = coarse[size_t(k)];
+            o6[k] = float((1 - uy) * ((1 - ux) * m.at<float>(iy, ix) + ux * m.at<float>(iy, jx)) +
+                          uy * ((1 - ux) * m.at<float>(jy, ix) + ux * m.at<float>(jy, jx)));
+          }
+          o6[5] = float(layer_id(std::max(0.0f, o6[5])));
+          kinds.at<uchar>(y, x) = kInpainted;
+        }
+    });
     s.inpainted = s.open;
     s.open = 0;
   }

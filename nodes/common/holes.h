@@ -5,7 +5,8 @@
 //   pixels around it, widened by a unit reconstruction filter, its axes clamped to [0.5, max_radius] px.
 // - interlayer: bordered by different layers (a disocclusion). Filled only from the layers' hidden pixels
 //   forward-mapped into the same view (TrifocalTransfer.exposed), nearest first.
-// A hole pixel's kind comes from the first covered pixel in each of the 8 directions from it. What neither
+// A hole pixel's kind: whether a layer around it (the first covered pixel in each of 8 directions, within
+// `search`) continues over it. What neither
 // pass fills (nothing of any layer maps there: beyond the reference's frame, behind every layer) is
 // interpolated from what was filled by pull-push, and marked so; or left open (all zero).
 #pragma once
@@ -21,8 +22,7 @@ struct HoleFillOptions {
   bool intralayer = true;   // EWA (else intralayer holes stay open)
   bool interlayer = true;   // from the exposed pixels (else interlayer holes stay open)
   double max_radius = 8;    // px: the largest EWA ellipse axis in the reference view
-  int search = 16;          // px: how far to look for a hole pixel's neighbours of its layer (the EWA fit)
-  int reach = 64;           // px: how far to look for the covered pixels that classify a hole pixel
+  int search = 16;          // px: how far a hole pixel looks for the layers around it and their local map
   double depth_jump = 0.1;  // relative depth step between neighbours that marks a disocclusion in one layer
   bool inpaint_rest = true; // inpaint what neither pass fills (else leave it open)
 };
