@@ -7,8 +7,12 @@
 # accumulated into a mosaic in frame 0's coordinates, and the dancer is
 # spliced onto a new stage with the refined matte. Correct the tracker where it
 # slips (`swgraph pose` / `swgraph correct`, see the README). MattePrior and
-# SplineRefine refine the coarse matte (paper 2.2); the 3-D compositing nodes
-# will build the stage.
+# SplineRefine refine the coarse matte (paper 2.2). Then the paper's section 3:
+# the reconstructed background (the mosaic, in frame 0's view) is depth-painted,
+# the refined figure is brought into that view through RegisterBG's recovered
+# motion (so it moves as the real camera saw it) and given a bump depth, the
+# layers are merged once, and each frame is rendered from a moving virtual
+# camera by trifocal transfer, its holes filled by kind (HoleFill).
 frames: 0-169
 nodes:
   plate:
@@ -55,6 +59,61 @@ nodes:
     type: Over
     A: figure.image
     B: stage.image
+  # ---- paper section 3: the layers rendered from a virtual camera ----
+  stage_plate:                 # the whole reconstructed set, held at the last frame
+    type: FrameHold
+    image: mosaic.mosaic
+    frame: 169
+  stage_depth:                 # depth painting: the set is a wall 10 units away, its floor comes closer
+    type: DepthPaint
+    image: stage_plate.image
+    focal: 900
+    script_text: |
+      base: 10
+      ops:
+        - {op: region, name: floor, polygon: [[-400, 380], [1300, 380], [1300, 480], [-400, 480]]}
+        - {op: ramp, region: floor, from: [427, 380, 10], to: [427, 480, 7]}
+  figure_in_stage:             # the figure in frame 0's view: it moves as the recovered camera motion says
+    type: Warp
+    image: figure.image
+    transform: register.to_frame0
+  figure_layer:
+    type: VideoLayer
+    image: figure_in_stage.image
+    depth: 6
+    bump: 0.3
+    bump_width: 15
+  layers:
+    type: LayerMerge
+    back: stage_depth.layer
+    front: figure_layer.layer
+  view:                        # a virtual camera: left and up, then in, and back
+    type: TrifocalTransfer
+    layer: layers.layer
+    hidden: layers.hidden
+    focal: 900
+    camera_path: [0, 0, 0, 0, 0, 0, 0,
+                  60, -0.8, 0, 0, 0, 0, 0,
+                  120, -0.4, -0.4, 1.2, 0, -2, 0,
+                  169, 0, 0, 0, 0, 0, 0]
+  render:
+    type: HoleFill
+    image: view.image
+    reference: layers.layer
+    exposed: view.exposed
+  write_render:
+    type: Write
+    image: render.image
+    path: out/astaire/render.####.exr
+  write_render_preview:
+    type: Write
+    image: render.image
+    path: out/astaire/render.####.jpg
+    preview: out/astaire/render.mp4
+  write_stage_sides:
+    type: Write
+    image: stage_depth.sides
+    path: out/astaire/stage_sides.####.jpg
   write_matte:
     type: Write
     image: refine.matte
@@ -86,4 +145,5 @@ nodes:
     preview: out/astaire/comp.mp4
 coupled:
   - {nodes: [track, register], iterations: 2}
-outputs: [write_plate, write_matte, write_coarse_matte, write_background, write_mosaic, write_comp, write_preview]
+outputs: [write_plate, write_matte, write_coarse_matte, write_background, write_mosaic, write_comp, write_preview,
+          write_render, write_render_preview, write_stage_sides]

@@ -1,5 +1,6 @@
 #include "nodes/trifocal_transfer.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -91,6 +92,9 @@ class TrifocalTransfer final : public DeclaredNode {
          "the virtual camera: centre tx ty tz in the reference camera's frame (scene units; baselines of the "
          "pair with correspondences) and tilt, pan, roll in degrees",
          {}, 6},
+        {"camera_path", ParamType::Floats, std::vector<double>{},
+         "keyframes of the virtual camera, 7 numbers each: frame tx ty tz rx ry rz, interpolated linearly "
+         "(held before the first and after the last); when given, `camera` is added to it (a per-frame nudge)"},
         {"focal", ParamType::Float, 0.0,
          "focal length, px; 0: estimated from the pair (Bougnoux) where it can be, else a 50-degree field of view"},
         {"threshold", ParamType::Float, 1.0, "px: inlier distance when fitting F and H to the correspondences"},
@@ -102,9 +106,27 @@ class TrifocalTransfer final : public DeclaredNode {
     const Params& p = ctx.params();
     const int t = ctx.frame();
     const Image& layer = ctx.image("layer");
-    const std::vector<double>& cam = p.floats("camera");
+    std::vector<double> cam = p.floats("camera");
     for (double v : cam)
       if (!std::isfinite(v)) throw GraphError("the camera has a value that is not finite", "", "camera", t);
+    const std::vector<double>& path = p.floats("camera_path");
+    if (!path.empty()) {
+      if (path.size() % 7 != 0)
+        throw GraphError("camera_path is keyframes of 7 numbers (frame tx ty tz rx ry rz), got " +
+                             std::to_string(path.size()) + " numbers", "", "camera_path", t);
+      for (size_t i = 0; i < path.size(); ++i) {
+        if (!std::isfinite(path[i])) throw GraphError("camera_path has a value that is not finite", "", "camera_path", t);
+        if (i % 7 == 0 && i >= 7 && !(path[i] > path[i - 7]))
+          throw GraphError("camera_path's frames must increase", "", "camera_path", t);
+      }
+      const size_t n = path.size() / 7;
+      size_t k = 0;
+      while (k + 1 < n && path[(k + 1) * 7] <= t) ++k;
+      const double* a = &path[k * 7];
+      const double* b = k + 1 < n ? &path[(k + 1) * 7] : a;
+      const double u = b[0] > a[0] ? std::clamp((t - a[0]) / (b[0] - a[0]), 0.0, 1.0) : 0.0;
+      for (int i = 0; i < 6; ++i) cam[size_t(i)] += (1 - u) * a[i + 1] + u * b[i + 1];
+    }
     if (!(p.number("focal") >= 0)) throw GraphError("focal must be 0 (estimate) or positive", "", "focal", t);
     if (!(p.number("threshold") > 0)) throw GraphError("threshold must be positive", "", "threshold", t);
     if (p.integer("stride") < 1) throw GraphError("stride must be at least 1", "", "stride", t);

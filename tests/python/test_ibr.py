@@ -208,3 +208,18 @@ def test_cones_transfer_to_the_middle_view():
                                  [*(0.5 * centre), 0, 0, 0])
     covered = view[..., 3] > 0
     assert metrics.psnr(view[..., :3], data.views[4], mask=covered) > 26
+
+
+def test_camera_path_interpolates_its_keyframes():
+    src = layer(4.0)
+    g = swgraph.Graph(frames="0-10")
+    g.node("TestPlanes", "src", key=planes(image=(src, CH)))
+    g.node("TrifocalTransfer", "path", layer="src.image",
+           camera_path=[0, 0, 0, 0, 0, 0, 0, 10, 0.4, -0.2, 0, 0, 4, 0])
+    g.node("TrifocalTransfer", "half", layer="src.image", camera=[0.2, -0.1, 0, 0, 2, 0])
+    g.node("TrifocalTransfer", "start", layer="src.image")
+    assert g.value("path.image", 5).digest() == g.value("half.image", 5).digest()
+    assert g.value("path.image", 0).digest() == g.value("start.image", 0).digest()
+    g.node("TrifocalTransfer", "bad", layer="src.image", camera_path=[0, 1, 2])
+    with pytest.raises(GraphError, match="camera_path.*7 numbers"):
+        g.value("bad.image", 0)
