@@ -121,6 +121,7 @@ inline void keep_nearest(std::atomic<uint64_t>& slot, uint64_t key) {
 
 struct Transfer {
   bool planar = false;       // through H3 (homography model) instead of the tensor
+  bool horizontal_baseline = false;  // the synthetic pair of a layer with depth (rows are epipolar lines)
   Tensor T{};
   cv::Matx33d F, H3, Kinv;
   Pose view;
@@ -174,6 +175,10 @@ void splat(const Image& layer, const Transfer& tr, int width, int height, const 
         double x3[3];
         if (tr.planar) {
           for (int k = 0; k < 3; ++k) x3[k] = H(k, 0) * u + H(k, 1) * v + H(k, 2);
+        } else if (tr.horizontal_baseline) {
+          // The second view one unit to the right: epipolar lines are rows, the perpendicular through x2 is
+          // the column x = x2, l2 ~ (1, 0, -x2): the contraction keeps two of its three terms.
+          for (int k = 0; k < 3; ++k) x3[k] = (Mu[0][k] * u + Mrow[0][k]) - x2[0] * (Mu[2][k] * u + Mrow[2][k]);
         } else {
           const double ea = tr.F(0, 0) * u + e_row[0], eb = tr.F(1, 0) * u + e_row[1];
           if (!(ea * ea + eb * eb > 1e-24)) continue;  // at the epipole: on the baseline, no depth
@@ -472,7 +477,8 @@ Views render_views(const Image& layer, const Image* hidden, const Camera& camera
                    int height) {
   require_rgb(layer);
   require_hidden(hidden, layer.width, layer.height);
-  const Transfer tr = transfer_for(depth_pair(camera), view);
+  Transfer tr = transfer_for(depth_pair(camera), view);
+  tr.horizontal_baseline = true;
   const auto match = depth_match(layer, camera.focal);
   if (!hidden) return forward_map(layer, nullptr, tr, width, height, match, match);
   return forward_map(layer, hidden, tr, width, height, match, depth_match(*hidden, camera.focal));
