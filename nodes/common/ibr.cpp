@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <mutex>
 #include <stdexcept>
 
 #include <opencv2/calib3d.hpp>
@@ -110,6 +111,7 @@ double bougnoux_focal2(const cv::Matx33d& F, const cv::Vec3d& p) {
 }
 
 constexpr uint64_t kEmpty = ~uint64_t(0);
+constexpr uint64_t kHidden = uint64_t(1) << 63;  // a depth's float bits never set it (depths are positive)
 
 // Depth ordering and ties in one word: the nearest surface (positive float bits order as the floats do),
 // then the lowest source index. Order-independent, so the result does not depend on the thread count.
@@ -139,11 +141,13 @@ Slots empty_slots(size_t n) {
 
 // Splats every pixel of the layer into the view's depth buffer. match(x, y, px, x2, depth) gives a pixel's
 // match in the second reference view and its depth in the reference camera, or false where the pixel is
-// not transferred. With `only_where_empty`, a pixel lands only where that buffer has nothing (the paper's
-// exposure pass: depth is compared at the holes only).
+// not transferred. The exposure pass (hidden pixels) runs after the view's own: its keys carry kHidden, so
+// they are larger than any of the view's and land only where the view has a hole (the paper: depth is
+// compared at the holes only).
 template <class Match>
 void splat(const Image& layer, const Transfer& tr, int width, int height, const Match& match, Slots& slots,
-           const Slots* only_where_empty) {
+           bool exposure) {
+  const uint64_t tag = exposure ? kHidden : 0;
   const int nc = layer.nchannels();
   const int ca = layer.channel("A");
   const Box& win = layer.data;
@@ -194,12 +198,12 @@ void splat(const Image& layer, const Transfer& tr, int width, int height, const 
         const float zf = float(z);
         if (!(zf > 0) || !std::isfinite(zf)) continue;
         const size_t slot = size_t(int(tv)) * width + int(tu);
-        if (only_where_empty && (*only_where_empty)[slot].load(std::memory_order_relaxed) != kEmpty) continue;
+        if (exposure && !(slots[slot].load(std::memory_order_relaxed) & kHidden)) continue;  // the view's own
         uint32_t bits;
         std::memcpy(&bits, &zf, 4);
         // The source as (row << 16 | column): row-major order for ties, and no division to decode it.
         const uint64_t source = (uint64_t(y - win.y0) << 16) | uint64_t(x - win.x0);
-        keep_nearest(slots[slot], (uint64_t(bits) << 32) | source);
+        keep_nearest(slots[slot], tag | (uint64_t(bits) << 32) | source);
       }
     }
   });
@@ -209,7 +213,7 @@ const std::vector<std::string> kViewChannels = {"R", "G", "B", "A", "Z", "L", "s
 
 // The view from the depth buffer: each pixel its nearest source's colour, depth, id and position, over
 // `window` (outside it nothing landed).
-Image resolve(const Image& layer, const Slots& slots, int width, int height, Box window) {
+Image resolve(const Image& layer, const Slots& slots, int width, int height, Box window, bool exposure) {
   const int nc = layer.nchannels();
   const int cr = layer.channel("R"), cg = layer.channel("G"), cb = layer.channel("B"), ca = layer.channel("A"),
             cl = layer.channel("L");
@@ -220,8 +224,8 @@ Image resolve(const Image& layer, const Slots& slots, int width, int height, Box
       float* o = out.row(y);
       for (int x = window.x0; x < window.x1; ++x, o += 8) {
         const uint64_t key = slots[size_t(y) * width + x].load(std::memory_order_relaxed);
-        if (key == kEmpty) continue;
-        const uint32_t source = uint32_t(key & 0xffffffffu), bits = uint32_t(key >> 32);
+        if (key == kEmpty || bool(key & kHidden) != exposure) continue;
+        const uint32_t source = uint32_t(key & 0xffffffffu), bits = uint32_t((key & ~kHidden) >> 32);
         const int sx = win.x0 + int(source & 0xffffu), sy = win.y0 + int(source >> 16);
         const float* px = layer.row(sy) + size_t(sx - win.x0) * nc;
         o[0] = px[cr];
@@ -238,15 +242,23 @@ Image resolve(const Image& layer, const Slots& slots, int width, int height, Box
   return out;
 }
 
-// The bounding box of the filled slots (an empty box when none).
-Box filled_box(const Slots& slots, int width, int height) {
+// The bounding box of the slots the exposure pass filled (an empty box when none).
+Box exposed_box(const Slots& slots, int width, int height) {
+  std::mutex m;
   Box b{width, height, 0, 0};
-  for (int y = 0; y < height; ++y)
-    for (int x = 0; x < width; ++x)
-      if (slots[size_t(y) * width + x].load(std::memory_order_relaxed) != kEmpty) {
-        b.x0 = std::min(b.x0, x), b.x1 = std::max(b.x1, x + 1);
-        b.y0 = std::min(b.y0, y), b.y1 = std::max(b.y1, y + 1);
+  pixels::parallel_rows(0, height, [&](int y0, int y1) {
+    Box local{width, height, 0, 0};
+    for (int y = y0; y < y1; ++y)
+      for (int x = 0; x < width; ++x) {
+        const uint64_t key = slots[size_t(y) * width + x].load(std::memory_order_relaxed);
+        if (key == kEmpty || !(key & kHidden)) continue;
+        local.x0 = std::min(local.x0, x), local.x1 = std::max(local.x1, x + 1);
+        local.y0 = std::min(local.y0, y), local.y1 = std::max(local.y1, y + 1);
       }
+    std::lock_guard<std::mutex> lock(m);
+    b.x0 = std::min(b.x0, local.x0), b.x1 = std::max(b.x1, local.x1);
+    b.y0 = std::min(b.y0, local.y0), b.y1 = std::max(b.y1, local.y1);
+  });
   return b.x1 > b.x0 ? b : Box{0, 0, 0, 0};
 }
 
@@ -254,13 +266,12 @@ template <class Match, class HiddenMatch>
 Views forward_map(const Image& layer, const Image* hidden, const Transfer& tr, int width, int height,
                   const Match& match, const HiddenMatch& hidden_match) {
   Slots slots = empty_slots(size_t(width) * height);
-  splat(layer, tr, width, height, match, slots, nullptr);
+  splat(layer, tr, width, height, match, slots, false);
   Views v;
-  v.image = resolve(layer, slots, width, height, Box{0, 0, width, height});
+  if (hidden) splat(*hidden, tr, width, height, hidden_match, slots, true);
+  v.image = resolve(layer, slots, width, height, Box{0, 0, width, height}, false);
   if (hidden) {
-    Slots exposed = empty_slots(size_t(width) * height);
-    splat(*hidden, tr, width, height, hidden_match, exposed, &slots);
-    v.exposed = resolve(*hidden, exposed, width, height, filled_box(exposed, width, height));
+    v.exposed = resolve(*hidden, slots, width, height, exposed_box(slots, width, height), true);
   } else {
     v.exposed = Image(width, height, Box{0, 0, 0, 0}, kViewChannels);
   }

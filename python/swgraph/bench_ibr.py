@@ -182,7 +182,7 @@ def bench_cones(views=(3, 4, 5, 6, 0, 1, 7, 8)):
 def bench_speed(preset="room", width=854, height=480, repeats=30, camera=(0.15, -0.1, 0.3, 1, -2, 1)):
     g = _room_graph(preset, width, height, [camera])
     layer = np.ascontiguousarray(g.value("merge2.layer", 0).pixels)
-    hidden = np.ascontiguousarray(g.value("merge2.hidden", 0).pixels)
+    hidden = np.ascontiguousarray(g.value("merge2.hidden", 0).full())
     t = _core.ibr_timings(layer, hidden, 0.0, list(camera), repeats)
     return {k: (statistics.median(v) if isinstance(v, list) else v) for k, v in t.items()}
 

@@ -80,7 +80,7 @@ def test_layer_merge_orders_by_depth_per_pixel_and_keeps_what_it_hides():
     g.node("TestPlanes", "src", key=planes(image=(back, CH), background=(front, CH), truth=(farther, CH)))
     g.node("LayerMerge", "m1", back="src.image", front="src.background")
     g.node("LayerMerge", "m2", back="m1.layer", front="src.truth", hidden="m1.hidden")
-    comp, hidden = g.value("m2.layer", 0).pixels, g.value("m2.hidden", 0).pixels
+    comp, hidden = g.value("m2.layer", 0).pixels, g.value("m2.hidden", 0).full()
     np.testing.assert_array_equal(comp[50, 70], front[50, 70])  # the near square
     np.testing.assert_array_equal(comp[10, 10], back[10, 10])
     np.testing.assert_array_equal(hidden[50, 70], back[50, 70])  # the nearest hidden surface, not the farthest
