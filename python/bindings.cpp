@@ -2,6 +2,9 @@
 // node registry. The GIL is released while the engine runs; Python-defined
 // node types take it back only for their own calls.
 #include <chrono>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 #include <opencv2/imgproc.hpp>
 #include <pybind11/functional.h>
@@ -370,6 +373,13 @@ py::dict report_to_python(const RunReport& r) {
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
+#ifdef __GLIBC__
+  // Frames are tens of MB each, allocated and freed every frame: by default glibc hands such blocks back to
+  // the kernel and every new frame pays for fresh zeroed pages (measured: a third of a rendered frame's
+  // time in page faults). Keep them in the heap instead, as compositors do.
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 512 << 20);
+#endif
   m.doc() = "swgraph's C++ engine and nodes";
   nodes::register_builtin();
   // Initialise pybind11's numpy table now, under the GIL on this thread: done

@@ -67,7 +67,7 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
                    int y, int layer, int first_radius, int search, double depth_jump, LocalMap& out) {
   const int nc = view.nchannels();
   thread_local std::vector<Sample> samples;
-  for (int r = std::max(2, first_radius); r <= std::max(2, search); r *= 2) {
+  for (int r = std::max(1, first_radius); r <= std::max(1, search); r *= 2) {  // a crack's 3 x 3 first
     samples.clear();
     double zmin = HUGE_VAL, zmax = 0;
     // A wide window is sampled sparsely: an affine fit needs a spread of points, not all of them.
@@ -217,6 +217,10 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
         d[x] = p[c.a] > 0 ? uchar(std::min(layer_id(p[c.l]), int(kNoLayer) - 1)) : kNoLayer;
     }
   });
+  // Chessboard distance to the nearest covered pixel: deeper in a hole than `search`, no layer is near
+  // enough to scan for or fit.
+  cv::Mat gap;
+  cv::distanceTransform(ids == kNoLayer, gap, cv::DIST_C, 3, CV_8U);
   Image out(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});
   cv::Mat kinds(h, w, CV_8U, cv::Scalar(kCovered));
   cv::Mat open(h, w, CV_8U, cv::Scalar(0));
@@ -239,7 +243,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
         static const int dx[8] = {-1, 1, 0, 0, -1, 1, -1, 1}, dy[8] = {0, 0, -1, 1, -1, -1, 1, 1};
         std::array<std::tuple<float, int, int>, 8> around;  // (depth, layer, distance)
         int n_around = 0;
-        for (int k = 0; k < 8; ++k) {
+        for (int k = 0; k < 8 && gap.at<uchar>(y, x) <= o.search; ++k) {
           int xx = x + dx[k], yy = y + dy[k];
           for (int step = 1; step <= o.search && xx >= 0 && xx < w && yy >= 0 && yy < h;
                ++step, xx += dx[k], yy += dy[k]) {
@@ -261,7 +265,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
           int nearest = o.search;
           for (int j = i; j < n_around; ++j)
             if (std::get<1>(around[size_t(j)]) == layer) nearest = std::min(nearest, std::get<2>(around[size_t(j)]));
-          int first = 2;
+          int first = 1;
           while (first < nearest) first *= 2;
           if (first > o.search) continue;
           LocalMap m;
