@@ -217,10 +217,10 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
         d[x] = p[c.a] > 0 ? uchar(std::min(layer_id(p[c.l]), int(kNoLayer) - 1)) : kNoLayer;
     }
   });
-  // Chessboard distance to the nearest covered pixel: deeper in a hole than `search`, no layer is near
+  // City-block distance to the nearest covered pixel: deeper in a hole than `search`, no layer is near
   // enough to scan for or fit.
   cv::Mat gap;
-  cv::distanceTransform(ids == kNoLayer, gap, cv::DIST_C, 3, CV_8U);
+  cv::distanceTransform(ids == kNoLayer, gap, cv::DIST_L1, 3, CV_8U);  // (CV_8U is for L1 only)
   Image out(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});
   cv::Mat kinds(h, w, CV_8U, cv::Scalar(kCovered));
   cv::Mat open(h, w, CV_8U, cv::Scalar(0));
