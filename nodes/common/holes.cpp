@@ -309,44 +309,54 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
     // What neither pass could fill (nothing of any layer maps there) is interpolated from what was filled
     // by pull-push (Gortler et al.'s Lumigraph): weighted box averages down a pyramid, then each open pixel
     // takes the next coarser level's value. Smooth, in float, and marked as such.
-    // Level 1 (half size) in one pass over the view: weighted sums of each 2 x 2 block, per channel.
+    // Weights favour the farther surface, (Z / Z_max)^far_bias, so that a gap a nearer surface uncovered
+    // is filled from what lies behind it rather than smeared from the surface that moved away.
+    double z_max = 0;
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x)
+        if (!open.at<uchar>(y, x)) z_max = std::max(z_max, double(out.row(y)[size_t(x) * kOut + 4]));
+    if (!(z_max > 0)) z_max = 1;
+    constexpr int kW = kOut, kC = kOut + 1;  // planes: kOut weighted sums, the weight, the coverage
+    // Level 1 (half size) in one pass over the view: each 2 x 2 block's sums.
     const int w1 = (w + 1) / 2, h1 = (h + 1) / 2;
-    std::vector<cv::Mat> level1(kOut + 1);
+    std::vector<cv::Mat> level1(kOut + 2);
     for (auto& m : level1) m.create(h1, w1, CV_32F);
     pixels::parallel_rows(0, h1, [&](int y0, int y1) {
       for (int y = y0; y < y1; ++y)
         for (int x = 0; x < w1; ++x) {
-          double acc[kOut + 1] = {0};
+          double acc[kOut + 2] = {0};
           for (int yy = 2 * y; yy < std::min(h, 2 * y + 2); ++yy)
             for (int xx = 2 * x; xx < std::min(w, 2 * x + 2); ++xx) {
               if (open.at<uchar>(yy, xx)) continue;
               const float* v = out.row(yy) + size_t(xx) * kOut;
-              for (int k = 0; k < kOut; ++k) acc[k] += v[k];
-              acc[kOut] += 1;
+              const double wz = std::pow(std::max(double(v[4]), 0.0) / z_max, o.far_bias) + 1e-30;
+              for (int k = 0; k < kOut; ++k) acc[k] += wz * v[k];
+              acc[kW] += wz;
+              acc[kC] += 1;
             }
-          for (int k = 0; k <= kOut; ++k) level1[size_t(k)].at<float>(y, x) = float(acc[k] / 4);
+          for (int k = 0; k < kOut + 2; ++k) level1[size_t(k)].at<float>(y, x) = float(acc[k] / 4);
         }
     });
     // Coarser levels by OpenCV's area resize, one plane at a time (it resizes at most 4 channels).
     std::vector<std::vector<cv::Mat>> pyramid{level1};
-    while ((pyramid.back()[0].cols > 1 || pyramid.back()[0].rows > 1) && cv::countNonZero(pyramid.back()[kOut] == 0) > 0) {
+    while ((pyramid.back()[0].cols > 1 || pyramid.back()[0].rows > 1) && cv::countNonZero(pyramid.back()[kC] == 0) > 0) {
       const cv::Size half((pyramid.back()[0].cols + 1) / 2, (pyramid.back()[0].rows + 1) / 2);
-      std::vector<cv::Mat> next(kOut + 1);
-      for (int k = 0; k <= kOut; ++k) cv::resize(pyramid.back()[size_t(k)], next[size_t(k)], half, 0, 0, cv::INTER_AREA);
+      std::vector<cv::Mat> next(kOut + 2);
+      for (int k = 0; k < kOut + 2; ++k) cv::resize(pyramid.back()[size_t(k)], next[size_t(k)], half, 0, 0, cv::INTER_AREA);
       pyramid.push_back(next);
     }
-    // Push: the coarsest level normalised, then each finer level's cells blended toward the coarser
+    // Push: the coarsest level's weighted means, then each finer level's cells blended toward the coarser
     // estimate by how empty they are, down to level 1.
     std::vector<cv::Mat> coarse(kOut);
-    for (int k = 0; k < kOut; ++k) cv::divide(pyramid.back()[size_t(k)], cv::max(pyramid.back()[kOut], 1e-12f), coarse[size_t(k)]);
+    for (int k = 0; k < kOut; ++k) cv::divide(pyramid.back()[size_t(k)], cv::max(pyramid.back()[kW], 1e-30f), coarse[size_t(k)]);
     for (int level = int(pyramid.size()) - 2; level >= 0; --level) {
       const std::vector<cv::Mat>& here = pyramid[size_t(level)];
-      const cv::Mat& wgt = here[kOut];
+      const cv::Mat covered_share = cv::min(here[kC], 1.0f);
       for (int k = 0; k < kOut; ++k) {
         cv::Mat up, own;
-        cv::resize(coarse[size_t(k)], up, wgt.size(), 0, 0, cv::INTER_LINEAR);
-        cv::divide(here[size_t(k)], cv::max(wgt, 1e-12f), own);
-        coarse[size_t(k)] = own.mul(cv::min(wgt, 1.0f)) + up.mul(1.0f - cv::min(wgt, 1.0f));
+        cv::resize(coarse[size_t(k)], up, here[kW].size(), 0, 0, cv::INTER_LINEAR);
+        cv::divide(here[size_t(k)], cv::max(here[kW], 1e-30f), own);
+        coarse[size_t(k)] = own.mul(covered_share) + up.mul(1.0f - covered_share);
       }
     }
     // Level 0: each open pixel takes level 1 at its position, bilinearly (pixel centres).
