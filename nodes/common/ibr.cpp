@@ -373,10 +373,16 @@ PairGeometry estimate_pair(const cv::Mat& flow, int width, int height, const Pai
   g.camera = camera_for(width, height, o.focal);
   g.focal_source = o.focal > 0 ? "given" : "default";
   if (o.focal <= 0 && g.model == "fundamental") {
-    const double f2 = bougnoux_focal2(Fm, cv::Vec3d(g.camera.cx, g.camera.cy, 1));
+    const cv::Vec3d pp(g.camera.cx, g.camera.cy, 1);
+    const double f2 = bougnoux_focal2(Fm, pp);
     const double scale = std::max(width, height);
-    // Parallel optical axes (a rectified pair, pure translation) leave the focal length undetermined.
-    if (std::isfinite(f2) && f2 > 0 && std::sqrt(f2) > 0.1 * scale && std::sqrt(f2) < 20 * scale) {
+    // Bougnoux is degenerate where the principal points correspond (p' F p = 0: parallel optical axes, a
+    // rectified pair, pure translation): the focal length is then undetermined, however well F fits. The
+    // test: the principal point's distance to its own epipolar line in the other view, in pixels.
+    const cv::Vec3d line = Fm * pp;
+    const double off_line = std::abs(pp.dot(line)) / std::max(std::hypot(line[0], line[1]), 1e-300);
+    if (off_line > 0.02 * scale && std::isfinite(f2) && f2 > 0 && std::sqrt(f2) > 0.1 * scale &&
+        std::sqrt(f2) < 20 * scale) {
       g.camera.focal = std::sqrt(f2);
       g.focal_source = "estimated";
     }
