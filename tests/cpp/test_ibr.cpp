@@ -301,3 +301,37 @@ TEST(PairGeometry, TooFewCorrespondencesIsAClearError) {
 
 }  // namespace
 }  // namespace swg::ibr
+
+namespace swg::ibr {
+namespace {
+
+TEST(PairGeometry, ForwardMotionPutsTheEpipoleInTheImageAndItsNeighbourhoodHasNoDepth) {
+  const Camera truth = camera_for(kW, kH, 300);
+  const Pose second = pose_of({0.05, 0.02, 1.0, 0, 0, 0});  // moving forward
+  auto depth = [](double x, double y) { return 6.0 + 2.0 * std::sin(x / 30.0) * std::cos(y / 40.0); };
+  const cv::Mat flow = flow_of(truth, second, depth);
+  PairOptions o;
+  o.focal = 300;
+  const PairGeometry g = estimate_pair(flow, kW, kH, o);
+  EXPECT_EQ(g.model, "fundamental");
+  const cv::Mat z = depth_from_pair(g, flow, 1e-3);
+  // The epipole (where the motion points) is inside the image; rays there are parallel: no depth.
+  const cv::Vec3d e = truth.K() * cv::normalize(-(second.R.t() * second.t));
+  const int ex = int(e[0] / e[2]), ey = int(e[1] / e[2]);
+  ASSERT_TRUE(ex > 0 && ex < kW && ey > 0 && ey < kH);
+  EXPECT_EQ(z.at<float>(ey, ex), 0.0f);
+  // Away from it the triangulated depth (in baselines) is the scene's over the baseline.
+  const double baseline = cv::norm(second.t);
+  int good = 0, total = 0;
+  for (int y = 5; y < kH; y += 10)
+    for (int x = 5; x < kW; x += 10) {
+      if (std::hypot(x - ex, y - ey) < 40) continue;
+      ++total;
+      if (std::abs(z.at<float>(y, x) * baseline - depth(x + 0.5, y + 0.5)) < 0.02 * depth(x + 0.5, y + 0.5)) ++good;
+    }
+  EXPECT_GT(good, 0.95 * total);
+  for (float v : std::vector<float>(z.begin<float>(), z.end<float>())) ASSERT_TRUE(std::isfinite(v));
+}
+
+}  // namespace
+}  // namespace swg::ibr

@@ -58,9 +58,11 @@ def test_correspondences_and_depth_give_the_same_view_along_the_baseline():
     g.node("TrifocalTransfer", "by_depth", layer="src.image", camera=[0.4, 0, 0, 0, 0, 0])
     g.node("TrifocalTransfer", "by_pair", layer="src.background", correspondence="src.matte", focal=float(f),
            camera=[0.4, 0, 0, 0, 0, 0])
-    geometry = g.value("by_pair.geometry", 0)
-    assert geometry[0] == 1  # fundamental
-    assert geometry[2] == 0  # focal given
+    from swgraph.ibr import decode_geometry
+    geometry = decode_geometry(g.value("by_pair.geometry", 0))
+    assert geometry["model"] == "fundamental" and geometry["focal_source"] == "given"
+    np.testing.assert_allclose(geometry["centre"], [1, 0, 0], atol=1e-3)  # the second view, one unit right
+    assert decode_geometry(g.value("by_depth.geometry", 0))["model"] == "depth"
     a, b = g.value("by_depth.image", 0).pixels, g.value("by_pair.image", 0).pixels
     both = (a[..., 3] > 0) & (b[..., 3] > 0)
     assert both.mean() > 0.8
