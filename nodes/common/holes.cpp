@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <mutex>
 #include <tuple>
 #include <atomic>
 #include <cmath>
@@ -176,6 +177,40 @@ bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, int rz, const
   return true;
 }
 
+// The local map at a one-pixel crack from its two opposite neighbours (left and right, or above and below),
+// when they are of one layer at one depth; false otherwise (the general fit decides).
+bool crack_map(const Image& view, const ViewChannels& c, const cv::Mat& ids, int x, int y, double depth_jump,
+               LocalMap& m, int& layer) {
+  const int w = view.width, h = view.height, nc = view.nchannels();
+  auto at = [&](int xx, int yy) { return view.row(yy) + size_t(xx) * nc; };
+  auto id = [&](int xx, int yy) { return xx >= 0 && xx < w && yy >= 0 && yy < h ? int(ids.at<uchar>(yy, xx)) : int(kNoLayer); };
+  for (int axis = 0; axis < 2; ++axis) {
+    const int ax = axis == 0 ? 1 : 0, ay = axis == 0 ? 0 : 1;  // along the pair
+    const int a = id(x - ax, y - ay), b = id(x + ax, y + ay);
+    if (a == kNoLayer || a != b) continue;
+    const float* pa = at(x - ax, y - ay);
+    const float* pb = at(x + ax, y + ay);
+    if (std::abs(pa[c.z] - pb[c.z]) > depth_jump * std::min(pa[c.z], pb[c.z])) continue;
+    // Across the pair: the first neighbour's own neighbours that way, else the same scale turned.
+    const cv::Vec2d along(0.5 * (pb[c.sx] - pa[c.sx]), 0.5 * (pb[c.sy] - pa[c.sy]));
+    cv::Vec2d across(-along[1], along[0]);
+    const int px0 = x - ax - ay, py0 = y - ay - ax, px1 = x - ax + ay, py1 = y - ay + ax;
+    if (id(px0, py0) == a && id(px1, py1) == a) {
+      const float* q0 = at(px0, py0);
+      const float* q1 = at(px1, py1);
+      across = cv::Vec2d(0.5 * (q1[c.sx] - q0[c.sx]), 0.5 * (q1[c.sy] - q0[c.sy]));
+    }
+    m.source = cv::Vec2d(0.5 * (pa[c.sx] + pb[c.sx]), 0.5 * (pa[c.sy] + pb[c.sy]));
+    m.J = axis == 0 ? cv::Matx22d(along[0], across[0], along[1], across[1])
+                    : cv::Matx22d(across[0], along[0], across[1], along[1]);
+    m.depth = 0.5 * (pa[c.z] + pb[c.z]);
+    m.min_reference_depth = 0;
+    layer = a;
+    return true;
+  }
+  return false;
+}
+
 // Does the layer's surface, mapped back through m, land on its own texels in the reference?
 bool covers(const Image& ref, int rl, int ra, int rz, const LocalMap& m, int layer) {
   const int ix = int(std::floor(m.source[0])), iy = int(std::floor(m.source[1]));
@@ -225,6 +260,8 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   cv::Mat kinds(h, w, CV_8U, cv::Scalar(kCovered));
   cv::Mat open(h, w, CV_8U, cv::Scalar(0));
   std::atomic<int> n_intra{0}, n_inter{0}, f_intra{0}, f_inter{0};
+  std::mutex z_mutex;
+  double filled_z_max = 0;  // the farthest filled depth (the pull-push's weights)
   pixels::parallel_rows(0, h, [&](int y0, int y1) {
     int ni = 0, ne = 0, fi = 0, fe = 0;
     for (int y = y0; y < y1; ++y) {
@@ -235,6 +272,22 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
         if (p[c.a] > 0) {
           o6[0] = p[c.r], o6[1] = p[c.g], o6[2] = p[c.b], o6[3] = p[c.a], o6[4] = p[c.z], o6[5] = p[c.l];
           continue;
+        }
+        uchar& kind = kinds.at<uchar>(y, x);
+        // A crack (the common case: a surface magnified): covered neighbours of one layer on opposite sides
+        // at one depth. The surface covers the pixel; its map there is the neighbours' mean and their
+        // difference, the other direction's from the first neighbour's own neighbours.
+        {
+          LocalMap m;
+          int layer = -1;
+          if (crack_map(view, c, ids, x, y, o.depth_jump, m, layer) &&
+              ewa(reference, rr, rg, rb, ra, rl, rz, m, layer, o.max_radius, o6)) {
+            kind = kIntralayer;
+            o6[4] = float(m.depth);
+            o6[5] = float(layer);
+            ++ni, ++fi;
+            continue;
+          }
         }
         // The layers around the hole pixel: the first covered pixel in each of the 8 directions, nearest
         // surface first. A layer whose surface, continued by its local map, covers the pixel (the mapped-back
@@ -254,7 +307,6 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
           }
         }
         std::sort(around.begin(), around.begin() + n_around);
-        uchar& kind = kinds.at<uchar>(y, x);
         bool within = false;
         for (int i = 0; i < n_around && !within; ++i) {
           const int layer = std::get<1>(around[size_t(i)]);
@@ -300,6 +352,14 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
       }
     }
     n_intra += ni, n_inter += ne, f_intra += fi, f_inter += fe;
+    double band_max = 0;
+    for (int y = y0; y < y1; ++y) {
+      const float* row = out.row(y);
+      for (int x = 0; x < w; ++x)
+        if (row[size_t(x) * kOut + 3] > 0) band_max = std::max(band_max, double(row[size_t(x) * kOut + 4]));
+    }
+    std::lock_guard<std::mutex> lock(z_mutex);
+    filled_z_max = std::max(filled_z_max, band_max);
   });
 
   HoleFillSummary s;
@@ -311,11 +371,15 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
     // takes the next coarser level's value. Smooth, in float, and marked as such.
     // Weights favour the farther surface, (Z / Z_max)^far_bias, so that a gap a nearer surface uncovered
     // is filled from what lies behind it rather than smeared from the surface that moved away.
-    double z_max = 0;
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x)
-        if (!open.at<uchar>(y, x)) z_max = std::max(z_max, double(out.row(y)[size_t(x) * kOut + 4]));
+    double z_max = filled_z_max;
     if (!(z_max > 0)) z_max = 1;
+    const int bias = o.far_bias;
+    auto far_weight = [bias, inv = 1 / z_max](double z) {  // (z / z_max)^bias by multiplication
+      const double r = std::max(z, 0.0) * inv;
+      double p = 1;
+      for (int i = 0; i < bias; ++i) p *= r;
+      return p + 1e-30;
+    };
     constexpr int kW = kOut, kC = kOut + 1;  // planes: kOut weighted sums, the weight, the coverage
     // Level 1 (half size) in one pass over the view: each 2 x 2 block's sums.
     const int w1 = (w + 1) / 2, h1 = (h + 1) / 2;
@@ -329,7 +393,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
             for (int xx = 2 * x; xx < std::min(w, 2 * x + 2); ++xx) {
               if (open.at<uchar>(yy, xx)) continue;
               const float* v = out.row(yy) + size_t(xx) * kOut;
-              const double wz = std::pow(std::max(double(v[4]), 0.0) / z_max, o.far_bias) + 1e-30;
+              const double wz = far_weight(v[4]);
               for (int k = 0; k < kOut; ++k) acc[k] += wz * v[k];
               acc[kW] += wz;
               acc[kC] += 1;
@@ -351,13 +415,24 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
     for (int k = 0; k < kOut; ++k) cv::divide(pyramid.back()[size_t(k)], cv::max(pyramid.back()[kW], 1e-30f), coarse[size_t(k)]);
     for (int level = int(pyramid.size()) - 2; level >= 0; --level) {
       const std::vector<cv::Mat>& here = pyramid[size_t(level)];
-      const cv::Mat covered_share = cv::min(here[kC], 1.0f);
+      std::vector<cv::Mat> up(kOut), next(kOut);
       for (int k = 0; k < kOut; ++k) {
-        cv::Mat up, own;
-        cv::resize(coarse[size_t(k)], up, here[kW].size(), 0, 0, cv::INTER_LINEAR);
-        cv::divide(here[size_t(k)], cv::max(here[kW], 1e-30f), own);
-        coarse[size_t(k)] = own.mul(covered_share) + up.mul(1.0f - covered_share);
+        cv::resize(coarse[size_t(k)], up[size_t(k)], here[kW].size(), 0, 0, cv::INTER_LINEAR);
+        next[size_t(k)].create(here[kW].size(), CV_32F);
       }
+      pixels::parallel_rows(0, here[kW].rows, [&](int y0, int y1) {
+        for (int y = y0; y < y1; ++y) {
+          const float* wt = here[kW].ptr<float>(y);
+          const float* cov = here[kC].ptr<float>(y);
+          for (int x = 0; x < here[kW].cols; ++x) {
+            const float share = std::min(cov[x], 1.0f), inv = 1 / std::max(wt[x], 1e-30f);
+            for (int k = 0; k < kOut; ++k)
+              next[size_t(k)].ptr<float>(y)[x] =
+                  here[size_t(k)].ptr<float>(y)[x] * inv * share + up[size_t(k)].ptr<float>(y)[x] * (1 - share);
+          }
+        }
+      });
+      coarse = next;
     }
     // Level 0: each open pixel takes level 1 at its position, bilinearly (pixel centres).
     pixels::parallel_rows(0, h, [&](int y0, int y1) {

@@ -25,7 +25,7 @@ struct HoleFillOptions {
   int search = 16;          // px: how far a hole pixel looks for the layers around it and their local map
   double depth_jump = 0.1;  // relative depth step between neighbours that marks a disocclusion in one layer
   bool inpaint_rest = true; // inpaint what neither pass fills (else leave it open)
-  double far_bias = 8;      // that inpainting weighs filled pixels by (Z / Z_max)^far_bias: the background
+  int far_bias = 8;         // that inpainting weighs filled pixels by (Z / Z_max)^far_bias: the background
 };
 
 struct HoleFillSummary {
