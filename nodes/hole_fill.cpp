@@ -32,7 +32,7 @@ class HoleFill final : public DeclaredNode {
         {"intralayer", ParamType::Choice, std::string("ewa"), "holes inside one layer", {"ewa", "none"}},
         {"interlayer", ParamType::Choice, std::string("exposed"), "holes between layers", {"exposed", "none"}},
         {"max_radius", ParamType::Float, 8.0, "px: the largest EWA footprint axis in the reference view"},
-        {"search", ParamType::Int, int64_t(16),
+        {"search", ParamType::Int, int64_t(8),
          "px: how far a hole pixel looks for the layers around it and their local map (a wider hole is a gap)"},
         {"depth_jump", ParamType::Float, 0.1,
          "relative depth step that marks a disocclusion inside one layer: filled from the farther side only"},

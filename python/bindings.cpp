@@ -613,7 +613,7 @@ PYBIND11_MODULE(_core, m) {
     d["open"] = s.open;
     return py::make_tuple(to_array(out), k, d);
   }, py::arg("view"), py::arg("reference"), py::arg("reference_channels"), py::arg("exposed") = py::none(),
-     py::arg("max_radius") = 8.0, py::arg("search") = 16, py::arg("intralayer") = true, py::arg("interlayer") = true,
+     py::arg("max_radius") = 8.0, py::arg("search") = 8, py::arg("intralayer") = true, py::arg("interlayer") = true,
      py::arg("inpaint_rest") = true,
      "HoleFill on arrays: (R G B A Z L image, HoleKind map, summary)");
 

@@ -22,7 +22,7 @@ struct HoleFillOptions {
   bool intralayer = true;   // EWA (else intralayer holes stay open)
   bool interlayer = true;   // from the exposed pixels (else interlayer holes stay open)
   double max_radius = 8;    // px: the largest EWA ellipse axis in the reference view
-  int search = 16;          // px: how far a hole pixel looks for the layers around it and their local map
+  int search = 8;           // px: how far a hole pixel looks for the layers around it and their local map
   double depth_jump = 0.1;  // relative depth step between neighbours that marks a disocclusion in one layer
   bool inpaint_rest = true; // inpaint what neither pass fills (else leave it open)
   int far_bias = 8;         // that inpainting weighs filled pixels by (Z / Z_max)^far_bias: the background
