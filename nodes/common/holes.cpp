@@ -259,11 +259,11 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   Image out(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});
   cv::Mat kinds(h, w, CV_8U, cv::Scalar(kCovered));
   cv::Mat open(h, w, CV_8U, cv::Scalar(0));
-  std::atomic<int> n_intra{0}, n_inter{0}, f_intra{0}, f_inter{0};
+  std::atomic<int> n_intra{0}, n_inter{0}, f_intra{0}, f_inter{0}, n_extended{0};
   std::mutex z_mutex;
   double filled_z_max = 0;  // the farthest filled depth (the pull-push's weights)
   pixels::parallel_rows(0, h, [&](int y0, int y1) {
-    int ni = 0, ne = 0, fi = 0, fe = 0;
+    int ni = 0, ne = 0, fi = 0, fe = 0, pa = 0;
     for (int y = y0; y < y1; ++y) {
       const float* in = view.row(y);
       float* o6 = out.row(y);
@@ -294,7 +294,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
         // position lands on its own texels in the reference) has a hole within it (paper 3.3: undersampled,
         // surrounded by itself): EWA. Where none does, the pixel is between layers (a disocclusion).
         static const int dx[8] = {-1, 1, 0, 0, -1, 1, -1, 1}, dy[8] = {0, 0, -1, 1, -1, -1, 1, 1};
-        std::array<std::tuple<float, int, int>, 8> around;  // (depth, layer, distance)
+        std::array<std::tuple<float, int, int, int>, 8> around;  // (depth, layer, distance, direction)
         int n_around = 0;
         for (int k = 0; k < 8 && gap.at<uchar>(y, x) <= o.search; ++k) {
           int xx = x + dx[k], yy = y + dy[k];
@@ -302,7 +302,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
                ++step, xx += dx[k], yy += dy[k]) {
             const uchar id = ids.at<uchar>(yy, xx);
             if (id == kNoLayer) continue;
-            around[size_t(n_around++)] = {view.row(yy)[size_t(xx) * nc + c.z], int(id), step};
+            around[size_t(n_around++)] = {view.row(yy)[size_t(xx) * nc + c.z], int(id), step, k};
             break;
           }
         }
@@ -347,11 +347,34 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
             ++fe;
             continue;
           }
+          // Nothing hidden there, but a depth step around it (a nearer surface moved off a farther one):
+          // the farther side's nearest pixels, by inverse distance, extend the background into the gap.
+          const float z_near = n_around ? std::get<0>(around[0]) : 0.0f;
+          const float z_far = n_around ? std::get<0>(around[size_t(n_around - 1)]) : 0.0f;
+          if (o.inpaint_rest && n_around >= 2 && z_far > z_near * (1 + o.depth_jump)) {
+            const float split = std::sqrt(z_near * z_far);
+            double acc[6] = {0, 0, 0, 0, 0, 0}, wsum = 0;
+            for (int i = 0; i < n_around; ++i) {
+              const auto& [z, id, step, k] = around[size_t(i)];
+              if (z < split) continue;
+              const float* q2 = view.row(y + dy[k] * step) + size_t(x + dx[k] * step) * nc;
+              const double wgt = 1.0 / step;
+              acc[0] += wgt * q2[c.r], acc[1] += wgt * q2[c.g], acc[2] += wgt * q2[c.b], acc[3] += wgt * q2[c.a];
+              acc[4] += wgt * q2[c.z];
+              wsum += wgt;
+              (void)id;
+            }
+            for (int k = 0; k < 5; ++k) o6[k] = float(acc[k] / wsum);
+            o6[5] = float(std::get<1>(around[size_t(n_around - 1)]));
+            kind = kInpainted;
+            ++pa;
+            continue;
+          }
         }
         open.at<uchar>(y, x) = 255;
       }
     }
-    n_intra += ni, n_inter += ne, f_intra += fi, f_inter += fe;
+    n_intra += ni, n_inter += ne, f_intra += fi, f_inter += fe, n_extended += pa;
     double band_max = 0;
     for (int y = y0; y < y1; ++y) {
       const float* row = out.row(y);
@@ -365,6 +388,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   HoleFillSummary s;
   s.intralayer = n_intra, s.interlayer = n_inter, s.filled_intralayer = f_intra, s.filled_interlayer = f_inter;
   s.open = cv::countNonZero(open);
+  s.inpainted = n_extended;
   if (s.open > 0 && s.open < w * h && o.inpaint_rest) {
     // What neither pass could fill (nothing of any layer maps there) is interpolated from what was filled
     // by pull-push (Gortler et al.'s Lumigraph): weighted box averages down a pyramid, then each open pixel
@@ -453,7 +477,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
           kinds.at<uchar>(y, x) = kInpainted;
         }
     });
-    s.inpainted = s.open;
+    s.inpainted += s.open;
     s.open = 0;
   }
   for (int y = 0; y < h && s.open > 0; ++y)
