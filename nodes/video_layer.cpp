@@ -19,7 +19,7 @@ class VideoLayer final : public DeclaredNode {
     spec_.doc = "Makes a layer of a matted sequence (the figure): moved and scaled in the reference view, placed at "
                 "a depth, with the paper's bump depth, nearer towards the middle as a smooth monotonic function of "
                 "the distance to the matte's boundary (paper 3.1).";
-    spec_.version = 1;
+    spec_.version = 2;  // 2: clip_alpha
     spec_.inputs = {{"image", ValueType::Image, "the figure, premultiplied R G B A (e.g. Premult of the plate by a matte)"}};
     spec_.outputs = {{"layer", ValueType::Image, "R G B A Z L over the image's format; Z 0 where A is 0"}};
     spec_.params = {
@@ -29,7 +29,10 @@ class VideoLayer final : public DeclaredNode {
         {"translate", ParamType::Floats, std::vector<double>{0, 0}, "px: where the layer moves in the view", {}, 2},
         {"scale", ParamType::Float, 1.0, "size in the view, about the pivot"},
         {"pivot", ParamType::Floats, std::vector<double>{}, "px: centre of scaling (default: the format's centre)"},
-        {"id", ParamType::Int, int64_t(1), "layer id (L), for hole filling between layers"}};
+        {"id", ParamType::Int, int64_t(1), "layer id (L), for hole filling between layers"},
+        {"clip_alpha", ParamType::Float, 0.05,
+         "alpha below this is no surface (a soft matte's faint tail would otherwise move with the layer's "
+         "parallax, dragging a ghost of its surroundings)"}};
   }
 
   Outputs compute(const ComputeContext& ctx) const override {
@@ -77,12 +80,14 @@ class VideoLayer final : public DeclaredNode {
     cv::distanceTransform(inside, dist, cv::DIST_L2, cv::DIST_MASK_5);
     Image out(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});
     const float id = float(p.integer("id"));
+    const double clip = p.number("clip_alpha");
+    if (!(clip >= 0 && clip < 1)) throw GraphError("clip_alpha must be 0 to 1", "", "clip_alpha", t);
     pixels::parallel_rows(0, h, [&](int y0, int y1) {
       for (int y = y0; y < y1; ++y) {
         float* o = out.row(y);
         for (int x = 0; x < w; ++x, o += 6) {
           const cv::Vec4f c = rgba.at<cv::Vec4f>(y, x);
-          if (!(c[3] > 0)) continue;
+          if (!(c[3] > clip) || !(c[3] > 0)) continue;
           for (int k = 0; k < 4; ++k) o[k] = c[k];
           o[4] = float(depth - bump * (1 - std::exp(-dist.at<float>(y, x) / width)));
           o[5] = id;

@@ -241,7 +241,6 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
     throw std::invalid_argument("max_radius must be at least 0.5 px");
   if (!(o.depth_jump > 0)) throw std::invalid_argument("depth_jump must be positive");
   const int w = view.width, h = view.height, nc = view.nchannels();
-  auto covered = [&](int x, int y) { return view.row(y)[size_t(x) * nc + c.a] > 0; };
 
   cv::Mat ids(h, w, CV_8U);
   pixels::parallel_rows(0, h, [&](int y0, int y1) {
@@ -252,6 +251,22 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
         d[x] = p[c.a] > 0 ? uchar(std::min(layer_id(p[c.l]), int(kNoLayer) - 1)) : kNoLayer;
     }
   });
+  // See-through pixels: a farther surface's pixel that landed in a crack of a nearer, magnified one
+  // (between two nearer pixels, across, down or diagonally). It belongs to the hole it showed through.
+  auto z_at = [&](int x, int y) { return view.row(y)[size_t(x) * nc + c.z]; };
+  cv::Mat see_through(h, w, CV_8U, cv::Scalar(0));
+  pixels::parallel_rows(1, h - 1, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y)
+      for (int x = 1; x < w - 1; ++x) {
+        if (ids.at<uchar>(y, x) == kNoLayer) continue;
+        const double z = z_at(x, y) / (1 + o.depth_jump);
+        auto nearer = [&](int xx, int yy) { return ids.at<uchar>(yy, xx) != kNoLayer && z_at(xx, yy) < z; };
+        if ((nearer(x - 1, y) && nearer(x + 1, y)) || (nearer(x, y - 1) && nearer(x, y + 1)) ||
+            (nearer(x - 1, y - 1) && nearer(x + 1, y + 1)) || (nearer(x + 1, y - 1) && nearer(x - 1, y + 1)))
+          see_through.at<uchar>(y, x) = 1;
+      }
+  });
+  ids.setTo(kNoLayer, see_through);
   // City-block distance to the nearest covered pixel: deeper in a hole than `search`, no layer is near
   // enough to scan for or fit.
   cv::Mat gap;
@@ -269,7 +284,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
       float* o6 = out.row(y);
       for (int x = 0; x < w; ++x, o6 += kOut) {
         const float* p = in + size_t(x) * nc;
-        if (p[c.a] > 0) {
+        if (ids.at<uchar>(y, x) != kNoLayer) {
           o6[0] = p[c.r], o6[1] = p[c.g], o6[2] = p[c.b], o6[3] = p[c.a], o6[4] = p[c.z], o6[5] = p[c.l];
           continue;
         }
@@ -306,7 +321,8 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
             break;
           }
         }
-        std::sort(around.begin(), around.begin() + n_around);
+        for (int i = 1; i < n_around; ++i)  // nearest first (at most 8: insertion)
+          for (int j = i; j > 0 && around[size_t(j)] < around[size_t(j - 1)]; --j) std::swap(around[size_t(j)], around[size_t(j - 1)]);
         bool within = false;
         for (int i = 0; i < n_around && !within; ++i) {
           const int layer = std::get<1>(around[size_t(i)]);
