@@ -110,6 +110,28 @@ TEST(HoleFill, DisocclusionIsFilledOnlyFromTheExposedPixelsNeverBlended) {
   EXPECT_EQ(cv::countNonZero(painted_kinds == kInpainted), none.open);
 }
 
+TEST(HoleFill, AFartherSurfaceSeenThroughCracksOfANearerOneIsReplacedByIt) {
+  const Camera c = camera_for(kW, kH, 200);
+  Image composite = plane_layer(8.0, 0);
+  for (int y = 45; y < 105; ++y)
+    for (int x = 70; x < 130; ++x) {
+      float* p = composite.row(y) + size_t(x) * 6;
+      p[0] = 0.9f, p[1] = 0.1f, p[2] = 0.1f, p[4] = 2, p[5] = 1;
+    }
+  const Image v = render_view(composite, c, pose_of({0, 0, 0.6, 0, 0, 0}), kW, kH);  // the square x1.43
+  // The square now spans about x 57..143, y 39..111: inside it, check the middle.
+  int through = 0;
+  for (int y = 50; y < 100; ++y)
+    for (int x = 65; x < 135; ++x) through += at(v, x, y)[3] > 0 && at(v, x, y)[4] > 5 ? 1 : 0;
+  ASSERT_GT(through, 50);  // the wall's pixels by the square's edge landed in its cracks
+  const Image out = fill_holes(v, composite, nullptr, HoleFillOptions{});
+  for (int y = 50; y < 100; ++y)
+    for (int x = 65; x < 135; ++x) {
+      ASSERT_NEAR(at(out, x, y)[4], 1.4f, 1e-3) << x << "," << y;
+      ASSERT_EQ(at(out, x, y)[5], 1.0f);
+    }
+}
+
 TEST(HoleFill, DegenerateAndHugeEllipsesAreClamped) {
   // A view whose every covered pixel claims the same source (a collapsed map: J = 0) and one whose map is
   // enormous across and collapsed down (J = diag(1000, 0)): both fill with finite values.
