@@ -8,11 +8,12 @@
 # spliced onto a new stage with the refined matte. Correct the tracker where it
 # slips (`swgraph pose` / `swgraph correct`, see the README). MattePrior and
 # SplineRefine refine the coarse matte (paper 2.2). Then the paper's section 3:
-# the reconstructed background (the mosaic, in frame 0's view) is depth-painted,
-# the refined figure is brought into that view through RegisterBG's recovered
-# motion (so it moves as the real camera saw it) and given a bump depth, the
-# layers are merged once, and each frame is rendered from a moving virtual
-# camera by trifocal transfer, its holes filled by kind (HoleFill).
+# a still of another scene (the synthetic room) is depth-painted, the refined
+# figure is brought into frame 0's view through RegisterBG's recovered motion
+# (so it moves as the real camera saw it), placed on the room's floor with a
+# bump depth, the layers are merged once, and each frame is rendered from a
+# moving virtual camera by trifocal transfer, its holes filled by kind; the
+# room's pillar occludes the dancer as she passes behind it.
 frames: 0-169
 nodes:
   plate:
@@ -59,42 +60,36 @@ nodes:
     type: Over
     A: figure.image
     B: stage.image
-  # ---- paper section 3: the layers rendered from a virtual camera ----
-  stage_plate:                 # the whole reconstructed set, held at the last frame
-    type: FrameHold
-    image: mosaic.mosaic
-    frame: 169
-  stage_depth:                 # depth painting: the set is a wall 10 units away, its floor comes closer
+  # ---- paper section 3: the dancer spliced into a new, depth-painted scene, seen by a moving camera ----
+  new_scene:                   # the still the dancer goes into (the paper used a shot from another film)
+    type: Scene3D
+    preset: room
+  room_depth:                  # its depth, painted: wall, floor, a box, a panel and a pillar (paint/room.yaml)
     type: DepthPaint
-    image: stage_plate.image
-    focal: 900
-    script_text: |
-      base: 10
-      ops:
-        - {op: region, name: floor, polygon: [[-400, 380], [1300, 380], [1300, 480], [-400, 480]]}
-        - {op: ramp, region: floor, from: [427, 380, 10], to: [427, 480, 7]}
+    image: new_scene.view
+    script: paint/room.yaml
   figure_in_stage:             # the figure in frame 0's view: it moves as the recovered camera motion says
     type: Warp
     image: figure.image
     transform: register.to_frame0
-  figure_layer:
-    type: VideoLayer
+  figure_layer:                # on the room's floor (depth 4.9 at her feet's row), moved 100 px right so
+    type: VideoLayer           # that her reach passes behind the pillar (depth 2.4-2.7)
     image: figure_in_stage.image
-    depth: 6
-    bump: 0.3
+    translate: [100, 0]
+    depth: 4.9
+    bump: 0.25
     bump_width: 15
   layers:
     type: LayerMerge
-    back: stage_depth.layer
+    back: room_depth.layer
     front: figure_layer.layer
-  view:                        # a virtual camera: left and up, then in, and back
+  view:                        # a virtual camera: left, then up and in, then back
     type: TrifocalTransfer
     layer: layers.layer
     hidden: layers.hidden
-    focal: 900
     camera_path: [0, 0, 0, 0, 0, 0, 0,
-                  60, -0.8, 0, 0, 0, 0, 0,
-                  120, -0.4, -0.4, 1.2, 0, -2, 0,
+                  60, -0.5, 0, 0, 0, 0, 0,
+                  120, -0.3, -0.3, 0.8, 0, -2, 0,
                   169, 0, 0, 0, 0, 0, 0]
   render:
     type: HoleFill
@@ -110,10 +105,10 @@ nodes:
     image: render.image
     path: out/astaire/render.####.jpg
     preview: out/astaire/render.mp4
-  write_stage_sides:
+  write_room_sides:
     type: Write
-    image: stage_depth.sides
-    path: out/astaire/stage_sides.####.jpg
+    image: room_depth.sides
+    path: out/astaire/room_sides.####.jpg
   write_matte:
     type: Write
     image: refine.matte
@@ -146,4 +141,4 @@ nodes:
 coupled:
   - {nodes: [track, register], iterations: 2}
 outputs: [write_plate, write_matte, write_coarse_matte, write_background, write_mosaic, write_comp, write_preview,
-          write_render, write_render_preview, write_stage_sides]
+          write_render, write_render_preview, write_room_sides]

@@ -10,11 +10,12 @@ from swgraph.loaders import shared_data_path
 
 def test_astaire_graph_runs_end_to_end(tmp_path):
     shutil.copy(os.path.join(ROOT, "graphs", "astaire.yaml"), tmp_path / "astaire.yaml")
+    shutil.copytree(os.path.join(ROOT, "graphs", "paint"), tmp_path / "paint")  # the room's depth painting
     r = run_cli("run", tmp_path / "astaire.yaml", "--frames", "0-2", "--quiet", "--stats", tmp_path / "s.json")
     assert r.returncode == 0, r.stderr
     out = tmp_path / "out" / "astaire"
     for name in ("plate.0002.png", "matte.0002.png", "background.0002.exr", "mosaic.0002.exr", "comp.0002.exr",
-                 "comp.0002.jpg"):
+                 "comp.0002.jpg", "render.0002.exr", "render.0002.jpg", "room_sides.0002.jpg", "render.mp4"):
         assert (out / name).exists(), name
     r = run_cli("dot", tmp_path / "astaire.yaml")
     assert r.returncode == 0 and '"plate" -> "register"' in r.stdout and '"track" -> "register"' in r.stdout

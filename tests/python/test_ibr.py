@@ -225,3 +225,17 @@ def test_camera_path_interpolates_its_keyframes():
     g.node("TrifocalTransfer", "bad", layer="src.image", camera_path=[0, 1, 2])
     with pytest.raises(GraphError, match="camera_path.*7 numbers"):
         g.value("bad.image", 0)
+
+
+def test_the_room_paint_script_reproduces_the_scenes_depth():
+    """graphs/paint/room.yaml, traced on the room's still, against the exact depth of the render."""
+    import os
+    from conftest import ROOT
+    g = swgraph.Graph(frames="0")
+    g.node("Scene3D", "room", preset="room")
+    g.node("DepthPaint", "paint", image="room.view", script=os.path.join(ROOT, "graphs", "paint", "room.yaml"))
+    painted = g.value("paint.layer", 0).pixels[..., 4]
+    truth = g.value("room.view", 0).pixels[..., 4]
+    rel = np.abs(painted - truth) / truth
+    assert np.median(rel) < 1e-5
+    assert (rel < 0.01).mean() > 0.995  # all but the traced outlines' pixels
