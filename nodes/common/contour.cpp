@@ -245,11 +245,18 @@ struct EdgeFit {
   std::vector<double> span_gain;  // per knot span: what searching along the normals would still gain
 };
 
-// Equation 2 over the edge's samples at the curve itself, and what each span could still gain.
-EdgeFit evaluate(const Edge& e, const cv::Mat& alpha, const ProfileTable& table, const RegionScore& region, int search) {
-  const Sampled s = sample_spline(e, 1.0, false);
+// Equation 2 over the edge's samples at the curve itself (the spans' gains are left to span_gains: only
+// the fit that is kept needs them, and they cost a search along every normal).
+EdgeFit evaluate(const Edge& e, const RegionScore& region) {
   EdgeFit fit;
   fit.log_likelihood = region.polyline(sample_spline(e, 0.5, true).point);
+  fit.samples = int(sample_spline(e, 1.0, false).point.size());
+  return fit;
+}
+
+// What each knot span could still gain by searching along its normals.
+void span_gains(const Edge& e, const cv::Mat& alpha, const ProfileTable& table, int search, EdgeFit& fit) {
+  const Sampled s = sample_spline(e, 1.0, false);
   const int spans = e.n() - 3;
   fit.span_gain.assign(size_t(spans), 0.0);
   std::vector<float> values, out;
@@ -258,8 +265,6 @@ EdgeFit evaluate(const Edge& e, const cv::Mat& alpha, const ProfileTable& table,
     const float here = out[size_t(search)];
     fit.span_gain[size_t(std::clamp(s.first[j], 0, spans - 1))] += *std::max_element(out.begin(), out.end()) - here;
   }
-  fit.samples = int(s.point.size());
-  return fit;
 }
 
 // Control points (the end points fixed) fitted by alternating a search along the normals with a
@@ -550,22 +555,23 @@ std::vector<Curve> refine(const cv::Mat& alpha, const cv::Mat& initial, const Re
   cv::parallel_for_(cv::Range(0, int(jobs.size())), [&](const cv::Range& range) {
     for (int job = range.start; job < range.end; ++job) {
       Edge& e = curves[jobs[size_t(job)].first].edges[jobs[size_t(job)].second];
-      EdgeFit fit = evaluate(e, a, table, region, o.search);
+      EdgeFit fit = evaluate(e, region);
       Edge fitted = e;
       fit_edge(fitted, a, table, o);
-      const EdgeFit fitted_fit = evaluate(fitted, a, table, region, o.search);
+      const EdgeFit fitted_fit = evaluate(fitted, region);
       if (fitted_fit.log_likelihood >= fit.log_likelihood) {
         e = fitted;
         fit = fitted_fit;
       }
       const double cost = o.mdl * std::log(std::max(2, fit.samples));  // 2 coordinates x (1/2) log N
       while (e.n() < max_controls) {
+        if (fit.span_gain.empty()) span_gains(e, a, table, o.search, fit);
         const size_t worst = size_t(std::max_element(fit.span_gain.begin(), fit.span_gain.end()) - fit.span_gain.begin());
         if (fit.span_gain[worst] <= 0) break;  // the normals see nothing better anywhere
         const double u = 0.5 * (e.knots[worst + 3] + e.knots[worst + 4]);
         Edge more = insert_knot(e, u);
         fit_edge(more, a, table, o);
-        const EdgeFit more_fit = evaluate(more, a, table, region, o.search);
+        const EdgeFit more_fit = evaluate(more, region);
         if (more_fit.log_likelihood - fit.log_likelihood <= cost) break;
         e = std::move(more);
         fit = more_fit;
