@@ -239,3 +239,33 @@ def test_the_room_paint_script_reproduces_the_scenes_depth():
     rel = np.abs(painted - truth) / truth
     assert np.median(rel) < 1e-5
     assert (rel < 0.01).mean() > 0.995  # all but the traced outlines' pixels
+
+
+def test_the_ibr_chain_is_deterministic_whatever_the_jobs_order_or_cache(tmp_path):
+    """Scene3D -> LayerMerge x2 (with a VideoLayer) -> TrifocalTransfer -> HoleFill: same digests."""
+    path = [(0.1 * t, -0.05 * t, 0.1 * t, 0, t, 0) for t in range(4)]
+
+    def build():
+        g = _room(path, width=200, height=120)
+        matte = np.zeros((120, 200), np.float32)
+        matte[30:100, 60:110] = 1
+        fig = np.dstack([np.full((120, 200, 3), 0.6, np.float32) * matte[..., None], matte])
+        g.node("TestPlanes", "fig", key=planes(background=(fig, list("RGBA"))))
+        g.node("VideoLayer", "figure", image="fig.background", depth=3.5, bump=0.2, id=3)
+        g.node("LayerMerge", "m3", back="m2.layer", front="figure.layer", hidden="m2.hidden")
+        g.node("TrifocalTransfer", "render2", layer="m3.layer", hidden="m3.hidden",
+               camera_path=[v for t, c in enumerate(path) for v in (t, *c)])
+        g.node("HoleFill", "fill2", image="render2.image", reference="m3.layer", exposed="render2.exposed")
+        return g
+
+    ports = ["m3.layer", "m3.hidden", "figure.layer", "render2.image", "render2.exposed", "fill2.image",
+             "fill2.holes"]
+    cold = {(p, t): build().value(p, t, cache=str(tmp_path / "a"), jobs=1).digest() for p in ports for t in range(4)}
+    g = build()
+    warm = {}
+    for t in reversed(range(4)):  # another order, more jobs, one cache for all
+        for p in ports:
+            warm[(p, t)] = g.value(p, t, cache=str(tmp_path / "b"), jobs=2).digest()
+    assert cold == warm
+    again = {(p, t): g.value(p, t, cache=str(tmp_path / "b"), jobs=2).digest() for p in ports for t in range(4)}
+    assert again == cold  # from the cache
