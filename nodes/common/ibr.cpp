@@ -219,15 +219,22 @@ Image resolve(const Image& layer, const Slots& slots, int width, int height, Box
             cl = layer.channel("L");
   const Box& win = layer.data;
   Image out(width, height, window, kViewChannels);
+  // Locals, not members: the output's stores could alias the layer's fields otherwise.
+  const float* const base = layer.pixels.data();
+  const size_t stride = size_t(win.width()) * size_t(nc);
+  const int wx0 = win.x0, wy0 = win.y0;
+  const uint64_t tag = exposure ? kHidden : 0;
   pixels::parallel_rows(window.y0, window.y1, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       float* o = out.row(y);
-      for (int x = window.x0; x < window.x1; ++x, o += 8) {
-        const uint64_t key = slots[size_t(y) * width + x].load(std::memory_order_relaxed);
-        if (key == kEmpty || bool(key & kHidden) != exposure) continue;
+      const std::atomic<uint64_t>* slot = &slots[size_t(y) * width + window.x0];
+      for (int x = window.x0; x < window.x1; ++x, o += 8, ++slot) {
+        const uint64_t key = slot->load(std::memory_order_relaxed);
+        if (key == kEmpty || (key & kHidden) != tag) continue;
         const uint32_t source = uint32_t(key & 0xffffffffu), bits = uint32_t((key & ~kHidden) >> 32);
-        const int sx = win.x0 + int(source & 0xffffu), sy = win.y0 + int(source >> 16);
-        const float* px = layer.row(sy) + size_t(sx - win.x0) * nc;
+        const int col = int(source & 0xffffu), row = int(source >> 16);
+        const int sx = wx0 + col, sy = wy0 + row;
+        const float* px = base + size_t(row) * stride + size_t(col) * size_t(nc);
         o[0] = px[cr];
         o[1] = px[cg];
         o[2] = px[cb];
