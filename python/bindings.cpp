@@ -619,7 +619,8 @@ PYBIND11_MODULE(_core, m) {
 
   m.def("ibr_timings", [](py::array_t<float, py::array::c_style | py::array::forcecast> layer,
                           py::array_t<float, py::array::c_style | py::array::forcecast> hidden, double focal,
-                          std::vector<double> camera, int repeats) {
+                          std::vector<double> camera, int repeats, int search, double max_radius,
+                          bool intralayer) {
     // Timed in C++ so that array copies across the binding do not count; cv::warpPerspective of the same
     // float RGBA frame, with the OpenCV the nodes use, in the same loop.
     const std::vector<std::string> ch = {"R", "G", "B", "A", "Z", "L"};
@@ -658,7 +659,11 @@ PYBIND11_MODULE(_core, m) {
       auto b = std::chrono::steady_clock::now();
       const ibr::Views both = ibr::render_views(im, &hid, cam, view, im.width, im.height);
       auto c = std::chrono::steady_clock::now();
-      const Image f = ibr::fill_holes(both.image, im, &both.exposed, ibr::HoleFillOptions{});
+      ibr::HoleFillOptions fill;
+      fill.search = search;
+      fill.max_radius = max_radius;
+      fill.intralayer = intralayer;
+      const Image f = ibr::fill_holes(both.image, im, &both.exposed, fill);
       auto d = std::chrono::steady_clock::now();
       cv::Mat warped;
       cv::warpPerspective(rgba, warped, H, rgba.size(), cv::INTER_LINEAR);
@@ -677,6 +682,7 @@ PYBIND11_MODULE(_core, m) {
     out["threads"] = cv::getNumThreads();
     return out;
   }, py::arg("layer"), py::arg("hidden"), py::arg("focal"), py::arg("camera"), py::arg("repeats") = 20,
+     py::arg("search") = 8, py::arg("max_radius") = 8.0, py::arg("intralayer") = true,
      "ms per run of each stage of rendering a view (R G B A Z L layer and hidden), and cv::warpPerspective");
 
 #ifdef SWGRAPH_HAVE_ALPHAMAT

@@ -213,12 +213,18 @@ bool crack_map(const Image& view, const ViewChannels& c, const cv::Mat& ids, int
 
 // Does the layer's surface, mapped back through m, land on its own texels in the reference?
 bool covers(const Image& ref, int rl, int ra, int rz, const LocalMap& m, int layer) {
-  const int ix = int(std::floor(m.source[0])), iy = int(std::floor(m.source[1]));
-  if (ix < ref.data.x0 || ix >= ref.data.x1 || iy < ref.data.y0 || iy >= ref.data.y1) return false;
-  const float* p = ref.row(iy) + size_t(ix - ref.data.x0) * ref.nchannels();
-  if (ra >= 0 && !(p[ra] > 0)) return false;
-  if (rl >= 0 && layer_id(p[rl]) != layer) return false;
-  return !(rz >= 0 && m.min_reference_depth > 0 && !(p[rz] >= m.min_reference_depth));
+  // The texels around the mapped-back position, not only the one under it: a surface continued past its
+  // own silhouette by the fit's extrapolation must not count as covering (it would fatten the layer).
+  const int ix = int(std::floor(m.source[0] - 0.5)), iy = int(std::floor(m.source[1] - 0.5));
+  for (int y = iy; y <= iy + 1; ++y)
+    for (int x = ix; x <= ix + 1; ++x) {
+      if (x < ref.data.x0 || x >= ref.data.x1 || y < ref.data.y0 || y >= ref.data.y1) return false;
+      const float* p = ref.row(y) + size_t(x - ref.data.x0) * ref.nchannels();
+      if (ra >= 0 && !(p[ra] > 0)) return false;
+      if (rl >= 0 && layer_id(p[rl]) != layer) return false;
+      if (rz >= 0 && m.min_reference_depth > 0 && !(p[rz] >= m.min_reference_depth)) return false;
+    }
+  return true;
 }
 
 }  // namespace
@@ -295,7 +301,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
         {
           LocalMap m;
           int layer = -1;
-          if (crack_map(view, c, ids, x, y, o.depth_jump, m, layer) &&
+          if (o.intralayer && crack_map(view, c, ids, x, y, o.depth_jump, m, layer) &&
               ewa(reference, rr, rg, rb, ra, rl, rz, m, layer, o.max_radius, o6)) {
             kind = kIntralayer;
             o6[4] = float(m.depth);

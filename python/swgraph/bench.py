@@ -652,8 +652,9 @@ def _bench_matte_sweep(args):
         print(f"  plot: {args.plot}")
 
 
-def _plot_speed_against_error(points, path):
-    """ms per frame (x) against J (filled) and F (hollow), one labelled point per setting, as a PNG."""
+def _plot_speed_against_error(points, path, title="SplineRefine: J (filled), F (ring)", yfmt="{:.3f}"):
+    """ms per frame (x) against two scores (J filled, F hollow, or as `title` says), one labelled point per
+    setting, as a PNG."""
     import cv2
     w, h, left, bottom, top, right = 900, 560, 70, 50, 30, 250
     img = np.full((h, w, 3), 255, np.uint8)
@@ -669,10 +670,9 @@ def _plot_speed_against_error(points, path):
         x = x0 + (x1 - x0) * k / 5
         cv2.putText(img, f"{x:.0f}", (px(x) - 10, h - bottom + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
         y = y0 + (y1 - y0) * k / 5
-        cv2.putText(img, f"{y:.3f}", (8, py(y) + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
+        cv2.putText(img, yfmt.format(y), (8, py(y) + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
     cv2.putText(img, "ms per frame", (w // 2 - 120, h - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
-    cv2.putText(img, "SplineRefine: J (filled), F (ring)", (left + 10, top - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
-                (0, 0, 0), 1)
+    cv2.putText(img, title, (left + 10, top - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
     colours = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
                (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207), (0, 0, 0)]
     for k, (label, ms, j, f) in enumerate(points):
@@ -783,6 +783,8 @@ def main(argv=None):
     rn.add_argument("--width", type=int, default=854)
     rn.add_argument("--height", type=int, default=480)
     rn.add_argument("--repeats", type=int, default=30)
+    rn.add_argument("--sweep", action="store_true", help="HoleFill's knobs swept: ms against PSNR")
+    rn.add_argument("--plot", default="docs/render_sweep.png", help="where --sweep draws its plot")
     rn.set_defaults(fn=lambda args: __import__("swgraph.bench_ibr", fromlist=["run"]).run(args))
     gr = sub.add_parser("graph", help="cold and warm `swgraph run` of a graph file")
     gr.add_argument("graph")

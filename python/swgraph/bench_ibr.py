@@ -64,23 +64,27 @@ def _scores(pred, truth, regions):
     return row
 
 
-def _room_graph(preset, width, height, path):
+def _room_graph(preset, width, height, path, fill_params=None):
     g = Graph(frames=f"0-{len(path) - 1}")
     g.node("Scene3D", "scene", preset=preset, width=width, height=height)
     g.node("LayerMerge", "merge1", back="scene.layer0", front="scene.layer1")
     g.node("LayerMerge", "merge2", back="merge1.layer", front="scene.layer2", hidden="merge1.hidden")
     g.node("TrifocalTransfer", "render", layer="merge2.layer", hidden="merge2.hidden",
            camera=Keyed(list(map(float, path[0])), {t: list(map(float, c)) for t, c in enumerate(path)}))
-    g.node("HoleFill", "fill", image="render.image", reference="merge2.layer", exposed="render.exposed")
+    g.node("HoleFill", "fill", image="render.image", reference="merge2.layer", exposed="render.exposed",
+           **(fill_params or {}))
+    # The regions every method is scored in: the default HoleFill's kinds (one computation when fill is it:
+    # cache keys are by content, not by name).
+    g.node("HoleFill", "regions", image="render.image", reference="merge2.layer", exposed="render.exposed")
     g.node("HoleFill", "fill_within", image="render.image", reference="merge2.layer", interlayer="none",
            rest="leave")
     return g
 
 
-def bench_synthetic(preset="room", width=854, height=480, path=PATH):
+def bench_synthetic(preset="room", width=854, height=480, path=PATH, fill_params=None):
     from . import synth3d
     scene = synth3d.scene(preset, width=width, height=height)
-    g = _room_graph(preset, width, height, path)
+    g = _room_graph(preset, width, height, path, fill_params)
     reference = g.value("merge2.layer", 0).pixels
     methods = ["HoleFill (EWA + exposed)", "EWA, disocclusions by Telea", "Telea (all holes)",
                "Navier-Stokes (all holes)", "plain warp + Telea"]
@@ -90,7 +94,7 @@ def bench_synthetic(preset="room", width=854, height=480, path=PATH):
         truth = scene.render(tuple(cam))["rgb"]
         view = g.value("render.image", t).pixels
         filled = g.value("fill.image", t).pixels
-        kinds = g.value("fill.holes", t).pixels[..., 0]
+        kinds = g.value("regions.holes", t).pixels[..., 0]
         within = g.value("fill_within.image", t).pixels
         holes = view[..., 3] <= 0
         hole_share.append(float(holes.mean()))
@@ -179,15 +183,43 @@ def bench_cones(views=(3, 4, 5, 6, 0, 1, 7, 8)):
     return pair, rows
 
 
-def bench_speed(preset="room", width=854, height=480, repeats=30, camera=(0.15, -0.1, 0.3, 1, -2, 1)):
+def bench_speed(preset="room", width=854, height=480, repeats=30, camera=(0.15, -0.1, 0.3, 1, -2, 1),
+                fill_params=None):
     g = _room_graph(preset, width, height, [camera])
     layer = np.ascontiguousarray(g.value("merge2.layer", 0).pixels)
     hidden = np.ascontiguousarray(g.value("merge2.hidden", 0).full())
-    t = _core.ibr_timings(layer, hidden, 0.0, list(camera), repeats)
+    fp = fill_params or {}
+    t = _core.ibr_timings(layer, hidden, 0.0, list(camera), repeats, fp.get("search", 8), fp.get("max_radius", 8.0),
+                          fp.get("intralayer", "ewa") == "ewa")
     return {k: (statistics.median(v) if isinstance(v, list) else v) for k, v in t.items()}
 
 
+SWEEP = [("search 2", {"search": 2}), ("search 4", {"search": 4}), ("search 8 (default)", {}),
+         ("search 16", {"search": 16}), ("max_radius 2", {"max_radius": 2.0}),
+         ("no EWA (pull-push)", {"intralayer": "none"})]
+
+
+def sweep(args):
+    """HoleFill's knobs against its time and the room's PSNR (all pixels, and inside the holes within a layer)."""
+    from .bench import _plot_speed_against_error
+    points = []
+    print(f"\nHoleFill sweep, synthetic '{args.preset}' {args.width}x{args.height}, {len(PATH)} views; HoleFill ms "
+          f"median of {args.repeats}")
+    print(f"{'setting':22s}{'ms':>8s}{'PSNR all':>10s}{'within':>9s}{'between':>9s}")
+    for label, params in SWEEP:
+        methods, sums, _ = bench_synthetic(args.preset, args.width, args.height, fill_params=params)
+        mean = {r: statistics.mean(v[0] for v in sums[methods[0]][r] if np.isfinite(v[0])) for r in sums[methods[0]]}
+        ms = bench_speed(args.preset, args.width, args.height, args.repeats, fill_params=params)["hole_fill"]
+        print(f"{label:22s}{ms:8.2f}{mean['all']:10.2f}{mean['within a layer']:9.2f}{mean['disocclusion']:9.2f}")
+        points.append((label, ms, mean["all"], mean["within a layer"]))
+    _plot_speed_against_error(points, args.plot, title="HoleFill: PSNR all (filled), within a layer (ring)",
+                              yfmt="{:.2f}")
+    print(f"plot: {args.plot}")
+
+
 def run(args):
+    if getattr(args, "sweep", False):
+        return sweep(args)
     print(f"IBR benchmark ({os.cpu_count()} cores)")
     methods, sums, share = bench_synthetic(args.preset, args.width, args.height)
     print(f"\nsynthetic '{args.preset}' {args.width}x{args.height}, {len(PATH)} views along a path, holes "
