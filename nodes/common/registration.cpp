@@ -1,6 +1,8 @@
 #include "nodes/common/registration.h"
 
 #include <algorithm>
+#include <functional>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -87,59 +89,102 @@ struct Residuals {
   double gain = 1, offset = 0;
 };
 
+// Work is split into a fixed number of bands (not one per thread) whose results are joined in order, so
+// the answer does not depend on the thread count.
+constexpr int kBands = 16;
+
 Residuals residuals(const Level& L, const cv::Matx33d& H, int stride, bool photometric = true) {
   Residuals out;
-  std::vector<float> warped, templ;
   const int w = L.ref.cols, h = L.ref.rows;
-  out.r.reserve(size_t(L.cur.rows / stride + 1) * (L.cur.cols / stride + 1));
-  out.at.reserve(out.r.capacity());
-  warped.reserve(out.r.capacity());
-  templ.reserve(out.r.capacity());
   const bool affine = H(2, 0) == 0 && H(2, 1) == 0;
-  for (int y = 1; y < L.cur.rows - 1; y += stride) {
-    const float* c = L.cur.ptr<float>(y);
-    const uchar* cm = L.cur_mask.ptr<uchar>(y);
-    for (int x = 1; x < L.cur.cols - 1; x += stride) {
-      if (!cm[x]) continue;
-      double u = H(0, 0) * x + H(0, 1) * y + H(0, 2), v = H(1, 0) * x + H(1, 1) * y + H(1, 2);
-      if (!affine) {
-        double z = H(2, 0) * x + H(2, 1) * y + H(2, 2);
-        u /= z;
-        v /= z;
+  struct Band {
+    std::vector<float> warped, templ;
+    std::vector<cv::Point> at;
+  };
+  std::vector<Band> bands(kBands);
+  const int rows = (L.cur.rows - 2 + stride - 1) / stride;  // sampled rows y = 1, 1 + stride, ...
+  cv::parallel_for_(cv::Range(0, kBands), [&](const cv::Range& range) {
+    for (int band = range.start; band < range.end; ++band) {
+      Band& B = bands[size_t(band)];
+      const int r0 = rows * band / kBands, r1 = rows * (band + 1) / kBands;
+      B.warped.reserve(size_t(r1 - r0) * (L.cur.cols / stride + 1));
+      B.templ.reserve(B.warped.capacity());
+      B.at.reserve(B.warped.capacity());
+      for (int row = r0; row < r1; ++row) {
+        const int y = 1 + row * stride;
+        if (y >= L.cur.rows - 1) break;
+        const float* c = L.cur.ptr<float>(y);
+        const uchar* cm = L.cur_mask.ptr<uchar>(y);
+        for (int x = 1; x < L.cur.cols - 1; x += stride) {
+          if (!cm[x]) continue;
+          double u = H(0, 0) * x + H(0, 1) * y + H(0, 2), v = H(1, 0) * x + H(1, 1) * y + H(1, 2);
+          if (!affine) {
+            double z = H(2, 0) * x + H(2, 1) * y + H(2, 2);
+            u /= z;
+            v /= z;
+          }
+          if (!(u >= 0 && v >= 0 && u < w - 1 && v < h - 1)) continue;
+          const int x0 = int(u), y0 = int(v);
+          const uchar* m0 = L.ref_mask.ptr<uchar>(y0) + x0;
+          const uchar* m1 = L.ref_mask.ptr<uchar>(y0 + 1) + x0;
+          if (!m0[0] || !m0[1] || !m1[0] || !m1[1]) continue;
+          const float fx = float(u - x0), fy = float(v - y0);
+          const float* q0 = L.ref.ptr<float>(y0) + x0;
+          const float* q1 = L.ref.ptr<float>(y0 + 1) + x0;
+          B.warped.push_back((q0[0] * (1 - fx) + q0[1] * fx) * (1 - fy) + (q1[0] * (1 - fx) + q1[1] * fx) * fy);
+          B.templ.push_back(c[x]);
+          B.at.emplace_back(x, y);
+        }
       }
-      if (!(u >= 0 && v >= 0 && u < w - 1 && v < h - 1)) continue;
-      const int x0 = int(u), y0 = int(v);
-      const uchar* m0 = L.ref_mask.ptr<uchar>(y0) + x0;
-      const uchar* m1 = L.ref_mask.ptr<uchar>(y0 + 1) + x0;
-      if (!m0[0] || !m0[1] || !m1[0] || !m1[1]) continue;
-      const float fx = float(u - x0), fy = float(v - y0);
-      const float* r0 = L.ref.ptr<float>(y0) + x0;
-      const float* r1 = L.ref.ptr<float>(y0 + 1) + x0;
-      const float val = (r0[0] * (1 - fx) + r0[1] * fx) * (1 - fy) + (r1[0] * (1 - fx) + r1[1] * fx) * fy;
-      warped.push_back(val);
-      templ.push_back(c[x]);
-      out.at.emplace_back(x, y);
     }
+  });
+  std::vector<float> warped, templ;
+  size_t total = 0;
+  for (const Band& B : bands) total += B.warped.size();
+  warped.reserve(total);
+  templ.reserve(total);
+  out.at.reserve(total);
+  for (const Band& B : bands) {
+    warped.insert(warped.end(), B.warped.begin(), B.warped.end());
+    templ.insert(templ.end(), B.templ.begin(), B.templ.end());
+    out.at.insert(out.at.end(), B.at.begin(), B.at.end());
   }
   const size_t n = warped.size();
   out.r.resize(n);
-  for (size_t i = 0; i < n; ++i) out.r[i] = warped[i] - templ[i];
+  auto over_bands = [n](const std::function<void(size_t, size_t, int)>& fn) {
+    cv::parallel_for_(cv::Range(0, kBands), [&](const cv::Range& range) {
+      for (int band = range.start; band < range.end; ++band) fn(n * size_t(band) / kBands, n * size_t(band + 1) / kBands, band);
+    });
+  };
+  over_bands([&](size_t i0, size_t i1, int) {
+    for (size_t i = i0; i < i1; ++i) out.r[i] = warped[i] - templ[i];
+  });
   if (!photometric || n < 16) return out;
   // Exposure: templ ~ g * warped + o, by least squares reweighted once against outliers.
   std::vector<float> weight(n, 1.0f);
   for (int pass = 0; pass < 2; ++pass) {
+    std::array<std::array<double, 5>, kBands> part{};  // sw sx sy sxx sxy per band, summed in order
+    over_bands([&](size_t i0, size_t i1, int band) {
+      double sw = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
+      for (size_t i = i0; i < i1; ++i) {
+        const double wi = weight[i], xi = warped[i], yi = templ[i];
+        sw += wi; sx += wi * xi; sy += wi * yi; sxx += wi * xi * xi; sxy += wi * xi * yi;
+      }
+      part[size_t(band)] = {sw, sx, sy, sxx, sxy};
+    });
     double sw = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
-    for (size_t i = 0; i < n; ++i) {
-      const double wi = weight[i], xi = warped[i], yi = templ[i];
-      sw += wi; sx += wi * xi; sy += wi * yi; sxx += wi * xi * xi; sxy += wi * xi * yi;
-    }
+    for (const auto& q : part) sw += q[0], sx += q[1], sy += q[2], sxx += q[3], sxy += q[4];
     const double det = sw * sxx - sx * sx;
     if (sw <= 0 || std::fabs(det) < 1e-12 * sw * sw) break;  // flat image: no exposure to fit
     out.gain = std::clamp((sw * sxy - sx * sy) / det, 0.5, 2.0);
     out.offset = (sy - out.gain * sx) / sw;
-    for (size_t i = 0; i < n; ++i) out.r[i] = float(out.gain * warped[i] + out.offset - templ[i]);
+    over_bands([&](size_t i0, size_t i1, int) {
+      for (size_t i = i0; i < i1; ++i) out.r[i] = float(out.gain * warped[i] + out.offset - templ[i]);
+    });
     const double k = 3.0 * std::max(1.4826 * median_abs(out.r), 1e-4);
-    for (size_t i = 0; i < n; ++i) weight[i] = std::fabs(out.r[i]) <= k ? 1.0f : 0.0f;
+    over_bands([&](size_t i0, size_t i1, int) {
+      for (size_t i = i0; i < i1; ++i) weight[i] = std::fabs(out.r[i]) <= k ? 1.0f : 0.0f;
+    });
   }
   return out;
 }
@@ -273,20 +318,34 @@ Result fit(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Ma
       if (R.r.size() < size_t(4 * kMaxParams)) break;  // too little to go on at this level
       const double sigma = robust_sigma(R.r);
       const bool redescending = l == 0 && it >= 2;
+      // The weighted normal equations, in fixed bands of the samples summed in order.
+      using Normal = std::pair<cv::Matx<double, kMaxParams, kMaxParams>, cv::Vec<double, kMaxParams>>;
+      std::vector<Normal> parts(kBands, Normal(cv::Matx<double, kMaxParams, kMaxParams>::zeros(),
+                                               cv::Vec<double, kMaxParams>::all(0)));
+      const int n = parameter_count(model);
+      const size_t count = R.r.size();
+      cv::parallel_for_(cv::Range(0, kBands), [&](const cv::Range& range) {
+        double sd[kMaxParams];
+        for (int band = range.start; band < range.end; ++band) {
+          auto& [Ab, bb] = parts[size_t(band)];
+          for (size_t i = count * size_t(band) / kBands; i < count * size_t(band + 1) / kBands; ++i) {
+            const double r = R.r[i];
+            const double w = robust_weight(r, sigma, opts.huber, redescending);
+            if (w == 0.0) continue;
+            const cv::Point p = R.at[i];
+            jacobian_row(model, p.x, p.y, L.gx.at<float>(p), L.gy.at<float>(p), sd);
+            for (int a = 0; a < n; ++a) {
+              bb[a] += w * sd[a] * r;
+              for (int c = a; c < n; ++c) Ab(a, c) += w * sd[a] * sd[c];
+            }
+          }
+        }
+      });
       cv::Matx<double, kMaxParams, kMaxParams> A = cv::Matx<double, kMaxParams, kMaxParams>::zeros();
       cv::Vec<double, kMaxParams> b = cv::Vec<double, kMaxParams>::all(0);
-      double sd[kMaxParams];
-      int n = 0;
-      for (size_t i = 0; i < R.r.size(); ++i) {
-        const cv::Point p = R.at[i];
-        const double r = R.r[i];
-        const double w = robust_weight(r, sigma, opts.huber, redescending);
-        n = jacobian_row(model, p.x, p.y, L.gx.at<float>(p), L.gy.at<float>(p), sd);
-        if (w == 0.0) continue;
-        for (int a = 0; a < n; ++a) {
-          b[a] += w * sd[a] * r;
-          for (int c = a; c < n; ++c) A(a, c) += w * sd[a] * sd[c];
-        }
+      for (const auto& [Ab, bb] : parts) {
+        A += Ab;
+        b += bb;
       }
       for (int a = 0; a < n; ++a)
         for (int c = 0; c < a; ++c) A(a, c) = A(c, a);
