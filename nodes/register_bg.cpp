@@ -24,11 +24,13 @@ cv::Mat luminance(const Image& im, const std::string& port, int frame) {
   const auto [r, g, b] = pixels::rgb_channels(im, port, frame);
   cv::Mat out(im.height, im.width, CV_32F);
   const int nc = im.nchannels();
-  for (int y = 0; y < im.height; ++y) {
-    const float* p = im.row(y);
-    float* o = out.ptr<float>(y);
-    for (int x = 0; x < im.width; ++x, p += nc) o[x] = 0.2126f * p[r] + 0.7152f * p[g] + 0.0722f * p[b];
-  }
+  pixels::parallel_rows(0, im.height, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      const float* p = im.row(y);
+      float* o = out.ptr<float>(y);
+      for (int x = 0; x < im.width; ++x, p += nc) o[x] = 0.2126f * p[r] + 0.7152f * p[g] + 0.0722f * p[b];
+    }
+  });
   return out;
 }
 
@@ -115,11 +117,13 @@ class RegisterBG final : public DeclaredNode {
       cv::Mat ref = luminance(prev, "background", t);
       cv::Mat ref_mask(prev.height, prev.width, CV_8U);
       const int pa = prev.channel("A");
-      for (int y = 0; y < prev.height; ++y) {
-        const float* q = prev.row(y);
-        uchar* o = ref_mask.ptr<uchar>(y);
-        for (int x = 0; x < prev.width; ++x) o[x] = q[size_t(x) * prev.nchannels() + pa] > 0.999f ? 255 : 0;
-      }
+      pixels::parallel_rows(0, prev.height, [&](int y0, int y1) {
+        for (int y = y0; y < y1; ++y) {
+          const float* q = prev.row(y);
+          uchar* o = ref_mask.ptr<uchar>(y);
+          for (int x = 0; x < prev.width; ++x) o[x] = q[size_t(x) * prev.nchannels() + pa] > 0.999f ? 255 : 0;
+        }
+      });
       reg::Result res;
       reg::Model m;
       if (p.string("model") == "auto") res = reg::register_auto(ref, ref_mask, cur, cur_mask, predicted, opts);
@@ -151,34 +155,36 @@ class RegisterBG final : public DeclaredNode {
       } else {
         count = cv::Mat::zeros(image.height, image.width, CV_32F);
       }
-      for (int y = 0; y < image.height; ++y) {
-        const float* src = image.row(y);
-        const uchar* use = cur_mask.ptr<uchar>(y);
-        const float* old = carried.ptr<float>(y);
-        const float* n_old = count.ptr<float>(y);
-        float* o = bg.row(y);
-        float* n = unsettled.row(y);
-        for (int x = 0; x < image.width; ++x, src += nc, o += 4, old += 4) {
-          bool take = use[x] != 0;
-          if (take && old[3] > 0.999f) {
-            // A seen background that the frame contradicts: more likely a part of the figure the mask
-            // missed than a change of the scene, until it has lasted `persistence` frames.
-            const float inv = 1.0f / old[3];
-            const float d = std::max({std::fabs(src[r] - old[0] * inv), std::fabs(src[g] - old[1] * inv),
-                                      std::fabs(src[b] - old[2] * inv)});
-            if (d > threshold) {
-              n[x] = n_old[x] + 1;
-              take = n[x] >= persistence;
-              if (take) n[x] = 0;
+      pixels::parallel_rows(0, image.height, [&](int y0, int y1) {  // per pixel: any split gives the same
+        for (int y = y0; y < y1; ++y) {
+          const float* src = image.row(y);
+          const uchar* use = cur_mask.ptr<uchar>(y);
+          const float* old = carried.ptr<float>(y);
+          const float* n_old = count.ptr<float>(y);
+          float* o = bg.row(y);
+          float* n = unsettled.row(y);
+          for (int x = 0; x < image.width; ++x, src += nc, o += 4, old += 4) {
+            bool take = use[x] != 0;
+            if (take && old[3] > 0.999f) {
+              // A seen background that the frame contradicts: more likely a part of the figure the mask
+              // missed than a change of the scene, until it has lasted `persistence` frames.
+              const float inv = 1.0f / old[3];
+              const float d = std::max({std::fabs(src[r] - old[0] * inv), std::fabs(src[g] - old[1] * inv),
+                                        std::fabs(src[b] - old[2] * inv)});
+              if (d > threshold) {
+                n[x] = n_old[x] + 1;
+                take = n[x] >= persistence;
+                if (take) n[x] = 0;
+              }
+            }
+            if (take) {
+              o[0] = src[r]; o[1] = src[g]; o[2] = src[b]; o[3] = 1.0f;
+            } else {
+              o[0] = old[0]; o[1] = old[1]; o[2] = old[2]; o[3] = old[3];  // premultiplied: unseen stays 0
             }
           }
-          if (take) {
-            o[0] = src[r]; o[1] = src[g]; o[2] = src[b]; o[3] = 1.0f;
-          } else {
-            o[0] = old[0]; o[1] = old[1]; o[2] = old[2]; o[3] = old[3];  // premultiplied: unseen stays 0
-          }
         }
-      }
+      });
     } else {
       for (int y = 0; y < image.height; ++y) {
         const float* src = image.row(y);
