@@ -48,18 +48,26 @@ Floats geometry_of(const ibr::PairGeometry& g) {
   return out;
 }
 
-// The correspondence image's u v over the layer's data window (NaN where it has no data).
-cv::Mat flow_over(const Image& corr, const Box& win, int t) {
-  const int cu = corr.channel("u"), cv_ = corr.channel("v");
-  if (cu < 0 || cv_ < 0) throw GraphError("the correspondences need channels u and v", "", "correspondence", t);
+// The correspondence image over the layer's data window as u v (NaN where unknown): its channels u v, or
+// a rectified pair's disparity (its one channel x `disparity_scale` px, the second view to the right: u =
+// -disparity, v = 0; a disparity of 0 is unknown, as stereo ground truth writes it).
+cv::Mat flow_over(const Image& corr, const Box& win, bool disparity, double scale, int t) {
+  const int cu = disparity ? (corr.nchannels() == 1 ? 0 : corr.channel("Y")) : corr.channel("u");
+  const int cv_ = disparity ? cu : corr.channel("v");
+  if (cu < 0 || cv_ < 0)
+    throw GraphError(disparity ? "a disparity map has one channel (or Y)" : "the correspondences need channels u and v",
+                     "", "correspondence", t);
   cv::Mat flow(win.height(), win.width(), CV_32FC2, cv::Scalar::all(std::nanf("")));
   const Box both = win.intersected(corr.data);
   const int nc = corr.nchannels();
   for (int y = both.y0; y < both.y1; ++y) {
     const float* row = corr.row(y);
-    for (int x = both.x0; x < both.x1; ++x)
-      flow.at<cv::Vec2f>(y - win.y0, x - win.x0) = cv::Vec2f(row[size_t(x - corr.data.x0) * nc + cu],
-                                                              row[size_t(x - corr.data.x0) * nc + cv_]);
+    for (int x = both.x0; x < both.x1; ++x) {
+      const float* px = row + size_t(x - corr.data.x0) * nc;
+      cv::Vec2f& f = flow.at<cv::Vec2f>(y - win.y0, x - win.x0);
+      if (!disparity) f = cv::Vec2f(px[cu], px[cv_]);
+      else if (px[cu] > 0 && std::isfinite(px[cu])) f = cv::Vec2f(float(-scale * px[cu]), 0.0f);
+    }
   }
   return flow;
 }
@@ -73,11 +81,12 @@ class TrifocalTransfer final : public DeclaredNode {
                 "layer with depth (Z), or the layer and dense correspondences to a second view, from which F, the "
                 "focal length and the second camera are estimated (a homography where the scene is planar or the "
                 "camera only turned).";
-    spec_.version = 2;  // 2: exposure only into holes, camera_path
+    spec_.version = 3;  // 3: disparity correspondences; 2: exposure only into holes, camera_path
     spec_.inputs = {
         {"layer", ValueType::Image, "the reference view: R G B, optional A, Z (depth) and L (layer id)"},
         {"correspondence", ValueType::Image,
-         "channels u v: each pixel's position in a second view of the scene minus its own (NaN unknown)", true},
+         "channels u v: each pixel's position in a second view of the scene minus its own (NaN unknown); or a "
+         "disparity map (correspondence_kind)", true},
         {"hidden", ValueType::Image,
          "the layers' pixels the reference view hides (LayerMerge.hidden), transferred alike into `exposed`", true}};
     spec_.outputs = {
@@ -97,6 +106,10 @@ class TrifocalTransfer final : public DeclaredNode {
          "(held before the first and after the last); when given, `camera` is added to it (a per-frame nudge)"},
         {"focal", ParamType::Float, 0.0,
          "focal length, px; 0: estimated from the pair (Bougnoux) where it can be, else a 50-degree field of view"},
+        {"correspondence_kind", ParamType::Choice, std::string("uv"),
+         "what `correspondence` holds: channels u v, or a rectified pair's disparity to a view on the right",
+         {"uv", "disparity"}},
+        {"disparity_scale", ParamType::Float, 1.0, "px of disparity per unit of the disparity map's value"},
         {"threshold", ParamType::Float, 1.0, "px: inlier distance when fitting F and H to the correspondences"},
         {"stride", ParamType::Int, int64_t(8),
          "one correspondence per stride x stride block for the fit (neighbours are not independent evidence)"}};
@@ -139,7 +152,10 @@ class TrifocalTransfer final : public DeclaredNode {
       // estimate_pair sees the flow's own pixel grid: exact only for a data window at the origin.
       if (layer.data.x0 != 0 || layer.data.y0 != 0)
         throw GraphError("with correspondences the layer's data window must start at 0, 0", "", "layer", t);
-      flow = flow_over(ctx.image("correspondence"), layer.data, t);
+      if (!(p.number("disparity_scale") > 0) || !std::isfinite(p.number("disparity_scale")))
+        throw GraphError("disparity_scale must be positive", "", "disparity_scale", t);
+      flow = flow_over(ctx.image("correspondence"), layer.data, p.string("correspondence_kind") == "disparity",
+                       p.number("disparity_scale"), t);
       ibr::PairOptions o;
       o.focal = p.number("focal");
       o.threshold = p.number("threshold");

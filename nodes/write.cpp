@@ -56,12 +56,49 @@ void remove_stale_temporaries(const fs::path& folder) {
   }
 }
 
+// The channels a Write keeps: as named (space or comma separated; rgb and rgba shorthand), or by default
+// all for EXR and the colour (and alpha) for formats that hold no more.
+Image select_channels(const Image& im, const std::string& spec, bool exr, int frame) {
+  std::vector<std::string> names;
+  if (spec == "rgb" || spec == "rgba") {
+    names = {"R", "G", "B"};
+    if (spec == "rgba") names.push_back("A");
+  } else {
+    std::string token;
+    for (char ch : spec + " ") {
+      if (ch == ' ' || ch == ',') {
+        if (!token.empty()) names.push_back(token);
+        token.clear();
+      } else {
+        token += ch;
+      }
+    }
+  }
+  if (names.empty()) {
+    if (exr || im.nchannels() <= 4 || im.channel("R") < 0 || im.channel("G") < 0 || im.channel("B") < 0) return im;
+    names = {"R", "G", "B"};
+    if (im.channel("A") >= 0) names.push_back("A");
+  }
+  std::vector<int> from;
+  for (const std::string& n : names) {
+    const int c = im.channel(n);
+    if (c < 0) throw GraphError("the image has no channel '" + n + "' to write", "", "channels", frame);
+    from.push_back(c);
+  }
+  Image out(im.width, im.height, im.data, names);
+  const size_t pixels_n = size_t(im.data.width()) * im.data.height();
+  const int nc = im.nchannels(), k = int(names.size());
+  for (size_t i = 0; i < pixels_n; ++i)
+    for (int j = 0; j < k; ++j) out.pixels[i * k + size_t(j)] = im.pixels[i * nc + size_t(from[size_t(j)])];
+  return out;
+}
+
 class Write final : public DeclaredNode {
  public:
   Write() {
     spec_.type = "Write";
     spec_.doc = "Writes the image to a file per frame (name.####.exr, .png, .jpg), converting from scene-linear.";
-    spec_.version = 1;
+    spec_.version = 2;  // 2: channels (a PNG or JPEG gets R G B [A] of a deeper image)
     spec_.sink = true;
     spec_.inputs = {{"image", ValueType::Image, "what to write"}};
     spec_.outputs = {{"file", ValueType::File, "the file written"}};
@@ -76,6 +113,9 @@ class Write final : public DeclaredNode {
          "PNG: a zlib level 0-9 (auto: 1, fastest, as OpenCV writes them)"},
         {"preview", ParamType::Path, std::string(),
          "optional mp4 made from the written frames after a run (needs ffmpeg)"},
+        {"channels", ParamType::String, std::string(),
+         "channels to write, in order (\"R G B A\", or rgb, rgba); empty: all for EXR, R G B and A if there "
+         "for other formats"},
     };
   }
   static std::string target(int t, const Params& p, const std::string& base) {
@@ -93,7 +133,7 @@ class Write final : public DeclaredNode {
     std::string path = target(ctx.frame(), p, ctx.base_dir());
     std::string ext = lower_ext(path);
     bool exr = ext == ".exr";
-    Image im = ctx.image("image");
+    Image im = select_channels(ctx.image("image"), p.string("channels"), exr, ctx.frame());
     std::string cs = p.string("colorspace");
     if (cs == "auto") cs = color::default_space_for(path);
     std::string dt = p.string("datatype");

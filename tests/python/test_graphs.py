@@ -31,3 +31,17 @@ def test_davis_graphs_run_on_their_first_frames(clip, tmp_path):
                 "--set", f"write_mosaic.path={tmp_path}/mosaic.####.exr")
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "mosaic.0002.exr").exists() and (tmp_path / "background.0002.exr").exists()
+
+
+@pytest.mark.skipif(shared_data_path() is None, reason="../shared/data is absent (a user's checkout has no ../shared)")
+def test_cones_graph_renders_the_other_views(tmp_path):
+    graph = os.path.join(ROOT, "graphs", "cones.yaml")
+    r = run_cli("run", graph, "--frames", "4", "--quiet", "--cache", tmp_path / "cache",
+                "--set", f"write.path={tmp_path}/view.#.png")
+    assert r.returncode == 0, r.stderr
+    import cv2
+    import numpy as np
+    from swgraph import loaders, metrics
+    data = loaders.load_middlebury(os.path.join(shared_data_path(), "middlebury-cones"))
+    view = cv2.cvtColor(cv2.imread(str(tmp_path / "view.4.png")), cv2.COLOR_BGR2RGB).astype(np.float32) / 255
+    assert metrics.psnr(view, data.views[4]) > 22  # the whole view, its unseen border strip included

@@ -269,3 +269,24 @@ def test_the_ibr_chain_is_deterministic_whatever_the_jobs_order_or_cache(tmp_pat
     assert cold == warm
     again = {(p, t): g.value(p, t, cache=str(tmp_path / "b"), jobs=2).digest() for p in ports for t in range(4)}
     assert again == cold  # from the cache
+
+
+def test_write_keeps_the_channels_a_format_can_hold(tmp_path):
+    src = layer(4.0)
+    g = swgraph.Graph(frames="0")
+    g.node("TestPlanes", "src", key=planes(image=(src, CH)))
+    g.node("Write", "png", image="src.image", path=str(tmp_path / "a.png"))  # 6 channels: R G B A by default
+    g.node("Write", "exr", image="src.image", path=str(tmp_path / "a.exr"))  # all six
+    g.node("Write", "depth", image="src.image", path=str(tmp_path / "z.exr"), channels="Z")
+    for w in ("png", "exr", "depth"):
+        g.value(f"{w}.file", 0)
+    g.node("Read", "png_back", path=str(tmp_path / "a.png"))
+    g.node("Read", "exr_back", path=str(tmp_path / "a.exr"))
+    g.node("Read", "z_back", path=str(tmp_path / "z.exr"))
+    assert g.value("png_back.image", 0).channels == ["R", "G", "B", "A"]
+    assert g.value("exr_back.image", 0).channels == CH
+    z = g.value("z_back.image", 0)
+    assert z.channels == ["Z"] and np.allclose(z.pixels[..., 0], 4.0)
+    g.node("Write", "bad", image="src.image", path=str(tmp_path / "b.exr"), channels="R Q")
+    with pytest.raises(GraphError, match="channels.*'Q'|'Q'.*channels"):
+        g.value("bad.file", 0)
