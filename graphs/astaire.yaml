@@ -64,9 +64,12 @@ nodes:
   new_scene:                   # the still the dancer goes into (the paper used a shot from another film)
     type: Scene3D
     preset: room
+  still:                       # one still for every frame (the synthetic one is rendered once)
+    type: FrameHold
+    image: new_scene.view
   room_depth:                  # its depth, painted: wall, floor, a box, a panel and a pillar (paint/room.yaml)
     type: DepthPaint
-    image: new_scene.view
+    image: still.image
     script: paint/room.yaml
   figure_in_stage:             # the figure in frame 0's view: it moves as the recovered camera motion says
     type: Warp
