@@ -168,9 +168,8 @@ class TrifocalTransfer final : public DeclaredNode {
     } else {
       if (layer.channel("Z") < 0)
         throw GraphError("the layer has no Z channel and no correspondences are connected", "", "layer", t);
-      pair.camera = ibr::camera_for(w, h, p.number("focal"));
+      pair = ibr::depth_pair(ibr::camera_for(w, h, p.number("focal")));
       pair.focal_source = p.number("focal") > 0 ? "given" : "default";
-      pair.second.t = cv::Vec3d(-1, 0, 0);
     }
 
     const Image* hidden = nullptr;

@@ -311,6 +311,13 @@ Transfer transfer_for(const PairGeometry& pair, const Pose& view) {
 
 }  // namespace
 
+PairGeometry depth_pair(const Camera& camera) {
+  PairGeometry pair;
+  pair.camera = camera;
+  pair.second.t = cv::Vec3d(-1, 0, 0);  // one unit to the right: x2 = x1 - K (1, 0, 0) / Z
+  return pair;
+}
+
 PairGeometry estimate_pair(const cv::Mat& flow, int width, int height, const PairOptions& o) {
   CV_Assert(flow.type() == CV_32FC2);
   const int stride = std::max(1, o.stride);
@@ -466,14 +473,6 @@ cv::Mat depth_from_pair(const PairGeometry& pair, const cv::Mat& flow, double mi
 }
 
 namespace {
-
-// A layer with depth: its synthetic second view one unit to the right, x2 = x1 - K (1, 0, 0) / Z.
-PairGeometry depth_pair(const Camera& camera) {
-  PairGeometry pair;
-  pair.camera = camera;
-  pair.second.t = cv::Vec3d(-1, 0, 0);
-  return pair;
-}
 
 auto depth_match(const Image& layer, double focal) {
   const int cz = layer.channel("Z");

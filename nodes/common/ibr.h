@@ -65,6 +65,9 @@ struct PairGeometry {
   int samples = 0, inliers = 0;
 };
 
+// The pair of a layer with depth: the second view one unit to the right (model "depth").
+PairGeometry depth_pair(const Camera& camera);
+
 struct PairOptions {
   double focal = 0;         // > 0: given; else estimated from F (Bougnoux), or camera_for's default
   double threshold = 1.0;   // px: RANSAC inlier distance
