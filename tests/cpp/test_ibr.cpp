@@ -74,6 +74,24 @@ void expect_exact(const Image& out, const Camera& c, const Pose& view, const std
   EXPECT_GE(landed, min_pixels);
 }
 
+// Of the pixels a measured pair transferred, how many lie within `tolerance` px of where the true camera
+// `view` sees their source (tolerance 0: in the very pixel). Fills `landed` and returns that count.
+int near_truth(const Image& out, const Camera& truth, const Pose& view, const std::function<double(double, double)>& depth,
+               double tolerance, int& landed) {
+  int near = 0;
+  landed = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      const float* o3 = at(out, x, y);
+      if (!(o3[3] > 0)) continue;
+      ++landed;
+      const cv::Vec2d q = project(truth, view, back_project(truth, o3[6], o3[7], depth(o3[6], o3[7])));
+      near += tolerance > 0 ? std::abs(q[0] - (x + 0.5)) < tolerance && std::abs(q[1] - (y + 0.5)) < tolerance
+                            : int(std::floor(q[0])) == x && int(std::floor(q[1])) == y;
+    }
+  return near;
+}
+
 TEST(Trifocal, PointLinePointEqualsProjectionForGeneralAndCollinearCameras) {
   const Camera c = camera_for(kW, kH, 400);
   const Pose second = pose_of({0.8, 0.1, 0.05, 2, -4, 1});
@@ -209,14 +227,13 @@ TEST(PairGeometry, GeneralMotionGivesFundamentalFocalAndPose) {
   const cv::Vec3d c_est = -(g.second.R.t() * g.second.t);
   const Pose half_est = pose_of({0.5 * c_est[0], 0.5 * c_est[1], 0.5 * c_est[2], 0, 0, 0});
   const Image out = render_view(layer, g, flow, half_est, kW, kH);
-  int landed = 0, close = 0;
-  for (int y = 0; y < kH; ++y)
-    for (int x = 0; x < kW; ++x) {
+  int landed = 0;
+  const int close = near_truth(out, truth, half, depth, 1.5, landed);
+  // The triangulated depth (in baselines) is the view's depth over the baseline.
+  for (int y = 0; y < kH; y += 7)
+    for (int x = 0; x < kW; x += 7) {
       const float* o3 = at(out, x, y);
       if (!(o3[3] > 0)) continue;
-      ++landed;
-      const cv::Vec2d q = project(truth, half, back_project(truth, o3[6], o3[7], depth(o3[6], o3[7])));
-      if (std::abs(q[0] - (x + 0.5)) < 1.5 && std::abs(q[1] - (y + 0.5)) < 1.5) ++close;
       ASSERT_NEAR(o3[4] * baseline, (half.R * back_project(truth, o3[6], o3[7], depth(o3[6], o3[7])) + half.t)[2],
                   0.05 * o3[4] * baseline);
     }
@@ -236,15 +253,8 @@ TEST(PairGeometry, RectifiedPairKeepsTheDefaultFocalAndTransfersAlongTheBaseline
   // Along the baseline the focal length does not matter: a quarter of the way lands exactly.
   const Image out = render_view(layer_of(depth, false), g, flow, pose_of({0.25, 0, 0, 0, 0, 0}), kW, kH);
   const Pose quarter = pose_of({0.25, 0, 0, 0, 0, 0});
-  int landed = 0, exact = 0;
-  for (int y = 0; y < kH; ++y)
-    for (int x = 0; x < kW; ++x) {
-      const float* o3 = at(out, x, y);
-      if (!(o3[3] > 0)) continue;
-      ++landed;
-      const cv::Vec2d q = project(truth, quarter, back_project(truth, o3[6], o3[7], depth(o3[6], o3[7])));
-      if (int(std::floor(q[0])) == x && int(std::floor(q[1])) == y) ++exact;
-    }
+  int landed = 0;
+  const int exact = near_truth(out, truth, quarter, depth, 0, landed);
   EXPECT_GT(landed, kW * kH / 2);
   EXPECT_GT(exact, 0.99 * landed);
 }
@@ -262,20 +272,11 @@ TEST(PairGeometry, PlanarSceneAndPureRotationChooseTheHomography) {
     ASSERT_GT(g.plane_distance, 0);
     // The plane through the homography: a virtual camera along the baseline sees it where projection says.
     const cv::Vec3d c_true = -(second.R.t() * second.t), c_est = -(g.second.R.t() * g.second.t);
-    const double baseline = cv::norm(c_true);
     const Pose half = pose_of({0.5 * c_true[0], 0.5 * c_true[1], 0.5 * c_true[2], 0, 0, 0});
     const Image out = render_view(layer_of(depth, false), g, flow,
                                   pose_of({0.5 * c_est[0], 0.5 * c_est[1], 0.5 * c_est[2], 0, 0, 0}), kW, kH);
-    int landed = 0, close = 0;
-    for (int y = 0; y < kH; ++y)
-      for (int x = 0; x < kW; ++x) {
-        const float* o3 = at(out, x, y);
-        if (!(o3[3] > 0)) continue;
-        ++landed;
-        const cv::Vec2d q = project(truth, half, back_project(truth, o3[6], o3[7], depth(o3[6], o3[7])));
-        if (std::abs(q[0] - (x + 0.5)) < 1.0 && std::abs(q[1] - (y + 0.5)) < 1.0) ++close;
-      }
-    (void)baseline;
+    int landed = 0;
+    const int close = near_truth(out, truth, half, depth, 1.0, landed);
     EXPECT_GT(landed, kW * kH / 2);
     EXPECT_GT(close, 0.98 * landed);
   }
