@@ -572,6 +572,14 @@ def bench_matte(args):
             print(f"\n{clip}: frames {frames[0]}-{frames[-1]}; ms/frame: Track {ms['track']:.1f} (with RegisterBG), "
                   f"MattePrior {ms['matte_prior']:.1f}, SplineRefine {ms['refine']:.1f} (from Track's outline "
                   f"{ms['refine_coarse']:.1f}), MOG2 {mog_ms:.1f}")
+            if args.alone:  # the engine runs other frames' nodes beside them on the same cores: time them alone
+                with tempfile.TemporaryDirectory() as tmp_alone:
+                    alone = g.run(nodes=["refine"], frames=f"{frames[0]}-{frames[-1]}", jobs=1,
+                                  cache=_core.Cache(tmp_alone, 2 << 30))
+                a = {k: 1000 * alone["nodes"][k]["seconds"] / len(frames) for k in ("matte_prior", "refine")}
+                print(f"  one job (nothing beside them): MattePrior {a['matte_prior']:.1f} + SplineRefine "
+                      f"{a['refine']:.1f} = {a['matte_prior'] + a['refine']:.1f} ms/frame "
+                      f"({1000 / (a['matte_prior'] + a['refine']):.1f} frames/s)")
             print(f"  {'matte':30s} {'J mean':>7s} {'F mean':>7s}")
             for label, preds in rows.items():
                 jf = metrics.j_and_f(preds, truth)
@@ -768,6 +776,8 @@ def main(argv=None):
     mt.add_argument("--grabcut-step", type=int, default=5)
     mt.add_argument("--alphamatting", action="store_true")
     mt.add_argument("--sweep", action="store_true", help="SplineRefine speed against error as its settings change")
+    mt.add_argument("--alone", action="store_true",
+                    help="also time MattePrior and SplineRefine with one job (no other node beside them)")
     mt.add_argument("--effort", action="store_true", help="the simulated user on astaire, judging the final matte")
     mt.add_argument("--sweep-frames", type=int, default=40)
     mt.add_argument("--plot", default=os.path.join("out", "bench", "matte_sweep.png"),
