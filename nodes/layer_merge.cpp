@@ -33,26 +33,6 @@ struct LayerReader {
   }
 };
 
-// The image over the bounding box of its pixels with alpha (hidden pixels are few: the transfer and the
-// cache need not carry the empty rest).
-Image cropped(const Image& im) {
-  const int nc = im.nchannels(), a = im.channel("A");
-  Box b{im.data.x1, im.data.y1, im.data.x0, im.data.y0};
-  for (int y = im.data.y0; y < im.data.y1; ++y) {
-    const float* row = im.row(y);
-    for (int x = im.data.x0; x < im.data.x1; ++x)
-      if (row[size_t(x - im.data.x0) * nc + a] > 0) {
-        b.x0 = std::min(b.x0, x), b.x1 = std::max(b.x1, x + 1);
-        b.y0 = std::min(b.y0, y), b.y1 = std::max(b.y1, y + 1);
-      }
-  }
-  if (b.x1 <= b.x0) return Image(im.width, im.height, Box{0, 0, 0, 0}, im.channels);
-  Image out(im.width, im.height, b, im.channels);
-  for (int y = b.y0; y < b.y1; ++y)
-    std::copy(im.row(y) + size_t(b.x0 - im.data.x0) * nc, im.row(y) + size_t(b.x1 - im.data.x0) * nc, out.row(y));
-  return out;
-}
-
 class LayerMerge final : public DeclaredNode {
  public:
   LayerMerge() {
@@ -120,7 +100,7 @@ class LayerMerge final : public DeclaredNode {
       }
     });
     return {{"layer", std::make_shared<const Value>(std::move(out))},
-            {"hidden", std::make_shared<const Value>(cropped(hidden))}};
+            {"hidden", std::make_shared<const Value>(pixels::cropped_to_alpha(hidden))}};
   }
 };
 

@@ -181,8 +181,6 @@ class TrifocalTransfer final : public DeclaredNode {
     }
     ibr::Views views;
     try {
-      if (layer.channel("R") < 0 || layer.channel("G") < 0 || layer.channel("B") < 0)
-        throw GraphError("the layer has no R, G and B channels", "", "layer", t);
       views = flow.empty() ? ibr::render_views(layer, hidden, pair.camera, view, w, h)
                            : ibr::render_views(layer, hidden, pair, flow, view, w, h);
     } catch (const std::invalid_argument& e) {

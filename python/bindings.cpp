@@ -22,6 +22,7 @@
 #include "graph/error.h"
 #include "nodes/common/holes.h"
 #include "nodes/common/ibr.h"
+#include "nodes/common/pixels.h"
 #include "nodes/common/skeleton.h"
 #include "nodes/common/tracker.h"
 #include "nodes/register.h"
@@ -626,19 +627,7 @@ PYBIND11_MODULE(_core, m) {
     const std::vector<std::string> ch = {"R", "G", "B", "A", "Z", "L"};
     const Image im = image_from_array(layer, ch, 0, 0, 0, 0);
     // The hidden pixels over their bounding box, as LayerMerge hands them on.
-    Image hid;
-    {
-      const Image full = image_from_array(hidden, ch, 0, 0, 0, 0);
-      Box b{full.width, full.height, 0, 0};
-      for (int y = 0; y < full.height; ++y)
-        for (int x = 0; x < full.width; ++x)
-          if (full.row(y)[size_t(x) * 6 + 3] > 0)
-            b = Box{std::min(b.x0, x), std::min(b.y0, y), std::max(b.x1, x + 1), std::max(b.y1, y + 1)};
-      if (b.x1 <= b.x0) b = Box{0, 0, 0, 0};
-      hid = Image(full.width, full.height, b, ch);
-      for (int y = b.y0; y < b.y1; ++y)
-        std::copy(full.row(y) + size_t(b.x0) * 6, full.row(y) + size_t(b.x1) * 6, hid.row(y));
-    }
+    const Image hid = pixels::cropped_to_alpha(image_from_array(hidden, ch, 0, 0, 0, 0));
     const ibr::Camera cam = ibr::camera_for(im.width, im.height, focal);
     const ibr::Pose view = ibr::pose_of(camera);
     cv::Mat rgba(im.height, im.width, CV_32FC4);

@@ -109,4 +109,22 @@ Image image_of(const cv::Mat& mat, const cv::Rect& window, const std::string& ch
 void unpremultiply(Image& image) { scale_by_alpha(image, true); }
 void premultiply(Image& image) { scale_by_alpha(image, false); }
 
+Image cropped_to_alpha(const Image& im) {
+  const int nc = im.nchannels(), a = im.channel("A");
+  Box b{im.data.x1, im.data.y1, im.data.x0, im.data.y0};
+  for (int y = im.data.y0; y < im.data.y1 && a >= 0; ++y) {
+    const float* row = im.row(y);
+    for (int x = im.data.x0; x < im.data.x1; ++x)
+      if (row[size_t(x - im.data.x0) * nc + a] > 0) {
+        b.x0 = std::min(b.x0, x), b.x1 = std::max(b.x1, x + 1);
+        b.y0 = std::min(b.y0, y), b.y1 = std::max(b.y1, y + 1);
+      }
+  }
+  if (b.x1 <= b.x0) return Image(im.width, im.height, Box{0, 0, 0, 0}, im.channels);
+  Image out(im.width, im.height, b, im.channels);
+  for (int y = b.y0; y < b.y1; ++y)
+    std::copy(im.row(y) + size_t(b.x0 - im.data.x0) * nc, im.row(y) + size_t(b.x1 - im.data.x0) * nc, out.row(y));
+  return out;
+}
+
 }  // namespace swg::pixels

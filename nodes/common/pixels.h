@@ -17,6 +17,9 @@ inline void parallel_rows(int y_begin, int y_end, const std::function<void(int, 
   cv::parallel_for_(cv::Range(y_begin, y_end), [&](const cv::Range& r) { fn(r.start, r.end); });
 }
 
+// The image over the bounding box of its pixels with alpha (A) above 0; an empty data window when none.
+Image cropped_to_alpha(const Image& image);
+
 // Throws a GraphError naming port and frame unless the image's data window is its whole format.
 void require_full_frame(const Image& image, const std::string& port, int frame);
 

@@ -34,13 +34,17 @@ def plain_forward_warp(rgb, z, focal, camera):
     x, y, zz = synth3d.project(synth3d.backproject(np.where(ok, z, np.nan), (f, cx, cy)), (f, cx, cy), camera)
     ix, iy = np.floor(x), np.floor(y)
     keep = ok & (zz > 1e-6) & (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
-    target = (iy[keep] * w + ix[keep]).astype(np.int64)
-    depth = zz[keep]
+    return _zbuffer(rgb, np.flatnonzero(keep.ravel()), (iy[keep] * w + ix[keep]).astype(np.int64), zz[keep])
+
+
+def _zbuffer(rgb, source, target, depth):
+    """Each source pixel (flat index) to its target pixel, the nearest (smallest depth) winning: the
+    forward-mapped image and where anything landed."""
+    h, w = rgb.shape[:2]
     order = np.lexsort((depth, target))  # by target, nearest first
     target, first = np.unique(target[order], return_index=True)
-    src = np.flatnonzero(keep.ravel())[order][first]
     out = np.zeros((h * w, rgb.shape[2]), np.float32)
-    out[target] = rgb.reshape(-1, rgb.shape[2])[src]
+    out[target] = rgb.reshape(-1, rgb.shape[2])[source[order][first]]
     covered = np.zeros(h * w, bool)
     covered[target] = True
     return out.reshape(h, w, -1), covered.reshape(h, w)
@@ -153,15 +157,7 @@ def bench_cones(views=(3, 4, 5, 6, 0, 1, 7, 8)):
         ys, xs = np.nonzero(ok)
         tx = np.floor(xs + 0.5 - s * d[ok]).astype(np.int64)
         keep = (tx >= 0) & (tx < w)
-        target = ys[keep] * w + tx[keep]
-        order = np.lexsort((-d[ok][keep], target))
-        target_u, first = np.unique(target[order], return_index=True)
-        plain = np.zeros((h * w, 3), np.float32)
-        plain[target_u] = im2[ys[keep][order][first], xs[keep][order][first]]
-        plain = plain.reshape(h, w, 3)
-        plain_cov = np.zeros(h * w, bool)
-        plain_cov[target_u] = True
-        plain_cov = plain_cov.reshape(h, w)
+        plain, plain_cov = _zbuffer(im2, (ys * w + xs)[keep], ys[keep] * w + tx[keep], -d[ok][keep])  # larger disparity: nearer
         # Pixels the view sees beyond im2's frame are nobody's to fill: leave out the strip at that side.
         strip = int(np.ceil(abs(s) * np.nanmax(d)))
         inside = np.ones((h, w), bool)
