@@ -56,10 +56,9 @@ class ProfileTable {
     }
   }
   int band() const { return band_; }
-  float operator()(int d, float alpha) const {
-    const int q = std::clamp(int(alpha * kLevels + 0.5f), 0, kLevels);
-    return table_[size_t(d + band_) * (kLevels + 1) + size_t(q)];
-  }
+  static int level(float alpha) { return std::clamp(int(alpha * kLevels + 0.5f), 0, kLevels); }
+  // The row of offset d, indexed by level(alpha).
+  const float* row(int d) const { return &table_[size_t(d + band_) * (kLevels + 1)]; }
 
  private:
   int band_;
@@ -137,15 +136,32 @@ class RegionScore {
 // Equation 2's log-likelihood of the boundary passing through point c with outward normal n, the curve
 // shifted by each offset in [-search, search]: out[offset + search].
 void profile(const cv::Mat& alpha, const ProfileTable& table, cv::Point2d c, cv::Point2d n, int search,
-             std::vector<float>& values, std::vector<float>& out) {
+             std::vector<int>& levels, std::vector<float>& out) {
   const int w = table.band(), reach = search + w;
-  values.resize(size_t(2 * reach + 1));
-  for (int t = -reach; t <= reach; ++t) values[size_t(t + reach)] = sample(alpha, c.x + t * n.x, c.y + t * n.y);
+  levels.resize(size_t(2 * reach + 1));
+  // Quantised once: each sample serves 2 w + 1 offsets. Where both ends of the line lie inside the frame
+  // so does every sample on it, and the bounds checks go (the same values).
+  const cv::Point2d lo = c - reach * n, hi = c + reach * n;
+  auto inside = [&](cv::Point2d q) { return q.x >= 0.5 && q.y >= 0.5 && q.x < alpha.cols - 0.5 && q.y < alpha.rows - 0.5; };
+  if (inside(lo) && inside(hi)) {
+    for (int t = -reach; t <= reach; ++t) {
+      const double fx = c.x + t * n.x - 0.5, fy = c.y + t * n.y - 0.5;
+      const int x0 = int(fx), y0 = int(fy);  // fx, fy >= 0: truncation is the floor
+      const float ax = float(fx - x0), ay = float(fy - y0);
+      const float* r0 = alpha.ptr<float>(y0) + x0;
+      const float* r1 = alpha.ptr<float>(y0 + 1) + x0;
+      levels[size_t(t + reach)] =
+          ProfileTable::level((1 - ay) * ((1 - ax) * r0[0] + ax * r0[1]) + ay * ((1 - ax) * r1[0] + ax * r1[1]));
+    }
+  } else {
+    for (int t = -reach; t <= reach; ++t)
+      levels[size_t(t + reach)] = ProfileTable::level(sample(alpha, c.x + t * n.x, c.y + t * n.y));
+  }
   out.assign(size_t(2 * search + 1), 0.0f);
-  for (int delta = -search; delta <= search; ++delta) {
-    float s = 0;
-    for (int d = -w; d <= w; ++d) s += table(d, values[size_t(delta + d + reach)]);
-    out[size_t(delta + search)] = s;
+  for (int d = -w; d <= w; ++d) {  // every out[delta] still sums its terms in order of d
+    const float* row = table.row(d);
+    const int* q = &levels[size_t(d + w)];
+    for (int delta = 0; delta <= 2 * search; ++delta) out[size_t(delta)] += row[q[delta]];
   }
 }
 
@@ -191,11 +207,18 @@ struct Sampled {
   std::vector<std::array<double, 4>> N;  // their weights
 };
 
+// How many intervals sample_spline divides an edge into.
+int intervals(const Edge& e, double spacing) { return std::max(2, int(std::ceil(e.length() / spacing))); }
+int samples_between_ends(const Edge& e, double spacing) { return intervals(e, spacing) - 1; }
+
 Sampled sample_spline(const Edge& e, double spacing, bool with_ends) {
   Sampled s;
   const int n = e.n();
   const double u_end = e.knots.back();
-  const int m = std::max(2, int(std::ceil(e.length() / spacing)));
+  const int m = intervals(e, spacing);
+  s.point.reserve(size_t(m + 1));
+  s.first.reserve(size_t(m + 1));
+  s.N.reserve(size_t(m + 1));
   for (int j = with_ends ? 0 : 1; j <= (with_ends ? m : m - 1); ++j) {
     const double u = u_end * j / m;
     std::array<double, 4> N{};
@@ -250,7 +273,7 @@ struct EdgeFit {
 EdgeFit evaluate(const Edge& e, const RegionScore& region) {
   EdgeFit fit;
   fit.log_likelihood = region.polyline(sample_spline(e, 0.5, true).point);
-  fit.samples = int(sample_spline(e, 1.0, false).point.size());
+  fit.samples = samples_between_ends(e, 1.0);
   return fit;
 }
 
@@ -259,9 +282,10 @@ void span_gains(const Edge& e, const cv::Mat& alpha, const ProfileTable& table, 
   const Sampled s = sample_spline(e, 1.0, false);
   const int spans = e.n() - 3;
   fit.span_gain.assign(size_t(spans), 0.0);
-  std::vector<float> values, out;
+  std::vector<int> levels;
+  std::vector<float> out;
   for (size_t j = 0; j < s.point.size(); ++j) {
-    profile(alpha, table, s.point[j], s.normal[j], search, values, out);
+    profile(alpha, table, s.point[j], s.normal[j], search, levels, out);
     const float here = out[size_t(search)];
     fit.span_gain[size_t(std::clamp(s.first[j], 0, spans - 1))] += *std::max_element(out.begin(), out.end()) - here;
   }
@@ -272,13 +296,14 @@ void span_gains(const Edge& e, const cv::Mat& alpha, const ProfileTable& table, 
 void fit_edge(Edge& e, const cv::Mat& alpha, const ProfileTable& table, const RefineOptions& o) {
   const int n = e.n(), free = n - 2;
   if (free <= 0) return;
-  std::vector<float> values, out;
+  std::vector<int> levels;
+  std::vector<float> out;
   for (int it = 0; it < o.iterations; ++it) {
     const Sampled s = sample_spline(e, 1.0, false);
     cv::Mat A(free, free, CV_64F, cv::Scalar(0)), bx(free, 1, CV_64F, cv::Scalar(0)), by(free, 1, CV_64F, cv::Scalar(0));
     double moved = 0;
     for (size_t j = 0; j < s.point.size(); ++j) {
-      profile(alpha, table, s.point[j], s.normal[j], o.search, values, out);
+      profile(alpha, table, s.point[j], s.normal[j], o.search, levels, out);
       int best = o.search;  // ties stay put
       for (int d = 1; d <= o.search; ++d)
         for (int sign : {-1, 1})
@@ -336,14 +361,6 @@ Edge straight_edge(cv::Point2d u, cv::Point2d v) {
   return s;
 }
 
-// Every edge of every curve as a polyline about `spacing` px apart (for the crossing test and rasterizing).
-std::vector<std::vector<Polygon>> polylines(const std::vector<Curve>& curves, double spacing) {
-  std::vector<std::vector<Polygon>> out(curves.size());
-  for (size_t c = 0; c < curves.size(); ++c)
-    for (const Edge& e : curves[c].edges) out[c].push_back(sample_edge(e, spacing));
-  return out;
-}
-
 cv::Rect2d bounds(const Polygon& p) {
   double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
   for (const auto& q : p) {
@@ -352,16 +369,36 @@ cv::Rect2d bounds(const Polygon& p) {
   return p.empty() ? cv::Rect2d() : cv::Rect2d(x0, y0, x1 - x0, y1 - y0);
 }
 
+// Every edge of every curve as a polyline about `spacing` px apart, with its bounding box (for the
+// crossing test, which compares every edge's box with every other's).
+struct Polylines {
+  std::vector<std::vector<Polygon>> lines;
+  std::vector<std::vector<cv::Rect2d>> boxes;
+};
+
+Polylines polylines(const std::vector<Curve>& curves, double spacing) {
+  Polylines out;
+  out.lines.resize(curves.size());
+  out.boxes.resize(curves.size());
+  for (size_t c = 0; c < curves.size(); ++c)
+    for (const Edge& e : curves[c].edges) {
+      out.lines[c].push_back(sample_edge(e, spacing));
+      out.boxes[c].push_back(bounds(out.lines[c].back()));
+    }
+  return out;
+}
+
 // Does edge (c, k)'s polyline cross any other edge's, or itself?
-bool edge_crosses(const std::vector<std::vector<Polygon>>& lines, size_t c, size_t k) {
+bool edge_crosses(const Polylines& outline, size_t c, size_t k) {
+  const auto& lines = outline.lines;
   const Polygon& me = lines[c][k];
-  const cv::Rect2d mine = bounds(me);
+  const cv::Rect2d mine = outline.boxes[c][k];
   for (size_t c2 = 0; c2 < lines.size(); ++c2)
     for (size_t k2 = 0; k2 < lines[c2].size(); ++k2) {
       const Polygon& other = lines[c2][k2];
       const bool self = c2 == c && k2 == k;
+      const cv::Rect2d& theirs = outline.boxes[c2][k2];
       if (!self) {
-        const cv::Rect2d theirs = bounds(other);
         // (straight edges have boxes of zero width or height: compare the extents directly)
         if (theirs.x > mine.x + mine.width + 1 || mine.x > theirs.x + theirs.width + 1 ||
             theirs.y > mine.y + mine.height + 1 || mine.y > theirs.y + theirs.height + 1)
@@ -369,13 +406,18 @@ bool edge_crosses(const std::vector<std::vector<Polygon>>& lines, size_t c, size
       }
       const size_t edges = lines[c].size();
       const bool next = c2 == c && k2 == (k + 1) % edges, prev = c2 == c && (k2 + 1) % edges == k;
-      for (size_t i = 0; i + 1 < me.size(); ++i)
+      for (size_t i = 0; i + 1 < me.size(); ++i) {
+        // a segment outside the other polyline's box cannot meet it
+        if (std::max(me[i].x, me[i + 1].x) < theirs.x || std::min(me[i].x, me[i + 1].x) > theirs.x + theirs.width ||
+            std::max(me[i].y, me[i + 1].y) < theirs.y || std::min(me[i].y, me[i + 1].y) > theirs.y + theirs.height)
+          continue;
         for (size_t j = self ? i + 2 : 0; j + 1 < other.size(); ++j) {
           // the segments that meet at a shared vertex by construction
           if (next && i + 2 == me.size() && j == 0) continue;
           if (prev && i == 0 && j + 2 == other.size()) continue;
           if (segments_cross(me[i], me[i + 1], other[j], other[j + 1])) return true;
         }
+      }
     }
   return false;
 }
@@ -458,6 +500,7 @@ bool polygon_crosses(const std::vector<std::pair<Polygon, bool>>& polys, size_t 
 // Step 2: each vertex moved (pattern search, 1 px steps, at most `radius` per sweep) to raise the
 // likelihood of its two edges; sweeps repeat while vertices still move.
 void adjust_vertices(std::vector<std::pair<Polygon, bool>>& polys, const RegionScore& region, int radius) {
+  std::vector<double> scores;
   for (int sweep = 0; sweep < 4; ++sweep) {
     bool moved = false;
     for (size_t c = 0; c < polys.size(); ++c) {
@@ -465,8 +508,15 @@ void adjust_vertices(std::vector<std::pair<Polygon, bool>>& polys, const RegionS
       const size_t n = p.size();
       for (size_t i = 0; i < n; ++i) {
         const cv::Point2d a = p[(i + n - 1) % n], b = p[(i + 1) % n], start = p[i];
+        // The vertex moves on the integer grid about its start (its neighbours stay put meanwhile), so
+        // each position's score is computed once.
+        const int side = 2 * radius + 1;
+        scores.assign(size_t(side * side), std::numeric_limits<double>::quiet_NaN());
         auto score = [&](cv::Point2d v) {
-          return region.edge(a, v) + region.edge(v, b);
+          const int gx = int(std::lround(v.x - start.x)) + radius, gy = int(std::lround(v.y - start.y)) + radius;
+          double& s = scores[size_t(gy * side + gx)];
+          if (std::isnan(s)) s = region.edge(a, v) + region.edge(v, b);
+          return s;
         };
         double best = score(p[i]);
         for (int step = 0; step < 2 * radius; ++step) {
@@ -585,15 +635,24 @@ std::vector<Curve> refine(const cv::Mat& alpha, const cv::Mat& initial, const Re
   for (bool changed = true; changed;) {
     changed = false;
     const auto lines = polylines(curves, 1.0);
+    // Every edge tested against this pass's outline (in parallel: the tests only read it), then undone.
+    std::vector<std::pair<size_t, size_t>> fitted;
     for (size_t c = 0; c < curves.size(); ++c)
       for (size_t k = 0; k < curves[c].edges.size(); ++k) {
-        Edge& e = curves[c].edges[k];
-        Edge straight = straight_edge(e.controls.front(), e.controls.back());
-        if (e.controls != straight.controls && edge_crosses(lines, c, k)) {
-          e = std::move(straight);
-          ++sum.undone;
-          changed = true;
-        }
+        const Edge& e = curves[c].edges[k];
+        if (e.controls != straight_edge(e.controls.front(), e.controls.back()).controls) fitted.push_back({c, k});
+      }
+    std::vector<uint8_t> crosses(fitted.size(), 0);
+    cv::parallel_for_(cv::Range(0, int(fitted.size())), [&](const cv::Range& range) {
+      for (int i = range.start; i < range.end; ++i)
+        crosses[size_t(i)] = edge_crosses(lines, fitted[size_t(i)].first, fitted[size_t(i)].second);
+    });
+    for (size_t i = 0; i < fitted.size(); ++i)
+      if (crosses[i]) {
+        Edge& e = curves[fitted[i].first].edges[fitted[i].second];
+        e = straight_edge(e.controls.front(), e.controls.back());
+        ++sum.undone;
+        changed = true;
       }
   }
   if (summary) {
@@ -655,8 +714,8 @@ cv::Mat signed_distance(const cv::Mat& inside) {
 
 bool self_intersects(const std::vector<Curve>& curves) {
   const auto lines = polylines(curves, 1.0);
-  for (size_t c = 0; c < lines.size(); ++c)
-    for (size_t k = 0; k < lines[c].size(); ++k)
+  for (size_t c = 0; c < lines.lines.size(); ++c)
+    for (size_t k = 0; k < lines.lines[c].size(); ++k)
       if (edge_crosses(lines, c, k)) return true;
   return false;
 }
