@@ -500,6 +500,9 @@ class Run {
         const NodeInfo& info = I.nodes[n];
         const NodeSpec& spec = info.type->spec();
         Params params = I.params_at(n, t->frame);
+        // Time spent getting inputs (a load from disk, or an evicted value computed again, which its own
+        // node counts) is not this node's compute.
+        double input_secs = 0;
         auto fetch_input = [&, k](const std::string& input, int frame) -> ValuePtr {
           const PortSpec* port = spec.input(input);
           if (!port) throw GraphError("asks for unknown input '" + input + "'", info.inst->name, input, t->frame);
@@ -512,7 +515,12 @@ class Run {
           if (sinfo.unit == t->unit && f == t->frame)  // inside the group
             return ran[sinfo.member] ? current[out] : previous_iteration[out];
           for (const auto& need : t->needs)
-            if (need.member == int(k) && need.input == input && need.need_frame == frame) return fetch(need.source, out);
+            if (need.member == int(k) && need.input == input && need.need_frame == frame) {
+              const auto f0 = Clock::now();
+              ValuePtr v = fetch(need.source, out);
+              input_secs += seconds_since(f0);
+              return v;
+            }
           if (!graph.range.contains(f)) return nullptr;
           throw GraphError("asks for input '" + input + "' at frame " + std::to_string(frame) +
                                " that it did not declare it needs",
@@ -522,7 +530,10 @@ class Run {
           int o = spec.output_index(output);
           if (o < 0) throw GraphError("asks for unknown output '" + output + "'", info.inst->name, output, t->frame);
           if (!t->previous) return nullptr;
-          return fetch(t->previous, info.output_offset + o);
+          const auto f0 = Clock::now();
+          ValuePtr v = fetch(t->previous, info.output_offset + o);
+          input_secs += seconds_since(f0);
+          return v;
         };
         ComputeContext ctx(t->frame, params, graph.base_dir, fetch_input, previous);
         Outputs outs;
@@ -534,7 +545,7 @@ class Run {
         } catch (const std::exception& e) {
           throw GraphError(e.what(), info.inst->name, "", t->frame);
         }
-        double secs = seconds_since(t0);
+        const double secs = std::max(0.0, seconds_since(t0) - input_secs);
         for (size_t o = 0; o < spec.outputs.size(); ++o) {
           auto found = outs.find(spec.outputs[o].name);
           if (found == outs.end() || !found->second)
@@ -548,6 +559,7 @@ class Run {
         ran[k] = true;
         std::lock_guard<std::mutex> lock(report_mutex);
         report.nodes[info.inst->name].seconds += secs;
+        report.nodes[info.inst->name].input_seconds += input_secs;
       }
       if (u.group >= 0 && it > 0) {
         double change = 0;

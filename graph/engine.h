@@ -30,7 +30,8 @@ struct RunOptions {
 
 struct NodeStats {
   int64_t computed = 0, cached = 0;  // (output, frame) evaluations
-  double seconds = 0;
+  double seconds = 0;        // in its own compute, not counting the inputs it waited for
+  double input_seconds = 0;  // waiting for inputs: loaded from the disk cache, or recomputed once evicted
 };
 
 struct RunReport {

@@ -71,13 +71,10 @@ class MattePrior final : public DeclaredNode {
     if (!(o.sure > 0.5 && o.sure < 1)) throw GraphError("sure must be between 0.5 and 1", "", "sure", t);
 
     const Image& image = ctx.image("image");
-    const cv::Mat rgb = pixels::rgb_mat(image, "image", t);
+    pixels::require_full_frame(image, "image", t);
     const Image& coarse = ctx.image("coarse");
     if (coarse.width != image.width || coarse.height != image.height)
       throw GraphError("the coarse matte's format differs from the image's", "", "coarse", t);
-    cv::Mat background;
-    if (ctx.input("background"))
-      background = pixels::rgba_mat(ctx.image("background"), image.width, image.height, "background", t);
     double confidence = 1;
     if (ValuePtr c = ctx.input("confidence")) confidence = std::get<double>(*c);
     const double blur = matting::blur_for_confidence(o, confidence);
@@ -91,23 +88,27 @@ class MattePrior final : public DeclaredNode {
     if (d.width() > 0 && d.height() > 0)
       window = cv::Rect(d.x0 - grow, d.y0 - grow, d.width() + 2 * grow, d.height() + 2 * grow) &
                cv::Rect(0, 0, image.width, image.height);
-    const cv::Mat shape = pixels::matte_mat(coarse, "coarse", t);
-    cv::Mat prior(shape.size(), CV_32F, cv::Scalar(0)), llr(shape.size(), CV_32F, cv::Scalar(0));
-    cv::Mat alpha(shape.size(), CV_32F, cv::Scalar(0));
+    const cv::Mat shape = pixels::matte_mat(coarse, window, "coarse", t);
+    const cv::Mat rgb = pixels::rgb_mat(image, window, "image", t);
+    cv::Mat background;
+    if (ctx.input("background"))
+      background = pixels::rgba_mat(ctx.image("background"), image.width, image.height, window, "background", t);
+    cv::Mat prior, llr, alpha;
     matting::PriorSummary summary;
     if (!window.empty()) {
-      const cv::Mat prior_w = matting::shape_prior(shape(window), blur);
-      prior_w.copyTo(prior(window));
-      const cv::Mat llr_w = matting::log_likelihood_ratio(rgb(window), background.empty() ? cv::Mat() : background(window),
-                                                          prior_w, o, &summary);
-      llr_w.copyTo(llr(window));
-      matting::posterior(prior_w, llr_w).copyTo(alpha(window));
+      prior = matting::shape_prior(shape, blur);
+      llr = matting::log_likelihood_ratio(rgb, background, prior, o, &summary);
+      alpha = matting::posterior(prior, llr);
     } else {
+      prior = llr = alpha = cv::Mat(0, 0, CV_32F);
       summary.sigma = o.noise > 0 ? o.noise : o.min_noise;
     }
-    return {{"matte", std::make_shared<const Value>(pixels::image_of(alpha, window, "A"))},
-            {"prior", std::make_shared<const Value>(pixels::image_of(prior, window, "A"))},
-            {"likelihood", std::make_shared<const Value>(pixels::image_of(llr, window, "L"))},
+    auto out = [&](const cv::Mat& m, const char* channel) {
+      return std::make_shared<const Value>(pixels::image_of_window(m, window, image.width, image.height, channel));
+    };
+    return {{"matte", out(alpha, "A")},
+            {"prior", out(prior, "A")},
+            {"likelihood", out(llr, "L")},
             {"noise", std::make_shared<const Value>(summary.sigma)}};
   }
 };

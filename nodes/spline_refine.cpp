@@ -85,67 +85,72 @@ class SplineRefine final : public DeclaredNode {
     if (!(o.mdl >= 0)) throw GraphError("mdl must be at least 0", "", "mdl", t);
 
     const Image& matte = ctx.image("matte");
-    const cv::Mat alpha = pixels::matte_mat(matte, "matte", t);
-    cv::Mat initial;
+    const int width = matte.width, height = matte.height;
+    const cv::Rect frame(0, 0, width, height);
+    if (pixels::matte_channel(matte) < 0)
+      throw GraphError("the matte has no A channel (and more than one channel)", "", "matte", t);
     if (ctx.input("coarse")) {
       const Image& coarse = ctx.image("coarse");
-      if (coarse.width != matte.width || coarse.height != matte.height)
+      if (coarse.width != width || coarse.height != height)
         throw GraphError("the coarse matte's format differs from the matte's", "", "coarse", t);
-      initial = pixels::binary_mask(coarse, 0.5, "coarse", t);
-    } else {
-      initial = alpha > 0.5f;
     }
     // Work inside the inputs' data windows grown by how far the boundary can move: the matte is 0 beyond.
     Box reach = matte.data;
     if (ctx.input("coarse")) reach = reach.united(ctx.image("coarse").data);
-    reach = reach.intersected(Box{0, 0, alpha.cols, alpha.rows});
+    reach = reach.intersected(Box{0, 0, width, height});
     std::vector<contour::Curve> curves;
     contour::RefineSummary summary;
     if (reach.width() > 0 && reach.height() > 0) {
       const int grow = (o.vertex_radius << (o.levels - 1)) * 4 + o.search * o.iterations * 2 + o.band + 16;
-      const cv::Rect work = cv::Rect(reach.x0 - grow, reach.y0 - grow, reach.width() + 2 * grow, reach.height() + 2 * grow) &
-                            cv::Rect(0, 0, alpha.cols, alpha.rows);
-      curves = contour::refine(alpha(work).clone(), initial(work).clone(), o, &summary);
+      const cv::Rect work =
+          cv::Rect(reach.x0 - grow, reach.y0 - grow, reach.width() + 2 * grow, reach.height() + 2 * grow) & frame;
+      const cv::Mat alpha = pixels::matte_mat(matte, work, "matte", t);
+      const cv::Mat initial = ctx.input("coarse")
+                                  ? cv::Mat(pixels::binary_mask(ctx.image("coarse"), 0.5, "coarse", t)(work).clone())
+                                  : cv::Mat(alpha > 0.5f);
+      curves = contour::refine(alpha, initial, o, &summary);
       for (auto& c : curves)
         for (auto& e : c.edges)
           for (auto& q : e.controls) q += cv::Point2d(work.x, work.y);
     }
-    const cv::Mat inside = contour::rasterize(curves, alpha.size());
+    const cv::Mat inside = contour::rasterize(curves, frame.size());
 
     // The soft matte reaches about 12 s past the boundary (beyond that the profile is below 1e-5).
     cv::Rect window;
     if (cv::countNonZero(inside) > 0) {
       const int grow = int(std::ceil(12 * std::max(o.sharpness, 0.1))) + 2;
       const cv::Rect box = cv::boundingRect(inside);
-      window = cv::Rect(box.x - grow, box.y - grow, box.width + 2 * grow, box.height + 2 * grow) &
-               cv::Rect(0, 0, alpha.cols, alpha.rows);
+      window = cv::Rect(box.x - grow, box.y - grow, box.width + 2 * grow, box.height + 2 * grow) & frame;
     }
-    cv::Mat soft(alpha.size(), CV_32F, cv::Scalar(0)), binary(alpha.size(), CV_32F, cv::Scalar(0));
+    cv::Mat soft(window.size(), CV_32F), binary;
     if (!window.empty()) {
-      inside(window).convertTo(binary(window), CV_32F, 1.0 / 255);
+      inside(window).convertTo(binary, CV_32F, 1.0 / 255);
       const cv::Mat d = contour::signed_distance(inside(window));
       cv::Mat llr;
       if (ctx.input("likelihood")) {
         const Image& l = ctx.image("likelihood");
-        if (l.width != matte.width || l.height != matte.height)
+        if (l.width != width || l.height != height)
           throw GraphError("the likelihood's format differs from the matte's", "", "likelihood", t);
         if (l.nchannels() != 1) throw GraphError("needs one channel (MattePrior.likelihood)", "", "likelihood", t);
-        llr = pixels::matte_mat(l, "likelihood", t)(window);
+        llr = pixels::matte_mat(l, window, "likelihood", t);
       }
       const double s = std::max(o.sharpness, 1e-3);
       pixels::parallel_rows(0, window.height, [&](int y0, int y1) {
         for (int y = y0; y < y1; ++y) {
-          float* out = soft.ptr<float>(window.y + y) + window.x;
+          float* out = soft.ptr<float>(y);
           const float* dist = d.ptr<float>(y);
+          const float* l = llr.empty() ? nullptr : llr.ptr<float>(y);
           for (int x = 0; x < window.width; ++x) {
             const double pb = matting::sigmoid(-dist[x] / s);  // p(figure | B) = 1 / (1 + exp(d / s))
-            out[x] = float(llr.empty() ? pb : matting::posterior(pb, double(llr.at<float>(y, x))));
+            out[x] = float(l ? matting::posterior(pb, double(l[x])) : pb);
           }
         }
       });
+    } else {
+      binary = cv::Mat(0, 0, CV_32F);
     }
-    return {{"matte", std::make_shared<const Value>(pixels::image_of(soft, window, "A"))},
-            {"binary", std::make_shared<const Value>(pixels::image_of(binary, window, "A"))},
+    return {{"matte", std::make_shared<const Value>(pixels::image_of_window(soft, window, width, height, "A"))},
+            {"binary", std::make_shared<const Value>(pixels::image_of_window(binary, window, width, height, "A"))},
             {"contour", std::make_shared<const Value>(encode(curves))},
             {"controls", std::make_shared<const Value>(double(summary.controls))}};
   }

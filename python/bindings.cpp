@@ -363,6 +363,7 @@ py::dict report_to_python(const RunReport& r) {
     n["computed"] = s.computed;
     n["cached"] = s.cached;
     n["seconds"] = s.seconds;
+    n["input_seconds"] = s.input_seconds;
     nodes[name.c_str()] = n;
   }
   d["nodes"] = nodes;

@@ -696,19 +696,23 @@ cv::Mat rasterize(const std::vector<Curve>& curves, cv::Size size) {
 
 cv::Mat signed_distance(const cv::Mat& inside) {
   CV_Assert(inside.type() == CV_8U);
-  cv::Mat outside = inside == 0, din, dout;
-  cv::distanceTransform(inside, din, cv::DIST_L2, cv::DIST_MASK_5);  // within 2% of exact, several times faster
-  cv::distanceTransform(outside, dout, cv::DIST_L2, cv::DIST_MASK_5);
+  const bool none_inside = cv::countNonZero(inside) == 0, all_inside = cv::countNonZero(inside) == int(inside.total());
+  if (none_inside || all_inside)  // no boundary: far outside (no figure) or far inside everywhere
+    return cv::Mat(inside.size(), CV_32F, cv::Scalar(none_inside ? 1e6f : -1e6f));
+  const cv::Mat outside = inside == 0;
+  cv::Mat din, dout;
+  // The two transforms side by side; DIST_MASK_5: within 2% of exact, several times faster.
+  cv::parallel_for_(cv::Range(0, 2), [&](const cv::Range& r) {
+    for (int k = r.start; k < r.end; ++k)
+      cv::distanceTransform(k == 0 ? inside : outside, k == 0 ? din : dout, cv::DIST_L2, cv::DIST_MASK_5);
+  });
   cv::Mat d(inside.size(), CV_32F);
-  const bool none_inside = cv::countNonZero(inside) == 0, all_inside = cv::countNonZero(outside) == 0;
-  for (int y = 0; y < inside.rows; ++y)
-    for (int x = 0; x < inside.cols; ++x) {
-      float v;
-      if (none_inside) v = 1e6f;  // no figure: far outside everywhere
-      else if (all_inside) v = -1e6f;
-      else v = inside.at<uint8_t>(y, x) ? -(din.at<float>(y, x) - 0.5f) : dout.at<float>(y, x) - 0.5f;
-      d.at<float>(y, x) = v;
-    }
+  for (int y = 0; y < inside.rows; ++y) {
+    const uint8_t* in = inside.ptr<uint8_t>(y);
+    const float *a = din.ptr<float>(y), *b = dout.ptr<float>(y);
+    float* o = d.ptr<float>(y);
+    for (int x = 0; x < inside.cols; ++x) o[x] = in[x] ? -(a[x] - 0.5f) : b[x] - 0.5f;
+  }
   return d;
 }
 

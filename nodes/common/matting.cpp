@@ -40,9 +40,17 @@ class ColourDensity {
       counts_(size_t(colour ? 16 * 16 * 16 : 64), 0.0) {}
   void add(const cv::Vec3f& c) { counts_[index(c)] += 1; total_ += 1; }
   double samples() const { return total_; }
-  double log_density(const cv::Vec3f& c) const {
+  // After the last add: every bin's log density, so that a lookup costs no log.
+  void finish() {
+    log_density_.resize(counts_.size());
+    for (size_t i = 0; i < counts_.size(); ++i) log_density_[i] = bin_log_density(i);
+  }
+  double log_density(const cv::Vec3f& c) const { return log_density_[index(c)]; }
+
+ private:
+  int bin(float v) const { return std::min(bins_ - 1, int(bins_ * std::sqrt(std::clamp(v, 0.0f, 1.0f)))); }
+  double bin_log_density(size_t i) const {
     const double pseudo = 0.1;  // per bin: a colour never seen is unlikely, not impossible
-    size_t i = index(c);
     const double p = (counts_[i] + pseudo) / (total_ + pseudo * double(counts_.size()));
     double log_volume = 0;
     const int dims = colour_ ? 3 : 1;
@@ -53,16 +61,13 @@ class ColourDensity {
     }
     return std::log(p) - log_volume;
   }
-
- private:
-  int bin(float v) const { return std::min(bins_ - 1, int(bins_ * std::sqrt(std::clamp(v, 0.0f, 1.0f)))); }
   size_t index(const cv::Vec3f& c) const {
     if (!colour_) return size_t(bin(luminance(c)));
     return size_t(bin(c[0])) + size_t(bins_) * (size_t(bin(c[1])) + size_t(bins_) * size_t(bin(c[2])));
   }
   bool colour_;
   int bins_;
-  std::vector<double> counts_;
+  std::vector<double> counts_, log_density_;
   double total_ = 0;
 };
 
@@ -167,6 +172,10 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
         else if (p[x] <= background_sure) rest.add(im[x]);
       }
     }
+  }
+  if (colour_figure) {
+    figure.finish();
+    rest.finish();
   }
   const bool use_figure_colours = colour_figure && figure.samples() >= 16;
   const bool use_background_colours = !have_background && use_figure_colours && rest.samples() >= 16;

@@ -56,43 +56,59 @@ cv::Mat binary_mask(const Image& matte, double threshold, const std::string& por
 }
 
 cv::Mat matte_mat(const Image& matte, const std::string& port, int frame) {
+  return matte_mat(matte, cv::Rect(0, 0, matte.width, matte.height), port, frame);
+}
+
+cv::Mat matte_mat(const Image& matte, const cv::Rect& window, const std::string& port, int frame) {
   const int c = matte_channel(matte);
   if (c < 0) throw GraphError("the matte has no A channel (and more than one channel)", "", port, frame);
-  cv::Mat out(matte.height, matte.width, CV_32F, cv::Scalar(0));
-  const Box box = matte.data.intersected(Box{0, 0, matte.width, matte.height});
+  cv::Mat out(window.height, window.width, CV_32F, cv::Scalar(0));
+  const Box box = matte.data.intersected(Box{0, 0, matte.width, matte.height})
+                      .intersected(Box{window.x, window.y, window.x + window.width, window.y + window.height});
   const int nc = matte.nchannels();
   for (int y = box.y0; y < box.y1; ++y) {
     const float* p = matte.row(y) + size_t(box.x0 - matte.data.x0) * nc + c;
-    float* o = out.ptr<float>(y);
+    float* o = out.ptr<float>(y - window.y) - window.x;
     for (int x = box.x0; x < box.x1; ++x, p += nc) o[x] = *p;
   }
   return out;
 }
 
 cv::Mat rgb_mat(const Image& image, const std::string& port, int frame) {
+  return rgb_mat(image, cv::Rect(0, 0, image.width, image.height), port, frame);
+}
+
+cv::Mat rgb_mat(const Image& image, const cv::Rect& window, const std::string& port, int frame) {
   require_full_frame(image, port, frame);
   const auto [r, g, b] = rgb_channels(image, port, frame);
-  cv::Mat out(image.height, image.width, CV_32FC3);
+  CV_Assert((window & cv::Rect(0, 0, image.width, image.height)) == window);
+  cv::Mat out(window.height, window.width, CV_32FC3);
   const int nc = image.nchannels();
-  for (int y = 0; y < image.height; ++y) {
-    const float* p = image.row(y);
+  for (int y = 0; y < window.height; ++y) {
+    const float* p = image.row(window.y + y) + size_t(window.x) * nc;
     cv::Vec3f* o = out.ptr<cv::Vec3f>(y);
-    for (int x = 0; x < image.width; ++x, p += nc) o[x] = cv::Vec3f(p[r], p[g], p[b]);
+    for (int x = 0; x < window.width; ++x, p += nc) o[x] = cv::Vec3f(p[r], p[g], p[b]);
   }
   return out;
 }
 
 cv::Mat rgba_mat(const Image& image, int width, int height, const std::string& port, int frame) {
+  return rgba_mat(image, width, height, cv::Rect(0, 0, width, height), port, frame);
+}
+
+cv::Mat rgba_mat(const Image& image, int width, int height, const cv::Rect& window, const std::string& port,
+                 int frame) {
   const auto [r, g, b] = rgb_channels(image, port, frame);
   const int a = image.channel("A");  // none: an opaque plate, seen everywhere it has data
   if (image.width != width || image.height != height)
     throw GraphError("its format differs from the image's", "", port, frame);
-  cv::Mat out(height, width, CV_32FC4, cv::Scalar::all(0));
-  const Box box = image.data.intersected(Box{0, 0, width, height});
+  cv::Mat out(window.height, window.width, CV_32FC4, cv::Scalar::all(0));
+  const Box box = image.data.intersected(Box{0, 0, width, height})
+                      .intersected(Box{window.x, window.y, window.x + window.width, window.y + window.height});
   const int nc = image.nchannels();
   for (int y = box.y0; y < box.y1; ++y) {
     const float* p = image.row(y) + size_t(box.x0 - image.data.x0) * nc;
-    cv::Vec4f* o = out.ptr<cv::Vec4f>(y);
+    cv::Vec4f* o = out.ptr<cv::Vec4f>(y - window.y) - window.x;
     for (int x = box.x0; x < box.x1; ++x, p += nc) o[x] = cv::Vec4f(p[r], p[g], p[b], a < 0 ? 1.0f : p[a]);
   }
   return out;
@@ -100,9 +116,15 @@ cv::Mat rgba_mat(const Image& image, int width, int height, const std::string& p
 
 Image image_of(const cv::Mat& mat, const cv::Rect& window, const std::string& channel) {
   CV_Assert(mat.type() == CV_32F);
-  Image im(mat.cols, mat.rows, Box{window.x, window.y, window.x + window.width, window.y + window.height}, {channel});
-  for (int y = window.y; y < window.y + window.height; ++y)
-    std::copy(mat.ptr<float>(y) + window.x, mat.ptr<float>(y) + window.x + window.width, im.row(y));
+  return image_of_window(mat(window), window, mat.cols, mat.rows, channel);
+}
+
+Image image_of_window(const cv::Mat& inside, const cv::Rect& window, int width, int height,
+                      const std::string& channel) {
+  CV_Assert(inside.type() == CV_32F && inside.size() == window.size());
+  Image im(width, height, Box{window.x, window.y, window.x + window.width, window.y + window.height}, {channel});
+  for (int y = 0; y < window.height; ++y)
+    std::copy(inside.ptr<float>(y), inside.ptr<float>(y) + window.width, im.row(window.y + y));
   return im;
 }
 

@@ -33,18 +33,26 @@ int matte_channel(const Image& image);
 // Throws a GraphError naming port and frame if the image has no matte channel.
 cv::Mat binary_mask(const Image& matte, double threshold, const std::string& port = "", int frame = 0);
 
-// The matte channel over the whole format as CV_32F (0 outside the data window).
+// The matte channel over the whole format as CV_32F (0 outside the data window); or over `window` only
+// (a window.size() Mat: a node that works inside a window copies no more than it).
 cv::Mat matte_mat(const Image& matte, const std::string& port = "", int frame = 0);
+cv::Mat matte_mat(const Image& matte, const cv::Rect& window, const std::string& port, int frame);
 
-// R, G, B of a full-frame image as CV_32FC3 (throws naming port and frame otherwise).
+// R, G, B of a full-frame image as CV_32FC3 (throws naming port and frame otherwise); or of `window`.
 cv::Mat rgb_mat(const Image& image, const std::string& port, int frame);
+cv::Mat rgb_mat(const Image& image, const cv::Rect& window, const std::string& port, int frame);
 
 // R, G, B, A over a width x height format as CV_32FC4 (0 outside the data window; A = 1 where the image has
-// no A); the format must match.
+// no A); the format must match. Or over `window` of that format only.
 cv::Mat rgba_mat(const Image& image, int width, int height, const std::string& port, int frame);
+cv::Mat rgba_mat(const Image& image, int width, int height, const cv::Rect& window, const std::string& port,
+                 int frame);
 
 // One channel named `channel` holding `mat` (CV_32F, the whole format) inside `window`.
 Image image_of(const cv::Mat& mat, const cv::Rect& window, const std::string& channel);
+// The same from a window.size() Mat of the window alone, in a width x height format.
+Image image_of_window(const cv::Mat& inside, const cv::Rect& window, int width, int height,
+                      const std::string& channel);
 
 // Divide colour by alpha where alpha > 0 (and multiply back).
 void unpremultiply(Image& image);

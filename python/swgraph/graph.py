@@ -217,7 +217,8 @@ class Graph:
 
         cache: a directory, a Cache, or None (the default directory beside the graph
         file; memory only for a graph that has no file). Returns the run report:
-        {"seconds", "nodes": {name: {"computed", "cached", "seconds"}}, "explanations"}.
+        {"seconds", "nodes": {name: {"computed", "cached", "seconds", "input_seconds"}}, "explanations"}
+        (a node's seconds are its own compute; input_seconds the time it waited for its inputs).
         """
         frame_list = self._frames(frames)
         targets = nodes or self.output_nodes()

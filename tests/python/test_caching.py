@@ -8,6 +8,7 @@ import time
 import pytest
 
 import swgraph
+from swgraph import _core
 from conftest import SWGRAPH, run_cli, tree_snapshot
 
 GRAPH = """\
@@ -46,7 +47,9 @@ def test_stats_file_shape(graph_file):
     s = run(graph_file)
     assert isinstance(s["seconds"], float)
     assert set(s["nodes"]) == {"n", "acc", "ramp", "bg", "comp", "out"}
-    assert s["nodes"]["acc"] == {"computed": 20, "cached": 0, "seconds": pytest.approx(s["nodes"]["acc"]["seconds"])}
+    acc = s["nodes"]["acc"]
+    assert acc == {"computed": 20, "cached": 0, "seconds": acc["seconds"], "input_seconds": acc["input_seconds"]}
+    assert isinstance(acc["seconds"], float) and isinstance(acc["input_seconds"], float)
 
 
 def test_warm_run_computes_nothing(graph_file, tmp_path):
@@ -66,7 +69,7 @@ def test_key_at_frame_k_recomputes_only_what_it_affects(graph_file, tmp_path):
     assert s["nodes"]["acc"]["computed"] == 8 and s["nodes"]["acc"]["cached"] == 12
     # bg's key is unchanged at every frame, but CheckerBoard keeps values in memory only, so a new
     # process makes again the 8 frames that comp needs; the other 12 are never touched.
-    assert s["nodes"]["bg"] == {"computed": 8, "cached": 12, "seconds": s["nodes"]["bg"]["seconds"]}
+    assert (s["nodes"]["bg"]["computed"], s["nodes"]["bg"]["cached"]) == (8, 12)
     assert s["nodes"]["out"]["computed"] == 8
     edited = outputs(tmp_path)
     # Bit-identical to a cold run of the edited graph.
@@ -173,3 +176,30 @@ def test_killed_runs_leave_nothing_a_later_run_reads_as_valid(tmp_path):
     run(cold / "g.yaml")
     assert outputs(tmp_path) == outputs(cold)
     assert not [p for p in (tmp_path / "out").iterdir() if ".tmp-" in p.name]
+
+
+def test_a_nodes_seconds_leave_out_the_inputs_it_waited_for(tmp_path):
+    """An upstream value kept in memory only is computed again inside the fetch of a new process's run:
+    that time is the upstream's (and the downstream's input_seconds), not the downstream's compute."""
+    nap = 0.05
+
+    @swgraph.register_node
+    class TestSlowNumber:
+        disk_cache = False
+        outputs = [("value", "Number", "the frame, after a nap")]
+
+        def compute(self, ctx):
+            time.sleep(nap)
+            return {"value": float(ctx.frame)}
+
+    def graph(width):
+        g = swgraph.Graph(frames="0-3")
+        g.node("TestRamp", "ramp", value=g.node("TestSlowNumber", "slow").value, width=width, height=4)
+        return g
+
+    graph(8).run(nodes=["ramp"], cache=_core.Cache(str(tmp_path), 1 << 30))
+    s = graph(9).run(nodes=["ramp"], cache=_core.Cache(str(tmp_path), 1 << 30))  # a new memory: slow is gone from it
+    assert s["nodes"]["slow"]["computed"] == 4 and s["nodes"]["slow"]["seconds"] >= 4 * nap
+    assert s["nodes"]["ramp"]["computed"] == 4
+    assert s["nodes"]["ramp"]["input_seconds"] >= 4 * nap
+    assert s["nodes"]["ramp"]["seconds"] < 2 * nap  # its own work on a 9 x 4 image, without the naps
