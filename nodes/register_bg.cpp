@@ -52,7 +52,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 4;  // 4: parallel residuals and normal equations (sums in fixed bands)
+    spec_.version = 5;  // 5: samples chosen by gradient, stride 4; 4: parallel residuals and normal equations
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};
@@ -76,7 +76,9 @@ class RegisterBG final : public DeclaredNode {
         {"huber", ParamType::Float, 1.345, "robust loss threshold, in robust standard deviations"},
         {"mask_threshold", ParamType::Float, 0.5, "matte values above this are figure"},
         {"mask_grow", ParamType::Int, int64_t(3), "px the figure mask is grown by (its edge is neither layer)"},
-        {"stride", ParamType::Int, int64_t(2), "sample every n-th pixel each way at full resolution"},
+        {"stride", ParamType::Int, int64_t(4),
+         "one sample per stride x stride block at full resolution (the pixel of strongest gradient), half that "
+         "each way per coarser level down to every pixel"},
         {"persistence", ParamType::Int, int64_t(8),
          "frames a pixel outside the mask must differ from the background before the background takes it (parts "
          "of the figure the mask misses move on sooner; 1: take every frame as it is)"},
@@ -129,13 +131,12 @@ class RegisterBG final : public DeclaredNode {
       if (p.string("model") == "auto") res = reg::register_auto(ref, ref_mask, cur, cur_mask, predicted, opts);
       else if (reg::parse_model(p.string("model"), m))
         res = reg::register_images(ref, ref_mask, cur, cur_mask, m, predicted, opts);
-      const double usable = double(res.usable) / (double(image.width) * image.height);
       bool ok = res.usable > 0;
       for (double v : res.H.val) ok = ok && std::isfinite(v);
       if (ok) {
         H = res.H;
         model = reg::model_name(res.model);
-        confidence = std::clamp(res.inliers * std::min(1.0, usable / 0.25), 0.0, 1.0);
+        confidence = std::clamp(res.inliers * std::min(1.0, res.usable_fraction), 0.0, 1.0);
       } else {
         H = predicted;  // nothing to register on: keep moving as before, and say so
         confidence = 0.0;

@@ -4,6 +4,7 @@
 #include <chrono>
 #ifdef __GLIBC__
 #include <malloc.h>
+#include <optional>
 #endif
 
 #include <opencv2/imgproc.hpp>
@@ -23,6 +24,7 @@
 #include "nodes/common/holes.h"
 #include "nodes/common/ibr.h"
 #include "nodes/common/pixels.h"
+#include "nodes/common/registration.h"
 #include "nodes/common/skeleton.h"
 #include "nodes/common/tracker.h"
 #include "nodes/register.h"
@@ -531,6 +533,56 @@ PYBIND11_MODULE(_core, m) {
     d["centre"] = std::vector<double>{c[0], c[1], c[2]};
     return d;
   };
+  // RegisterBG's registration step alone (no background reconstruction): for benchmarks beside ECC and for
+  // scripts. Grey CV_32F images, masks CV_8U (nonzero: usable) or None.
+  m.def("register_images", [](py::array_t<float, py::array::c_style | py::array::forcecast> reference,
+                              py::array_t<float, py::array::c_style | py::array::forcecast> current,
+                              std::optional<py::array_t<uint8_t, py::array::c_style | py::array::forcecast>> reference_mask,
+                              std::optional<py::array_t<uint8_t, py::array::c_style | py::array::forcecast>> current_mask,
+                              const std::string& model, std::vector<double> initial, int levels, int iterations,
+                              int stride) {
+    namespace reg = swg::registration;
+    if (reference.ndim() != 2 || current.ndim() != 2 || reference.shape(0) != current.shape(0) ||
+        reference.shape(1) != current.shape(1))
+      throw std::invalid_argument("reference and current must be 2-D grey images of one size");
+    const int h = int(reference.shape(0)), w = int(reference.shape(1));
+    auto mask = [&](const auto& m, const char* name) {
+      if (!m) return cv::Mat();
+      if (m->ndim() != 2 || m->shape(0) != h || m->shape(1) != w)
+        throw std::invalid_argument(std::string(name) + " must be 2-D and the images' size");
+      return cv::Mat(h, w, CV_8U, const_cast<uint8_t*>(m->data()));
+    };
+    const cv::Mat ref(h, w, CV_32F, const_cast<float*>(reference.data())), cur(h, w, CV_32F, const_cast<float*>(current.data()));
+    const cv::Mat rm = mask(reference_mask, "reference_mask"), cm = mask(current_mask, "current_mask");
+    if (initial.size() != 9) throw std::invalid_argument("initial must be 9 numbers (a 3x3 matrix, row-major)");
+    cv::Matx33d H0;
+    std::copy(initial.begin(), initial.end(), H0.val);
+    reg::Options o;
+    o.levels = levels;
+    o.iterations = iterations;
+    o.finest_stride = stride;
+    reg::Model m{};
+    if (model != "auto" && !reg::parse_model(model, m)) throw std::invalid_argument("unknown model '" + model + "'");
+    reg::Result r;
+    {
+      py::gil_scoped_release nogil;
+      r = model == "auto" ? reg::register_auto(ref, rm, cur, cm, H0, o) : reg::register_images(ref, rm, cur, cm, m, H0, o);
+    }
+    py::dict d;
+    d["H"] = std::vector<double>(r.H.val, r.H.val + 9);
+    d["model"] = reg::model_name(r.model);
+    d["sigma"] = r.sigma;
+    d["inliers"] = r.inliers;
+    d["usable"] = r.usable;
+    d["usable_fraction"] = r.usable_fraction;
+    d["steps"] = r.steps;
+    d["converged"] = r.converged;
+    return d;
+  }, py::arg("reference"), py::arg("current"), py::arg("reference_mask") = py::none(),
+     py::arg("current_mask") = py::none(), py::arg("model") = "translation",
+     py::arg("initial") = std::vector<double>{1, 0, 0, 0, 1, 0, 0, 0, 1}, py::arg("levels") = 4,
+     py::arg("iterations") = 12, py::arg("stride") = 4,
+     "RegisterBG's registration alone: H maps current-frame pixels to reference pixels (GIL released)");
   m.def("ibr_render", [to_array](py::array_t<float, py::array::c_style | py::array::forcecast> layer,
                                  std::vector<std::string> channels, double focal, std::vector<double> camera) {
     const Image im = image_from_array(layer, channels, 0, 0, 0, 0);

@@ -60,7 +60,47 @@ double corner_motion(const cv::Matx33d& W, int w, int h) {
 
 struct Level {
   cv::Mat ref, ref_mask, cur, cur_mask, gx, gy;
+  // Where the fit samples the current frame (rows in order): one pixel per block of `block` x `block`,
+  // the usable one of strongest gradient. Texture, not a fixed grid, decides which pixels carry the
+  // motion; flat pixels add cost and no information. (block 1: every usable pixel.)
+  std::vector<cv::Point> samples;
+  int block = 1;
 };
+
+// Level L's samples: per block, the usable pixel (away from the border) of largest |gradient|^2.
+std::vector<cv::Point> select_samples(const Level& L, int block) {
+  std::vector<cv::Point> out;
+  const int rows = L.cur.rows, cols = L.cur.cols;
+  for (int by = 1; by < rows - 1; by += block)
+    for (int bx = 1; bx < cols - 1; bx += block) {
+      float best = -1;
+      cv::Point at;
+      for (int y = by; y < std::min(by + block, rows - 1); ++y) {
+        const uchar* m = L.cur_mask.ptr<uchar>(y);
+        const float *gx = L.gx.ptr<float>(y), *gy = L.gy.ptr<float>(y);
+        for (int x = bx; x < std::min(bx + block, cols - 1); ++x) {
+          const float g = gx[x] * gx[x] + gy[x] * gy[x];
+          if (m[x] && g > best) {
+            best = g;
+            at = cv::Point(x, y);
+          }
+        }
+      }
+      if (best >= 0) out.push_back(at);
+    }
+  return out;
+}
+
+// Every `stride`-th usable pixel each way (the regular grid the final score is measured on).
+std::vector<cv::Point> grid_samples(const Level& L, int stride) {
+  std::vector<cv::Point> out;
+  for (int y = 1; y < L.cur.rows - 1; y += stride) {
+    const uchar* m = L.cur_mask.ptr<uchar>(y);
+    for (int x = 1; x < L.cur.cols - 1; x += stride)
+      if (m[x]) out.emplace_back(x, y);
+  }
+  return out;
+}
 
 // The median of |v|, from at most 4096 evenly spread values: a robust scale
 // needs no more, and the full selection was most of the registration's time.
@@ -93,7 +133,8 @@ struct Residuals {
 // the answer does not depend on the thread count.
 constexpr int kBands = 16;
 
-Residuals residuals(const Level& L, const cv::Matx33d& H, int stride, bool photometric = true) {
+Residuals residuals(const Level& L, const std::vector<cv::Point>& samples, const cv::Matx33d& H,
+                    bool photometric = true) {
   Residuals out;
   const int w = L.ref.cols, h = L.ref.rows;
   const bool affine = H(2, 0) == 0 && H(2, 1) == 0;
@@ -102,39 +143,33 @@ Residuals residuals(const Level& L, const cv::Matx33d& H, int stride, bool photo
     std::vector<cv::Point> at;
   };
   std::vector<Band> bands(kBands);
-  const int rows = (L.cur.rows - 2 + stride - 1) / stride;  // sampled rows y = 1, 1 + stride, ...
+  const size_t count = samples.size();
   cv::parallel_for_(cv::Range(0, kBands), [&](const cv::Range& range) {
     for (int band = range.start; band < range.end; ++band) {
       Band& B = bands[size_t(band)];
-      const int r0 = rows * band / kBands, r1 = rows * (band + 1) / kBands;
-      B.warped.reserve(size_t(r1 - r0) * (L.cur.cols / stride + 1));
-      B.templ.reserve(B.warped.capacity());
-      B.at.reserve(B.warped.capacity());
-      for (int row = r0; row < r1; ++row) {
-        const int y = 1 + row * stride;
-        if (y >= L.cur.rows - 1) break;
-        const float* c = L.cur.ptr<float>(y);
-        const uchar* cm = L.cur_mask.ptr<uchar>(y);
-        for (int x = 1; x < L.cur.cols - 1; x += stride) {
-          if (!cm[x]) continue;
-          double u = H(0, 0) * x + H(0, 1) * y + H(0, 2), v = H(1, 0) * x + H(1, 1) * y + H(1, 2);
-          if (!affine) {
-            double z = H(2, 0) * x + H(2, 1) * y + H(2, 2);
-            u /= z;
-            v /= z;
-          }
-          if (!(u >= 0 && v >= 0 && u < w - 1 && v < h - 1)) continue;
-          const int x0 = int(u), y0 = int(v);
-          const uchar* m0 = L.ref_mask.ptr<uchar>(y0) + x0;
-          const uchar* m1 = L.ref_mask.ptr<uchar>(y0 + 1) + x0;
-          if (!m0[0] || !m0[1] || !m1[0] || !m1[1]) continue;
-          const float fx = float(u - x0), fy = float(v - y0);
-          const float* q0 = L.ref.ptr<float>(y0) + x0;
-          const float* q1 = L.ref.ptr<float>(y0 + 1) + x0;
-          B.warped.push_back((q0[0] * (1 - fx) + q0[1] * fx) * (1 - fy) + (q1[0] * (1 - fx) + q1[1] * fx) * fy);
-          B.templ.push_back(c[x]);
-          B.at.emplace_back(x, y);
+      const size_t i0 = count * size_t(band) / kBands, i1 = count * size_t(band + 1) / kBands;
+      B.warped.reserve(i1 - i0);
+      B.templ.reserve(i1 - i0);
+      B.at.reserve(i1 - i0);
+      for (size_t i = i0; i < i1; ++i) {
+        const int x = samples[i].x, y = samples[i].y;
+        double u = H(0, 0) * x + H(0, 1) * y + H(0, 2), v = H(1, 0) * x + H(1, 1) * y + H(1, 2);
+        if (!affine) {
+          double z = H(2, 0) * x + H(2, 1) * y + H(2, 2);
+          u /= z;
+          v /= z;
         }
+        if (!(u >= 0 && v >= 0 && u < w - 1 && v < h - 1)) continue;
+        const int x0 = int(u), y0 = int(v);
+        const uchar* m0 = L.ref_mask.ptr<uchar>(y0) + x0;
+        const uchar* m1 = L.ref_mask.ptr<uchar>(y0 + 1) + x0;
+        if (!m0[0] || !m0[1] || !m1[0] || !m1[1]) continue;
+        const float fx = float(u - x0), fy = float(v - y0);
+        const float* q0 = L.ref.ptr<float>(y0) + x0;
+        const float* q1 = L.ref.ptr<float>(y0 + 1) + x0;
+        B.warped.push_back((q0[0] * (1 - fx) + q0[1] * fx) * (1 - fy) + (q1[0] * (1 - fx) + q1[1] * fx) * fy);
+        B.templ.push_back(L.cur.at<float>(y, x));
+        B.at.emplace_back(x, y);
       }
     }
   });
@@ -272,13 +307,20 @@ int parameter_count(Model m) { return 2 * (int(m) + 1); }  // 2, 4, 6, 8
 
 namespace {
 
-// register_images, also handing back its final full-resolution residuals (for model selection).
-Result fit(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Mat& current,
-           const cv::Mat& current_mask, Model model, const cv::Matx33d& initial, const Options& opts,
-           Residuals* final_residuals) {
+// Both images and their masks, blurred and reduced level by level, with the current frame's gradients
+// and where each level samples it; and the regular grid the final score is measured on.
+struct Pyramid {
+  std::vector<Level> levels;
+  std::vector<cv::Point> score_grid;
+};
+
+Pyramid build_pyramid(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Mat& current,
+                      const cv::Mat& current_mask, const Options& opts) {
   CV_Assert(reference.type() == CV_32F && current.type() == CV_32F && reference.size() == current.size());
   const int levels = std::max(1, opts.levels);
-  std::vector<Level> pyr(levels);
+  Pyramid out;
+  std::vector<Level>& pyr = out.levels;
+  pyr.resize(size_t(levels));
   // A little blur first: resampled texture near the Nyquist limit is not shift-consistent between
   // frames (it aliases differently at each sub-pixel phase), and would pull the estimate around.
   cv::GaussianBlur(reference, pyr[0].ref, cv::Size(5, 5), opts.blur);
@@ -295,10 +337,27 @@ Result fit(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Ma
     cv::resize(rm, pyr[l].ref_mask, pyr[l].ref.size(), 0, 0, cv::INTER_NEAREST);
     cv::resize(cm, pyr[l].cur_mask, pyr[l].cur.size(), 0, 0, cv::INTER_NEAREST);
   }
-  for (auto& L : pyr) {
+  const int stride = std::max(1, opts.finest_stride);
+  for (int l = 0; l < levels; ++l) {
+    Level& L = pyr[size_t(l)];
     cv::Sobel(L.cur, L.gx, CV_32F, 1, 0, 3, 1.0 / 8);
     cv::Sobel(L.cur, L.gy, CV_32F, 0, 1, 3, 1.0 / 8);
+    // The sampling density falls with the stride at full resolution and rises by 4 per coarser level
+    // (down to every pixel): each level keeps about as many samples as its finer neighbour.
+    L.block = std::max(1, stride >> l);
+    L.samples = L.block > 1 ? select_samples(L, L.block) : grid_samples(L, 1);
   }
+  out.score_grid = grid_samples(pyr[0], stride);
+  return out;
+}
+
+// register_images on a built pyramid, from its level `levels` - 1 down, also handing back the final
+// full-resolution residuals (for model selection).
+Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& initial, const Options& opts,
+           Residuals* final_residuals) {
+  const std::vector<Level>& pyr = pyramid.levels;
+  levels = std::clamp(levels, 1, int(pyr.size()));
+  const cv::Mat& current = pyr[0].cur;
   // Model parameters are in pixels of a level: move H between levels by S H S^-1.
   auto to_level = [](const cv::Matx33d& H, int l) {  // l < 0 goes back up
     double s = std::ldexp(1.0, -l);
@@ -311,10 +370,9 @@ Result fit(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Ma
   for (int l = levels - 1; l >= 0; --l) {
     const Level& L = pyr[l];
     cv::Matx33d Hl = to_level(H, l);
-    const int stride = l == 0 ? std::max(1, opts.finest_stride) : 1;
     bool converged = false;
     for (int it = 0; it < opts.iterations; ++it) {
-      Residuals R = residuals(L, Hl, stride);
+      Residuals R = residuals(L, L.samples, Hl);
       if (R.r.size() < size_t(4 * kMaxParams)) break;  // too little to go on at this level
       const double sigma = robust_sigma(R.r);
       const bool redescending = l == 0 && it >= 2;
@@ -374,9 +432,14 @@ Result fit(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Ma
     if (l == 0) res.converged = converged;
   }
   // Score at full resolution: robust scale and inliers.
-  Residuals R = residuals(pyr[0], H, std::max(1, opts.finest_stride));
+  Residuals R = residuals(pyr[0], pyramid.score_grid, H);
   res.H = H;
   res.usable = int(R.r.size());
+  {
+    const int stride = std::max(1, opts.finest_stride), rows = pyr[0].cur.rows, cols = pyr[0].cur.cols;
+    const double grid = double((rows - 2 + stride - 1) / stride) * double((cols - 2 + stride - 1) / stride);
+    res.usable_fraction = grid > 0 ? res.usable / grid : 0.0;
+  }
   if (!R.r.empty()) {
     res.sigma = robust_sigma(R.r);
     int inliers = 0;
@@ -391,7 +454,8 @@ Result fit(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Ma
 
 Result register_images(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Mat& current,
                        const cv::Mat& current_mask, Model model, const cv::Matx33d& initial, const Options& opts) {
-  return fit(reference, reference_mask, current, current_mask, model, initial, opts, nullptr);
+  const Pyramid pyr = build_pyramid(reference, reference_mask, current, current_mask, opts);
+  return fit(pyr, int(pyr.levels.size()), model, initial, opts, nullptr);
 }
 
 namespace {
@@ -424,13 +488,14 @@ Result register_auto(const cv::Mat& reference, const cv::Mat& reference_mask, co
   std::vector<Result> fits;
   std::vector<Residuals> scored;
   cv::Matx33d start = initial;
-  Options refine = opts;
+  const Pyramid pyr = build_pyramid(reference, reference_mask, current, current_mask, opts);  // one for all four
+  int levels = int(pyr.levels.size());
   for (Model m : {Model::Translation, Model::Similarity, Model::Affine, Model::Homography}) {
     scored.emplace_back();
-    fits.push_back(fit(reference, reference_mask, current, current_mask, m, start, refine, &scored.back()));
+    fits.push_back(fit(pyr, levels, m, start, opts, &scored.back()));
     start = fits.back().H;
     // The translation fit has crossed the large motion: richer models refine it on fewer levels.
-    refine.levels = std::min(opts.levels, 2);
+    levels = std::min(levels, 2);
   }
   // One noise scale for every model (the most general one's), and one correlation length, from the
   // same model's residuals (the nearest to pure noise; a simpler model's misfit is smooth and must not

@@ -20,7 +20,8 @@ struct Options {
   int iterations = 12;       // Gauss-Newton steps per level at most
   double huber = 1.345;      // Huber threshold in robust standard deviations
   double tolerance = 1e-3;   // stop when the update moves the image corners by less (px at that level)
-  int finest_stride = 2;     // sample every n-th pixel (each way) at full resolution: speed, same answer
+  int finest_stride = 4;     // one sample per n x n block at full resolution (strongest gradient), n/2 a
+                             // level coarser, and so on down to every pixel; the final score on an n-grid
   double blur = 1.0;         // Gaussian sigma (px) applied at full resolution before anything else
 };
 
@@ -31,7 +32,8 @@ struct Result {
   double inliers = 0;      // fraction of usable pixels with full weight
   double gric = 0;         // Torr's GRIC at full resolution (lower is better)
   double effective_samples = 0;  // pixels corrected for their correlation
-  int usable = 0;          // pixels that took part
+  int usable = 0;          // pixels that took part (of the final score's grid)
+  double usable_fraction = 0;  // of that grid's pixels in the frame: what the masks and the motion left
   int steps = 0;           // Gauss-Newton steps taken, all levels
   bool converged = false;
 };

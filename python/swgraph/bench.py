@@ -185,8 +185,10 @@ def bench_registerbg(args):
     n = args.frames
     print(f"RegisterBG benchmark: {n} frames at 854x480 per scene, medians of {args.repeats} runs, "
           f"{platform.machine()}, {os.cpu_count()} cores; corner error of the motion to frame 0 (px)")
+    print("RegisterBG: the node (registration + background reconstruction); alone: its registration step on ECC's "
+          "inputs (the same greys and masks), ECC ms / alone ms last")
     print(f"{'scene':14s} {'model':12s} {'RegisterBG ms':>13s} {'err mean':>9s} {'err max':>8s}   "
-          f"{'ECC ms':>7s} {'err mean':>9s} {'err max':>8s}")
+          f"{'ECC ms':>7s} {'err mean':>9s} {'err max':>8s}   {'alone ms':>8s} {'err mean':>9s} {'err max':>8s}")
     rows = []
     for preset, model, ecc_motion in cases:
         scene = Scene(preset)
@@ -218,13 +220,30 @@ def bench_registerbg(args):
                     to0 = to0 @ np.linalg.inv(w)  # ECC's warp maps the template (previous) into the input
                     ecc_err.append(metrics.corner_error(to0, scene.truth(t).to_frame0, 854, 480))
                 ecc_ms.append(1000 * spent / n)
+            # The registration step alone, like for like with ECC: the same greys and masks (both frames'),
+            # from the previous motion, no background reconstruction.
+            alone_ms, alone_err = [], [0.0]
+            for rep in range(args.repeats):
+                to0, prev_h, spent, alone_err = np.eye(3), np.eye(3), 0.0, [0.0]
+                for t in range(1, n):
+                    t0 = time.perf_counter()
+                    r = _core.register_images(greys[t - 1], greys[t], masks[t - 1], masks[t], model=model,
+                                              initial=prev_h.ravel().tolist())
+                    spent += time.perf_counter() - t0
+                    prev_h = np.asarray(r["H"]).reshape(3, 3)
+                    to0 = to0 @ prev_h
+                    alone_err.append(metrics.corner_error(to0, scene.truth(t).to_frame0, 854, 480))
+                alone_ms.append(1000 * spent / n)
         row = {"scene": preset, "model": model, "ms": statistics.median(ours_ms), "err_mean": float(np.mean(errs)),
                "err_max": float(np.max(errs)), "models": [g.value("rb.transform", t, cache=cache)["model"] for t in range(1, n)]}
         line = f"{preset:14s} {model:12s} {row['ms']:13.1f} {row['err_mean']:9.3f} {row['err_max']:8.3f}"
         if ecc_ms:
             row.update(ecc_ms=statistics.median(ecc_ms), ecc_err_mean=float(np.mean(ecc_err)),
-                       ecc_err_max=float(np.max(ecc_err)))
-            line += f"   {row['ecc_ms']:7.1f} {row['ecc_err_mean']:9.3f} {row['ecc_err_max']:8.3f}"
+                       ecc_err_max=float(np.max(ecc_err)), alone_ms=statistics.median(alone_ms),
+                       alone_err_mean=float(np.mean(alone_err)), alone_err_max=float(np.max(alone_err)))
+            line += (f"   {row['ecc_ms']:7.1f} {row['ecc_err_mean']:9.3f} {row['ecc_err_max']:8.3f}"
+                     f"   {row['alone_ms']:8.1f} {row['alone_err_mean']:9.3f} {row['alone_err_max']:8.3f}"
+                     f" {row['ecc_ms'] / row['alone_ms']:6.2f}x")
         if model == "auto":
             chosen = {m: row["models"].count(m) for m in sorted(set(row["models"]))}
             line += f"   chose {chosen}"
@@ -236,7 +255,7 @@ def bench_registerbg(args):
     print(f"{'stride':>6s} {'iters':>5s} {'levels':>6s} {'ms/frame':>9s} {'err mean':>9s} {'err max':>8s}")
     scene = Scene("astaire")
     sweep = []
-    for stride, iterations, levels in [(1, 12, 4), (2, 12, 4), (4, 12, 4), (2, 4, 4), (4, 4, 4), (2, 12, 2), (2, 12, 5)]:
+    for stride, iterations, levels in [(1, 12, 4), (2, 12, 4), (4, 12, 4), (8, 12, 4), (4, 4, 4), (8, 4, 4), (4, 12, 2), (4, 12, 5)]:
         ms = []
         for rep in range(args.repeats):
             g = Graph(frames=f"0-{n - 1}")
