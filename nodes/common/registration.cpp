@@ -312,7 +312,16 @@ namespace {
 struct Pyramid {
   std::vector<Level> levels;
   std::vector<cv::Point> score_grid;
+  int stride = 1;  // the full-resolution stride used (opts' unless the frame is too small for it)
 };
+
+// The stride, halved while a frame of this size would give fewer than 4096 blocks: a small frame (a
+// proxy, a test image) keeps enough samples for the robust weights to outvote what moves differently.
+int stride_for(const Options& opts, cv::Size size) {
+  int stride = std::max(1, opts.finest_stride);
+  while (stride > 1 && double(size.width / stride) * double(size.height / stride) < 4096) stride /= 2;
+  return stride;
+}
 
 Pyramid build_pyramid(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Mat& current,
                       const cv::Mat& current_mask, const Options& opts) {
@@ -337,7 +346,7 @@ Pyramid build_pyramid(const cv::Mat& reference, const cv::Mat& reference_mask, c
     cv::resize(rm, pyr[l].ref_mask, pyr[l].ref.size(), 0, 0, cv::INTER_NEAREST);
     cv::resize(cm, pyr[l].cur_mask, pyr[l].cur.size(), 0, 0, cv::INTER_NEAREST);
   }
-  const int stride = std::max(1, opts.finest_stride);
+  const int stride = out.stride = stride_for(opts, current.size());
   for (int l = 0; l < levels; ++l) {
     Level& L = pyr[size_t(l)];
     cv::Sobel(L.cur, L.gx, CV_32F, 1, 0, 3, 1.0 / 8);
@@ -436,7 +445,7 @@ Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& i
   res.H = H;
   res.usable = int(R.r.size());
   {
-    const int stride = std::max(1, opts.finest_stride), rows = pyr[0].cur.rows, cols = pyr[0].cur.cols;
+    const int stride = pyramid.stride, rows = pyr[0].cur.rows, cols = pyr[0].cur.cols;
     const double grid = double((rows - 2 + stride - 1) / stride) * double((cols - 2 + stride - 1) / stride);
     res.usable_fraction = grid > 0 ? res.usable / grid : 0.0;
   }
@@ -504,8 +513,7 @@ Result register_auto(const cv::Mat& reference, const cv::Mat& reference_mask, co
   // parameter; lambda3 caps what one outlier can cost.
   const double sigma = std::max(fits.back().sigma, 1e-4);
   const double lambda3 = 4.0;
-  const int stride = std::max(1, opts.finest_stride);
-  const double frac = effective_fraction(scored.back(), stride);
+  const double frac = effective_fraction(scored.back(), pyr.stride);
   for (size_t i = 0; i < fits.size(); ++i) {
     double data = 0;
     for (float r : scored[i].r) data += std::min(double(r) * r / (sigma * sigma), lambda3);

@@ -255,7 +255,7 @@ def bench_registerbg(args):
     print(f"{'stride':>6s} {'iters':>5s} {'levels':>6s} {'ms/frame':>9s} {'err mean':>9s} {'err max':>8s}")
     scene = Scene("astaire")
     sweep = []
-    for stride, iterations, levels in [(1, 12, 4), (2, 12, 4), (4, 12, 4), (8, 12, 4), (4, 4, 4), (8, 4, 4), (4, 12, 2), (4, 12, 5)]:
+    for stride, iterations, levels in [(1, 12, 4), (2, 12, 4), (4, 12, 4), (8, 12, 4), (16, 12, 4), (8, 4, 4), (8, 12, 2), (8, 12, 5)]:
         ms = []
         for rep in range(args.repeats):
             g = Graph(frames=f"0-{n - 1}")
