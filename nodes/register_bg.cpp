@@ -52,7 +52,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 6;  // 6: stride 8; 5: samples chosen by gradient, stride 4; 4: parallel residuals and normal equations
+    spec_.version = 7;  // 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};
@@ -76,7 +76,7 @@ class RegisterBG final : public DeclaredNode {
         {"huber", ParamType::Float, 1.345, "robust loss threshold, in robust standard deviations"},
         {"mask_threshold", ParamType::Float, 0.5, "matte values above this are figure"},
         {"mask_grow", ParamType::Int, int64_t(3), "px the figure mask is grown by (its edge is neither layer)"},
-        {"stride", ParamType::Int, int64_t(8),
+        {"stride", ParamType::Int, int64_t(4),
          "one sample per stride x stride block at full resolution (the pixel of strongest gradient), half that "
          "each way per coarser level down to every pixel"},
         {"persistence", ParamType::Int, int64_t(8),

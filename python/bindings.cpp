@@ -581,7 +581,7 @@ PYBIND11_MODULE(_core, m) {
   }, py::arg("reference"), py::arg("current"), py::arg("reference_mask") = py::none(),
      py::arg("current_mask") = py::none(), py::arg("model") = "translation",
      py::arg("initial") = std::vector<double>{1, 0, 0, 0, 1, 0, 0, 0, 1}, py::arg("levels") = 4,
-     py::arg("iterations") = 12, py::arg("stride") = 8,
+     py::arg("iterations") = 12, py::arg("stride") = 4,
      "RegisterBG's registration alone: H maps current-frame pixels to reference pixels (GIL released)");
   m.def("ibr_render", [to_array](py::array_t<float, py::array::c_style | py::array::forcecast> layer,
                                  std::vector<std::string> channels, double focal, std::vector<double> camera) {

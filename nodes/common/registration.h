@@ -20,7 +20,7 @@ struct Options {
   int iterations = 12;       // Gauss-Newton steps per level at most
   double huber = 1.345;      // Huber threshold in robust standard deviations
   double tolerance = 1e-3;   // stop when the update moves the image corners by less (px at that level)
-  int finest_stride = 8;     // one sample per n x n block at full resolution (strongest gradient), n/2 a
+  int finest_stride = 4;     // one sample per n x n block at full resolution (strongest gradient), n/2 a
                              // level coarser, and so on down to every pixel; the final score on an n-grid
   double blur = 1.0;         // Gaussian sigma (px) applied at full resolution before anything else
 };
