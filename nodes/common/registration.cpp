@@ -133,6 +133,13 @@ struct Residuals {
 // the answer does not depend on the thread count.
 constexpr int kBands = 16;
 
+// body over the bands: in parallel when there is enough work to pay for waking the threads (a coarse
+// level's few thousand samples do not); the bands, and so the answer, are the same either way.
+void for_bands(size_t samples, const std::function<void(const cv::Range&)>& body) {
+  if (samples >= 8192) cv::parallel_for_(cv::Range(0, kBands), body);
+  else body(cv::Range(0, kBands));
+}
+
 Residuals residuals(const Level& L, const std::vector<cv::Point>& samples, const cv::Matx33d& H,
                     bool photometric = true) {
   Residuals out;
@@ -144,7 +151,7 @@ Residuals residuals(const Level& L, const std::vector<cv::Point>& samples, const
   };
   std::vector<Band> bands(kBands);
   const size_t count = samples.size();
-  cv::parallel_for_(cv::Range(0, kBands), [&](const cv::Range& range) {
+  for_bands(count, [&](const cv::Range& range) {
     for (int band = range.start; band < range.end; ++band) {
       Band& B = bands[size_t(band)];
       const size_t i0 = count * size_t(band) / kBands, i1 = count * size_t(band + 1) / kBands;
@@ -187,7 +194,7 @@ Residuals residuals(const Level& L, const std::vector<cv::Point>& samples, const
   const size_t n = warped.size();
   out.r.resize(n);
   auto over_bands = [n](const std::function<void(size_t, size_t, int)>& fn) {
-    cv::parallel_for_(cv::Range(0, kBands), [&](const cv::Range& range) {
+    for_bands(n, [&](const cv::Range& range) {
       for (int band = range.start; band < range.end; ++band) fn(n * size_t(band) / kBands, n * size_t(band + 1) / kBands, band);
     });
   };
@@ -216,6 +223,7 @@ Residuals residuals(const Level& L, const std::vector<cv::Point>& samples, const
     over_bands([&](size_t i0, size_t i1, int) {
       for (size_t i = i0; i < i1; ++i) out.r[i] = float(out.gain * warped[i] + out.offset - templ[i]);
     });
+    if (pass == 1) break;  // the last pass's weights would go unused
     const double k = 3.0 * std::max(1.4826 * median_abs(out.r), 1e-4);
     over_bands([&](size_t i0, size_t i1, int) {
       for (size_t i = i0; i < i1; ++i) weight[i] = std::fabs(out.r[i]) <= k ? 1.0f : 0.0f;
@@ -360,6 +368,24 @@ Pyramid build_pyramid(const cv::Mat& reference, const cv::Mat& reference_mask, c
   return out;
 }
 
+// One band's weighted normal equations (upper triangle), N parameters: samples i0..i1 in order.
+template <int N>
+void accumulate(Model model, const Residuals& R, const Level& L, size_t i0, size_t i1, double sigma, double huber,
+                bool redescending, cv::Matx<double, kMaxParams, kMaxParams>& A, cv::Vec<double, kMaxParams>& b) {
+  double sd[kMaxParams];
+  for (size_t i = i0; i < i1; ++i) {
+    const double r = R.r[i];
+    const double w = robust_weight(r, sigma, huber, redescending);
+    if (w == 0.0) continue;
+    const cv::Point p = R.at[i];
+    jacobian_row(model, p.x, p.y, L.gx.at<float>(p), L.gy.at<float>(p), sd);
+    for (int a = 0; a < N; ++a) {
+      b[a] += w * sd[a] * r;
+      for (int c = a; c < N; ++c) A(a, c) += w * sd[a] * sd[c];
+    }
+  }
+}
+
 // register_images on a built pyramid, from its level `levels` - 1 down, also handing back the final
 // full-resolution residuals (for model selection).
 Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& initial, const Options& opts,
@@ -391,20 +417,15 @@ Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& i
                                                cv::Vec<double, kMaxParams>::all(0)));
       const int n = parameter_count(model);
       const size_t count = R.r.size();
-      cv::parallel_for_(cv::Range(0, kBands), [&](const cv::Range& range) {
-        double sd[kMaxParams];
+      for_bands(count, [&](const cv::Range& range) {
         for (int band = range.start; band < range.end; ++band) {
           auto& [Ab, bb] = parts[size_t(band)];
-          for (size_t i = count * size_t(band) / kBands; i < count * size_t(band + 1) / kBands; ++i) {
-            const double r = R.r[i];
-            const double w = robust_weight(r, sigma, opts.huber, redescending);
-            if (w == 0.0) continue;
-            const cv::Point p = R.at[i];
-            jacobian_row(model, p.x, p.y, L.gx.at<float>(p), L.gy.at<float>(p), sd);
-            for (int a = 0; a < n; ++a) {
-              bb[a] += w * sd[a] * r;
-              for (int c = a; c < n; ++c) Ab(a, c) += w * sd[a] * sd[c];
-            }
+          const size_t i0 = count * size_t(band) / kBands, i1 = count * size_t(band + 1) / kBands;
+          switch (model) {  // the parameter count known to the compiler: the loops unroll
+            case Model::Translation: accumulate<2>(model, R, L, i0, i1, sigma, opts.huber, redescending, Ab, bb); break;
+            case Model::Similarity: accumulate<4>(model, R, L, i0, i1, sigma, opts.huber, redescending, Ab, bb); break;
+            case Model::Affine: accumulate<6>(model, R, L, i0, i1, sigma, opts.huber, redescending, Ab, bb); break;
+            case Model::Homography: accumulate<8>(model, R, L, i0, i1, sigma, opts.huber, redescending, Ab, bb); break;
           }
         }
       });
