@@ -52,7 +52,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 7;  // 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
+    spec_.version = 8;  // 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};

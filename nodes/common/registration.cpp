@@ -132,6 +132,7 @@ struct Residuals {
 // Work is split into a fixed number of bands (not one per thread) whose results are joined in order, so
 // the answer does not depend on the thread count.
 constexpr int kBands = 16;
+constexpr double kCoarseTolerance = 0.02;  // px at a coarse level: see fit()
 
 // body over the bands: in parallel when there is enough work to pay for waking the threads (a coarse
 // level's few thousand samples do not); the bands, and so the answer, are the same either way.
@@ -453,7 +454,10 @@ Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& i
       if (!std::isfinite(moved)) break;
       Hl = next;
       ++res.steps;
-      if (moved < opts.tolerance && (l > 0 || redescending)) {
+      // A coarse level only has to hand the next one a start well inside its basin: 0.02 px there (at
+      // least 0.04 px at full resolution) is plenty, and iterating on to the finest level's tolerance was
+      // a third of the time for the same answer (README).
+      if (moved < (l > 0 ? std::max(opts.tolerance, kCoarseTolerance) : opts.tolerance) && (l > 0 || redescending)) {
         converged = true;
         break;
       }
