@@ -503,6 +503,12 @@ class Run {
         // Time spent getting inputs (a load from disk, or an evicted value computed again, which its own
         // node counts) is not this node's compute.
         double input_secs = 0;
+        auto timed_fetch = [&](Task* source, int output) {
+          const auto f0 = Clock::now();
+          ValuePtr v = fetch(source, output);
+          input_secs += seconds_since(f0);
+          return v;
+        };
         auto fetch_input = [&, k](const std::string& input, int frame) -> ValuePtr {
           const PortSpec* port = spec.input(input);
           if (!port) throw GraphError("asks for unknown input '" + input + "'", info.inst->name, input, t->frame);
@@ -515,12 +521,8 @@ class Run {
           if (sinfo.unit == t->unit && f == t->frame)  // inside the group
             return ran[sinfo.member] ? current[out] : previous_iteration[out];
           for (const auto& need : t->needs)
-            if (need.member == int(k) && need.input == input && need.need_frame == frame) {
-              const auto f0 = Clock::now();
-              ValuePtr v = fetch(need.source, out);
-              input_secs += seconds_since(f0);
-              return v;
-            }
+            if (need.member == int(k) && need.input == input && need.need_frame == frame)
+              return timed_fetch(need.source, out);
           if (!graph.range.contains(f)) return nullptr;
           throw GraphError("asks for input '" + input + "' at frame " + std::to_string(frame) +
                                " that it did not declare it needs",
@@ -530,10 +532,7 @@ class Run {
           int o = spec.output_index(output);
           if (o < 0) throw GraphError("asks for unknown output '" + output + "'", info.inst->name, output, t->frame);
           if (!t->previous) return nullptr;
-          const auto f0 = Clock::now();
-          ValuePtr v = fetch(t->previous, info.output_offset + o);
-          input_secs += seconds_since(f0);
-          return v;
+          return timed_fetch(t->previous, info.output_offset + o);
         };
         ComputeContext ctx(t->frame, params, graph.base_dir, fetch_input, previous);
         Outputs outs;

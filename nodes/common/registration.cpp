@@ -91,14 +91,17 @@ std::vector<cv::Point> select_samples(const Level& L, int block) {
   return out;
 }
 
-// Every `stride`-th usable pixel each way (the regular grid the final score is measured on).
-std::vector<cv::Point> grid_samples(const Level& L, int stride) {
+// Every `stride`-th usable pixel each way (the regular grid the final score is measured on); `positions`:
+// how many grid positions there are, usable or not.
+std::vector<cv::Point> grid_samples(const Level& L, int stride, int* positions = nullptr) {
   std::vector<cv::Point> out;
+  int n = 0;
   for (int y = 1; y < L.cur.rows - 1; y += stride) {
     const uchar* m = L.cur_mask.ptr<uchar>(y);
-    for (int x = 1; x < L.cur.cols - 1; x += stride)
+    for (int x = 1; x < L.cur.cols - 1; x += stride, ++n)
       if (m[x]) out.emplace_back(x, y);
   }
+  if (positions) *positions = n;
   return out;
 }
 
@@ -321,6 +324,7 @@ namespace {
 struct Pyramid {
   std::vector<Level> levels;
   std::vector<cv::Point> score_grid;
+  int score_positions = 0;  // the grid's positions in the frame, usable or not
   int stride = 1;  // the full-resolution stride used (opts' unless the frame is too small for it)
 };
 
@@ -365,7 +369,7 @@ Pyramid build_pyramid(const cv::Mat& reference, const cv::Mat& reference_mask, c
     L.block = std::max(1, stride >> l);
     L.samples = L.block > 1 ? select_samples(L, L.block) : grid_samples(L, 1);
   }
-  out.score_grid = grid_samples(pyr[0], stride);
+  out.score_grid = grid_samples(pyr[0], stride, &out.score_positions);
   return out;
 }
 
@@ -469,11 +473,7 @@ Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& i
   Residuals R = residuals(pyr[0], pyramid.score_grid, H);
   res.H = H;
   res.usable = int(R.r.size());
-  {
-    const int stride = pyramid.stride, rows = pyr[0].cur.rows, cols = pyr[0].cur.cols;
-    const double grid = double((rows - 2 + stride - 1) / stride) * double((cols - 2 + stride - 1) / stride);
-    res.usable_fraction = grid > 0 ? res.usable / grid : 0.0;
-  }
+  res.usable_fraction = pyramid.score_positions > 0 ? double(res.usable) / pyramid.score_positions : 0.0;
   if (!R.r.empty()) {
     res.sigma = robust_sigma(R.r);
     int inliers = 0;
