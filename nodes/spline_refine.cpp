@@ -87,8 +87,6 @@ class SplineRefine final : public DeclaredNode {
     const Image& matte = ctx.image("matte");
     const int width = matte.width, height = matte.height;
     const cv::Rect frame(0, 0, width, height);
-    if (pixels::matte_channel(matte) < 0)
-      throw GraphError("the matte has no A channel (and more than one channel)", "", "matte", t);
     if (ctx.input("coarse")) {
       const Image& coarse = ctx.image("coarse");
       if (coarse.width != width || coarse.height != height)
@@ -98,13 +96,15 @@ class SplineRefine final : public DeclaredNode {
     Box reach = matte.data;
     if (ctx.input("coarse")) reach = reach.united(ctx.image("coarse").data);
     reach = reach.intersected(Box{0, 0, width, height});
-    std::vector<contour::Curve> curves;
-    contour::RefineSummary summary;
+    cv::Rect work;  // empty: nothing to fit
     if (reach.width() > 0 && reach.height() > 0) {
       const int grow = (o.vertex_radius << (o.levels - 1)) * 4 + o.search * o.iterations * 2 + o.band + 16;
-      const cv::Rect work =
-          cv::Rect(reach.x0 - grow, reach.y0 - grow, reach.width() + 2 * grow, reach.height() + 2 * grow) & frame;
-      const cv::Mat alpha = pixels::matte_mat(matte, work, "matte", t);
+      work = cv::Rect(reach.x0 - grow, reach.y0 - grow, reach.width() + 2 * grow, reach.height() + 2 * grow) & frame;
+    }
+    const cv::Mat alpha = pixels::matte_mat(matte, work, "matte", t);  // (also checks its channel)
+    std::vector<contour::Curve> curves;
+    contour::RefineSummary summary;
+    if (!work.empty()) {
       const cv::Mat initial = ctx.input("coarse")
                                   ? cv::Mat(pixels::binary_mask(ctx.image("coarse"), 0.5, "coarse", t)(work).clone())
                                   : cv::Mat(alpha > 0.5f);

@@ -60,11 +60,10 @@ double corner_motion(const cv::Matx33d& W, int w, int h) {
 
 struct Level {
   cv::Mat ref, ref_mask, cur, cur_mask, gx, gy;
-  // Where the fit samples the current frame (rows in order): one pixel per block of `block` x `block`,
-  // the usable one of strongest gradient. Texture, not a fixed grid, decides which pixels carry the
-  // motion; flat pixels add cost and no information. (block 1: every usable pixel.)
+  // Where the fit samples the current frame (rows in order): one pixel per square block (this level's
+  // stride), the usable one of strongest gradient. Texture, not a fixed grid, decides which pixels carry
+  // the motion; flat pixels add cost and no information. (Block 1: every usable pixel.)
   std::vector<cv::Point> samples;
-  int block = 1;
 };
 
 // Level L's samples: per block, the usable pixel (away from the border) of largest |gradient|^2.
@@ -366,8 +365,7 @@ Pyramid build_pyramid(const cv::Mat& reference, const cv::Mat& reference_mask, c
     cv::Sobel(L.cur, L.gy, CV_32F, 0, 1, 3, 1.0 / 8);
     // The sampling density falls with the stride at full resolution and rises by 4 per coarser level
     // (down to every pixel): each level keeps about as many samples as its finer neighbour.
-    L.block = std::max(1, stride >> l);
-    L.samples = L.block > 1 ? select_samples(L, L.block) : grid_samples(L, 1);
+    L.samples = select_samples(L, std::max(1, stride >> l));  // block 1: every usable pixel
   }
   out.score_grid = grid_samples(pyr[0], stride, &out.score_positions);
   return out;
