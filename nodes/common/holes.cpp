@@ -227,6 +227,61 @@ bool covers(const Image& ref, int rl, int ra, int rz, const LocalMap& m, int lay
   return true;
 }
 
+// See-through pixels: a farther surface's pixel that landed in a crack of a nearer, magnified one
+// (between two nearer pixels, across, down or diagonally). It belongs to the hole it showed through.
+void remove_see_through(cv::Mat& ids, const cv::Mat& depth, double depth_jump) {
+  const int w = ids.cols, h = ids.rows;
+  cv::Mat see_through(h, w, CV_8U, cv::Scalar(0));
+  pixels::parallel_rows(1, h - 1, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      const uchar* id[3] = {ids.ptr<uchar>(y - 1), ids.ptr<uchar>(y), ids.ptr<uchar>(y + 1)};
+      const float* z[3] = {depth.ptr<float>(y - 1), depth.ptr<float>(y), depth.ptr<float>(y + 1)};
+      uchar* out = see_through.ptr<uchar>(y);
+      for (int x = 1; x < w - 1; ++x) {
+        if (id[1][x] == kNoLayer) continue;
+        const double limit = z[1][x] / (1 + depth_jump);
+        auto nearer = [&](int row, int xx) { return id[row][xx] != kNoLayer && z[row][xx] < limit; };
+        out[x] = (nearer(1, x - 1) && nearer(1, x + 1)) || (nearer(0, x) && nearer(2, x)) ||
+                 (nearer(0, x - 1) && nearer(2, x + 1)) || (nearer(0, x + 1) && nearer(2, x - 1));
+      }
+    }
+  });
+  ids.setTo(kNoLayer, see_through);
+}
+
+// City-block distance from each pixel to the nearest covered one, saturated at 255 (CV_8U): deeper in a
+// hole than `search`, no layer is near enough to scan for or fit. The L1 distance is separable: along each
+// row, then down each column, both in parallel.
+cv::Mat hole_distance(const cv::Mat& ids) {
+  const int w = ids.cols, h = ids.rows;
+  cv::Mat d(h, w, CV_8U);
+  pixels::parallel_rows(0, h, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      const uchar* id = ids.ptr<uchar>(y);
+      uchar* r = d.ptr<uchar>(y);
+      int run = 255;
+      for (int x = 0; x < w; ++x) r[x] = uchar(run = id[x] != kNoLayer ? 0 : std::min(run + 1, 255));
+      run = 255;
+      for (int x = w - 1; x >= 0; --x) r[x] = uchar(run = std::min(int(r[x]), std::min(run + 1, 255)));
+    }
+  });
+  constexpr int kColumns = 64;  // a block of columns per task, scanned a row at a time
+  pixels::parallel_rows(0, (w + kColumns - 1) / kColumns, [&](int b0, int b1) {
+    const int x0 = b0 * kColumns, x1 = std::min(w, b1 * kColumns);
+    for (int y = 1; y < h; ++y) {
+      const uchar* above = d.ptr<uchar>(y - 1);
+      uchar* r = d.ptr<uchar>(y);
+      for (int x = x0; x < x1; ++x) r[x] = std::min(r[x], uchar(std::min(above[x] + 1, 255)));
+    }
+    for (int y = h - 2; y >= 0; --y) {
+      const uchar* below = d.ptr<uchar>(y + 1);
+      uchar* r = d.ptr<uchar>(y);
+      for (int x = x0; x < x1; ++x) r[x] = std::min(r[x], uchar(std::min(below[x] + 1, 255)));
+    }
+  });
+  return d;
+}
+
 }  // namespace
 
 Image fill_holes(const Image& view, const Image& reference, const Image* exposed, const HoleFillOptions& o,
@@ -248,35 +303,21 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   if (!(o.depth_jump > 0)) throw std::invalid_argument("depth_jump must be positive");
   const int w = view.width, h = view.height, nc = view.nchannels();
 
-  cv::Mat ids(h, w, CV_8U);
+  // The view's layer ids and depths as compact planes: every later pass scans them, not the 8-channel view.
+  cv::Mat ids(h, w, CV_8U), depth(h, w, CV_32F);
   pixels::parallel_rows(0, h, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       const float* p = view.row(y);
       uchar* d = ids.ptr<uchar>(y);
-      for (int x = 0; x < w; ++x, p += nc)
+      float* z = depth.ptr<float>(y);
+      for (int x = 0; x < w; ++x, p += nc) {
         d[x] = p[c.a] > 0 ? uchar(std::min(layer_id(p[c.l]), int(kNoLayer) - 1)) : kNoLayer;
+        z[x] = p[c.z];
+      }
     }
   });
-  // See-through pixels: a farther surface's pixel that landed in a crack of a nearer, magnified one
-  // (between two nearer pixels, across, down or diagonally). It belongs to the hole it showed through.
-  auto z_at = [&](int x, int y) { return view.row(y)[size_t(x) * nc + c.z]; };
-  cv::Mat see_through(h, w, CV_8U, cv::Scalar(0));
-  pixels::parallel_rows(1, h - 1, [&](int y0, int y1) {
-    for (int y = y0; y < y1; ++y)
-      for (int x = 1; x < w - 1; ++x) {
-        if (ids.at<uchar>(y, x) == kNoLayer) continue;
-        const double z = z_at(x, y) / (1 + o.depth_jump);
-        auto nearer = [&](int xx, int yy) { return ids.at<uchar>(yy, xx) != kNoLayer && z_at(xx, yy) < z; };
-        if ((nearer(x - 1, y) && nearer(x + 1, y)) || (nearer(x, y - 1) && nearer(x, y + 1)) ||
-            (nearer(x - 1, y - 1) && nearer(x + 1, y + 1)) || (nearer(x + 1, y - 1) && nearer(x - 1, y + 1)))
-          see_through.at<uchar>(y, x) = 1;
-      }
-  });
-  ids.setTo(kNoLayer, see_through);
-  // City-block distance to the nearest covered pixel: deeper in a hole than `search`, no layer is near
-  // enough to scan for or fit.
-  cv::Mat gap;
-  cv::distanceTransform(ids == kNoLayer, gap, cv::DIST_L1, 3, CV_8U);  // (CV_8U is for L1 only)
+  remove_see_through(ids, depth, o.depth_jump);
+  const cv::Mat gap = hole_distance(ids);
   Image out(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});
   cv::Mat kinds(h, w, CV_8U, cv::Scalar(kCovered));
   cv::Mat open(h, w, CV_8U, cv::Scalar(0));
@@ -301,7 +342,8 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
         {
           LocalMap m;
           int layer = -1;
-          if (o.intralayer && crack_map(view, c, ids, x, y, o.depth_jump, m, layer) &&
+          // (gap 1: a covered 4-neighbour, which a crack needs)
+          if (o.intralayer && gap.at<uchar>(y, x) == 1 && crack_map(view, c, ids, x, y, o.depth_jump, m, layer) &&
               ewa(reference, rr, rg, rb, ra, rl, rz, m, layer, o.max_radius, o6)) {
             kind = kIntralayer;
             o6[4] = float(m.depth);
@@ -323,7 +365,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
                ++step, xx += dx[k], yy += dy[k]) {
             const uchar id = ids.at<uchar>(yy, xx);
             if (id == kNoLayer) continue;
-            around[size_t(n_around++)] = {view.row(yy)[size_t(xx) * nc + c.z], int(id), step, k};
+            around[size_t(n_around++)] = {depth.ptr<float>(yy)[xx], int(id), step, k};
             break;
           }
         }
