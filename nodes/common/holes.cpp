@@ -58,7 +58,7 @@ double gaussian_of_q(double q) {
 }
 
 struct Sample {
-  double dx, dy, sx, sy, z;
+  float dx, dy, sx, sy, z;  // exact as floats (small integer offsets and the view's own floats)
 };
 
 // `ids`: the view's layer id per pixel (kNoLayer at holes), compact so that scanning it stays in cache.
@@ -79,7 +79,7 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
       for (int xx = std::max(0, x - r); xx <= std::min(view.width - 1, x + r); xx += step) {
         if (id_row[xx] != layer) continue;
         const float* p = row + size_t(xx) * nc;
-        samples.push_back({double(xx - x), double(yy - y), p[c.sx], p[c.sy], p[c.z]});
+        samples.push_back({float(xx - x), float(yy - y), p[c.sx], p[c.sy], p[c.z]});
         zmin = std::min(zmin, double(p[c.z]));
         zmax = std::max(zmax, double(p[c.z]));
       }
@@ -90,7 +90,7 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
     // Normal equations of the weighted fit of (sx, sy, Z) to (1, dx, dy), accumulated as scalars.
     double w0 = 0, wx = 0, wy = 0, wxx = 0, wxy = 0, wyy = 0;
     double b[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};  // b[feature][value]
-    const double inv_2s2 = 1 / (r * r);
+    const double inv_r2 = 1.0 / (r * r);
     int count = 0;
     double near_ref = 0, far_ref = HUGE_VAL;
     auto ref_depth = [&](const Sample& q) {
@@ -103,9 +103,10 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
         continue;
       }
       if (jump && ref_z >= 0) far_ref = std::min(far_ref, ref_depth(q));
-      const double w = 1 / (1 + (q.dx * q.dx + q.dy * q.dy) * inv_2s2);  // a Cauchy weight: no exp
-      const double wdx = w * q.dx, wdy = w * q.dy;
-      w0 += w, wx += wdx, wy += wdy, wxx += wdx * q.dx, wxy += wdx * q.dy, wyy += wdy * q.dy;
+      const double dx = q.dx, dy = q.dy;
+      const double w = 1 / (1 + (dx * dx + dy * dy) * inv_r2);  // a Cauchy weight of scale r: no exp
+      const double wdx = w * dx, wdy = w * dy;
+      w0 += w, wx += wdx, wy += wdy, wxx += wdx * dx, wxy += wdx * dy, wyy += wdy * dy;
       const double v[3] = {q.sx, q.sy, q.z};
       for (int k = 0; k < 3; ++k) b[0][k] += w * v[k], b[1][k] += wdx * v[k], b[2][k] += wdy * v[k];
       ++count;
@@ -114,7 +115,8 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
     const cv::Matx33d rhs(b[0][0], b[0][1], b[0][2], b[1][0], b[1][1], b[1][2], b[2][0], b[2][1], b[2][2]);
     if (count < 6) continue;
     const double det = cv::determinant(N);
-    if (!(det > 1e-9 * std::pow(cv::trace(N), 3))) continue;  // samples on a line: look wider
+    const double trace = cv::trace(N);
+    if (!(det > 1e-9 * trace * trace * trace)) continue;  // samples on a line: look wider
     const cv::Matx33d coef = N.inv() * rhs;  // rows: value, d/dx, d/dy
     out.source = cv::Vec2d(coef(0, 0), coef(0, 1));
     out.J = cv::Matx22d(coef(1, 0), coef(2, 0), coef(1, 1), coef(2, 1));
@@ -142,7 +144,7 @@ bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, int rz, const
   const double l0 = std::clamp(mean + diff, lo, hi), l1 = std::clamp(mean - diff, lo, hi);
   double ex = b, ey = mean + diff - a;  // eigenvector of the larger eigenvalue
   if (std::abs(ex) + std::abs(ey) < 1e-12) ex = a >= d ? 1 : 0, ey = a >= d ? 0 : 1;
-  const double en = 1 / std::hypot(ex, ey);
+  const double en = 1 / std::sqrt(ex * ex + ey * ey);
   ex *= en, ey *= en;
   // Inverse of the clamped covariance: e e'/l0 + f f'/l1 with f the perpendicular of e.
   const cv::Matx22d Q(ex * ex / l0 + ey * ey / l1, ex * ey / l0 - ex * ey / l1, ex * ey / l0 - ex * ey / l1,
@@ -155,13 +157,20 @@ bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, int rz, const
   const int y0 = std::max(win.y0, int(std::floor(m.source[1] - extent))),
             y1 = std::min(win.y1 - 1, int(std::ceil(m.source[1] + extent)));
   double sum[4] = {0, 0, 0, 0}, wsum = 0;
+  const double A = Q(0, 0), B = Q(0, 1), C = Q(1, 1);
   for (int y = y0; y <= y1; ++y) {
     const float* row = ref.row(y);
-    for (int x = x0; x <= x1; ++x) {
+    // The row's span inside the ellipse q <= 4 (A dx^2 + 2 B dx dy + C dy^2 <= 4, A > 0), a texel wider on
+    // each side against rounding: the test below still decides each texel.
+    const double dy = y + 0.5 - m.source[1], disc = B * B * dy * dy - A * (C * dy * dy - 4);
+    if (disc < -1e-9) continue;
+    const double half = std::sqrt(std::max(disc, 0.0)) / A, mid = m.source[0] - 0.5 - B * dy / A;
+    const int xa = std::max(x0, int(std::floor(mid - half)) - 1), xb = std::min(x1, int(std::ceil(mid + half)) + 1);
+    for (int x = xa; x <= xb; ++x) {
       const float* p = row + size_t(x - win.x0) * nc;
       if (rl >= 0 && layer_id(p[rl]) != layer) continue;
       if (rz >= 0 && m.min_reference_depth > 0 && !(p[rz] >= m.min_reference_depth)) continue;
-      const double dx = x + 0.5 - m.source[0], dy = y + 0.5 - m.source[1];
+      const double dx = x + 0.5 - m.source[0];
       const double q = Q(0, 0) * dx * dx + 2 * Q(0, 1) * dx * dy + Q(1, 1) * dy * dy;
       if (q > 4) continue;
       const double w = gaussian_of_q(q);
@@ -282,6 +291,122 @@ cv::Mat hole_distance(const cv::Mat& ids) {
   return d;
 }
 
+// What neither pass could fill (nothing of any layer maps there) is interpolated from what was filled by
+// pull-push (Gortler et al.'s Lumigraph): weighted 2 x 2 box sums down a pyramid until no cell is empty,
+// then back up, each level's cells blended toward the coarser estimate by how empty they are; each open
+// pixel takes level 1 at its position, bilinearly. Smooth, in float, and marked as such (`kinds`).
+// Weights favour the farther surface, (Z / z_max)^far_bias, so that a gap a nearer surface uncovered is
+// filled from what lies behind it rather than smeared from the surface that moved away.
+void pull_push(Image& out, const cv::Mat& open, double z_max, int far_bias, cv::Mat& kinds) {
+  // A level: premultiplied sums R G B A and Z L, the weight W and the coverage C, as two 4-channel planes
+  // (OpenCV resizes at most 4 channels at a time).
+  struct Level {
+    cv::Mat rgba, zlwc;
+  };
+  const int w = out.width, h = out.height;
+  if (!(z_max > 0)) z_max = 1;
+  const float inv_z_max = float(1 / z_max);
+  auto far_weight = [far_bias, inv_z_max](float z) {  // (z / z_max)^bias by multiplication
+    const float r = std::max(z, 0.0f) * inv_z_max;
+    float p = 1;
+    for (int i = 0; i < far_bias; ++i) p *= r;
+    return p + 1e-30f;
+  };
+  // Level 1 (half size) in one pass over the view: each 2 x 2 block's weighted sums over its 4 pixels.
+  std::vector<Level> pyramid(1);
+  const int w1 = (w + 1) / 2, h1 = (h + 1) / 2;
+  pyramid[0].rgba.create(h1, w1, CV_32FC4);
+  pyramid[0].zlwc.create(h1, w1, CV_32FC4);
+  std::atomic<bool> any_empty{false};
+  pixels::parallel_rows(0, h1, [&](int y0, int y1) {
+    bool empty = false;
+    for (int y = y0; y < y1; ++y) {
+      cv::Vec4f* sums = pyramid[0].rgba.ptr<cv::Vec4f>(y);
+      cv::Vec4f* rest = pyramid[0].zlwc.ptr<cv::Vec4f>(y);
+      std::fill(sums, sums + w1, cv::Vec4f::all(0));
+      std::fill(rest, rest + w1, cv::Vec4f::all(0));
+      for (int yy = 2 * y; yy < std::min(h, 2 * y + 2); ++yy) {
+        const float* v = out.row(yy);
+        const uchar* is_open = open.ptr<uchar>(yy);
+        for (int xx = 0; xx < w; ++xx, v += kOut) {
+          if (is_open[xx]) continue;
+          const float wz = 0.25f * far_weight(v[4]);
+          cv::Vec4f& s = sums[xx >> 1];
+          cv::Vec4f& r = rest[xx >> 1];
+          for (int k = 0; k < 4; ++k) s[k] += wz * v[k];
+          r[0] += wz * v[4], r[1] += wz * v[5], r[2] += wz, r[3] += 0.25f;
+        }
+      }
+      for (int x = 0; x < w1 && !empty; ++x) empty = rest[x][3] == 0;
+    }
+    if (empty) any_empty = true;
+  });
+  // Coarser levels by OpenCV's area resize, until no cell is empty (or one is left).
+  while (any_empty && (pyramid.back().rgba.cols > 1 || pyramid.back().rgba.rows > 1)) {
+    const cv::Size half((pyramid.back().rgba.cols + 1) / 2, (pyramid.back().rgba.rows + 1) / 2);
+    Level next;
+    cv::resize(pyramid.back().rgba, next.rgba, half, 0, 0, cv::INTER_AREA);
+    cv::resize(pyramid.back().zlwc, next.zlwc, half, 0, 0, cv::INTER_AREA);
+    any_empty = false;
+    for (int y = 0; y < half.height && !any_empty; ++y)
+      for (int x = 0; x < half.width && !any_empty; ++x) any_empty = next.zlwc.at<cv::Vec4f>(y, x)[3] == 0;
+    pyramid.push_back(std::move(next));
+  }
+  // Push: each level's sums become means, blended toward the coarser level's (resized up) by how empty
+  // the cells are; the coarsest level's means as they are.
+  for (int l = int(pyramid.size()) - 1; l >= 0; --l) {
+    Level& here = pyramid[size_t(l)];
+    Level up;
+    if (l + 1 < int(pyramid.size())) {
+      cv::resize(pyramid[size_t(l) + 1].rgba, up.rgba, here.rgba.size(), 0, 0, cv::INTER_LINEAR);
+      cv::resize(pyramid[size_t(l) + 1].zlwc, up.zlwc, here.rgba.size(), 0, 0, cv::INTER_LINEAR);
+    }
+    pixels::parallel_rows(0, here.rgba.rows, [&](int y0, int y1) {
+      for (int y = y0; y < y1; ++y) {
+        cv::Vec4f* sums = here.rgba.ptr<cv::Vec4f>(y);
+        cv::Vec4f* rest = here.zlwc.ptr<cv::Vec4f>(y);
+        const cv::Vec4f* up_sums = up.rgba.empty() ? nullptr : up.rgba.ptr<cv::Vec4f>(y);
+        const cv::Vec4f* up_rest = up.zlwc.empty() ? nullptr : up.zlwc.ptr<cv::Vec4f>(y);
+        for (int x = 0; x < here.rgba.cols; ++x) {
+          const float share = up_sums ? std::min(rest[x][3], 1.0f) : 1.0f, inv = 1 / std::max(rest[x][2], 1e-30f);
+          sums[x] *= inv * share;
+          rest[x][0] *= inv * share, rest[x][1] *= inv * share;
+          if (share < 1) {
+            sums[x] += up_sums[x] * (1 - share);
+            rest[x][0] += up_rest[x][0] * (1 - share), rest[x][1] += up_rest[x][1] * (1 - share);
+          }
+        }
+      }
+    });
+  }
+  // Level 0: each open pixel takes level 1 at its position, bilinearly (pixel centres).
+  const Level& first = pyramid[0];
+  pixels::parallel_rows(0, h, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      const uchar* is_open = open.ptr<uchar>(y);
+      const double fy = std::clamp((y + 0.5) / 2 - 0.5, 0.0, h1 - 1.0);
+      const int iy = std::min(int(fy), std::max(0, h1 - 2)), jy = std::min(iy + 1, h1 - 1);
+      const float uy = float(fy - iy);
+      for (int x = 0; x < w; ++x) {
+        if (!is_open[x]) continue;
+        const double fx = std::clamp((x + 0.5) / 2 - 0.5, 0.0, w1 - 1.0);
+        const int ix = std::min(int(fx), std::max(0, w1 - 2)), jx = std::min(ix + 1, w1 - 1);
+        const float ux = float(fx - ix);
+        auto at = [&](const cv::Mat& m) {
+          return (1 - uy) * ((1 - ux) * m.at<cv::Vec4f>(iy, ix) + ux * m.at<cv::Vec4f>(iy, jx)) +
+                 uy * ((1 - ux) * m.at<cv::Vec4f>(jy, ix) + ux * m.at<cv::Vec4f>(jy, jx));
+        };
+        const cv::Vec4f rgba = at(first.rgba), zl = at(first.zlwc);
+        float* o6 = out.row(y) + size_t(x) * kOut;
+        for (int k = 0; k < 4; ++k) o6[k] = rgba[k];
+        o6[4] = zl[0];
+        o6[5] = float(layer_id(std::max(0.0f, zl[1])));
+        kinds.at<uchar>(y, x) = kInpainted;
+      }
+    }
+  });
+}
+
 }  // namespace
 
 Image fill_holes(const Image& view, const Image& reference, const Image* exposed, const HoleFillOptions& o,
@@ -326,6 +451,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   double filled_z_max = 0;  // the farthest filled depth (the pull-push's weights)
   pixels::parallel_rows(0, h, [&](int y0, int y1) {
     int ni = 0, ne = 0, fi = 0, fe = 0, pa = 0;
+    double band_max = 0;
     for (int y = y0; y < y1; ++y) {
       const float* in = view.row(y);
       float* o6 = out.row(y);
@@ -437,14 +563,12 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
         }
         open.at<uchar>(y, x) = 255;
       }
-    }
-    n_intra += ni, n_inter += ne, f_intra += fi, f_inter += fe, n_extended += pa;
-    double band_max = 0;
-    for (int y = y0; y < y1; ++y) {
+      // The farthest filled depth (the pull-push's weights), the row read again while it is in cache.
       const float* row = out.row(y);
       for (int x = 0; x < w; ++x)
         if (row[size_t(x) * kOut + 3] > 0) band_max = std::max(band_max, double(row[size_t(x) * kOut + 4]));
     }
+    n_intra += ni, n_inter += ne, f_intra += fi, f_inter += fe, n_extended += pa;
     std::lock_guard<std::mutex> lock(z_mutex);
     filled_z_max = std::max(filled_z_max, band_max);
   });
@@ -454,93 +578,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   s.open = cv::countNonZero(open);
   s.inpainted = n_extended;
   if (s.open > 0 && s.open < w * h && o.inpaint_rest) {
-    // What neither pass could fill (nothing of any layer maps there) is interpolated from what was filled
-    // by pull-push (Gortler et al.'s Lumigraph): weighted box averages down a pyramid, then each open pixel
-    // takes the next coarser level's value. Smooth, in float, and marked as such.
-    // Weights favour the farther surface, (Z / Z_max)^far_bias, so that a gap a nearer surface uncovered
-    // is filled from what lies behind it rather than smeared from the surface that moved away.
-    double z_max = filled_z_max;
-    if (!(z_max > 0)) z_max = 1;
-    const int bias = o.far_bias;
-    auto far_weight = [bias, inv = 1 / z_max](double z) {  // (z / z_max)^bias by multiplication
-      const double r = std::max(z, 0.0) * inv;
-      double p = 1;
-      for (int i = 0; i < bias; ++i) p *= r;
-      return p + 1e-30;
-    };
-    constexpr int kW = kOut, kC = kOut + 1;  // planes: kOut weighted sums, the weight, the coverage
-    // Level 1 (half size) in one pass over the view: each 2 x 2 block's sums.
-    const int w1 = (w + 1) / 2, h1 = (h + 1) / 2;
-    std::vector<cv::Mat> level1(kOut + 2);
-    for (auto& m : level1) m.create(h1, w1, CV_32F);
-    pixels::parallel_rows(0, h1, [&](int y0, int y1) {
-      for (int y = y0; y < y1; ++y)
-        for (int x = 0; x < w1; ++x) {
-          double acc[kOut + 2] = {0};
-          for (int yy = 2 * y; yy < std::min(h, 2 * y + 2); ++yy)
-            for (int xx = 2 * x; xx < std::min(w, 2 * x + 2); ++xx) {
-              if (open.at<uchar>(yy, xx)) continue;
-              const float* v = out.row(yy) + size_t(xx) * kOut;
-              const double wz = far_weight(v[4]);
-              for (int k = 0; k < kOut; ++k) acc[k] += wz * v[k];
-              acc[kW] += wz;
-              acc[kC] += 1;
-            }
-          for (int k = 0; k < kOut + 2; ++k) level1[size_t(k)].at<float>(y, x) = float(acc[k] / 4);
-        }
-    });
-    // Coarser levels by OpenCV's area resize, one plane at a time (it resizes at most 4 channels).
-    std::vector<std::vector<cv::Mat>> pyramid{level1};
-    while ((pyramid.back()[0].cols > 1 || pyramid.back()[0].rows > 1) && cv::countNonZero(pyramid.back()[kC] == 0) > 0) {
-      const cv::Size half((pyramid.back()[0].cols + 1) / 2, (pyramid.back()[0].rows + 1) / 2);
-      std::vector<cv::Mat> next(kOut + 2);
-      for (int k = 0; k < kOut + 2; ++k) cv::resize(pyramid.back()[size_t(k)], next[size_t(k)], half, 0, 0, cv::INTER_AREA);
-      pyramid.push_back(next);
-    }
-    // Push: the coarsest level's weighted means, then each finer level's cells blended toward the coarser
-    // estimate by how empty they are, down to level 1.
-    std::vector<cv::Mat> coarse(kOut);
-    for (int k = 0; k < kOut; ++k) cv::divide(pyramid.back()[size_t(k)], cv::max(pyramid.back()[kW], 1e-30f), coarse[size_t(k)]);
-    for (int level = int(pyramid.size()) - 2; level >= 0; --level) {
-      const std::vector<cv::Mat>& here = pyramid[size_t(level)];
-      std::vector<cv::Mat> up(kOut), next(kOut);
-      for (int k = 0; k < kOut; ++k) {
-        cv::resize(coarse[size_t(k)], up[size_t(k)], here[kW].size(), 0, 0, cv::INTER_LINEAR);
-        next[size_t(k)].create(here[kW].size(), CV_32F);
-      }
-      pixels::parallel_rows(0, here[kW].rows, [&](int y0, int y1) {
-        for (int y = y0; y < y1; ++y) {
-          const float* wt = here[kW].ptr<float>(y);
-          const float* cov = here[kC].ptr<float>(y);
-          for (int x = 0; x < here[kW].cols; ++x) {
-            const float share = std::min(cov[x], 1.0f), inv = 1 / std::max(wt[x], 1e-30f);
-            for (int k = 0; k < kOut; ++k)
-              next[size_t(k)].ptr<float>(y)[x] =
-                  here[size_t(k)].ptr<float>(y)[x] * inv * share + up[size_t(k)].ptr<float>(y)[x] * (1 - share);
-          }
-        }
-      });
-      coarse = next;
-    }
-    // Level 0: each open pixel takes level 1 at its position, bilinearly (pixel centres).
-    pixels::parallel_rows(0, h, [&](int y0, int y1) {
-      for (int y = y0; y < y1; ++y)
-        for (int x = 0; x < w; ++x) {
-          if (!open.at<uchar>(y, x)) continue;
-          const double fx = std::clamp((x + 0.5) / 2 - 0.5, 0.0, w1 - 1.0), fy = std::clamp((y + 0.5) / 2 - 0.5, 0.0, h1 - 1.0);
-          const int ix = std::min(int(fx), w1 - 2 < 0 ? 0 : w1 - 2), iy = std::min(int(fy), h1 - 2 < 0 ? 0 : h1 - 2);
-          const int jx = std::min(ix + 1, w1 - 1), jy = std::min(iy + 1, h1 - 1);
-          const double ux = fx - ix, uy = fy - iy;
-          float* o6 = out.row(y) + size_t(x) * kOut;
-          for (int k = 0; k < kOut; ++k) {
-            const cv::Mat& m = coarse[size_t(k)];
-            o6[k] = float((1 - uy) * ((1 - ux) * m.at<float>(iy, ix) + ux * m.at<float>(iy, jx)) +
-                          uy * ((1 - ux) * m.at<float>(jy, ix) + ux * m.at<float>(jy, jx)));
-          }
-          o6[5] = float(layer_id(std::max(0.0f, o6[5])));
-          kinds.at<uchar>(y, x) = kInpainted;
-        }
-    });
+    pull_push(out, open, filled_z_max, o.far_bias, kinds);
     s.inpainted += s.open;
     s.open = 0;
   }
