@@ -64,6 +64,36 @@ struct Sample {
 // `ids`: the view's layer id per pixel (kNoLayer at holes), compact so that scanning it stays in cache.
 constexpr uchar kNoLayer = 255;
 
+// Normal equations of the weighted fit of (sx, sy, Z) to (1, dx, dy), accumulated as scalars.
+struct NormalEquations {
+  double w0 = 0, wx = 0, wy = 0, wxx = 0, wxy = 0, wyy = 0;
+  double b[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};  // b[feature][value]
+  int count = 0;
+  void add(double w, const Sample& q) {
+    const double dx = q.dx, dy = q.dy;
+    const double wdx = w * dx, wdy = w * dy;
+    w0 += w, wx += wdx, wy += wdy, wxx += wdx * dx, wxy += wdx * dy, wyy += wdy * dy;
+    const double v[3] = {q.sx, q.sy, q.z};
+    for (int k = 0; k < 3; ++k) b[0][k] += w * v[k], b[1][k] += wdx * v[k], b[2][k] += wdy * v[k];
+    ++count;
+  }
+};
+
+// The fit's Cauchy weight of scale r, 1 / (1 + d^2 / r^2), by the squared offset d^2 (no division per
+// sample); r is a power of two.
+const double* cauchy_weights(int r) {
+  thread_local std::vector<std::vector<double>> tables(32);
+  int level = 0;
+  while ((1 << level) < r) ++level;
+  std::vector<double>& t = tables[size_t(level)];
+  if (t.empty()) {
+    const double inv_r2 = 1.0 / (double(r) * r);
+    t.resize(size_t(2 * r * r) + 1);
+    for (size_t d2 = 0; d2 < t.size(); ++d2) t[d2] = 1 / (1 + double(d2) * inv_r2);
+  }
+  return t.data();
+}
+
 bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids, const Image& ref, int ref_z, int x,
                    int y, int layer, int first_radius, int search, double depth_jump, LocalMap& out) {
   const int nc = view.nchannels();
@@ -71,15 +101,22 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
   for (int r = std::max(1, first_radius); r <= std::max(1, search); r *= 2) {  // a crack's 3 x 3 first
     samples.clear();
     double zmin = HUGE_VAL, zmax = 0;
+    const double* weight = cauchy_weights(r);
+    // Every sample's terms as they are gathered: without a depth jump among them (the common case) these
+    // are the fit's.
+    NormalEquations all;
     // A wide window is sampled sparsely: an affine fit needs a spread of points, not all of them.
     const int step = std::max(1, r / 4);
     for (int yy = std::max(0, y - r); yy <= std::min(view.height - 1, y + r); yy += step) {
       const float* row = view.row(yy);
       const uchar* id_row = ids.ptr<uchar>(yy);
+      const int ddy = yy - y;
       for (int xx = std::max(0, x - r); xx <= std::min(view.width - 1, x + r); xx += step) {
         if (id_row[xx] != layer) continue;
         const float* p = row + size_t(xx) * nc;
-        samples.push_back({float(xx - x), float(yy - y), p[c.sx], p[c.sy], p[c.z]});
+        const int ddx = xx - x;
+        samples.push_back({float(ddx), float(ddy), p[c.sx], p[c.sy], p[c.z]});
+        all.add(weight[ddx * ddx + ddy * ddy], samples.back());
         zmin = std::min(zmin, double(p[c.z]));
         zmax = std::max(zmax, double(p[c.z]));
       }
@@ -87,33 +124,26 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
     if (samples.size() < 6) continue;
     const bool jump = zmax > zmin * (1 + depth_jump);
     const double split = std::sqrt(zmin * zmax);
-    // Normal equations of the weighted fit of (sx, sy, Z) to (1, dx, dy), accumulated as scalars.
-    double w0 = 0, wx = 0, wy = 0, wxx = 0, wxy = 0, wyy = 0;
-    double b[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};  // b[feature][value]
-    const double inv_r2 = 1.0 / (r * r);
-    int count = 0;
     double near_ref = 0, far_ref = HUGE_VAL;
     auto ref_depth = [&](const Sample& q) {
       const int ix = std::clamp(int(q.sx), ref.data.x0, ref.data.x1 - 1), iy = std::clamp(int(q.sy), ref.data.y0, ref.data.y1 - 1);
       return double(ref.row(iy)[size_t(ix - ref.data.x0) * ref.nchannels() + ref_z]);
     };
-    for (const Sample& q : samples) {
-      if (jump && q.z < split) {
-        if (ref_z >= 0) near_ref = std::max(near_ref, ref_depth(q));
-        continue;
+    NormalEquations far;  // across a jump: the farther surface's samples only
+    if (jump)
+      for (const Sample& q : samples) {
+        if (q.z < split) {
+          if (ref_z >= 0) near_ref = std::max(near_ref, ref_depth(q));
+          continue;
+        }
+        if (ref_z >= 0) far_ref = std::min(far_ref, ref_depth(q));
+        far.add(weight[int(q.dx * q.dx + q.dy * q.dy)], q);
       }
-      if (jump && ref_z >= 0) far_ref = std::min(far_ref, ref_depth(q));
-      const double dx = q.dx, dy = q.dy;
-      const double w = 1 / (1 + (dx * dx + dy * dy) * inv_r2);  // a Cauchy weight of scale r: no exp
-      const double wdx = w * dx, wdy = w * dy;
-      w0 += w, wx += wdx, wy += wdy, wxx += wdx * dx, wxy += wdx * dy, wyy += wdy * dy;
-      const double v[3] = {q.sx, q.sy, q.z};
-      for (int k = 0; k < 3; ++k) b[0][k] += w * v[k], b[1][k] += wdx * v[k], b[2][k] += wdy * v[k];
-      ++count;
-    }
-    const cv::Matx33d N(w0, wx, wy, wx, wxx, wxy, wy, wxy, wyy);
+    const NormalEquations& e = jump ? far : all;
+    if (e.count < 6) continue;
+    const cv::Matx33d N(e.w0, e.wx, e.wy, e.wx, e.wxx, e.wxy, e.wy, e.wxy, e.wyy);
+    const auto& b = e.b;
     const cv::Matx33d rhs(b[0][0], b[0][1], b[0][2], b[1][0], b[1][1], b[1][2], b[2][0], b[2][1], b[2][2]);
-    if (count < 6) continue;
     const double det = cv::determinant(N);
     const double trace = cv::trace(N);
     if (!(det > 1e-9 * trace * trace * trace)) continue;  // samples on a line: look wider
@@ -306,10 +336,10 @@ void pull_push(Image& out, const cv::Mat& open, double z_max, int far_bias, cv::
   const int w = out.width, h = out.height;
   if (!(z_max > 0)) z_max = 1;
   const float inv_z_max = float(1 / z_max);
-  auto far_weight = [far_bias, inv_z_max](float z) {  // (z / z_max)^bias by multiplication
-    const float r = std::max(z, 0.0f) * inv_z_max;
-    float p = 1;
-    for (int i = 0; i < far_bias; ++i) p *= r;
+  auto far_weight = [far_bias, inv_z_max](float z) {  // (z / z_max)^bias by repeated squaring
+    float r = std::max(z, 0.0f) * inv_z_max, p = 1;
+    for (int e = far_bias; e > 0; e >>= 1, r *= r)
+      if (e & 1) p *= r;
     return p + 1e-30f;
   };
   // Level 1 (half size) in one pass over the view: each 2 x 2 block's weighted sums over its 4 pixels.
@@ -328,13 +358,17 @@ void pull_push(Image& out, const cv::Mat& open, double z_max, int far_bias, cv::
       for (int yy = 2 * y; yy < std::min(h, 2 * y + 2); ++yy) {
         const float* v = out.row(yy);
         const uchar* is_open = open.ptr<uchar>(yy);
-        for (int xx = 0; xx < w; ++xx, v += kOut) {
-          if (is_open[xx]) continue;
-          const float wz = 0.25f * far_weight(v[4]);
-          cv::Vec4f& s = sums[xx >> 1];
-          cv::Vec4f& r = rest[xx >> 1];
-          for (int k = 0; k < 4; ++k) s[k] += wz * v[k];
-          r[0] += wz * v[4], r[1] += wz * v[5], r[2] += wz, r[3] += 0.25f;
+        for (int xx = 0; xx < w; xx += 2, v += 2 * kOut) {  // a cell's two pixels of this row, then once into it
+          float s[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+          for (int i = 0; i < 2 && xx + i < w; ++i) {
+            if (is_open[xx + i]) continue;
+            const float* q = v + i * kOut;
+            const float wz = 0.25f * far_weight(q[4]);
+            for (int k = 0; k < kOut; ++k) s[k] += wz * q[k];
+            s[6] += wz, s[7] += 0.25f;
+          }
+          sums[xx >> 1] += cv::Vec4f(s[0], s[1], s[2], s[3]);
+          rest[xx >> 1] += cv::Vec4f(s[4], s[5], s[6], s[7]);
         }
       }
       for (int x = 0; x < w1 && !empty; ++x) empty = rest[x][3] == 0;
