@@ -115,10 +115,12 @@ constexpr uint64_t kHidden = uint64_t(1) << 63;  // a depth's float bits never s
 
 // Depth ordering and ties in one word: the nearest surface (positive float bits order as the floats do),
 // then the lowest source index. Order-independent, so the result does not depend on the thread count.
-inline void keep_nearest(std::atomic<uint64_t>& slot, uint64_t key) {
+// True when the key went in.
+inline bool keep_nearest(std::atomic<uint64_t>& slot, uint64_t key) {
   uint64_t current = slot.load(std::memory_order_relaxed);
-  while (key < current && !slot.compare_exchange_weak(current, key, std::memory_order_relaxed)) {
-  }
+  while (key < current)
+    if (slot.compare_exchange_weak(current, key, std::memory_order_relaxed)) return true;
+  return false;
 }
 
 struct Transfer {
@@ -144,9 +146,13 @@ Slots empty_slots(size_t n) {
 // not transferred. The exposure pass (hidden pixels) runs after the view's own: its keys carry kHidden, so
 // they are larger than any of the view's and land only where the view has a hole (the paper: depth is
 // compared at the holes only).
+// Returns the bounding box of the slots it wrote (a slot once written keeps a key of this pass: the view's
+// own are never replaced by the exposure pass's).
 template <class Match>
-void splat(const Image& layer, const Transfer& tr, int width, int height, const Match& match, Slots& slots,
-           bool exposure) {
+Box splat(const Image& layer, const Transfer& tr, int width, int height, const Match& match, Slots& slots,
+          bool exposure) {
+  std::mutex box_mutex;
+  Box written{width, height, 0, 0};
   const uint64_t tag = exposure ? kHidden : 0;
   const int nc = layer.nchannels();
   const int ca = layer.channel("A");
@@ -158,6 +164,7 @@ void splat(const Image& layer, const Transfer& tr, int width, int height, const 
   const cv::Vec3d r2(tr.view.R(2, 0), tr.view.R(2, 1), tr.view.R(2, 2));
   const double dz_du = r2.dot(Kx0);
   pixels::parallel_rows(win.y0, win.y1, [&](int y0, int y1) {
+    Box local{width, height, 0, 0};
     double Mu[3][3], Mrow[3][3];
     for (int j = 0; j < 3; ++j)
       for (int k = 0; k < 3; ++k) Mu[j][k] = tr.T.T[0][j][k];
@@ -203,10 +210,18 @@ void splat(const Image& layer, const Transfer& tr, int width, int height, const 
         std::memcpy(&bits, &zf, 4);
         // The source as (row << 16 | column): row-major order for ties, and no division to decode it.
         const uint64_t source = (uint64_t(y - win.y0) << 16) | uint64_t(x - win.x0);
-        keep_nearest(slots[slot], tag | (uint64_t(bits) << 32) | source);
+        if (keep_nearest(slots[slot], tag | (uint64_t(bits) << 32) | source)) {
+          const int ix = int(tu), iy = int(tv);
+          local.x0 = std::min(local.x0, ix), local.x1 = std::max(local.x1, ix + 1);
+          local.y0 = std::min(local.y0, iy), local.y1 = std::max(local.y1, iy + 1);
+        }
       }
     }
+    std::lock_guard<std::mutex> lock(box_mutex);
+    written.x0 = std::min(written.x0, local.x0), written.x1 = std::max(written.x1, local.x1);
+    written.y0 = std::min(written.y0, local.y0), written.y1 = std::max(written.y1, local.y1);
   });
+  return written.x1 > written.x0 ? written : Box{0, 0, 0, 0};
 }
 
 const std::vector<std::string> kViewChannels = {"R", "G", "B", "A", "Z", "L", "sx", "sy"};
@@ -249,36 +264,16 @@ Image resolve(const Image& layer, const Slots& slots, int width, int height, Box
   return out;
 }
 
-// The bounding box of the slots the exposure pass filled (an empty box when none).
-Box exposed_box(const Slots& slots, int width, int height) {
-  std::mutex m;
-  Box b{width, height, 0, 0};
-  pixels::parallel_rows(0, height, [&](int y0, int y1) {
-    Box local{width, height, 0, 0};
-    for (int y = y0; y < y1; ++y)
-      for (int x = 0; x < width; ++x) {
-        const uint64_t key = slots[size_t(y) * width + x].load(std::memory_order_relaxed);
-        if (key == kEmpty || !(key & kHidden)) continue;
-        local.x0 = std::min(local.x0, x), local.x1 = std::max(local.x1, x + 1);
-        local.y0 = std::min(local.y0, y), local.y1 = std::max(local.y1, y + 1);
-      }
-    std::lock_guard<std::mutex> lock(m);
-    b.x0 = std::min(b.x0, local.x0), b.x1 = std::max(b.x1, local.x1);
-    b.y0 = std::min(b.y0, local.y0), b.y1 = std::max(b.y1, local.y1);
-  });
-  return b.x1 > b.x0 ? b : Box{0, 0, 0, 0};
-}
-
 template <class Match, class HiddenMatch>
 Views forward_map(const Image& layer, const Image* hidden, const Transfer& tr, int width, int height,
                   const Match& match, const HiddenMatch& hidden_match) {
   Slots slots = empty_slots(size_t(width) * height);
   splat(layer, tr, width, height, match, slots, false);
   Views v;
-  if (hidden) splat(*hidden, tr, width, height, hidden_match, slots, true);
+  const Box exposed = hidden ? splat(*hidden, tr, width, height, hidden_match, slots, true) : Box{0, 0, 0, 0};
   v.image = resolve(layer, slots, width, height, Box{0, 0, width, height}, false);
   if (hidden) {
-    v.exposed = resolve(*hidden, slots, width, height, exposed_box(slots, width, height), true);
+    v.exposed = resolve(*hidden, slots, width, height, exposed, true);
   } else {
     v.exposed = Image(width, height, Box{0, 0, 0, 0}, kViewChannels);
   }
