@@ -32,6 +32,20 @@ ViewChannels view_channels(const Image& v) {
 
 int layer_id(float l) { return int(l + 0.5f); }  // ids are small non-negative integers
 
+// floor and ceil to int without a libm call (x86-64's baseline has no rounding instruction), for
+// coordinates, clamped far beyond any frame first.
+inline double within_ints(double v) { return v > -1e9 ? (v < 1e9 ? v : 1e9) : -1e9; }  // NaN: -1e9
+inline int floor_int(double v) {
+  v = within_ints(v);
+  const int i = int(v);
+  return i - (v < i);
+}
+inline int ceil_int(double v) {
+  v = within_ints(v);
+  const int i = int(v);
+  return i + (v > i);
+}
+
 // The local affine map from view pixels to reference pixels (and depth) at a hole pixel, fitted by weighted
 // least squares to the covered pixels of its layer nearby. Where those straddle a depth jump (a
 // disocclusion inside one layer) only the farther surface's are used, and EWA then takes only reference
@@ -177,31 +191,30 @@ bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, int rz, const
   const double en = 1 / std::sqrt(ex * ex + ey * ey);
   ex *= en, ey *= en;
   // Inverse of the clamped covariance: e e'/l0 + f f'/l1 with f the perpendicular of e.
-  const cv::Matx22d Q(ex * ex / l0 + ey * ey / l1, ex * ey / l0 - ex * ey / l1, ex * ey / l0 - ex * ey / l1,
-                      ey * ey / l0 + ex * ex / l1);
+  const double il0 = 1 / l0, il1 = 1 / l1;
+  const double A = ex * ex * il0 + ey * ey * il1, B = ex * ey * (il0 - il1), C = ey * ey * il0 + ex * ex * il1;
   const double extent = 2 * std::sqrt(std::max(l0, l1));  // the footprint cut at 2 sigma (weight e^-2)
   const int nc = ref.nchannels();
   const Box& win = ref.data;
-  const int x0 = std::max(win.x0, int(std::floor(m.source[0] - extent))),
-            x1 = std::min(win.x1 - 1, int(std::ceil(m.source[0] + extent)));
-  const int y0 = std::max(win.y0, int(std::floor(m.source[1] - extent))),
-            y1 = std::min(win.y1 - 1, int(std::ceil(m.source[1] + extent)));
+  const int x0 = std::max(win.x0, floor_int(m.source[0] - extent)), x1 = std::min(win.x1 - 1, ceil_int(m.source[0] + extent));
+  const int y0 = std::max(win.y0, floor_int(m.source[1] - extent)), y1 = std::min(win.y1 - 1, ceil_int(m.source[1] + extent));
   double sum[4] = {0, 0, 0, 0}, wsum = 0;
-  const double A = Q(0, 0), B = Q(0, 1), C = Q(1, 1);
+  const double inv_A = 1 / A;
   for (int y = y0; y <= y1; ++y) {
     const float* row = ref.row(y);
     // The row's span inside the ellipse q <= 4 (A dx^2 + 2 B dx dy + C dy^2 <= 4, A > 0), a texel wider on
     // each side against rounding: the test below still decides each texel.
     const double dy = y + 0.5 - m.source[1], disc = B * B * dy * dy - A * (C * dy * dy - 4);
     if (disc < -1e-9) continue;
-    const double half = std::sqrt(std::max(disc, 0.0)) / A, mid = m.source[0] - 0.5 - B * dy / A;
-    const int xa = std::max(x0, int(std::floor(mid - half)) - 1), xb = std::min(x1, int(std::ceil(mid + half)) + 1);
+    const double half = std::sqrt(std::max(disc, 0.0)) * inv_A, mid = m.source[0] - 0.5 - B * dy * inv_A;
+    const int xa = std::max(x0, floor_int(mid - half) - 1), xb = std::min(x1, ceil_int(mid + half) + 1);
+    const double q_row = C * dy * dy, q_lin = 2 * B * dy;
     for (int x = xa; x <= xb; ++x) {
       const float* p = row + size_t(x - win.x0) * nc;
       if (rl >= 0 && layer_id(p[rl]) != layer) continue;
       if (rz >= 0 && m.min_reference_depth > 0 && !(p[rz] >= m.min_reference_depth)) continue;
       const double dx = x + 0.5 - m.source[0];
-      const double q = Q(0, 0) * dx * dx + 2 * Q(0, 1) * dx * dy + Q(1, 1) * dy * dy;
+      const double q = (A * dx + q_lin) * dx + q_row;
       if (q > 4) continue;
       const double w = gaussian_of_q(q);
       sum[0] += w * p[rr];
@@ -254,7 +267,7 @@ bool crack_map(const Image& view, const ViewChannels& c, const cv::Mat& ids, int
 bool covers(const Image& ref, int rl, int ra, int rz, const LocalMap& m, int layer) {
   // The texels around the mapped-back position, not only the one under it: a surface continued past its
   // own silhouette by the fit's extrapolation must not count as covering (it would fatten the layer).
-  const int ix = int(std::floor(m.source[0] - 0.5)), iy = int(std::floor(m.source[1] - 0.5));
+  const int ix = floor_int(m.source[0] - 0.5), iy = floor_int(m.source[1] - 0.5);
   for (int y = iy; y <= iy + 1; ++y)
     for (int x = ix; x <= ix + 1; ++x) {
       if (x < ref.data.x0 || x >= ref.data.x1 || y < ref.data.y0 || y >= ref.data.y1) return false;
