@@ -9,6 +9,9 @@
 #include <stdexcept>
 
 #include <opencv2/imgproc.hpp>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "nodes/common/pixels.h"
 
@@ -121,19 +124,35 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
     NormalEquations all;
     // A wide window is sampled sparsely: an affine fit needs a spread of points, not all of them.
     const int step = std::max(1, r / 4);
+    const int xs = std::max(0, x - r), xe = std::min(view.width - 1, x + r);
     for (int yy = std::max(0, y - r); yy <= std::min(view.height - 1, y + r); yy += step) {
       const float* row = view.row(yy);
       const uchar* id_row = ids.ptr<uchar>(yy);
       const int ddy = yy - y;
-      for (int xx = std::max(0, x - r); xx <= std::min(view.width - 1, x + r); xx += step) {
-        if (id_row[xx] != layer) continue;
+      auto take = [&](int xx) {
         const float* p = row + size_t(xx) * nc;
         const int ddx = xx - x;
         samples.push_back({float(ddx), float(ddy), p[c.sx], p[c.sy], p[c.z]});
         all.add(weight[ddx * ddx + ddy * ddy], samples.back());
         zmin = std::min(zmin, double(p[c.z]));
         zmax = std::max(zmax, double(p[c.z]));
+      };
+#if defined(__SSE2__)
+      if (step <= 16) {  // 16 ids compared at once; the matches at the step's positions, in order
+        const __m128i want = _mm_set1_epi8(char(layer));
+        const unsigned pattern = step == 1 ? 0xffffu : step == 2 ? 0x5555u : step == 4 ? 0x1111u : step == 8 ? 0x0101u : 0x0001u;
+        for (int base = xs; base <= xe; base += 16) {
+          unsigned bits = unsigned(_mm_movemask_epi8(
+                              _mm_cmpeq_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(id_row + base)), want))) &
+                          pattern;
+          if (xe - base < 15) bits &= (2u << (xe - base)) - 1;
+          for (; bits; bits &= bits - 1) take(base + __builtin_ctz(bits));
+        }
+        continue;
       }
+#endif
+      for (int xx = xs; xx <= xe; xx += step)
+        if (id_row[xx] == layer) take(xx);
     }
     if (samples.size() < 6) continue;
     const bool jump = zmax > zmin * (1 + depth_jump);
@@ -202,12 +221,12 @@ bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, int rz, const
   const double inv_A = 1 / A;
   for (int y = y0; y <= y1; ++y) {
     const float* row = ref.row(y);
-    // The row's span inside the ellipse q <= 4 (A dx^2 + 2 B dx dy + C dy^2 <= 4, A > 0), a texel wider on
-    // each side against rounding: the test below still decides each texel.
+    // The texels of the row whose centres lie inside the ellipse q <= 4 (A dx^2 + 2 B dx dy + C dy^2 <= 4,
+    // A > 0), widened by a hair against rounding: the test below still decides each texel.
     const double dy = y + 0.5 - m.source[1], disc = B * B * dy * dy - A * (C * dy * dy - 4);
     if (disc < -1e-9) continue;
-    const double half = std::sqrt(std::max(disc, 0.0)) * inv_A, mid = m.source[0] - 0.5 - B * dy * inv_A;
-    const int xa = std::max(x0, floor_int(mid - half) - 1), xb = std::min(x1, ceil_int(mid + half) + 1);
+    const double half = std::sqrt(std::max(disc, 0.0)) * inv_A + 1e-6, mid = m.source[0] - 0.5 - B * dy * inv_A;
+    const int xa = std::max(x0, ceil_int(mid - half)), xb = std::min(x1, floor_int(mid + half));
     const double q_row = C * dy * dy, q_lin = 2 * B * dy;
     for (int x = xa; x <= xb; ++x) {
       const float* p = row + size_t(x - win.x0) * nc;
@@ -476,7 +495,9 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   const int w = view.width, h = view.height, nc = view.nchannels();
 
   // The view's layer ids and depths as compact planes: every later pass scans them, not the 8-channel view.
-  cv::Mat ids(h, w, CV_8U), depth(h, w, CV_32F);
+  // (ids over a buffer 16 bytes longer: the fit's gather loads 16 ids at a time, past a row's end)
+  cv::Mat ids_buffer(1, h * w + 16, CV_8U, cv::Scalar(kNoLayer));
+  cv::Mat ids(h, w, CV_8U, ids_buffer.data), depth(h, w, CV_32F);
   pixels::parallel_rows(0, h, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       const float* p = view.row(y);
@@ -502,6 +523,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
     for (int y = y0; y < y1; ++y) {
       const float* in = view.row(y);
       float* o6 = out.row(y);
+      const uchar* gap_row = gap.ptr<uchar>(y);
       for (int x = 0; x < w; ++x, o6 += kOut) {
         const float* p = in + size_t(x) * nc;
         if (ids.at<uchar>(y, x) != kNoLayer) {
@@ -516,7 +538,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
           LocalMap m;
           int layer = -1;
           // (gap 1: a covered 4-neighbour, which a crack needs)
-          if (o.intralayer && gap.at<uchar>(y, x) == 1 && crack_map(view, c, ids, x, y, o.depth_jump, m, layer) &&
+          if (o.intralayer && gap_row[x] == 1 && crack_map(view, c, ids, x, y, o.depth_jump, m, layer) &&
               ewa(reference, rr, rg, rb, ra, rl, rz, m, layer, o.max_radius, o6)) {
             kind = kIntralayer;
             o6[4] = float(m.depth);
@@ -532,13 +554,18 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
         static const int dx[8] = {-1, 1, 0, 0, -1, 1, -1, 1}, dy[8] = {0, 0, -1, 1, -1, -1, 1, 1};
         std::array<std::tuple<float, int, int, int>, 8> around;  // (depth, layer, distance, direction)
         int n_around = 0;
-        for (int k = 0; k < 8 && gap.at<uchar>(y, x) <= o.search; ++k) {
-          int xx = x + dx[k], yy = y + dy[k];
-          for (int step = 1; step <= o.search && xx >= 0 && xx < w && yy >= 0 && yy < h;
-               ++step, xx += dx[k], yy += dy[k]) {
-            const uchar id = ids.at<uchar>(yy, xx);
-            if (id == kNoLayer) continue;
-            around[size_t(n_around++)] = {depth.ptr<float>(yy)[xx], int(id), step, k};
+        for (int k = 0; k < 8 && gap_row[x] <= o.search; ++k) {
+          // As far as `search` or the frame's edge, whichever is nearer.
+          int steps = o.search;
+          if (dx[k]) steps = std::min(steps, dx[k] < 0 ? x : w - 1 - x);
+          if (dy[k]) steps = std::min(steps, dy[k] < 0 ? y : h - 1 - y);
+          const ptrdiff_t offset = ptrdiff_t(dy[k]) * ptrdiff_t(ids.step) + dx[k];
+          const uchar* id = ids.ptr<uchar>(y) + x;
+          for (int step = 1; step <= steps; ++step) {
+            id += offset;
+            if (*id == kNoLayer) continue;
+            const int xx = x + dx[k] * step, yy = y + dy[k] * step;
+            around[size_t(n_around++)] = {depth.ptr<float>(yy)[xx], int(*id), step, k};
             break;
           }
         }
