@@ -320,10 +320,10 @@ void remove_see_through(cv::Mat& ids, const cv::Mat& depth, double depth_jump) {
   ids.setTo(kNoLayer, see_through);
 }
 
-// City-block distance from each pixel to the nearest covered one, saturated at 255 (CV_8U): deeper in a
-// hole than `search`, no layer is near enough to scan for or fit. The L1 distance is separable: along each
-// row, then down each column, both in parallel.
-cv::Mat hole_distance(const cv::Mat& ids) {
+}  // namespace
+
+cv::Mat city_block_distance(const cv::Mat& ids, uchar empty) {
+  CV_Assert(ids.type() == CV_8U);
   const int w = ids.cols, h = ids.rows;
   cv::Mat d(h, w, CV_8U);
   pixels::parallel_rows(0, h, [&](int y0, int y1) {
@@ -331,7 +331,7 @@ cv::Mat hole_distance(const cv::Mat& ids) {
       const uchar* id = ids.ptr<uchar>(y);
       uchar* r = d.ptr<uchar>(y);
       int run = 255;
-      for (int x = 0; x < w; ++x) r[x] = uchar(run = id[x] != kNoLayer ? 0 : std::min(run + 1, 255));
+      for (int x = 0; x < w; ++x) r[x] = uchar(run = id[x] != empty ? 0 : std::min(run + 1, 255));
       run = 255;
       for (int x = w - 1; x >= 0; --x) r[x] = uchar(run = std::min(int(r[x]), std::min(run + 1, 255)));
     }
@@ -352,6 +352,8 @@ cv::Mat hole_distance(const cv::Mat& ids) {
   });
   return d;
 }
+
+namespace {
 
 // What neither pass could fill (nothing of any layer maps there) is interpolated from what was filled by
 // pull-push (Gortler et al.'s Lumigraph): weighted 2 x 2 box sums down a pyramid until no cell is empty,
@@ -510,7 +512,9 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
     }
   });
   remove_see_through(ids, depth, o.depth_jump);
-  const cv::Mat gap = hole_distance(ids);
+  // City-block distance to the nearest covered pixel: deeper in a hole than `search`, no layer is near
+  // enough to scan for or fit.
+  const cv::Mat gap = city_block_distance(ids, kNoLayer);
   Image out(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});
   cv::Mat kinds(h, w, CV_8U, cv::Scalar(kCovered));
   cv::Mat open(h, w, CV_8U, cv::Scalar(0));

@@ -42,4 +42,9 @@ struct HoleFillSummary {
 Image fill_holes(const Image& view, const Image& reference, const Image* exposed, const HoleFillOptions& options,
                  cv::Mat* kinds = nullptr, HoleFillSummary* summary = nullptr);
 
+// City-block (L1) distance from each pixel of a CV_8U label map to the nearest pixel whose label is not
+// `empty`, saturated at 255 (all 255 when every pixel is empty); what cv::distanceTransform(labels ==
+// empty, DIST_L1, 3, CV_8U) gives (tested), computed separably (rows, then columns) in parallel.
+cv::Mat city_block_distance(const cv::Mat& labels, uchar empty);
+
 }  // namespace swg::ibr

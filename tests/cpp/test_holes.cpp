@@ -3,6 +3,8 @@
 
 #include <cmath>
 
+#include <opencv2/imgproc.hpp>
+
 #include "nodes/common/holes.h"
 #include "nodes/common/ibr.h"
 
@@ -163,4 +165,23 @@ TEST(HoleFill, AnEmptyViewIsAllOpen) {
 }
 
 }  // namespace
+// The separable distance HoleFill uses to skip pixels deep in a hole is OpenCV's L1 distance transform,
+// exactly, on shapes that exercise both passes: thin frames, blocks of columns wider and narrower than
+// the column pass's block, sparse and dense covered pixels, and none at all.
+TEST(HoleFill, CityBlockDistanceIsOpenCvsL1DistanceTransform) {
+  cv::RNG rng(7);
+  for (const cv::Size size : {cv::Size(1, 1), cv::Size(1, 40), cv::Size(40, 1), cv::Size(63, 17), cv::Size(130, 90),
+                              cv::Size(300, 7)})
+    for (const double covered : {0.0, 0.002, 0.05, 0.5, 1.0}) {
+      cv::Mat labels(size, CV_8U);
+      for (int y = 0; y < size.height; ++y)
+        for (int x = 0; x < size.width; ++x)
+          labels.at<uchar>(y, x) = rng.uniform(0.0, 1.0) < covered ? uchar(rng.uniform(0, 3)) : uchar(255);
+      const cv::Mat ours = city_block_distance(labels, 255);
+      cv::Mat theirs;
+      cv::distanceTransform(labels == 255, theirs, cv::DIST_L1, 3, CV_8U);
+      EXPECT_EQ(cv::countNonZero(ours != theirs), 0) << size << " covered " << covered;
+    }
+}
+
 }  // namespace swg::ibr
