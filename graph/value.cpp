@@ -34,6 +34,13 @@ Image::Image(int w, int h, Box data_window, std::vector<std::string> channel_nam
     : width(w), height(h), data(data_window), channels(std::move(channel_names)),
       pixels(size_t(data_window.width()) * data_window.height() * channels.size(), 0.0f) {}
 
+Image Image::uninitialised(int w, int h, Box data_window, std::vector<std::string> channel_names) {
+  Image im;
+  im.width = w, im.height = h, im.data = data_window, im.channels = std::move(channel_names);
+  im.pixels.resize(size_t(data_window.width()) * data_window.height() * im.channels.size());
+  return im;
+}
+
 int Image::channel(const std::string& name) const {
   auto it = std::find(channels.begin(), channels.end(), name);
   return it == channels.end() ? -1 : static_cast<int>(it - channels.begin());

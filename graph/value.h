@@ -3,6 +3,7 @@
 #include <array>
 #include <memory>
 #include <string>
+#include <utility>
 #include <variant>
 #include <vector>
 
@@ -24,6 +25,29 @@ struct Box {
   Box intersected(const Box& o) const;
 };
 
+// std::allocator that leaves elements default-initialised (uninitialised floats) on resize(n): a frame-sized
+// buffer that is about to be written in full is not zeroed first. Explicit values (Image's constructor
+// zero-fills) are constructed as given.
+template <class T>
+struct DefaultInitAllocator : std::allocator<T> {
+  template <class U>
+  struct rebind {
+    using other = DefaultInitAllocator<U>;
+  };
+  DefaultInitAllocator() = default;
+  template <class U>
+  DefaultInitAllocator(const DefaultInitAllocator<U>&) noexcept {}
+  template <class U>
+  void construct(U* p) noexcept {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
+using PixelBuffer = std::vector<float, DefaultInitAllocator<float>>;
+
 // Scene-linear float32 image with named channels (R G B A Z ...), a display
 // window [0,width) x [0,height) and a data window that holds the pixels,
 // interleaved, row-major. Outside the data window every channel is zero.
@@ -31,10 +55,12 @@ struct Image {
   int width = 0, height = 0;
   Box data;
   std::vector<std::string> channels;
-  std::vector<float> pixels;
+  PixelBuffer pixels;
 
   Image() = default;
-  Image(int w, int h, Box data_window, std::vector<std::string> channel_names);
+  Image(int w, int h, Box data_window, std::vector<std::string> channel_names);  // all zero
+  // For a maker that writes every pixel of the data window itself: no zero-fill first.
+  static Image uninitialised(int w, int h, Box data_window, std::vector<std::string> channel_names);
   int nchannels() const { return static_cast<int>(channels.size()); }
   int channel(const std::string& name) const;  // index or -1
   float* row(int y) { return pixels.data() + size_t(y - data.y0) * data.width() * nchannels(); }

@@ -515,7 +515,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   // City-block distance to the nearest covered pixel: deeper in a hole than `search`, no layer is near
   // enough to scan for or fit.
   const cv::Mat gap = city_block_distance(ids, kNoLayer);
-  Image out(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});
+  Image out = Image::uninitialised(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});  // all written below
   cv::Mat kinds(h, w, CV_8U, cv::Scalar(kCovered));
   cv::Mat open(h, w, CV_8U, cv::Scalar(0));
   std::atomic<int> n_intra{0}, n_inter{0}, f_intra{0}, f_inter{0}, n_extended{0};
@@ -534,6 +534,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
           o6[0] = p[c.r], o6[1] = p[c.g], o6[2] = p[c.b], o6[3] = p[c.a], o6[4] = p[c.z], o6[5] = p[c.l];
           continue;
         }
+        std::fill(o6, o6 + kOut, 0.0f);  // a hole: what no pass below fills stays zero
         uchar& kind = kinds.at<uchar>(y, x);
         // A crack (the common case: a surface magnified): covered neighbours of one layer on opposite sides
         // at one depth. The surface covers the pixel; its map there is the neighbours' mean and their

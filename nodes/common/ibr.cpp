@@ -233,7 +233,7 @@ Image resolve(const Image& layer, const Slots& slots, int width, int height, Box
   const int cr = layer.channel("R"), cg = layer.channel("G"), cb = layer.channel("B"), ca = layer.channel("A"),
             cl = layer.channel("L");
   const Box& win = layer.data;
-  Image out(width, height, window, kViewChannels);
+  Image out = Image::uninitialised(width, height, window, kViewChannels);  // every pixel written below
   // Locals, not members: the output's stores could alias the layer's fields otherwise.
   const float* const base = layer.pixels.data();
   const size_t stride = size_t(win.width()) * size_t(nc);
@@ -245,7 +245,10 @@ Image resolve(const Image& layer, const Slots& slots, int width, int height, Box
       const std::atomic<uint64_t>* slot = &slots[size_t(y) * width + window.x0];
       for (int x = window.x0; x < window.x1; ++x, o += 8, ++slot) {
         const uint64_t key = slot->load(std::memory_order_relaxed);
-        if (key == kEmpty || (key & kHidden) != tag) continue;
+        if (key == kEmpty || (key & kHidden) != tag) {
+          std::fill(o, o + 8, 0.0f);  // a hole
+          continue;
+        }
         const uint32_t source = uint32_t(key & 0xffffffffu), bits = uint32_t((key & ~kHidden) >> 32);
         const int col = int(source & 0xffffu), row = int(source >> 16);
         const int sx = wx0 + col, sy = wy0 + row;

@@ -2,6 +2,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 #include <opencv2/imgproc.hpp>
 
@@ -155,6 +158,35 @@ TEST(HoleFill, DegenerateAndHugeEllipsesAreClamped) {
     EXPECT_GT(s.filled_intralayer, 0) << scale;
   }
 }
+
+#ifdef __GLIBC__
+// The view and the filled image are allocated without a zero-fill: every hole must be written as zero by
+// the code, not found so in fresh memory. glibc's M_PERTURB makes fresh heap memory non-zero to tell.
+TEST(HoleFill, HolesAreWrittenZeroNotFoundSoInMemory) {
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);  // frame-sized blocks from the heap, where M_PERTURB applies
+  mallopt(M_PERTURB, 0x5a);
+  const Camera c = camera_for(kW, kH, 200);
+  const Image layer = plane_layer(4.0, 0, Box{20, 10, kW - 30, kH - 20});  // the border strips stay holes
+  Image hidden = plane_layer(6.0, 1, Box{60, 40, 120, 90});
+  const Views v = render_views(layer, &hidden, c, pose_of({0.2, 0, 1.2, 0, 0, 0}), kW, kH);  // cracks too
+  HoleFillOptions leave;
+  leave.intralayer = leave.interlayer = leave.inpaint_rest = false;
+  const Image open = fill_holes(v.image, layer, &v.exposed, leave);
+  mallopt(M_PERTURB, 0);
+  int holes = 0;
+  for (const Image* im : {&v.image, &v.exposed, &open}) {
+    const int a = im->channel("A"), nc = im->nchannels();
+    for (int y = im->data.y0; y < im->data.y1; ++y)
+      for (int x = im->data.x0; x < im->data.x1; ++x) {
+        const float* p = im->row(y) + size_t(x - im->data.x0) * nc;
+        if (p[a] > 0) continue;
+        ++holes;
+        for (int k = 0; k < nc; ++k) ASSERT_EQ(p[k], 0.0f) << "channel " << im->channels[size_t(k)] << " at " << x << "," << y;
+      }
+  }
+  EXPECT_GT(holes, kW * kH / 5);
+}
+#endif
 
 TEST(HoleFill, AnEmptyViewIsAllOpen) {
   Image v(kW, kH, Box{0, 0, kW, kH}, {"R", "G", "B", "A", "Z", "L", "sx", "sy"});
