@@ -715,17 +715,32 @@ PYBIND11_MODULE(_core, m) {
       t_fill.push_back(ms(c, d));
       t_warp.push_back(ms(d, g));
     }
+    // The transfer and the warp alone, alternating, nothing else between them: like for like.
+    std::vector<double> t_transfer_paired, t_warp_paired;
+    for (int i = 0; i < repeats; ++i) {
+      auto a = std::chrono::steady_clock::now();
+      const Image v = ibr::render_view(im, cam, view, im.width, im.height);
+      auto b = std::chrono::steady_clock::now();
+      cv::Mat warped;
+      cv::warpPerspective(rgba, warped, H, rgba.size(), cv::INTER_LINEAR);
+      auto c = std::chrono::steady_clock::now();
+      t_transfer_paired.push_back(ms(a, b));
+      t_warp_paired.push_back(ms(b, c));
+    }
     py::gil_scoped_acquire gil;
     py::dict out;
     out["transfer"] = t_transfer;
     out["transfer_with_hidden"] = t_hidden;
     out["hole_fill"] = t_fill;
     out["warp_perspective"] = t_warp;
+    out["transfer_paired"] = t_transfer_paired;
+    out["warp_perspective_paired"] = t_warp_paired;
     out["threads"] = cv::getNumThreads();
     return out;
   }, py::arg("layer"), py::arg("hidden"), py::arg("focal"), py::arg("camera"), py::arg("repeats") = 20,
      py::arg("search") = 8, py::arg("max_radius") = 8.0, py::arg("intralayer") = true,
-     "ms per run of each stage of rendering a view (R G B A Z L layer and hidden), and cv::warpPerspective");
+     "ms per run of each stage of rendering a view (R G B A Z L layer and hidden), and cv::warpPerspective; "
+     "then the transfer and the warp alone, alternating (_paired)");
 
 #ifdef SWGRAPH_HAVE_ALPHAMAT
   m.def("info_flow", [](py::array_t<uint8_t, py::array::c_style | py::array::forcecast> bgr,

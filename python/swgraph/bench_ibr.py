@@ -7,7 +7,7 @@
 - Middlebury cones: im2 and its disparity to im6 as the pair, transferred to the positions of the other
   views; PSNR against the real views, beside the plain forward warp and cv2.inpaint.
 - Speed: one 854x480 frame of three layers, the stages timed in C++ beside cv::warpPerspective of the
-  same float RGBA frame.
+  same float RGBA frame in one loop; then the transfer and the warp alone, alternating.
 """
 import os
 import statistics
@@ -250,4 +250,6 @@ def run(args):
           f"{sp['threads']} OpenCV threads (ms): transfer alone {sp['transfer']:.2f}, with the hidden pixels' "
           f"exposure {sp['transfer_with_hidden']:.2f}, HoleFill {sp['hole_fill']:.2f}: {total:.2f} ms = {1000 / total:.0f} frames/s; "
           f"cv::warpPerspective of the float RGBA frame {sp['warp_perspective']:.2f} ms (transfer / warp "
-          f"{sp['transfer'] / sp['warp_perspective']:.2f}x)")
+          f"{sp['transfer'] / sp['warp_perspective']:.2f}x); the two alone, alternating: transfer "
+          f"{sp['transfer_paired']:.2f}, warp {sp['warp_perspective_paired']:.2f} ms "
+          f"({sp['transfer_paired'] / sp['warp_perspective_paired']:.2f}x)")
