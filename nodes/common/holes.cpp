@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <mutex>
+#include <optional>
 #include <tuple>
 #include <atomic>
 #include <cmath>
@@ -356,59 +357,77 @@ cv::Mat city_block_distance(const cv::Mat& ids, uchar empty) {
 namespace {
 
 // What neither pass could fill (nothing of any layer maps there) is interpolated from what was filled by
-// pull-push (Gortler et al.'s Lumigraph): weighted 2 x 2 box sums down a pyramid until no cell is empty,
-// then back up, each level's cells blended toward the coarser estimate by how empty they are; each open
-// pixel takes level 1 at its position, bilinearly. Smooth, in float, and marked as such (`kinds`).
-// Weights favour the farther surface, (Z / z_max)^far_bias, so that a gap a nearer surface uncovered is
-// filled from what lies behind it rather than smeared from the surface that moved away.
-void pull_push(Image& out, const cv::Mat& open, double z_max, int far_bias, cv::Mat& kinds) {
+// pull-push (Gortler et al.'s Lumigraph): weighted sums of 2 x 2 blocks (level 1), coarser levels by area
+// resizes until no cell is empty, then back up, each level's cells blended toward the coarser estimate by
+// how empty they are; each open pixel takes level 1 at its position, bilinearly. Smooth, in float, and
+// marked as such (`kinds`). Weights favour the farther surface, (Z / z_max)^far_bias, so that a gap a
+// nearer surface uncovered is filled from what lies behind it rather than smeared from the surface that
+// moved away. Level 1 is summed by the caller, row by row while the view's rows are in cache (add_row);
+// finish() does the rest.
+class PullPush {
+ public:
+  PullPush(int width, int height, double z_max, int far_bias)
+      : w_(width), h_(height), inv_z_max_(float(1 / (z_max > 0 ? z_max : 1))), far_bias_(far_bias) {
+    pyramid_.resize(1);
+    pyramid_[0].rgba.create((h_ + 1) / 2, (w_ + 1) / 2, CV_32FC4);
+    pyramid_[0].zlwc.create((h_ + 1) / 2, (w_ + 1) / 2, CV_32FC4);
+  }
+
+  // Level 1's row y from the filled rows 2y and 2y + 1 (those below h left out); one thread per row.
+  void add_row(const Image& out, const cv::Mat& open, int y) {
+    const int w1 = pyramid_[0].rgba.cols;
+    cv::Vec4f* sums = pyramid_[0].rgba.ptr<cv::Vec4f>(y);
+    cv::Vec4f* rest = pyramid_[0].zlwc.ptr<cv::Vec4f>(y);
+    std::fill(sums, sums + w1, cv::Vec4f::all(0));
+    std::fill(rest, rest + w1, cv::Vec4f::all(0));
+    for (int yy = 2 * y; yy < std::min(h_, 2 * y + 2); ++yy) {
+      const float* v = out.row(yy);
+      const uchar* is_open = open.ptr<uchar>(yy);
+      for (int xx = 0; xx < w_; xx += 2, v += 2 * kOut) {  // a cell's two pixels of this row, then once into it
+        float s[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+        for (int i = 0; i < 2 && xx + i < w_; ++i) {
+          if (is_open[xx + i]) continue;
+          const float* q = v + i * kOut;
+          const float wz = 0.25f * far_weight(q[4]);
+          for (int k = 0; k < kOut; ++k) s[k] += wz * q[k];
+          s[6] += wz, s[7] += 0.25f;
+        }
+        sums[xx >> 1] += cv::Vec4f(s[0], s[1], s[2], s[3]);
+        rest[xx >> 1] += cv::Vec4f(s[4], s[5], s[6], s[7]);
+      }
+    }
+    for (int x = 0; x < w1; ++x)
+      if (rest[x][3] == 0) {
+        any_empty_ = true;
+        break;
+      }
+  }
+
+  void finish(Image& out, const cv::Mat& open, cv::Mat& kinds);
+
+ private:
   // A level: premultiplied sums R G B A and Z L, the weight W and the coverage C, as two 4-channel planes
   // (OpenCV resizes at most 4 channels at a time).
   struct Level {
     cv::Mat rgba, zlwc;
   };
-  const int w = out.width, h = out.height;
-  if (!(z_max > 0)) z_max = 1;
-  const float inv_z_max = float(1 / z_max);
-  auto far_weight = [far_bias, inv_z_max](float z) {  // (z / z_max)^bias by repeated squaring
-    float r = std::max(z, 0.0f) * inv_z_max, p = 1;
-    for (int e = far_bias; e > 0; e >>= 1, r *= r)
+  float far_weight(float z) const {  // (z / z_max)^bias by repeated squaring
+    float r = std::max(z, 0.0f) * inv_z_max_, p = 1;
+    for (int e = far_bias_; e > 0; e >>= 1, r *= r)
       if (e & 1) p *= r;
     return p + 1e-30f;
-  };
-  // Level 1 (half size) in one pass over the view: each 2 x 2 block's weighted sums over its 4 pixels.
-  std::vector<Level> pyramid(1);
-  const int w1 = (w + 1) / 2, h1 = (h + 1) / 2;
-  pyramid[0].rgba.create(h1, w1, CV_32FC4);
-  pyramid[0].zlwc.create(h1, w1, CV_32FC4);
-  std::atomic<bool> any_empty{false};
-  pixels::parallel_rows(0, h1, [&](int y0, int y1) {
-    bool empty = false;
-    for (int y = y0; y < y1; ++y) {
-      cv::Vec4f* sums = pyramid[0].rgba.ptr<cv::Vec4f>(y);
-      cv::Vec4f* rest = pyramid[0].zlwc.ptr<cv::Vec4f>(y);
-      std::fill(sums, sums + w1, cv::Vec4f::all(0));
-      std::fill(rest, rest + w1, cv::Vec4f::all(0));
-      for (int yy = 2 * y; yy < std::min(h, 2 * y + 2); ++yy) {
-        const float* v = out.row(yy);
-        const uchar* is_open = open.ptr<uchar>(yy);
-        for (int xx = 0; xx < w; xx += 2, v += 2 * kOut) {  // a cell's two pixels of this row, then once into it
-          float s[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-          for (int i = 0; i < 2 && xx + i < w; ++i) {
-            if (is_open[xx + i]) continue;
-            const float* q = v + i * kOut;
-            const float wz = 0.25f * far_weight(q[4]);
-            for (int k = 0; k < kOut; ++k) s[k] += wz * q[k];
-            s[6] += wz, s[7] += 0.25f;
-          }
-          sums[xx >> 1] += cv::Vec4f(s[0], s[1], s[2], s[3]);
-          rest[xx >> 1] += cv::Vec4f(s[4], s[5], s[6], s[7]);
-        }
-      }
-      for (int x = 0; x < w1 && !empty; ++x) empty = rest[x][3] == 0;
-    }
-    if (empty) any_empty = true;
-  });
+  }
+  int w_, h_;
+  float inv_z_max_;
+  int far_bias_;
+  std::vector<Level> pyramid_;
+  std::atomic<bool> any_empty_{false};
+};
+
+void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
+  const int w = w_, h = h_, w1 = pyramid_[0].rgba.cols, h1 = pyramid_[0].rgba.rows;
+  std::vector<Level>& pyramid = pyramid_;
+  bool any_empty = any_empty_;
   // Coarser levels by OpenCV's area resize, until no cell is empty (or one is left).
   while (any_empty && (pyramid.back().rgba.cols > 1 || pyramid.back().rgba.rows > 1)) {
     const cv::Size half((pyramid.back().rgba.cols + 1) / 2, (pyramid.back().rgba.rows + 1) / 2);
@@ -500,7 +519,10 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   // (ids over a buffer 16 bytes longer: the fit's gather loads 16 ids at a time, past a row's end)
   cv::Mat ids_buffer(1, h * w + 16, CV_8U, cv::Scalar(kNoLayer));
   cv::Mat ids(h, w, CV_8U, ids_buffer.data), depth(h, w, CV_32F);
+  std::mutex z_mutex;
+  double z_max = 0;  // the farthest covered depth (the pull-push's weights)
   pixels::parallel_rows(0, h, [&](int y0, int y1) {
+    float band_max = 0;
     for (int y = y0; y < y1; ++y) {
       const float* p = view.row(y);
       uchar* d = ids.ptr<uchar>(y);
@@ -508,8 +530,11 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
       for (int x = 0; x < w; ++x, p += nc) {
         d[x] = p[c.a] > 0 ? uchar(std::min(layer_id(p[c.l]), int(kNoLayer) - 1)) : kNoLayer;
         z[x] = p[c.z];
+        if (p[c.a] > 0) band_max = std::max(band_max, p[c.z]);
       }
     }
+    std::lock_guard<std::mutex> lock(z_mutex);
+    z_max = std::max(z_max, double(band_max));
   });
   remove_see_through(ids, depth, o.depth_jump);
   // City-block distance to the nearest covered pixel: deeper in a hole than `search`, no layer is near
@@ -519,137 +544,134 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   cv::Mat kinds(h, w, CV_8U, cv::Scalar(kCovered));
   cv::Mat open(h, w, CV_8U, cv::Scalar(0));
   std::atomic<int> n_intra{0}, n_inter{0}, f_intra{0}, f_inter{0}, n_extended{0};
-  std::mutex z_mutex;
-  double filled_z_max = 0;  // the farthest filled depth (the pull-push's weights)
-  pixels::parallel_rows(0, h, [&](int y0, int y1) {
+  // Rows two at a time, so that pull-push's level 1 is summed from them while they are in cache.
+  std::optional<PullPush> pull_push;
+  if (o.inpaint_rest) pull_push.emplace(w, h, z_max, o.far_bias);
+  pixels::parallel_rows(0, (h + 1) / 2, [&](int pair0, int pair1) {
     int ni = 0, ne = 0, fi = 0, fe = 0, pa = 0;
-    double band_max = 0;
-    for (int y = y0; y < y1; ++y) {
-      const float* in = view.row(y);
-      float* o6 = out.row(y);
-      const uchar* gap_row = gap.ptr<uchar>(y);
-      for (int x = 0; x < w; ++x, o6 += kOut) {
-        const float* p = in + size_t(x) * nc;
-        if (ids.at<uchar>(y, x) != kNoLayer) {
-          o6[0] = p[c.r], o6[1] = p[c.g], o6[2] = p[c.b], o6[3] = p[c.a], o6[4] = p[c.z], o6[5] = p[c.l];
-          continue;
-        }
-        std::fill(o6, o6 + kOut, 0.0f);  // a hole: what no pass below fills stays zero
-        uchar& kind = kinds.at<uchar>(y, x);
-        // A crack (the common case: a surface magnified): covered neighbours of one layer on opposite sides
-        // at one depth. The surface covers the pixel; its map there is the neighbours' mean and their
-        // difference, the other direction's from the first neighbour's own neighbours.
-        {
-          LocalMap m;
-          int layer = -1;
-          // (gap 1: a covered 4-neighbour, which a crack needs)
-          if (o.intralayer && gap_row[x] == 1 && crack_map(view, c, ids, x, y, o.depth_jump, m, layer) &&
-              ewa(reference, rr, rg, rb, ra, rl, rz, m, layer, o.max_radius, o6)) {
-            kind = kIntralayer;
-            o6[4] = float(m.depth);
-            o6[5] = float(layer);
-            ++ni, ++fi;
+    for (int pair = pair0; pair < pair1; ++pair) {
+      for (int y = 2 * pair; y < std::min(h, 2 * pair + 2); ++y) {
+        const float* in = view.row(y);
+        float* o6 = out.row(y);
+        const uchar* gap_row = gap.ptr<uchar>(y);
+        for (int x = 0; x < w; ++x, o6 += kOut) {
+          const float* p = in + size_t(x) * nc;
+          if (ids.at<uchar>(y, x) != kNoLayer) {
+            o6[0] = p[c.r], o6[1] = p[c.g], o6[2] = p[c.b], o6[3] = p[c.a], o6[4] = p[c.z], o6[5] = p[c.l];
             continue;
           }
-        }
-        // The layers around the hole pixel: the first covered pixel in each of the 8 directions, nearest
-        // surface first. A layer whose surface, continued by its local map, covers the pixel (the mapped-back
-        // position lands on its own texels in the reference) has a hole within it (paper 3.3: undersampled,
-        // surrounded by itself): EWA. Where none does, the pixel is between layers (a disocclusion).
-        static const int dx[8] = {-1, 1, 0, 0, -1, 1, -1, 1}, dy[8] = {0, 0, -1, 1, -1, -1, 1, 1};
-        std::array<std::tuple<float, int, int, int>, 8> around;  // (depth, layer, distance, direction)
-        int n_around = 0;
-        for (int k = 0; k < 8 && gap_row[x] <= o.search; ++k) {
-          // As far as `search` or the frame's edge, whichever is nearer.
-          int steps = o.search;
-          if (dx[k]) steps = std::min(steps, dx[k] < 0 ? x : w - 1 - x);
-          if (dy[k]) steps = std::min(steps, dy[k] < 0 ? y : h - 1 - y);
-          const ptrdiff_t offset = ptrdiff_t(dy[k]) * ptrdiff_t(ids.step) + dx[k];
-          const uchar* id = ids.ptr<uchar>(y) + x;
-          for (int step = 1; step <= steps; ++step) {
-            id += offset;
-            if (*id == kNoLayer) continue;
-            const int xx = x + dx[k] * step, yy = y + dy[k] * step;
-            around[size_t(n_around++)] = {depth.ptr<float>(yy)[xx], int(*id), step, k};
-            break;
-          }
-        }
-        for (int i = 1; i < n_around; ++i)  // nearest first (at most 8: insertion)
-          for (int j = i; j > 0 && around[size_t(j)] < around[size_t(j - 1)]; --j) std::swap(around[size_t(j)], around[size_t(j - 1)]);
-        bool within = false;
-        for (int i = 0; i < n_around && !within; ++i) {
-          const int layer = std::get<1>(around[size_t(i)]);
-          bool tried = false;
-          for (int j = 0; j < i; ++j) tried |= std::get<1>(around[size_t(j)]) == layer;
-          if (tried) continue;
-          // The fit's window starts where this layer's nearest pixel is (nothing nearer to gather).
-          int nearest = o.search;
-          for (int j = i; j < n_around; ++j)
-            if (std::get<1>(around[size_t(j)]) == layer) nearest = std::min(nearest, std::get<2>(around[size_t(j)]));
-          int first = 1;
-          while (first < nearest) first *= 2;
-          if (first > o.search) continue;
-          LocalMap m;
-          if (!fit_local_map(view, c, ids, reference, rz, x, y, layer, first, o.search, o.depth_jump, m) ||
-              !covers(reference, rl, ra, rz, m, layer))
-            continue;
-          within = true;
-          kind = kIntralayer;
-          ++ni;
-          if (o.intralayer && ewa(reference, rr, rg, rb, ra, rl, rz, m, layer, o.max_radius, o6)) {
-            o6[4] = float(m.depth);
-            o6[5] = float(layer);
-            ++fi;
-          }
-        }
-        if (within) {
-          if (o6[3] > 0) continue;
-        } else {
-          kind = kInterlayer;  // no layer's surface reaches it
-          ++ne;
-          const Box& eb = exposed ? exposed->data : Box{};
-          const float* q = exposed && x >= eb.x0 && x < eb.x1 && y >= eb.y0 && y < eb.y1
-                               ? exposed->row(y) + size_t(x - eb.x0) * exposed->nchannels()
-                               : nullptr;
-          if (o.interlayer && q && q[e.a] > 0) {
-            o6[0] = q[e.r], o6[1] = q[e.g], o6[2] = q[e.b], o6[3] = q[e.a], o6[4] = q[e.z], o6[5] = q[e.l];
-            ++fe;
-            continue;
-          }
-          // Nothing hidden there, but a depth step around it (a nearer surface moved off a farther one):
-          // the farther side's nearest pixels, by inverse distance, extend the background into the gap.
-          const float z_near = n_around ? std::get<0>(around[0]) : 0.0f;
-          const float z_far = n_around ? std::get<0>(around[size_t(n_around - 1)]) : 0.0f;
-          if (o.inpaint_rest && n_around >= 2 && z_far > z_near * (1 + o.depth_jump)) {
-            const float split = std::sqrt(z_near * z_far);
-            double acc[6] = {0, 0, 0, 0, 0, 0}, wsum = 0;
-            for (int i = 0; i < n_around; ++i) {
-              const auto& [z, id, step, k] = around[size_t(i)];
-              if (z < split) continue;
-              const float* q2 = view.row(y + dy[k] * step) + size_t(x + dx[k] * step) * nc;
-              const double wgt = 1.0 / step;
-              acc[0] += wgt * q2[c.r], acc[1] += wgt * q2[c.g], acc[2] += wgt * q2[c.b], acc[3] += wgt * q2[c.a];
-              acc[4] += wgt * q2[c.z];
-              wsum += wgt;
-              (void)id;
+          std::fill(o6, o6 + kOut, 0.0f);  // a hole: what no pass below fills stays zero
+          uchar& kind = kinds.at<uchar>(y, x);
+          // A crack (the common case: a surface magnified): covered neighbours of one layer on opposite sides
+          // at one depth. The surface covers the pixel; its map there is the neighbours' mean and their
+          // difference, the other direction's from the first neighbour's own neighbours.
+          {
+            LocalMap m;
+            int layer = -1;
+            // (gap 1: a covered 4-neighbour, which a crack needs)
+            if (o.intralayer && gap_row[x] == 1 && crack_map(view, c, ids, x, y, o.depth_jump, m, layer) &&
+                ewa(reference, rr, rg, rb, ra, rl, rz, m, layer, o.max_radius, o6)) {
+              kind = kIntralayer;
+              o6[4] = float(m.depth);
+              o6[5] = float(layer);
+              ++ni, ++fi;
+              continue;
             }
-            for (int k = 0; k < 5; ++k) o6[k] = float(acc[k] / wsum);
-            o6[5] = float(std::get<1>(around[size_t(n_around - 1)]));
-            kind = kInpainted;
-            ++pa;
-            continue;
           }
+          // The layers around the hole pixel: the first covered pixel in each of the 8 directions, nearest
+          // surface first. A layer whose surface, continued by its local map, covers the pixel (the mapped-back
+          // position lands on its own texels in the reference) has a hole within it (paper 3.3: undersampled,
+          // surrounded by itself): EWA. Where none does, the pixel is between layers (a disocclusion).
+          static const int dx[8] = {-1, 1, 0, 0, -1, 1, -1, 1}, dy[8] = {0, 0, -1, 1, -1, -1, 1, 1};
+          std::array<std::tuple<float, int, int, int>, 8> around;  // (depth, layer, distance, direction)
+          int n_around = 0;
+          for (int k = 0; k < 8 && gap_row[x] <= o.search; ++k) {
+            // As far as `search` or the frame's edge, whichever is nearer.
+            int steps = o.search;
+            if (dx[k]) steps = std::min(steps, dx[k] < 0 ? x : w - 1 - x);
+            if (dy[k]) steps = std::min(steps, dy[k] < 0 ? y : h - 1 - y);
+            const ptrdiff_t offset = ptrdiff_t(dy[k]) * ptrdiff_t(ids.step) + dx[k];
+            const uchar* id = ids.ptr<uchar>(y) + x;
+            for (int step = 1; step <= steps; ++step) {
+              id += offset;
+              if (*id == kNoLayer) continue;
+              const int xx = x + dx[k] * step, yy = y + dy[k] * step;
+              around[size_t(n_around++)] = {depth.ptr<float>(yy)[xx], int(*id), step, k};
+              break;
+            }
+          }
+          for (int i = 1; i < n_around; ++i)  // nearest first (at most 8: insertion)
+            for (int j = i; j > 0 && around[size_t(j)] < around[size_t(j - 1)]; --j) std::swap(around[size_t(j)], around[size_t(j - 1)]);
+          bool within = false;
+          for (int i = 0; i < n_around && !within; ++i) {
+            const int layer = std::get<1>(around[size_t(i)]);
+            bool tried = false;
+            for (int j = 0; j < i; ++j) tried |= std::get<1>(around[size_t(j)]) == layer;
+            if (tried) continue;
+            // The fit's window starts where this layer's nearest pixel is (nothing nearer to gather).
+            int nearest = o.search;
+            for (int j = i; j < n_around; ++j)
+              if (std::get<1>(around[size_t(j)]) == layer) nearest = std::min(nearest, std::get<2>(around[size_t(j)]));
+            int first = 1;
+            while (first < nearest) first *= 2;
+            if (first > o.search) continue;
+            LocalMap m;
+            if (!fit_local_map(view, c, ids, reference, rz, x, y, layer, first, o.search, o.depth_jump, m) ||
+                !covers(reference, rl, ra, rz, m, layer))
+              continue;
+            within = true;
+            kind = kIntralayer;
+            ++ni;
+            if (o.intralayer && ewa(reference, rr, rg, rb, ra, rl, rz, m, layer, o.max_radius, o6)) {
+              o6[4] = float(m.depth);
+              o6[5] = float(layer);
+              ++fi;
+            }
+          }
+          if (within) {
+            if (o6[3] > 0) continue;
+          } else {
+            kind = kInterlayer;  // no layer's surface reaches it
+            ++ne;
+            const Box& eb = exposed ? exposed->data : Box{};
+            const float* q = exposed && x >= eb.x0 && x < eb.x1 && y >= eb.y0 && y < eb.y1
+                                 ? exposed->row(y) + size_t(x - eb.x0) * exposed->nchannels()
+                                 : nullptr;
+            if (o.interlayer && q && q[e.a] > 0) {
+              o6[0] = q[e.r], o6[1] = q[e.g], o6[2] = q[e.b], o6[3] = q[e.a], o6[4] = q[e.z], o6[5] = q[e.l];
+              ++fe;
+              continue;
+            }
+            // Nothing hidden there, but a depth step around it (a nearer surface moved off a farther one):
+            // the farther side's nearest pixels, by inverse distance, extend the background into the gap.
+            const float z_near = n_around ? std::get<0>(around[0]) : 0.0f;
+            const float z_far = n_around ? std::get<0>(around[size_t(n_around - 1)]) : 0.0f;
+            if (o.inpaint_rest && n_around >= 2 && z_far > z_near * (1 + o.depth_jump)) {
+              const float split = std::sqrt(z_near * z_far);
+              double acc[6] = {0, 0, 0, 0, 0, 0}, wsum = 0;
+              for (int i = 0; i < n_around; ++i) {
+                const auto& [z, id, step, k] = around[size_t(i)];
+                if (z < split) continue;
+                const float* q2 = view.row(y + dy[k] * step) + size_t(x + dx[k] * step) * nc;
+                const double wgt = 1.0 / step;
+                acc[0] += wgt * q2[c.r], acc[1] += wgt * q2[c.g], acc[2] += wgt * q2[c.b], acc[3] += wgt * q2[c.a];
+                acc[4] += wgt * q2[c.z];
+                wsum += wgt;
+                (void)id;
+              }
+              for (int k = 0; k < 5; ++k) o6[k] = float(acc[k] / wsum);
+              o6[5] = float(std::get<1>(around[size_t(n_around - 1)]));
+              kind = kInpainted;
+              ++pa;
+              continue;
+            }
+          }
+          open.at<uchar>(y, x) = 255;
         }
-        open.at<uchar>(y, x) = 255;
       }
-      // The farthest filled depth (the pull-push's weights), the row read again while it is in cache.
-      const float* row = out.row(y);
-      for (int x = 0; x < w; ++x)
-        if (row[size_t(x) * kOut + 3] > 0) band_max = std::max(band_max, double(row[size_t(x) * kOut + 4]));
+      if (pull_push) pull_push->add_row(out, open, pair);
     }
     n_intra += ni, n_inter += ne, f_intra += fi, f_inter += fe, n_extended += pa;
-    std::lock_guard<std::mutex> lock(z_mutex);
-    filled_z_max = std::max(filled_z_max, band_max);
   });
 
   HoleFillSummary s;
@@ -657,7 +679,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   s.open = cv::countNonZero(open);
   s.inpainted = n_extended;
   if (s.open > 0 && s.open < w * h && o.inpaint_rest) {
-    pull_push(out, open, filled_z_max, o.far_bias, kinds);
+    pull_push->finish(out, open, kinds);
     s.inpainted += s.open;
     s.open = 0;
   }
