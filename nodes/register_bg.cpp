@@ -6,6 +6,7 @@
 
 #include "graph/error.h"
 #include "graph/node.h"
+#include "nodes/common/color.h"
 #include "nodes/common/geometry.h"
 #include "nodes/common/pixels.h"
 #include "nodes/common/registration.h"
@@ -28,7 +29,7 @@ cv::Mat luminance(const Image& im, const std::string& port, int frame) {
     for (int y = y0; y < y1; ++y) {
       const float* p = im.row(y);
       float* o = out.ptr<float>(y);
-      for (int x = 0; x < im.width; ++x, p += nc) o[x] = 0.2126f * p[r] + 0.7152f * p[g] + 0.0722f * p[b];
+      for (int x = 0; x < im.width; ++x, p += nc) o[x] = color::luminance(p[r], p[g], p[b]);
     }
   });
   return out;

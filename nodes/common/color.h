@@ -20,4 +20,7 @@ void convert(Image& image, const std::string& from, const std::string& to);
 
 constexpr const char* kLinear = "linear";
 
+// Luminance of linear RGB with Rec. 709 (and sRGB) primaries: Y = 0.2126 R + 0.7152 G + 0.0722 B.
+inline float luminance(float r, float g, float b) { return 0.2126f * r + 0.7152f * g + 0.0722f * b; }
+
 }  // namespace swg::color

@@ -6,6 +6,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "nodes/common/color.h"
 #include "nodes/common/pixels.h"
 
 namespace swg::matting {
@@ -14,7 +15,7 @@ namespace {
 
 constexpr double kLlrLimit = 50.0;  // |llr| beyond this changes no float alpha; keeps everything finite
 
-float luminance(const cv::Vec3f& c) { return 0.2126f * c[0] + 0.7152f * c[1] + 0.0722f * c[2]; }
+float luminance(const cv::Vec3f& c) { return color::luminance(c[0], c[1], c[2]); }
 
 bool clipped(const cv::Vec3f& c, double saturation) {
   for (int k = 0; k < 3; ++k)

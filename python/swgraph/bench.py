@@ -17,6 +17,9 @@ from . import _core
 from .graph import Graph
 from .graphfile import load
 
+# Luminance of linear RGB, Rec. 709 primaries (the C++ side: nodes/common/color.h).
+REC709_LUMINANCE = np.array([0.2126, 0.7152, 0.0722], np.float32)
+
 ENGINE_GRAPH = """\
 frames: 0-{last}
 nodes:
@@ -206,7 +209,7 @@ def bench_registerbg(args):
                 for t in range(n)]
         ecc_err = []
         if ecc_motion is not None:
-            greys = [(f["image"] @ np.array([0.2126, 0.7152, 0.0722], np.float32)).astype(np.float32) for f in frames]
+            greys = [(f["image"] @ REC709_LUMINANCE).astype(np.float32) for f in frames]
             masks = [(cv2.dilate((f["alpha"] > 0.5).astype(np.uint8),
                                  cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))) == 0).astype(np.uint8) * 255
                      for f in frames]
@@ -508,7 +511,7 @@ def bench_background(args):
         ours = score(np.ascontiguousarray(mos.pixels[..., :3]), mos.pixels[..., 3] > 0.999, (x0, y0), to0)
     # Figure 2: dominant motion of the whole frame (pyramid ECC, nothing masked), then a median.
     t0 = time.perf_counter()
-    greys = [(r["image"] @ np.array([0.2126, 0.7152, 0.0722], np.float32)).astype(np.float32) for r in renders]
+    greys = [(r["image"] @ REC709_LUMINANCE).astype(np.float32) for r in renders]
     full = np.full((h, w), 255, np.uint8)
     base_to0, prev_w, acc = [np.eye(3)], np.eye(3), np.eye(3)
     for t in range(1, n):
