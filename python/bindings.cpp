@@ -694,10 +694,16 @@ PYBIND11_MODULE(_core, m) {
     const cv::Matx33d H = K * view.R * K.inv();
     std::vector<double> t_transfer, t_hidden, t_fill, t_warp;
     auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+    auto transfer = [&] { return ibr::render_view(im, cam, view, im.width, im.height); };
+    auto warp = [&] {
+      cv::Mat warped;
+      cv::warpPerspective(rgba, warped, H, rgba.size(), cv::INTER_LINEAR);
+      return warped;
+    };
     py::gil_scoped_release nogil;
     for (int i = 0; i < repeats; ++i) {
       auto a = std::chrono::steady_clock::now();
-      const Image v = ibr::render_view(im, cam, view, im.width, im.height);
+      const Image v = transfer();
       auto b = std::chrono::steady_clock::now();
       const ibr::Views both = ibr::render_views(im, &hid, cam, view, im.width, im.height);
       auto c = std::chrono::steady_clock::now();
@@ -707,8 +713,7 @@ PYBIND11_MODULE(_core, m) {
       fill.intralayer = intralayer;
       const Image f = ibr::fill_holes(both.image, im, &both.exposed, fill);
       auto d = std::chrono::steady_clock::now();
-      cv::Mat warped;
-      cv::warpPerspective(rgba, warped, H, rgba.size(), cv::INTER_LINEAR);
+      const cv::Mat warped = warp();
       auto g = std::chrono::steady_clock::now();
       t_transfer.push_back(ms(a, b));
       t_hidden.push_back(ms(b, c));
@@ -719,10 +724,9 @@ PYBIND11_MODULE(_core, m) {
     std::vector<double> t_transfer_paired, t_warp_paired;
     for (int i = 0; i < repeats; ++i) {
       auto a = std::chrono::steady_clock::now();
-      const Image v = ibr::render_view(im, cam, view, im.width, im.height);
+      const Image v = transfer();
       auto b = std::chrono::steady_clock::now();
-      cv::Mat warped;
-      cv::warpPerspective(rgba, warped, H, rgba.size(), cv::INTER_LINEAR);
+      const cv::Mat warped = warp();
       auto c = std::chrono::steady_clock::now();
       t_transfer_paired.push_back(ms(a, b));
       t_warp_paired.push_back(ms(b, c));
