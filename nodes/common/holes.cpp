@@ -59,8 +59,18 @@ struct LocalMap {
   cv::Vec2d source;
   cv::Matx22d J;  // d(source) / d(view pixel)
   double depth;
+  cv::Vec2d depth_gradient{0, 0};  // d(depth) / d(view pixel)
   double min_reference_depth = 0;  // 0: any
 };
+
+// The same map seen from the pixel (dx, dy) away.
+LocalMap moved(const LocalMap& m, int dx, int dy) {
+  LocalMap n = m;
+  n.source = m.source + m.J * cv::Vec2d(dx, dy);
+  const double depth = m.depth + m.depth_gradient.dot(cv::Vec2d(dx, dy));
+  if (depth > 0) n.depth = depth;
+  return n;
+}
 
 // exp(-q / 2) for q in [0, 9] (EWA cuts its footprint at q = 4), tabulated: EWA evaluates it per texel.
 double gaussian_of_q(double q) {
@@ -185,6 +195,7 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
     out.source = cv::Vec2d(coef(0, 0), coef(0, 1));
     out.J = cv::Matx22d(coef(1, 0), coef(2, 0), coef(1, 1), coef(2, 1));
     out.depth = coef(0, 2);
+    out.depth_gradient = cv::Vec2d(coef(1, 2), coef(2, 2));
     if (!(out.depth > 0)) out.depth = rhs(0, 2) / N(0, 0);  // extrapolated past the camera: the mean
     out.min_reference_depth = 0;
     if (jump && ref_z >= 0 && far_ref < HUGE_VAL)
@@ -549,7 +560,19 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   if (o.inpaint_rest) pull_push.emplace(w, h, z_max, o.far_bias);
   pixels::parallel_rows(0, (h + 1) / 2, [&](int pair0, int pair1) {
     int ni = 0, ne = 0, fi = 0, fe = 0, pa = 0;
+    // The 2 x 2 cells of a pair of rows share a layer's local map: the first of their pixels to need it
+    // fits it, the others take it moved to themselves (an affine map moves exactly), and a fit that found
+    // too few samples is not tried again in the cell. Up to two layers per cell. A quarter of the fits at
+    // most; on the room as accurate, on the cones' holes 0.15-0.27 dB better between the two real views and
+    // up to 0.19 dB worse beyond them.
+    struct CellFit {
+      int layer = -1, x = 0, y = 0;
+      bool ok = false;
+      LocalMap m;
+    };
+    std::vector<CellFit> cell_fits(size_t(2 * ((w + 1) / 2)));
     for (int pair = pair0; pair < pair1; ++pair) {
+      for (CellFit& f : cell_fits) f.layer = -1;
       for (int y = 2 * pair; y < std::min(h, 2 * pair + 2); ++y) {
         const float* in = view.row(y);
         float* o6 = out.row(y);
@@ -616,9 +639,18 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
             while (first < nearest) first *= 2;
             if (first > o.search) continue;
             LocalMap m;
-            if (!fit_local_map(view, c, ids, reference, rz, x, y, layer, first, o.search, o.depth_jump, m) ||
-                !covers(reference, rl, ra, rz, m, layer))
-              continue;
+            bool fitted;
+            CellFit* cell = &cell_fits[size_t(2 * (x / 2))];
+            if (cell[0].layer == layer) {
+              m = moved(cell[0].m, x - cell[0].x, y - cell[0].y), fitted = cell[0].ok;
+            } else if (cell[1].layer == layer) {
+              m = moved(cell[1].m, x - cell[1].x, y - cell[1].y), fitted = cell[1].ok;
+            } else {
+              fitted = fit_local_map(view, c, ids, reference, rz, x, y, layer, first, o.search, o.depth_jump, m);
+              CellFit& f = cell[0].layer < 0 ? cell[0] : cell[1];
+              f.layer = layer, f.x = x, f.y = y, f.ok = fitted, f.m = m;
+            }
+            if (!fitted || !covers(reference, rl, ra, rz, m, layer)) continue;
             within = true;
             kind = kIntralayer;
             ++ni;
