@@ -115,6 +115,32 @@ TEST(HoleFill, DisocclusionIsFilledOnlyFromTheExposedPixelsNeverBlended) {
   EXPECT_EQ(cv::countNonZero(painted_kinds == kInpainted), none.open);
 }
 
+// Every kind of hole at once (cracks of a magnified far plane, the strip a moved near square uncovers, the
+// frame's edge): the result does not depend on the thread count (HoleFill's row pairs, and the local maps
+// their cells share, are the unit of work).
+TEST(HoleFill, TheResultIgnoresThreadCount) {
+  const Camera c = camera_for(kW, kH, 200);
+  Image composite = plane_layer(8.0, 0);
+  for (int y = 50; y < 100; ++y)
+    for (int x = 80; x < 120; ++x) {
+      float* p = composite.row(y) + size_t(x) * 6;
+      p[0] = 1, p[1] = 0, p[2] = 0, p[4] = 2, p[5] = 1;
+    }
+  const Views v = render_views(composite, nullptr, c, pose_of({0.3, 0.1, 1.5, 0, 2, 1}), kW, kH);
+  cv::Mat kinds_one, kinds_many;
+  HoleFillSummary s;
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(1);
+  const Image one = fill_holes(v.image, composite, &v.exposed, HoleFillOptions{}, &kinds_one, &s);
+  cv::setNumThreads(std::max(2, threads));
+  const Image many = fill_holes(v.image, composite, &v.exposed, HoleFillOptions{}, &kinds_many, nullptr);
+  cv::setNumThreads(threads);
+  ASSERT_GT(s.intralayer, 0);
+  ASSERT_GT(s.interlayer, 0);
+  EXPECT_EQ(one.pixels, many.pixels);
+  EXPECT_EQ(cv::countNonZero(kinds_one != kinds_many), 0);
+}
+
 TEST(HoleFill, AFartherSurfaceSeenThroughCracksOfANearerOneIsReplacedByIt) {
   const Camera c = camera_for(kW, kH, 200);
   Image composite = plane_layer(8.0, 0);
