@@ -28,6 +28,20 @@ Image plane_layer(double depth, float id, Box box = Box{0, 0, kW, kH}) {
   return im;
 }
 
+// A far plane (id 0, depth 8) with a near square of flat colour (id 1, depth 2) in front over `square`;
+// `hidden`, if given, receives the plane's pixels the square hides (zero elsewhere).
+Image plane_with_square(Box square, cv::Vec3f colour, Image* hidden = nullptr) {
+  Image composite = plane_layer(8.0, 0);
+  if (hidden) *hidden = Image(kW, kH, Box{0, 0, kW, kH}, {"R", "G", "B", "A", "Z", "L"});
+  for (int y = square.y0; y < square.y1; ++y)
+    for (int x = square.x0; x < square.x1; ++x) {
+      float* p = composite.row(y) + size_t(x) * 6;
+      if (hidden) std::copy(p, p + 6, hidden->row(y) + size_t(x) * 6);
+      p[0] = colour[0], p[1] = colour[1], p[2] = colour[2], p[4] = 2, p[5] = 1;
+    }
+  return composite;
+}
+
 const float* at(const Image& im, int x, int y) { return im.row(y) + size_t(x - im.data.x0) * im.nchannels(); }
 
 TEST(HoleFill, CracksOfAMagnifiedLayerAreFilledByEwaFromTheLayerItself) {
@@ -63,18 +77,9 @@ TEST(HoleFill, CracksOfAMagnifiedLayerAreFilledByEwaFromTheLayerItself) {
 
 TEST(HoleFill, DisocclusionIsFilledOnlyFromTheExposedPixelsNeverBlended) {
   const Camera c = camera_for(kW, kH, 200);
-  // Reference composite: a far plane (id 0) with a near square (id 1, flat colour) in front; hidden: the
-  // far plane's pixels behind the square.
-  Image back = plane_layer(8.0, 0);
-  Image composite = back;
-  Image hidden(kW, kH, Box{0, 0, kW, kH}, {"R", "G", "B", "A", "Z", "L"});
-  for (int y = 50; y < 100; ++y)
-    for (int x = 80; x < 120; ++x) {
-      float* p = composite.row(y) + size_t(x) * 6;
-      float* q = hidden.row(y) + size_t(x) * 6;
-      for (int k = 0; k < 6; ++k) q[k] = p[k];
-      p[0] = 1, p[1] = 0, p[2] = 0, p[4] = 2, p[5] = 1;
-    }
+  // Reference composite: a far plane with a red near square in front; hidden: the plane behind the square.
+  Image hidden;
+  const Image composite = plane_with_square(Box{80, 50, 120, 100}, cv::Vec3f(1, 0, 0), &hidden);
   const Pose view = pose_of({0.4, 0, 0, 0, 0, 0});  // the square moves 40 px left, the plane 10
   const Image v = render_view(composite, c, view, kW, kH);
   const Image exposed = render_view(hidden, c, view, kW, kH);
@@ -120,12 +125,7 @@ TEST(HoleFill, DisocclusionIsFilledOnlyFromTheExposedPixelsNeverBlended) {
 // their cells share, are the unit of work).
 TEST(HoleFill, TheResultIgnoresThreadCount) {
   const Camera c = camera_for(kW, kH, 200);
-  Image composite = plane_layer(8.0, 0);
-  for (int y = 50; y < 100; ++y)
-    for (int x = 80; x < 120; ++x) {
-      float* p = composite.row(y) + size_t(x) * 6;
-      p[0] = 1, p[1] = 0, p[2] = 0, p[4] = 2, p[5] = 1;
-    }
+  const Image composite = plane_with_square(Box{80, 50, 120, 100}, cv::Vec3f(1, 0, 0));
   const Views v = render_views(composite, nullptr, c, pose_of({0.3, 0.1, 1.5, 0, 2, 1}), kW, kH);
   cv::Mat kinds_one, kinds_many;
   HoleFillSummary s;
@@ -143,12 +143,7 @@ TEST(HoleFill, TheResultIgnoresThreadCount) {
 
 TEST(HoleFill, AFartherSurfaceSeenThroughCracksOfANearerOneIsReplacedByIt) {
   const Camera c = camera_for(kW, kH, 200);
-  Image composite = plane_layer(8.0, 0);
-  for (int y = 45; y < 105; ++y)
-    for (int x = 70; x < 130; ++x) {
-      float* p = composite.row(y) + size_t(x) * 6;
-      p[0] = 0.9f, p[1] = 0.1f, p[2] = 0.1f, p[4] = 2, p[5] = 1;
-    }
+  const Image composite = plane_with_square(Box{70, 45, 130, 105}, cv::Vec3f(0.9f, 0.1f, 0.1f));
   const Image v = render_view(composite, c, pose_of({0, 0, 0.6, 0, 0, 0}), kW, kH);  // the square x1.43
   // The square now spans about x 57..143, y 39..111: inside it, check the middle.
   int through = 0;
