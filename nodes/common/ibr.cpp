@@ -152,7 +152,7 @@ template <class Match>
 Box splat(const Image& layer, const Transfer& tr, int width, int height, const Match& match, Slots& slots,
           bool exposure) {
   std::mutex box_mutex;
-  Box written{width, height, 0, 0};
+  Box written;
   const uint64_t tag = exposure ? kHidden : 0;
   const int nc = layer.nchannels();
   const int ca = layer.channel("A");
@@ -218,10 +218,9 @@ Box splat(const Image& layer, const Transfer& tr, int width, int height, const M
       }
     }
     std::lock_guard<std::mutex> lock(box_mutex);
-    written.x0 = std::min(written.x0, local.x0), written.x1 = std::max(written.x1, local.x1);
-    written.y0 = std::min(written.y0, local.y0), written.y1 = std::max(written.y1, local.y1);
+    written = written.united(local);  // (a band that wrote nothing is an empty box)
   });
-  return written.x1 > written.x0 ? written : Box{0, 0, 0, 0};
+  return written;
 }
 
 const std::vector<std::string> kViewChannels = {"R", "G", "B", "A", "Z", "L", "sx", "sy"};
