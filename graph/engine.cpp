@@ -560,11 +560,11 @@ class Run {
         report.nodes[info.inst->name].seconds += secs;
         report.nodes[info.inst->name].input_seconds += input_secs;
       }
-      if (u.group >= 0 && it > 0) {
-        double change = 0;
-        for (int o = 0; o < u.noutputs; ++o)
-          change = std::max(change, max_abs_difference(*current[o], *previous_iteration[o]));
-        if (change <= tolerance) break;
+      if (u.group >= 0 && it > 0 && it + 1 < iterations) {  // after the last pass there is nothing to decide
+        bool changed = false;
+        for (int o = 0; o < u.noutputs && !changed; ++o)
+          changed = differs_by_more_than(*current[o], *previous_iteration[o], tolerance);
+        if (!changed) break;
       }
       previous_iteration = current;
     }

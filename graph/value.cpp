@@ -121,33 +121,40 @@ size_t byte_size(const Value& v) {
   return sizeof(Value) + 64;
 }
 
-double max_abs_difference(const Value& a, const Value& b) {
-  constexpr double inf = std::numeric_limits<double>::infinity();
-  if (a.index() != b.index()) return inf;
+namespace {
+// Equal, or within `tolerance` (an infinity equals itself, a NaN only a NaN).
+inline bool close(double x, double y, double tolerance) {
+  return x == y || std::fabs(x - y) <= tolerance || (std::isnan(x) && std::isnan(y));
+}
+}  // namespace
+
+bool differs_by_more_than(const Value& a, const Value& b, double tolerance) {
+  if (a.index() != b.index()) return true;
   if (auto* x = std::get_if<Image>(&a)) {
     const auto& y = std::get<Image>(b);
     if (!(x->data == y.data) || x->channels != y.channels || x->width != y.width || x->height != y.height)
-      return inf;
-    double d = 0;
-    for (size_t i = 0; i < x->pixels.size(); ++i)
-      d = std::max(d, double(std::fabs(x->pixels[i] - y.pixels[i])));
-    return d;
+      return true;
+    const float* p = x->pixels.data();
+    const float* q = y.pixels.data();
+    for (size_t i = 0; i < x->pixels.size(); ++i)  // stops at the first difference: most checks end early
+      if (!close(p[i], q[i], tolerance)) return true;
+    return false;
   }
   if (auto* x = std::get_if<Transform>(&a)) {
     const auto& y = std::get<Transform>(b);
-    double d = 0;
-    for (int i = 0; i < 9; ++i) d = std::max(d, std::fabs(x->m[i] - y.m[i]));
-    return d;
+    for (int i = 0; i < 9; ++i)
+      if (!close(x->m[i], y.m[i], tolerance)) return true;
+    return false;
   }
-  if (auto* x = std::get_if<double>(&a)) return std::fabs(*x - std::get<double>(b));
+  if (auto* x = std::get_if<double>(&a)) return !close(*x, std::get<double>(b), tolerance);
   if (auto* x = std::get_if<Floats>(&a)) {
     const auto& y = std::get<Floats>(b);
-    if (x->size() != y.size()) return inf;
-    double d = 0;
-    for (size_t i = 0; i < x->size(); ++i) d = std::max(d, std::fabs((*x)[i] - y[i]));
-    return d;
+    if (x->size() != y.size()) return true;
+    for (size_t i = 0; i < x->size(); ++i)
+      if (!close((*x)[i], y[i], tolerance)) return true;
+    return false;
   }
-  return digest_of(a) == digest_of(b) ? 0.0 : inf;
+  return !(digest_of(a) == digest_of(b));
 }
 
 std::string serialize(const Value& v) {

@@ -90,9 +90,9 @@ ValueType type_of(const Value& v);
 Digest digest_of(const Value& v);
 size_t byte_size(const Value& v);
 
-// Largest absolute difference between two values of the same type (for
-// coupled-group convergence); infinity when shapes differ.
-double max_abs_difference(const Value& a, const Value& b);
+// Whether any element of b is further than `tolerance` from a's (for a coupled
+// group's convergence); true when the types or shapes differ, or a NaN meets a number.
+bool differs_by_more_than(const Value& a, const Value& b, double tolerance);
 
 // Compact binary form for every value (images too; the disk store prefers EXR).
 std::string serialize(const Value& v);

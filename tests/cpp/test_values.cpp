@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include "graph/hash.h"
 #include "graph/param.h"
 #include "graph/value.h"
@@ -58,10 +60,34 @@ TEST(Value, EmptyAndOnePixelImages) {
   EXPECT_TRUE(std::get<Image>(back).pixels.empty());
   Image one(1, 1, Box{0, 0, 1, 1}, {"R"});
   one.pixels[0] = 2.0f;
-  EXPECT_EQ(max_abs_difference(one, one), 0.0);
+  EXPECT_FALSE(differs_by_more_than(one, one, 0.0));
   Image two = one;
   two.pixels[0] = 2.5f;
-  EXPECT_DOUBLE_EQ(max_abs_difference(one, two), 0.5);
+  EXPECT_TRUE(differs_by_more_than(one, two, 0.4));
+  EXPECT_FALSE(differs_by_more_than(one, two, 0.5));
+}
+
+TEST(Value, ConvergenceComparesEveryElementAndShape) {
+  Image a(4, 3, Box{0, 0, 4, 3}, {"R", "G"});
+  Image b = a;
+  b.pixels.back() = 0.5f;  // the last element only: a check that stopped early would miss it
+  EXPECT_TRUE(differs_by_more_than(a, b, 0.0));
+  EXPECT_FALSE(differs_by_more_than(a, b, 0.5));
+  Image window(4, 3, Box{0, 0, 4, 2}, {"R", "G"});  // another data window
+  EXPECT_TRUE(differs_by_more_than(a, window, 1e9));
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  Image n = a;
+  n.pixels[0] = nan;
+  EXPECT_TRUE(differs_by_more_than(a, n, 1e9));   // a NaN meets a number
+  EXPECT_FALSE(differs_by_more_than(n, n, 0.0));  // a NaN meets a NaN
+  Image i = a;
+  i.pixels[0] = inf;
+  EXPECT_FALSE(differs_by_more_than(i, i, 0.0));
+  EXPECT_TRUE(differs_by_more_than(a, i, 1e9));
+  EXPECT_TRUE(differs_by_more_than(Value(Floats{1, 2}), Value(Floats{1, 2, 3}), 1e9));
+  EXPECT_TRUE(differs_by_more_than(Value(Floats{1, 2}), Value(Floats{1, 2.5}), 0.25));
+  EXPECT_FALSE(differs_by_more_than(Value(1.0), Value(1.25), 0.25));
+  EXPECT_TRUE(differs_by_more_than(Value(1.0), Value(Floats{1}), 1e9));  // another type
 }
 
 TEST(KeyedParam, KeyHoldsUntilTheNextKey) {
