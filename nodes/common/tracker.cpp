@@ -8,6 +8,8 @@
 #include <ceres/ceres.h>
 #include <opencv2/imgproc.hpp>
 
+#include "nodes/common/pixels.h"
+
 namespace swg::figure {
 
 namespace {
@@ -250,18 +252,29 @@ class CoarseSearch {
       which.push_back(k);
     }
     if (at.empty()) return;
+    const int n = int(std::floor(range / step));
+    // Each row of shifts on its own thread keeps its first minimum; the rows are then compared in
+    // order, so the shift chosen is the one a single thread scanning row by row would choose.
+    std::vector<std::pair<double, cv::Vec2d>> row_best(size_t(2 * n + 1), {1e300, cv::Vec2d(0, 0)});
+    pixels::parallel_rows(-n, n + 1, [&](int j0, int j1) {
+      for (int j = j0; j < j1; ++j)
+        for (int i = -n; i <= n; ++i) {
+          const cv::Vec2d shift(i * step, j * step);
+          double c = 1e-9 * shift.dot(shift);  // ties go to the prediction
+          for (size_t s = 0; s < at.size(); ++s) c += cost(at[s] + shift, which[s]);
+          auto& [best, best_shift] = row_best[size_t(j + n)];
+          if (c < best) {
+            best = c;
+            best_shift = shift;
+          }
+        }
+    });
     double best = 1e300;
     cv::Vec2d best_shift(0, 0);
-    const int n = int(std::floor(range / step));
-    for (int j = -n; j <= n; ++j)
-      for (int i = -n; i <= n; ++i) {
-        const cv::Vec2d shift(i * step, j * step);
-        double c = 1e-9 * shift.dot(shift);  // ties go to the prediction
-        for (size_t s = 0; s < at.size(); ++s) c += cost(at[s] + shift, which[s]);
-        if (c < best) {
-          best = c;
-          best_shift = shift;
-        }
+    for (const auto& [c, shift] : row_best)
+      if (c < best) {
+        best = c;
+        best_shift = shift;
       }
     state[0] += best_shift[0];
     state[1] += best_shift[1];
