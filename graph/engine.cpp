@@ -534,7 +534,12 @@ class Run {
           if (!t->previous) return nullptr;
           return timed_fetch(t->previous, info.output_offset + o);
         };
-        ComputeContext ctx(t->frame, params, graph.base_dir, fetch_input, previous);
+        auto previous_pass = [&](const std::string& output) -> ValuePtr {
+          int o = spec.output_index(output);
+          if (o < 0) throw GraphError("asks for unknown output '" + output + "'", info.inst->name, output, t->frame);
+          return it > 0 ? previous_iteration[info.output_offset + o] : nullptr;
+        };
+        ComputeContext ctx(t->frame, params, graph.base_dir, fetch_input, previous, previous_pass);
         Outputs outs;
         auto t0 = Clock::now();
         try {

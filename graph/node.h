@@ -59,9 +59,10 @@ class ComputeContext {
  public:
   using Fetch = std::function<ValuePtr(const std::string& input, int frame)>;
   using Previous = std::function<ValuePtr(const std::string& output)>;
-  ComputeContext(int frame, const Params& params, const std::string& base_dir, Fetch fetch, Previous previous)
+  ComputeContext(int frame, const Params& params, const std::string& base_dir, Fetch fetch, Previous previous,
+                 Previous previous_pass = nullptr)
       : frame_(frame), params_(params), base_dir_(base_dir), fetch_(std::move(fetch)),
-        previous_(std::move(previous)) {}
+        previous_(std::move(previous)), previous_pass_(std::move(previous_pass)) {}
   int frame() const { return frame_; }
   const Params& params() const { return params_; }
   // Directory relative paths are resolved against (the graph file's).
@@ -70,6 +71,9 @@ class ComputeContext {
   ValuePtr input(const std::string& name, int frame) const { return fetch_(name, frame); }
   // Sequential nodes: this node's own output at frame t-1 (null at the first frame).
   ValuePtr previous(const std::string& output) const { return previous_(output); }
+  // In a coupled group, this node's own output from the group's previous pass over this frame: where a
+  // later pass may start from (null on the first pass and outside a group).
+  ValuePtr previous_pass(const std::string& output) const { return previous_pass_ ? previous_pass_(output) : nullptr; }
   // Throws if absent or not an image. The reference stays valid for the whole compute.
   const Image& image(const std::string& name) const;
 
@@ -80,6 +84,7 @@ class ComputeContext {
   const std::string& base_dir_;
   Fetch fetch_;
   Previous previous_;
+  Previous previous_pass_;
 };
 
 using Outputs = std::map<std::string, ValuePtr>;

@@ -47,13 +47,15 @@ cv::Mat background_mask(const Image& matte, int width, int height, double thresh
   return bg;
 }
 
+constexpr int kRefineLevels = 2;  // pyramid levels of a coupled group's later pass (README)
+
 class RegisterBG final : public DeclaredNode {
  public:
   RegisterBG() {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 8;  // 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
+    spec_.version = 9;  // 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};
@@ -127,6 +129,12 @@ class RegisterBG final : public DeclaredNode {
           for (int x = 0; x < prev.width; ++x) o[x] = q[size_t(x) * prev.nchannels() + pa] > 0.999f ? 255 : 0;
         }
       });
+      if (ValuePtr last = ctx.previous_pass("transform")) {
+        // A coupled group's later pass (a better mask) refines the pass before's motion: the large motion
+        // is crossed already, so the two finest levels do (the one finest level measured worse downstream).
+        predicted = matrix_of(std::get<Transform>(*last));
+        opts.levels = std::min(opts.levels, kRefineLevels);
+      }
       reg::Result res;
       reg::Model m;
       if (p.string("model") == "auto") res = reg::register_auto(ref, ref_mask, cur, cur_mask, predicted, opts);

@@ -482,7 +482,11 @@ PYBIND11_MODULE(_core, m) {
           v = c.ctx->previous(output);
         }
         return to_python(v);
-      });
+      }, "this node's own output at the frame before (None at the first)")
+      .def("previous_pass", [](const PyComputeContext& c, const std::string& output) {
+        return to_python(c.ctx->previous_pass(output));
+      }, "in a coupled group, this node's own output from the group's previous pass over this frame (None on "
+         "the first pass and outside a group)");
 
   m.def("set_skeleton_dir", &figure::set_skeleton_dir, "Where skeletons named without a path are found");
   m.def("skeleton_endpoints", [](const std::string& path, std::vector<double> state, double size) {

@@ -170,6 +170,20 @@ TEST_F(EngineTest, CoupledGroupStopsAfterNIterations) {
   EXPECT_DOUBLE_EQ(number(e.value("b", "out", 0, {})), 0.375);
 }
 
+TEST_F(EngineTest, ANodeSeesItsOwnPreviousPassOverTheSameFrameOnly) {
+  Graph g;
+  g.range = {0, 1};
+  g.nodes = {node("tb", "TestSource"), node("count", "TestCountPasses", {{"other", {"b", "out"}}}),
+             node("b", "TestRelax", {{"target", {"tb", "value"}}, {"other", {"count", "out"}}}),
+             node("alone", "TestCountPasses")};
+  g.groups = {CoupledGroup{{"count", "b"}, 3, 0.0}};
+  Engine e(g, std::make_shared<Cache>("", 1 << 20));
+  e.run({"b", "alone"}, {0, 1}, {});
+  EXPECT_EQ(number(e.value("count", "out", 0, {})), 3.0);  // null on the first pass, then each pass's own
+  EXPECT_EQ(number(e.value("count", "out", 1, {})), 3.0);  // nothing carried from frame 0's passes
+  EXPECT_EQ(number(e.value("alone", "out", 0, {})), 1.0);  // outside a group: always null
+}
+
 TEST_F(EngineTest, CycleOutsideAGroupIsAnError) {
   Graph g;
   g.range = {0, 0};

@@ -92,12 +92,31 @@ class TestRelax : public NodeType {
   NodeSpec spec_;
 };
 
+// out = 1 + its own output from the group's previous pass over this frame (1 on the first pass): counts
+// the passes, and shows what previous_pass hands a node.
+class TestCountPasses : public NodeType {
+ public:
+  TestCountPasses() {
+    spec_.type = "TestCountPasses";
+    spec_.inputs = {{"other", ValueType::Number, "", true}};
+    spec_.outputs = {{"out", ValueType::Number, ""}};
+  }
+  const NodeSpec& spec() const override { return spec_; }
+  Outputs compute(const ComputeContext& c) const override {
+    (void)c.input("other");
+    ValuePtr before = c.previous_pass("out");
+    return {{"out", std::make_shared<const Value>(before ? std::get<double>(*before) + 1 : 1.0)}};
+  }
+  NodeSpec spec_;
+};
+
 inline void register_testing_nodes() {
   static bool once = [] {
     Registry::instance().add(std::make_shared<TestSource>());
     Registry::instance().add(std::make_shared<TestAccumulate>());
     Registry::instance().add(std::make_shared<TestAdd>());
     Registry::instance().add(std::make_shared<TestRelax>());
+    Registry::instance().add(std::make_shared<TestCountPasses>());
     return true;
   }();
   (void)once;

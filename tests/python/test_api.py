@@ -69,3 +69,15 @@ def test_port_refs_with_offsets(tmp_path):
     n = g.node("TestNumber", "n")
     s = g.node("TestRunningSum", "s", value=n.value.at(-1))
     assert g.value("s.total", 3) == 0 + 1 + 2  # frame 0 reads frame -1, which does not exist
+
+
+def test_a_python_node_sees_its_previous_pass_in_a_coupled_group():
+    g = swgraph.Graph(frames="0-1")
+    g.node("TestPassCount", "count", other="relay.total")
+    g.node("TestRunningSum", "relay", value="count.out")
+    g.node("TestPassCount", "alone")
+    g.couple(["count", "relay"], 3)
+    g.run(nodes=["relay", "alone"])
+    assert g.value("count.out", 0) == 3.0  # None on the first pass, then each pass's own
+    assert g.value("count.out", 1) == 3.0  # nothing carried over from frame 0's passes
+    assert g.value("alone.out", 0) == 1.0  # outside a group: always None

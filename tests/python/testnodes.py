@@ -193,3 +193,15 @@ class TestSlidingSquare:
         image = square[..., None] * np.array([0.9, 0.1, 0.1], np.float32) + (1 - square[..., None]) * bg
         return {"image": swimage(image, ["R", "G", "B"]), "background": swimage(bg, ["R", "G", "B"]),
                 "square": swimage(square[..., None], ["A"])}
+
+
+@swgraph.register_node
+class TestPassCount:
+    doc = "out = 1 + its own out from the coupled group's previous pass over this frame (1 on the first pass)"
+    inputs = [("other", "Number", "read, not used (closes the loop)", True)]
+    outputs = [("out", "Number", "the passes so far")]
+
+    def compute(self, ctx):
+        ctx.input("other")
+        before = ctx.previous_pass("out")
+        return {"out": (before or 0.0) + 1.0}
