@@ -152,9 +152,11 @@ void Cache::put_action(const Digest& key, const ActionRecord& record) {
     actions_[key] = record;
   }
   if (dir_.empty()) return;
-  std::string path = action_path(key);
-  fs::create_directories(fs::path(path).parent_path());
-  write_file_atomic(path, encode_action(record));
+  Write w;
+  w.path = action_path(key);
+  w.bytes = encode_action(record);
+  w.size = w.bytes.size();
+  enqueue(std::move(w));  // after the values it names: a killed run leaves no record ahead of them
 }
 
 void Cache::remember(const Digest& d, const ValuePtr& v) {
@@ -177,6 +179,73 @@ void Cache::remember(const Digest& d, const ValuePtr& v) {
   }
 }
 
+Cache::~Cache() {
+  {
+    std::lock_guard<std::mutex> lock(write_mutex_);
+    stopping_ = true;
+  }
+  write_ready_.notify_all();
+  if (writer_.joinable()) writer_.join();  // the writer drains the queue before it stops
+}
+
+void Cache::enqueue(Write w) {
+  std::unique_lock<std::mutex> lock(write_mutex_);
+  write_done_.wait(lock, [&] { return queued_bytes_ < kQueuedBytes || writes_.empty(); });
+  if (!writer_.joinable()) writer_ = std::thread([this] { writer_loop(); });
+  if (w.value) pending_[w.digest] = w.value;
+  queued_bytes_ += int64_t(w.size);
+  writes_.push_back(std::move(w));
+  write_ready_.notify_one();
+}
+
+void Cache::writer_loop() {
+  std::unique_lock<std::mutex> lock(write_mutex_);
+  for (;;) {
+    write_ready_.wait(lock, [&] { return stopping_ || !writes_.empty(); });
+    if (writes_.empty()) return;  // stopping, and nothing left to write
+    Write w = std::move(writes_.front());
+    writes_.pop_front();
+    writing_ = true;
+    lock.unlock();
+    std::string failed;
+    try {
+      fs::create_directories(fs::path(w.path).parent_path());
+      if (!w.value) {
+        write_file_atomic(w.path, w.bytes);
+      } else if (use_exr(*w.value)) {
+        if (!write_exr(w.path, std::get<Image>(*w.value))) failed = "cannot write cache image " + w.path;
+      } else {
+        write_file_atomic(w.path, serialize(*w.value));
+      }
+    } catch (const GraphError& e) {
+      failed = e.message();
+    } catch (const std::exception& e) {
+      failed = "cannot write cache file " + w.path + " (" + e.what() + ")";
+    }
+    lock.lock();
+    writing_ = false;
+    queued_bytes_ -= int64_t(w.size);
+    if (w.value) pending_.erase(w.digest);  // on disk now (or, if it failed, recomputed when next needed)
+    if (!failed.empty() && write_error_.empty()) write_error_ = failed;
+    write_done_.notify_all();
+  }
+}
+
+void Cache::drain() {
+  std::unique_lock<std::mutex> lock(write_mutex_);
+  write_done_.wait(lock, [&] { return writes_.empty() && !writing_; });
+}
+
+void Cache::flush() {
+  drain();
+  std::lock_guard<std::mutex> lock(write_mutex_);
+  if (!write_error_.empty()) {
+    std::string message = std::move(write_error_);
+    write_error_.clear();
+    throw GraphError(message);
+  }
+}
+
 ValuePtr Cache::get_value(const Digest& digest) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -187,6 +256,16 @@ ValuePtr Cache::get_value(const Digest& digest) {
     }
   }
   if (dir_.empty()) return nullptr;
+  ValuePtr waiting;
+  {
+    std::lock_guard<std::mutex> lock(write_mutex_);
+    auto it = pending_.find(digest);
+    if (it != pending_.end()) waiting = it->second;
+  }
+  if (waiting) {  // evicted from memory before its write: still the value
+    remember(digest, waiting);
+    return waiting;
+  }
   for (bool exr : {true, false}) {
     std::string path = value_path(digest, exr);
     if (!fs::exists(path)) continue;
@@ -217,24 +296,31 @@ bool Cache::has_value(const Digest& digest) {
     if (memory_.count(digest)) return true;
   }
   if (dir_.empty()) return false;
+  {
+    std::lock_guard<std::mutex> lock(write_mutex_);
+    if (pending_.count(digest)) return true;
+  }
   return fs::exists(value_path(digest, true)) || fs::exists(value_path(digest, false));
 }
 
 void Cache::put_value(const Digest& digest, const ValuePtr& value, bool to_disk) {
   remember(digest, value);
   if (dir_.empty() || !to_disk) return;
-  bool exr = use_exr(*value);
-  std::string path = value_path(digest, exr);
-  if (fs::exists(path)) return;  // content-addressed: already there
-  fs::create_directories(fs::path(path).parent_path());
-  if (exr) {
-    if (!write_exr(path, std::get<Image>(*value))) throw GraphError("cannot write cache image " + path);
-  } else {
-    write_file_atomic(path, serialize(*value));
+  {
+    std::lock_guard<std::mutex> lock(write_mutex_);
+    if (pending_.count(digest)) return;  // on its way
   }
+  Write w;
+  w.path = value_path(digest, use_exr(*value));
+  if (fs::exists(w.path)) return;  // content-addressed: already there
+  w.value = value;
+  w.digest = digest;
+  w.size = byte_size(*value);
+  enqueue(std::move(w));
 }
 
 CacheStats Cache::stats() {
+  drain();  // count what was asked for
   CacheStats s;
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -254,6 +340,7 @@ CacheStats Cache::stats() {
 }
 
 VerifyReport Cache::verify() {
+  drain();
   VerifyReport r;
   if (dir_.empty()) return r;
   std::vector<fs::path> files;
@@ -302,6 +389,7 @@ VerifyReport Cache::verify() {
 }
 
 void Cache::clean() {
+  drain();  // nothing written after the clean
   {
     std::lock_guard<std::mutex> lock(mutex_);
     memory_.clear();

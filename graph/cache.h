@@ -4,12 +4,18 @@
 // reading one back re-derives its checksum; action records map a
 // (node, frame) key to the digests of its outputs. Every write goes to a
 // temporary file that is renamed into place, so a killed run never leaves a
-// file that a later run would read as valid.
+// file that a later run would read as valid. Disk writes happen behind the
+// computation, on a writer thread, in the order they were asked for: a value
+// waiting for its write is still found (it is held until written), and
+// flush() waits for them all and reports the first that failed.
 #pragma once
+#include <condition_variable>
 #include <cstdint>
+#include <deque>
 #include <list>
 #include <mutex>
 #include <string>
+#include <thread>
 #include <unordered_map>
 #include <vector>
 
@@ -36,6 +42,9 @@ class Cache {
  public:
   // An empty directory means memory only.
   Cache(std::string directory, int64_t memory_limit_bytes);
+  ~Cache();  // waits for the writes asked for (their errors are lost here: call flush() to see them)
+  Cache(const Cache&) = delete;
+  Cache& operator=(const Cache&) = delete;
   const std::string& directory() const { return dir_; }
 
   bool get_action(const Digest& key, ActionRecord& out);
@@ -47,11 +56,25 @@ class Cache {
   void put_value(const Digest& digest, const ValuePtr& value, bool to_disk = true);
   bool has_value(const Digest& digest);
 
+  // Waits until every write asked for so far is on disk; throws a GraphError naming the first file that
+  // could not be written since the last flush (the value stays usable in memory).
+  void flush();
+
   CacheStats stats();
   VerifyReport verify();
   void clean();
 
  private:
+  struct Write {
+    std::string path;
+    ValuePtr value;     // an image (EXR) or another value (compact file)...
+    std::string bytes;  // ...or an action record's text
+    Digest digest;      // of the value
+    size_t size = 0;    // bytes held in the queue
+  };
+  void enqueue(Write w);
+  void writer_loop();
+  void drain();  // flush() without the error
   std::string value_path(const Digest& d, bool exr) const;
   std::string action_path(const Digest& key) const;
   void remember(const Digest& d, const ValuePtr& v);
@@ -64,6 +87,18 @@ class Cache {
   std::unordered_map<Digest, Slot, DigestHash> memory_;
   int64_t memory_bytes_ = 0;
   std::unordered_map<Digest, ActionRecord, DigestHash> actions_;
+
+  // The writer: a FIFO of writes, the values in it by digest, and at most kQueuedBytes queued (a producer
+  // waits beyond that, so memory stays bounded when the disk is slower than the nodes).
+  static constexpr int64_t kQueuedBytes = int64_t(512) << 20;
+  std::mutex write_mutex_;
+  std::condition_variable write_ready_, write_done_;
+  std::deque<Write> writes_;
+  std::unordered_map<Digest, ValuePtr, DigestHash> pending_;
+  int64_t queued_bytes_ = 0;
+  bool writing_ = false, stopping_ = false;
+  std::string write_error_;
+  std::thread writer_;
 };
 
 // Atomic file write: temporary file in the same directory, then rename.

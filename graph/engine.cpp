@@ -765,9 +765,16 @@ class Run {
     for (int i = 1; i < jobs; ++i) threads.emplace_back(worker);
     worker();
     for (auto& th : threads) th.join();
+    std::exception_ptr write_error;  // the cache's writes finish whatever happened
+    try {
+      cache.flush();
+    } catch (...) {
+      write_error = std::current_exception();
+    }
     // Keep what finished even when something failed, so a later run explains from it.
     save_history();
     if (error) std::rethrow_exception(error);
+    if (write_error) std::rethrow_exception(write_error);
     if (done != total) throw GraphError("internal error: the scheduler stopped with work left");
   }
 };

@@ -135,6 +135,62 @@ TEST_F(EngineTest, LeftoverTemporaryFilesAreNeverRead) {
   EXPECT_EQ(cache()->stats().temporaries, 0);
 }
 
+// The disk writes run behind the computation: a value is found the moment it was put, even with no
+// memory to keep it in, and it is on disk, readable by another cache, once flush() returns.
+TEST_F(EngineTest, AValueIsFoundWhileItsWriteWaitsAndOnDiskAfterFlush) {
+  auto c = std::make_shared<Cache>(dir.string(), 0);  // remembers nothing: only the queue or the disk
+  std::vector<Digest> digests;
+  for (int i = 0; i < 8; ++i) {
+    Image im(512, 256, Box{0, 0, 512, 256}, {"R", "G", "B", "A"});
+    for (size_t k = 0; k < im.pixels.size(); ++k) im.pixels[k] = float((k * 7919 + size_t(i)) % 1013) / 1013.0f;
+    auto v = std::make_shared<const Value>(std::move(im));
+    digests.push_back(digest_of(*v));
+    c->put_value(digests.back(), v);
+    ValuePtr back = c->get_value(digests.back());
+    ASSERT_TRUE(back);
+    EXPECT_TRUE(digest_of(*back) == digests.back());
+  }
+  c->flush();
+  Cache other(dir.string(), 1 << 20);
+  for (const Digest& d : digests) {
+    ValuePtr back = other.get_value(d);
+    ASSERT_TRUE(back);
+    EXPECT_TRUE(digest_of(*back) == d);
+  }
+}
+
+TEST_F(EngineTest, AWriteThatFailsIsReportedByFlushAndTheValueStaysUsable) {
+  auto c = cache();
+  auto v = std::make_shared<const Value>(Floats{1, 2, 3});
+  const Digest d = digest_of(*v);
+  fs::create_directories(dir / "values");
+  std::ofstream(dir / "values" / d.hex().substr(0, 2)) << "a file where its folder should be";
+  c->put_value(d, v);
+  try {
+    c->flush();
+    FAIL() << "no error";
+  } catch (const GraphError& e) {
+    EXPECT_NE(std::string(e.what()).find(d.hex().substr(0, 2)), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW(c->flush());  // reported once
+  ValuePtr back = c->get_value(d);
+  ASSERT_TRUE(back);
+  EXPECT_EQ(std::get<Floats>(*back), (Floats{1, 2, 3}));
+}
+
+TEST_F(EngineTest, ARunReportsAFailedCacheWriteAtItsEnd) {
+  auto c = cache();
+  fs::remove_all(dir / "values");
+  std::ofstream(dir / "values") << "a file where the values folder should be";
+  try {
+    Engine e(chain(3), c);
+    e.run({"add"}, frames(0, 3), {});
+    FAIL() << "no error";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot write"), std::string::npos) << e.what();
+  }
+}
+
 TEST_F(EngineTest, CoupledGroupIteratesToItsFixedPoint) {
   Graph g;
   g.range = {0, 2};
