@@ -391,8 +391,9 @@ def bench_track(args):
     from .effort import full_alpha, simulate_user
     from .synth import Scene
     print(f"Track benchmark: {args.frames} frames at 854x480 per scene, {platform.machine()}, {os.cpu_count()} cores; "
-          f"pose given at frame 0 only; joint error = mean distance of every link's two end points to the truth (px)")
-    print(f"{'scene':13s} {'graph':22s} {'ms/frame':>8s} {'joint err':>9s} {'median':>7s} {'J mean':>7s} "
+          f"pose given at frame 0 only; joint error = mean distance of every link's two end points to the truth (px); "
+          f"ms/frame: the nodes' compute; wall ms: the run less the synthetic plates' making (engine and disk cache in)")
+    print(f"{'scene':13s} {'graph':22s} {'ms/frame':>8s} {'wall ms':>8s} {'joint err':>9s} {'median':>7s} {'J mean':>7s} "
           f"{'J<0.6':>6s} {'corner err':>10s}")
     rows = []
     for preset in ([] if args.no_runs else args.presets.split(",")):
@@ -403,6 +404,9 @@ def bench_track(args):
                 truth = [scene.render(t)["alpha"] > 0.5 for t in range(args.frames)]  # outside the timing
                 report = g.run(nodes=["track"], jobs=1, cache=cache)
                 spent = sum(v["seconds"] for k, v in report["nodes"].items() if k in ("track", "register"))
+                # What the user waits for: the run less the synthetic plates' making (a Read would be cheap),
+                # so the engine and the disk cache's writes count.
+                wall = report["seconds"] - report["nodes"]["plate"]["seconds"]
                 errs, js, corner = [], [], []
                 for t in range(args.frames):
                     pose = np.asarray(g.value("track.pose", t, cache=cache)).reshape(-1, 2, 2)
@@ -412,11 +416,12 @@ def bench_track(args):
                         corner.append(metrics.corner_error(g.value("register.to_frame0", t, cache=cache)["matrix"],
                                                            scene.truth(t).to_frame0, 854, 480))
                 del cache
-            row = {"scene": preset, "graph": label, "ms": 1000 * spent / args.frames, "joint_err": float(np.mean(errs)),
+            row = {"scene": preset, "graph": label, "ms": 1000 * spent / args.frames,
+                   "wall_ms": 1000 * wall / args.frames, "joint_err": float(np.mean(errs)),
                    "joint_err_median": float(np.median(errs)), "j_mean": float(np.mean(js)),
                    "j_below": int(sum(j < 0.6 for j in js)), "corner_err": float(np.mean(corner)) if corner else None}
             rows.append(row)
-            print(f"{preset:13s} {label:22s} {row['ms']:8.1f} {row['joint_err']:9.2f} {row['joint_err_median']:7.2f} "
+            print(f"{preset:13s} {label:22s} {row['ms']:8.1f} {row['wall_ms']:8.1f} {row['joint_err']:9.2f} {row['joint_err_median']:7.2f} "
                   f"{row['j_mean']:7.3f} {row['j_below']:6d} " + (f"{row['corner_err']:10.3f}" if corner else f"{'-':>10s}"),
                   flush=True)
     print("\nsimulated user (paper 2.1: a correction wherever the coarse matte's J < 0.6; it re-initialises "
