@@ -528,16 +528,18 @@ class Run {
                                " that it did not declare it needs",
                            info.inst->name, input, t->frame);
         };
-        auto previous = [&](const std::string& output) -> ValuePtr {
+        auto own_output = [&](const std::string& output) {  // index among the unit's outputs
           int o = spec.output_index(output);
           if (o < 0) throw GraphError("asks for unknown output '" + output + "'", info.inst->name, output, t->frame);
-          if (!t->previous) return nullptr;
-          return timed_fetch(t->previous, info.output_offset + o);
+          return info.output_offset + o;
+        };
+        auto previous = [&](const std::string& output) -> ValuePtr {
+          const int o = own_output(output);
+          return t->previous ? timed_fetch(t->previous, o) : nullptr;
         };
         auto previous_pass = [&](const std::string& output) -> ValuePtr {
-          int o = spec.output_index(output);
-          if (o < 0) throw GraphError("asks for unknown output '" + output + "'", info.inst->name, output, t->frame);
-          return it > 0 ? previous_iteration[info.output_offset + o] : nullptr;
+          const int o = own_output(output);
+          return it > 0 ? previous_iteration[o] : nullptr;
         };
         ComputeContext ctx(t->frame, params, graph.base_dir, fetch_input, previous, previous_pass);
         Outputs outs;
