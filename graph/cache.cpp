@@ -191,6 +191,7 @@ Cache::~Cache() {
 void Cache::enqueue(Write w) {
   std::unique_lock<std::mutex> lock(write_mutex_);
   write_done_.wait(lock, [&] { return queued_bytes_ < kQueuedBytes || writes_.empty(); });
+  if (w.value && pending_.count(w.digest)) return;  // on its way already (another task made the same value)
   if (!writer_.joinable()) writer_ = std::thread([this] { writer_loop(); });
   if (w.value) pending_[w.digest] = w.value;
   queued_bytes_ += int64_t(w.size);
@@ -306,10 +307,6 @@ bool Cache::has_value(const Digest& digest) {
 void Cache::put_value(const Digest& digest, const ValuePtr& value, bool to_disk) {
   remember(digest, value);
   if (dir_.empty() || !to_disk) return;
-  {
-    std::lock_guard<std::mutex> lock(write_mutex_);
-    if (pending_.count(digest)) return;  // on its way
-  }
   Write w;
   w.path = value_path(digest, use_exr(*value));
   if (fs::exists(w.path)) return;  // content-addressed: already there
