@@ -7,6 +7,7 @@
 #include <tuple>
 #include <atomic>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
 #include <opencv2/imgproc.hpp>
@@ -525,6 +526,8 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
     throw std::invalid_argument("max_radius must be at least 0.5 px");
   if (!(o.depth_jump > 0)) throw std::invalid_argument("depth_jump must be positive");
   const int w = view.width, h = view.height, nc = view.nchannels();
+  // A covered pixel's R G B A Z L are then the view's first six channels, copied as one block.
+  const bool view_is_output_first = c.r == 0 && c.g == 1 && c.b == 2 && c.a == 3 && c.z == 4 && c.l == 5;
 
   // The view's layer ids and depths as compact planes: every later pass scans them, not the 8-channel view.
   // (ids over a buffer 16 bytes longer: the fit's gather loads 16 ids at a time, past a row's end)
@@ -566,21 +569,26 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
     // most; on the room as accurate, on the cones' holes 0.15-0.27 dB better between the two real views and
     // up to 0.19 dB worse beyond them.
     struct CellFit {
+      int pair = -1;  // the pair of rows it was fitted in: a fit of another pair is stale (no reset per pair)
       int layer = -1, x = 0, y = 0;
       bool ok = false;
       LocalMap m;
     };
     std::vector<CellFit> cell_fits(size_t(2 * ((w + 1) / 2)));
     for (int pair = pair0; pair < pair1; ++pair) {
-      for (CellFit& f : cell_fits) f.layer = -1;
       for (int y = 2 * pair; y < std::min(h, 2 * pair + 2); ++y) {
         const float* in = view.row(y);
         float* o6 = out.row(y);
         const uchar* gap_row = gap.ptr<uchar>(y);
+        const uchar* id_row = ids.ptr<uchar>(y);
         for (int x = 0; x < w; ++x, o6 += kOut) {
           const float* p = in + size_t(x) * nc;
-          if (ids.at<uchar>(y, x) != kNoLayer) {
-            o6[0] = p[c.r], o6[1] = p[c.g], o6[2] = p[c.b], o6[3] = p[c.a], o6[4] = p[c.z], o6[5] = p[c.l];
+          if (id_row[x] != kNoLayer) {
+            if (view_is_output_first) {
+              std::memcpy(o6, p, kOut * sizeof(float));
+            } else {
+              o6[0] = p[c.r], o6[1] = p[c.g], o6[2] = p[c.b], o6[3] = p[c.a], o6[4] = p[c.z], o6[5] = p[c.l];
+            }
             continue;
           }
           std::fill(o6, o6 + kOut, 0.0f);  // a hole: what no pass below fills stays zero
@@ -641,14 +649,14 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
             LocalMap m;
             bool fitted;
             CellFit* cell = &cell_fits[size_t(2 * (x / 2))];
-            if (cell[0].layer == layer) {
+            if (cell[0].pair == pair && cell[0].layer == layer) {
               m = moved(cell[0].m, x - cell[0].x, y - cell[0].y), fitted = cell[0].ok;
-            } else if (cell[1].layer == layer) {
+            } else if (cell[1].pair == pair && cell[1].layer == layer) {
               m = moved(cell[1].m, x - cell[1].x, y - cell[1].y), fitted = cell[1].ok;
             } else {
               fitted = fit_local_map(view, c, ids, reference, rz, x, y, layer, first, o.search, o.depth_jump, m);
-              CellFit& f = cell[0].layer < 0 ? cell[0] : cell[1];
-              f.layer = layer, f.x = x, f.y = y, f.ok = fitted, f.m = m;
+              CellFit& f = cell[0].pair != pair ? cell[0] : cell[1];
+              f.pair = pair, f.layer = layer, f.x = x, f.y = y, f.ok = fitted, f.m = m;
             }
             if (!fitted || !covers(reference, rl, ra, rz, m, layer)) continue;
             within = true;
