@@ -436,47 +436,136 @@ class PullPush {
   std::atomic<bool> any_empty_{false};
 };
 
+// The taps of an area reduction from n samples to m: output i averages the input over [i s, (i + 1) s),
+// s = n / m, each input sample weighted by its overlap (the weights cv::resize's INTER_AREA uses).
+struct AreaTaps {
+  std::vector<int> first;                    // per output: its first input sample
+  std::vector<std::array<float, 3>> weight;  // per output: the weights of inputs first, first + 1, first + 2
+};
+AreaTaps area_taps(int n, int m) {
+  AreaTaps t;
+  t.first.resize(size_t(m));
+  t.weight.assign(size_t(m), {0, 0, 0});
+  const double scale = double(n) / m;  // at most 2 here, so no output spans more than three inputs
+  for (int i = 0; i < m; ++i) {
+    const double a = i * scale, b = std::min(a + scale, double(n)), width = b - a;
+    const int lo = floor_int(a);
+    t.first[size_t(i)] = lo;
+    for (int k = 0; k < 3 && lo + k < n; ++k) {
+      const double overlap = std::min(b, double(lo + k + 1)) - std::max(a, double(lo + k));
+      if (overlap > 1e-9) t.weight[size_t(i)][size_t(k)] = float(overlap / width);
+    }
+  }
+  return t;
+}
+
+// Bilinear resampling of a level up to a finer one, as cv::resize's INTER_LINEAR: output sample i sits at
+// (i + 0.5) scale - 0.5 of the input, edges replicated.
+struct LinearTap {
+  int i0 = 0, i1 = 0;
+  float u = 0;  // the weight of i1
+};
+LinearTap linear_tap(int i, double scale, int n) {
+  const double f = (i + 0.5) * scale - 0.5;
+  LinearTap t;
+  t.i0 = floor_int(f);
+  t.u = float(f - t.i0);
+  if (t.i0 < 0) t.i0 = 0, t.u = 0;
+  if (t.i0 >= n - 1) t.i0 = n - 1, t.u = 0;
+  t.i1 = std::min(t.i0 + 1, n - 1);
+  return t;
+}
+cv::Vec4f bilinear(const cv::Mat& m, const LinearTap& tx, const LinearTap& ty) {
+  const cv::Vec4f* r0 = m.ptr<cv::Vec4f>(ty.i0);
+  const cv::Vec4f* r1 = m.ptr<cv::Vec4f>(ty.i1);
+  return (1 - ty.u) * ((1 - tx.u) * r0[tx.i0] + tx.u * r0[tx.i1]) + ty.u * ((1 - tx.u) * r1[tx.i0] + tx.u * r1[tx.i1]);
+}
+
+// A CV_32FC4 plane reduced to half its size (rounded up) by area, separably: what cv::resize with
+// INTER_AREA gives (to float rounding), without its general path's cost at odd sizes (0.37 ms for one
+// 427 x 240 plane, a sixth of HoleFill's pull-push).
+cv::Mat halve_by_area(const cv::Mat& in) {
+  CV_Assert(in.type() == CV_32FC4);
+  const int w = (in.cols + 1) / 2, h = (in.rows + 1) / 2;
+  const AreaTaps tx = area_taps(in.cols, w), ty = area_taps(in.rows, h);
+  cv::Mat out(h, w, CV_32FC4);
+  auto rows = [&](int y0, int y1) {
+    std::vector<cv::Vec4f> column_sums(size_t(in.cols));
+    for (int y = y0; y < y1; ++y) {
+      const int r0 = ty.first[size_t(y)];
+      const std::array<float, 3>& wy = ty.weight[size_t(y)];
+      std::fill(column_sums.begin(), column_sums.end(), cv::Vec4f::all(0));
+      for (int k = 0; k < 3; ++k) {
+        if (wy[size_t(k)] == 0) continue;
+        const cv::Vec4f* row = in.ptr<cv::Vec4f>(r0 + k);
+        for (int x = 0; x < in.cols; ++x) column_sums[size_t(x)] += wy[size_t(k)] * row[x];
+      }
+      cv::Vec4f* o = out.ptr<cv::Vec4f>(y);
+      for (int x = 0; x < w; ++x) {
+        const int c0 = tx.first[size_t(x)];
+        const std::array<float, 3>& wx = tx.weight[size_t(x)];
+        cv::Vec4f sum = wx[0] * column_sums[size_t(c0)];
+        for (int k = 1; k < 3; ++k)
+          if (wx[size_t(k)] != 0) sum += wx[size_t(k)] * column_sums[size_t(c0 + k)];
+        o[x] = sum;
+      }
+    }
+  };
+  // The coarser levels are too small to be worth waking a second thread for.
+  if (in.total() >= 50000) {
+    pixels::parallel_rows(0, h, rows);
+  } else {
+    rows(0, h);
+  }
+  return out;
+}
+
 void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
   const int w = w_, h = h_, w1 = pyramid_[0].rgba.cols, h1 = pyramid_[0].rgba.rows;
   std::vector<Level>& pyramid = pyramid_;
   bool any_empty = any_empty_;
-  // Coarser levels by OpenCV's area resize, until no cell is empty (or one is left).
+  // Coarser levels by area, until no cell is empty (or one is left).
   while (any_empty && (pyramid.back().rgba.cols > 1 || pyramid.back().rgba.rows > 1)) {
     const cv::Size half((pyramid.back().rgba.cols + 1) / 2, (pyramid.back().rgba.rows + 1) / 2);
     Level next;
-    cv::resize(pyramid.back().rgba, next.rgba, half, 0, 0, cv::INTER_AREA);
-    cv::resize(pyramid.back().zlwc, next.zlwc, half, 0, 0, cv::INTER_AREA);
+    next.rgba = halve_by_area(pyramid.back().rgba);
+    next.zlwc = halve_by_area(pyramid.back().zlwc);
     any_empty = false;
     for (int y = 0; y < half.height && !any_empty; ++y)
       for (int x = 0; x < half.width && !any_empty; ++x) any_empty = next.zlwc.at<cv::Vec4f>(y, x)[3] == 0;
     pyramid.push_back(std::move(next));
   }
-  // Push: each level's sums become means, blended toward the coarser level's (resized up) by how empty
-  // the cells are; the coarsest level's means as they are.
+  // Push: each level's sums become means, blended toward the coarser level's by how empty the cells are;
+  // the coarsest level's means as they are. The coarser level is resized up bilinearly (as cv::resize's
+  // INTER_LINEAR: centres aligned, edges replicated) at the partly empty cells only: most are full.
   for (int l = int(pyramid.size()) - 1; l >= 0; --l) {
     Level& here = pyramid[size_t(l)];
-    Level up;
-    if (l + 1 < int(pyramid.size())) {
-      cv::resize(pyramid[size_t(l) + 1].rgba, up.rgba, here.rgba.size(), 0, 0, cv::INTER_LINEAR);
-      cv::resize(pyramid[size_t(l) + 1].zlwc, up.zlwc, here.rgba.size(), 0, 0, cv::INTER_LINEAR);
-    }
-    pixels::parallel_rows(0, here.rgba.rows, [&](int y0, int y1) {
+    const Level* coarser = l + 1 < int(pyramid.size()) ? &pyramid[size_t(l) + 1] : nullptr;
+    const double scale_x = coarser ? double(coarser->rgba.cols) / here.rgba.cols : 0;
+    const double scale_y = coarser ? double(coarser->rgba.rows) / here.rgba.rows : 0;
+    auto rows = [&](int y0, int y1) {
       for (int y = y0; y < y1; ++y) {
         cv::Vec4f* sums = here.rgba.ptr<cv::Vec4f>(y);
         cv::Vec4f* rest = here.zlwc.ptr<cv::Vec4f>(y);
-        const cv::Vec4f* up_sums = up.rgba.empty() ? nullptr : up.rgba.ptr<cv::Vec4f>(y);
-        const cv::Vec4f* up_rest = up.zlwc.empty() ? nullptr : up.zlwc.ptr<cv::Vec4f>(y);
+        const LinearTap ty = coarser ? linear_tap(y, scale_y, coarser->rgba.rows) : LinearTap{};
         for (int x = 0; x < here.rgba.cols; ++x) {
-          const float share = up_sums ? std::min(rest[x][3], 1.0f) : 1.0f, inv = 1 / std::max(rest[x][2], 1e-30f);
+          const float share = coarser ? std::min(rest[x][3], 1.0f) : 1.0f, inv = 1 / std::max(rest[x][2], 1e-30f);
           sums[x] *= inv * share;
           rest[x][0] *= inv * share, rest[x][1] *= inv * share;
           if (share < 1) {
-            sums[x] += up_sums[x] * (1 - share);
-            rest[x][0] += up_rest[x][0] * (1 - share), rest[x][1] += up_rest[x][1] * (1 - share);
+            const LinearTap tx = linear_tap(x, scale_x, coarser->rgba.cols);
+            const cv::Vec4f up_sums = bilinear(coarser->rgba, tx, ty), up_rest = bilinear(coarser->zlwc, tx, ty);
+            sums[x] += up_sums * (1 - share);
+            rest[x][0] += up_rest[0] * (1 - share), rest[x][1] += up_rest[1] * (1 - share);
           }
         }
       }
-    });
+    };
+    if (here.rgba.total() >= 50000) {  // (the coarser levels: not worth waking a second thread for)
+      pixels::parallel_rows(0, here.rgba.rows, rows);
+    } else {
+      rows(0, here.rgba.rows);
+    }
   }
   // Level 0: each open pixel takes level 1 at its position, bilinearly (pixel centres).
   const Level& first = pyramid[0];
