@@ -1,6 +1,9 @@
 #include "nodes/register_bg.h"
 
 #include <cmath>
+#include <deque>
+#include <memory>
+#include <mutex>
 
 #include <opencv2/imgproc.hpp>
 
@@ -49,6 +52,42 @@ cv::Mat background_mask(const Image& matte, int width, int height, double thresh
 
 constexpr int kRefineLevels = 2;  // pyramid levels of a coupled group's later pass (README)
 
+// The registration's prepared images (both greys blurred and reduced, the reference mask's levels, the
+// frame's gradients) for the last few (frame, previous background) pairs registered: a coupled group's
+// later passes over a frame change only the figure mask, and take them from here. Keyed by the input
+// values themselves, held so that no other value can take their address, and by the options that shape
+// the images; a pure function of those, so a hit gives exactly what a rebuild would.
+class PreparedMemo {
+ public:
+  template <class Make>
+  std::shared_ptr<const reg::PreparedImages> get(const ValuePtr& image, const ValuePtr& previous, int levels,
+                                                 double blur, int stride, Make&& make) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      for (const Entry& e : entries_)
+        if (e.image == image && e.previous == previous && e.levels == levels && e.blur == blur && e.stride == stride)
+          return e.prepared;
+    }
+    std::shared_ptr<const reg::PreparedImages> prepared = make();  // outside the lock: nodes run in parallel
+    std::lock_guard<std::mutex> lock(mutex_);
+    entries_.push_front({image, previous, levels, blur, stride, prepared});
+    if (entries_.size() > kEntries) entries_.pop_back();
+    return prepared;
+  }
+
+ private:
+  static constexpr size_t kEntries = 1;  // about 9 MB at 854 x 480
+  struct Entry {
+    ValuePtr image, previous;
+    int levels;
+    double blur;
+    int stride;
+    std::shared_ptr<const reg::PreparedImages> prepared;
+  };
+  std::mutex mutex_;
+  std::deque<Entry> entries_;
+};
+
 class RegisterBG final : public DeclaredNode {
  public:
   RegisterBG() {
@@ -92,7 +131,8 @@ class RegisterBG final : public DeclaredNode {
     const Params& p = ctx.params();
     const int t = ctx.frame();
     const Image& image = ctx.image("image");
-    cv::Mat cur = luminance(image, "image", t);
+    pixels::require_full_frame(image, "image", t);
+    pixels::rgb_channels(image, "image", t);
     cv::Mat cur_mask(image.height, image.width, CV_8U, cv::Scalar(255));
     if (ctx.input("mask"))
       cur_mask = background_mask(ctx.image("mask"), image.width, image.height, p.number("mask_threshold"),
@@ -119,15 +159,20 @@ class RegisterBG final : public DeclaredNode {
       const Image& prev = std::get<Image>(*prev_bg);
       to0_prev = matrix_of(std::get<Transform>(*ctx.previous("to_frame0")));
       cv::Matx33d predicted = matrix_of(std::get<Transform>(*ctx.previous("transform")));  // constant velocity
-      cv::Mat ref = luminance(prev, "background", t);
-      cv::Mat ref_mask(prev.height, prev.width, CV_8U);
-      const int pa = prev.channel("A");
-      pixels::parallel_rows(0, prev.height, [&](int y0, int y1) {
-        for (int y = y0; y < y1; ++y) {
-          const float* q = prev.row(y);
-          uchar* o = ref_mask.ptr<uchar>(y);
-          for (int x = 0; x < prev.width; ++x) o[x] = q[size_t(x) * prev.nchannels() + pa] > 0.999f ? 255 : 0;
-        }
+      if (prev.width != image.width || prev.height != image.height)
+        throw GraphError("the previous background's format differs from the image's", "", "image", t);
+      const auto prepared = memo_.get(ctx.input("image"), prev_bg, opts.levels, opts.blur, opts.finest_stride, [&] {
+        cv::Mat ref = luminance(prev, "background", t);
+        cv::Mat ref_mask(prev.height, prev.width, CV_8U);
+        const int pa = prev.channel("A");
+        pixels::parallel_rows(0, prev.height, [&](int y0, int y1) {
+          for (int y = y0; y < y1; ++y) {
+            const float* q = prev.row(y);
+            uchar* o = ref_mask.ptr<uchar>(y);
+            for (int x = 0; x < prev.width; ++x) o[x] = q[size_t(x) * prev.nchannels() + pa] > 0.999f ? 255 : 0;
+          }
+        });
+        return reg::prepare_images(ref, ref_mask, luminance(image, "image", t), opts);
       });
       if (ValuePtr last = ctx.previous_pass("transform")) {
         // A coupled group's later pass (a better mask) refines the pass before's motion: the large motion
@@ -137,9 +182,9 @@ class RegisterBG final : public DeclaredNode {
       }
       reg::Result res;
       reg::Model m;
-      if (p.string("model") == "auto") res = reg::register_auto(ref, ref_mask, cur, cur_mask, predicted, opts);
+      if (p.string("model") == "auto") res = reg::register_auto(*prepared, cur_mask, predicted, opts);
       else if (reg::parse_model(p.string("model"), m))
-        res = reg::register_images(ref, ref_mask, cur, cur_mask, m, predicted, opts);
+        res = reg::register_images(*prepared, cur_mask, m, predicted, opts);
       bool ok = res.usable > 0;
       for (double v : res.H.val) ok = ok && std::isfinite(v);
       if (ok) {
@@ -213,6 +258,9 @@ class RegisterBG final : public DeclaredNode {
             {"prior_background", std::make_shared<const Value>(std::move(prior))},
             {"unsettled", std::make_shared<const Value>(std::move(unsettled))}};
   }
+
+ private:
+  mutable PreparedMemo memo_;
 };
 
 }  // namespace

@@ -335,37 +335,61 @@ int stride_for(const Options& opts, cv::Size size) {
   return stride;
 }
 
-Pyramid build_pyramid(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Mat& current,
-                      const cv::Mat& current_mask, const Options& opts) {
+}  // namespace
+
+struct PreparedImages {
+  std::vector<Level> levels;  // ref, ref_mask, cur, gx, gy of each level (no current mask, no samples)
+  int stride = 1;
+};
+
+std::shared_ptr<const PreparedImages> prepare_images(const cv::Mat& reference, const cv::Mat& reference_mask,
+                                                     const cv::Mat& current, const Options& opts) {
   CV_Assert(reference.type() == CV_32F && current.type() == CV_32F && reference.size() == current.size());
-  const int levels = std::max(1, opts.levels);
-  Pyramid out;
-  std::vector<Level>& pyr = out.levels;
-  pyr.resize(size_t(levels));
+  auto out = std::make_shared<PreparedImages>();
+  std::vector<Level>& pyr = out->levels;
+  pyr.resize(size_t(std::max(1, opts.levels)));
   // A little blur first: resampled texture near the Nyquist limit is not shift-consistent between
   // frames (it aliases differently at each sub-pixel phase), and would pull the estimate around.
   cv::GaussianBlur(reference, pyr[0].ref, cv::Size(5, 5), opts.blur);
   cv::GaussianBlur(current, pyr[0].cur, cv::Size(5, 5), opts.blur);
   pyr[0].ref_mask = mask_or_all(reference_mask, reference.size());
-  pyr[0].cur_mask = mask_or_all(current_mask, current.size());
-  for (int l = 1; l < levels; ++l) {
+  for (size_t l = 1; l < pyr.size(); ++l) {
     cv::pyrDown(pyr[l - 1].ref, pyr[l].ref);
     cv::pyrDown(pyr[l - 1].cur, pyr[l].cur);
     // A coarse pixel is usable only if every fine pixel under it is.
-    cv::Mat rm, cm;
+    cv::Mat rm;
     cv::erode(pyr[l - 1].ref_mask, rm, cv::Mat(), cv::Point(-1, -1), 1);
-    cv::erode(pyr[l - 1].cur_mask, cm, cv::Mat(), cv::Point(-1, -1), 1);
     cv::resize(rm, pyr[l].ref_mask, pyr[l].ref.size(), 0, 0, cv::INTER_NEAREST);
-    cv::resize(cm, pyr[l].cur_mask, pyr[l].cur.size(), 0, 0, cv::INTER_NEAREST);
   }
-  const int stride = out.stride = stride_for(opts, current.size());
-  for (int l = 0; l < levels; ++l) {
-    Level& L = pyr[size_t(l)];
+  for (Level& L : pyr) {
     cv::Sobel(L.cur, L.gx, CV_32F, 1, 0, 3, 1.0 / 8);
     cv::Sobel(L.cur, L.gy, CV_32F, 0, 1, 3, 1.0 / 8);
+  }
+  out->stride = stride_for(opts, current.size());
+  return out;
+}
+
+int prepared_levels(const PreparedImages& prepared) { return int(prepared.levels.size()); }
+
+namespace {
+
+// The pyramid of prepared images with the current frame's mask, over their first `levels` levels (the
+// images' data shared, not copied).
+Pyramid build_pyramid(const PreparedImages& prepared, const cv::Mat& current_mask, int levels) {
+  Pyramid out;
+  std::vector<Level>& pyr = out.levels;
+  pyr.assign(prepared.levels.begin(), prepared.levels.begin() + std::clamp(levels, 1, prepared_levels(prepared)));
+  pyr[0].cur_mask = mask_or_all(current_mask, pyr[0].cur.size());
+  for (size_t l = 1; l < pyr.size(); ++l) {
+    cv::Mat cm;
+    cv::erode(pyr[l - 1].cur_mask, cm, cv::Mat(), cv::Point(-1, -1), 1);
+    cv::resize(cm, pyr[l].cur_mask, pyr[l].cur.size(), 0, 0, cv::INTER_NEAREST);
+  }
+  const int stride = out.stride = prepared.stride;
+  for (size_t l = 0; l < pyr.size(); ++l) {
     // The sampling density falls with the stride at full resolution and rises by 4 per coarser level
     // (down to every pixel): each level keeps about as many samples as its finer neighbour.
-    L.samples = select_samples(L, std::max(1, stride >> l));  // block 1: every usable pixel
+    pyr[l].samples = select_samples(pyr[l], std::max(1, stride >> int(l)));  // block 1: every usable pixel
   }
   out.score_grid = grid_samples(pyr[0], stride, &out.score_positions);
   return out;
@@ -484,10 +508,16 @@ Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& i
 
 }  // namespace
 
+Result register_images(const PreparedImages& prepared, const cv::Mat& current_mask, Model model,
+                       const cv::Matx33d& initial, const Options& opts) {
+  const Pyramid pyr = build_pyramid(prepared, current_mask, opts.levels);
+  return fit(pyr, int(pyr.levels.size()), model, initial, opts, nullptr);
+}
+
 Result register_images(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Mat& current,
                        const cv::Mat& current_mask, Model model, const cv::Matx33d& initial, const Options& opts) {
-  const Pyramid pyr = build_pyramid(reference, reference_mask, current, current_mask, opts);
-  return fit(pyr, int(pyr.levels.size()), model, initial, opts, nullptr);
+  return register_images(*prepare_images(reference, reference_mask, current, opts), current_mask, model, initial,
+                         opts);
 }
 
 namespace {
@@ -517,10 +547,15 @@ double effective_fraction(const Residuals& R, int stride) {
 Result register_auto(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Mat& current,
                      const cv::Mat& current_mask, const cv::Matx33d& initial, const Options& opts,
                      std::vector<Result>* all) {
+  return register_auto(*prepare_images(reference, reference_mask, current, opts), current_mask, initial, opts, all);
+}
+
+Result register_auto(const PreparedImages& prepared, const cv::Mat& current_mask, const cv::Matx33d& initial,
+                     const Options& opts, std::vector<Result>* all) {
   std::vector<Result> fits;
   std::vector<Residuals> scored;
   cv::Matx33d start = initial;
-  const Pyramid pyr = build_pyramid(reference, reference_mask, current, current_mask, opts);  // one for all four
+  const Pyramid pyr = build_pyramid(prepared, current_mask, opts.levels);  // one for all four
   int levels = int(pyr.levels.size());
   for (Model m : {Model::Translation, Model::Similarity, Model::Affine, Model::Homography}) {
     scored.emplace_back();

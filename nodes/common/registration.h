@@ -3,6 +3,7 @@
 // iteratively reweighted least squares, for four motion models, and Torr's
 // GRIC to pick the simplest model the evidence supports.
 #pragma once
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -47,5 +48,19 @@ Result register_images(const cv::Mat& reference, const cv::Mat& reference_mask, 
 Result register_auto(const cv::Mat& reference, const cv::Mat& reference_mask, const cv::Mat& current,
                      const cv::Mat& current_mask, const cv::Matx33d& initial, const Options& opts,
                      std::vector<Result>* all = nullptr);
+
+// The part of the registration's pyramid that does not depend on the current frame's mask: both images
+// blurred and reduced over opts.levels levels, the reference mask's levels, the current frame's gradients.
+// A coupled group's passes over one frame (a new figure mask each) prepare it once and register on it with
+// each mask; the results are those of the calls above with the same arguments.
+struct PreparedImages;
+std::shared_ptr<const PreparedImages> prepare_images(const cv::Mat& reference, const cv::Mat& reference_mask,
+                                                     const cv::Mat& current, const Options& opts);
+int prepared_levels(const PreparedImages& prepared);
+// On the first min(opts.levels, prepared_levels) levels of the prepared images.
+Result register_images(const PreparedImages& prepared, const cv::Mat& current_mask, Model model,
+                       const cv::Matx33d& initial, const Options& opts);
+Result register_auto(const PreparedImages& prepared, const cv::Mat& current_mask, const cv::Matx33d& initial,
+                     const Options& opts, std::vector<Result>* all = nullptr);
 
 }  // namespace swg::registration

@@ -89,4 +89,42 @@ TEST(Registration, NothingToGoOnGivesTheStartAndNoNaN) {
   EXPECT_TRUE(r.H == cv::Matx33d::eye());
 }
 
+// Prepared once, registered on with two different masks and fewer levels (a coupled group's passes): each
+// result is exactly that of registering from the images with the same arguments.
+TEST(Registration, PreparedImagesGiveTheSameResultsForEachMaskAndLevels) {
+  const int w = 320, h = 240;
+  cv::Mat ref = texture(w, h, 7);
+  const double a = 0.01;
+  cv::Mat cur = seen_through(ref, {std::cos(a), -std::sin(a), 3.2, std::sin(a), std::cos(a), -1.7, 0, 0, 1});
+  cv::Mat ref_mask(h, w, CV_8U, cv::Scalar(255));
+  ref_mask(cv::Rect(200, 40, 60, 80)).setTo(0);
+  cv::Mat mask_a(h, w, CV_8U, cv::Scalar(255)), mask_b(h, w, CV_8U, cv::Scalar(255));
+  mask_a(cv::Rect(40, 60, 50, 90)).setTo(0);
+  mask_b(cv::Rect(50, 50, 70, 100)).setTo(0);
+  Options four;
+  four.levels = 4;
+  const auto prepared = prepare_images(ref, ref_mask, cur, four);
+  ASSERT_EQ(prepared_levels(*prepared), 4);
+  Options two = four;
+  two.levels = 2;
+  for (const cv::Mat* mask : {&mask_a, &mask_b})
+    for (const Options* o : {&four, &two}) {
+      const Result direct = register_images(ref, ref_mask, cur, *mask, Model::Similarity, cv::Matx33d::eye(), *o);
+      const Result reused = register_images(*prepared, *mask, Model::Similarity, cv::Matx33d::eye(), *o);
+      EXPECT_TRUE(direct.H == reused.H);
+      EXPECT_EQ(direct.usable, reused.usable);
+      EXPECT_EQ(direct.steps, reused.steps);
+      EXPECT_EQ(direct.sigma, reused.sigma);
+      const Result direct_auto = register_auto(ref, ref_mask, cur, *mask, cv::Matx33d::eye(), *o);
+      const Result reused_auto = register_auto(*prepared, *mask, cv::Matx33d::eye(), *o);
+      EXPECT_TRUE(direct_auto.H == reused_auto.H);
+      EXPECT_EQ(direct_auto.model, reused_auto.model);
+      EXPECT_EQ(direct_auto.gric, reused_auto.gric);
+    }
+  // The masks differ, so the two results must too: the mask is not part of what was prepared.
+  const Result ra = register_images(*prepared, mask_a, Model::Similarity, cv::Matx33d::eye(), four);
+  const Result rb = register_images(*prepared, mask_b, Model::Similarity, cv::Matx33d::eye(), four);
+  EXPECT_NE(ra.usable, rb.usable);
+}
+
 }  // namespace
