@@ -1,6 +1,8 @@
 #include "nodes/track.h"
 
 #include <cmath>
+#include <memory>
+#include <mutex>
 
 #include "graph/error.h"
 #include "graph/fileio.h"
@@ -53,6 +55,30 @@ fig::Templates templates_of(const fig::TemplateGrid& grid, const Image& im, int 
   }
   return t;
 }
+
+// The frame's RGB and the blurred planes tracking it built, for the last image tracked: a coupled group's
+// later pass over the frame (a new background) takes them from here. Keyed by the image value itself (held,
+// so that no other value can take its address); what is kept is a pure function of it.
+class FrameMemo {
+ public:
+  struct Frame {
+    cv::Mat rgb;
+    std::shared_ptr<fig::FramePlanes> planes;
+  };
+  Frame get(const ValuePtr& image, int frame) {
+    std::lock_guard<std::mutex> lock(mutex_);  // (a miss converts while holding it: one frame at a time)
+    if (image_ != image) {
+      frame_ = {pixels::rgb_mat(std::get<Image>(*image), "image", frame), fig::make_frame_planes()};
+      image_ = image;
+    }
+    return frame_;
+  }
+
+ private:
+  std::mutex mutex_;
+  ValuePtr image_;
+  Frame frame_;
+};
 
 ValuePtr floats(std::vector<double> v) { return std::make_shared<const Value>(Floats(std::move(v))); }
 ValuePtr number(double v) { return std::make_shared<const Value>(v); }
@@ -139,7 +165,8 @@ class Track final : public DeclaredNode {
       throw GraphError("needs 0 < min_scale < max_scale", "", "min_scale", t);
     const fig::TemplateGrid grid = fig::TemplateGrid::make(sk, opts.step);
     const Image& image = ctx.image("image");
-    const cv::Mat rgb = pixels::rgb_mat(image, "image", t);
+    const FrameMemo::Frame frame = memo_.get(ctx.input("image"), t);
+    const cv::Mat& rgb = frame.rgb;
     const size_t n = sk.links.size();
 
     std::vector<double> state, velocity(size_t(sk.dof()), 0.0);
@@ -186,7 +213,7 @@ class Track final : public DeclaredNode {
       cv::Mat background;
       if (ValuePtr bg = ctx.input("background"))
         background = pixels::rgba_mat(std::get<Image>(*bg), image.width, image.height, "background", t);
-      const fig::TrackResult res = fig::track(sk, grid, templates, rgb, background, predicted, opts);
+      const fig::TrackResult res = fig::track(sk, grid, templates, rgb, background, predicted, opts, frame.planes.get());
       state = res.state;
       for (size_t k = 0; k < state.size(); ++k) velocity[k] = state[k] - previous[k];
       for (size_t k = 2; k < 2 + n; ++k) velocity[k] = std::remainder(velocity[k], 2 * 3.14159265358979323846);
@@ -211,6 +238,9 @@ class Track final : public DeclaredNode {
             {"flagged", number(flagged ? 1.0 : 0.0)},
             {"confidence", number(confidence)}};
   }
+
+ private:
+  mutable FrameMemo memo_;
 };
 
 }  // namespace

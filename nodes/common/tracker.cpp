@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <memory>
+#include <mutex>
 #include <stdexcept>
 
 #include <ceres/ceres.h>
@@ -377,8 +379,34 @@ Templates capture(const Skeleton& sk, const TemplateGrid& grid, const std::vecto
   return t;
 }
 
+class FramePlanes {
+ public:
+  // The plane of image(roi) blurred by sigma: built on first use, the same object after.
+  const Plane& get(const cv::Mat& image, const cv::Rect& roi, double sigma) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const Entry& e : entries_)
+      if (e.roi == roi && e.sigma == sigma) return *e.plane;
+    entries_.push_back({roi, sigma, std::make_unique<Plane>(image(roi), roi.tl(), sigma)});
+    return *entries_.back().plane;
+  }
+
+ private:
+  struct Entry {
+    cv::Rect roi;
+    double sigma;
+    std::unique_ptr<const Plane> plane;  // (held by pointer: a reference handed out stays valid)
+  };
+  std::mutex mutex_;
+  std::vector<Entry> entries_;  // a few a frame: the search's blur and each level's
+};
+
+std::shared_ptr<FramePlanes> make_frame_planes() { return std::make_shared<FramePlanes>(); }
+
 TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates& templates, const cv::Mat& image,
-                  const cv::Mat& background, const std::vector<double>& predicted, const TrackOptions& opts) {
+                  const cv::Mat& background, const std::vector<double>& predicted, const TrackOptions& opts,
+                  FramePlanes* planes) {
+  FramePlanes own;
+  FramePlanes& frame_planes = planes ? *planes : own;
   const int d = sk.dof();
   const size_t n = sk.links.size();
   TrackResult res;
@@ -401,7 +429,7 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
   if (opts.search > 0 || opts.angle_search > 0) {
     const int l = opts.levels - 1;
     const double sigma = std::max(2.0, blur_sigma(l));
-    const Plane plane(image(roi), roi.tl(), sigma);
+    const Plane& plane = frame_planes.get(image, roi, sigma);
     const Plane ev = evidence.empty() ? Plane() : Plane(evidence, roi.tl(), sigma);
     const CoarseSearch search(sk, grid, templates, l, plane, evidence.empty() ? nullptr : &ev, opts.background_weight);
     if (opts.search > 0) search.translation(res.state, opts.search, sigma);
@@ -412,7 +440,7 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
   res.solved = true;
   Plane finest;
   for (int l = opts.levels - 1; l >= 0; --l) {
-    const Plane plane(image(roi), roi.tl(), blur_sigma(l));
+    const Plane& plane = frame_planes.get(image, roi, blur_sigma(l));
     const Plane evidence_plane = evidence.empty() ? Plane() : Plane(evidence, roi.tl(), blur_sigma(l));
     // The noise scale the loss is measured in: robust spread of the errors where this level starts.
     const double sigma =
@@ -460,7 +488,7 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
     res.iterations += int(summary.iterations.size());
     if (l == 0) finest = plane;
   }
-  if (finest.value.empty()) finest = Plane(image(roi), roi.tl(), 0.0);
+  if (finest.value.empty()) finest = frame_planes.get(image, roi, 0.0);
   int inside = 0;
   res.residual = median(colour_errors(sk, grid, templates, 0, finest, res.state, &inside));
   int usable = 0;

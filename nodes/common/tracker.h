@@ -9,6 +9,7 @@
 // nothing) and bounds on the length scales; a failed fit returns the
 // prediction and says so, never NaN.
 #pragma once
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -67,10 +68,17 @@ struct TrackResult {
   int iterations = 0;
 };
 
-// background: CV_32FC4 premultiplied RGBA (A = 1 where ever seen), or empty.
+// The blurred planes of one frame that track() builds (one per region and blur), kept for another call on
+// the same frame: a coupled group's later pass tracks the same frame against a new background. Safe to
+// share between threads.
+class FramePlanes;
+std::shared_ptr<FramePlanes> make_frame_planes();
+
+// background: CV_32FC4 premultiplied RGBA (A = 1 where ever seen), or empty. planes: the frame's, from an
+// earlier call on this same image, or a fresh one (or null: none kept).
 TrackResult track(const Skeleton& skeleton, const TemplateGrid& grid, const Templates& templates,
                   const cv::Mat& image, const cv::Mat& background, const std::vector<double>& predicted,
-                  const TrackOptions& opts);
+                  const TrackOptions& opts, FramePlanes* planes = nullptr);
 
 // Initialisation from a mask (the DAVIS protocol: the first frame's mask is
 // given): the skeleton fitted so that its capsules lie inside the mask and

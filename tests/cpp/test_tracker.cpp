@@ -101,6 +101,40 @@ TEST(Tracker, RecoversAShiftedFigureOnNoise) {
   EXPECT_NEAR(r.state[1], 254, 0.1);
 }
 
+// A coupled group's passes over a frame: the frame's planes kept from the first call and used by a second
+// against another background give exactly what calls without them give.
+TEST(Tracker, KeptFramePlanesGiveTheSameFitAsFreshOnes) {
+  const Skeleton sk = full19();
+  const TrackOptions opts;
+  const TemplateGrid grid = TemplateGrid::make(sk, opts.step);
+  cv::Mat noise(480, 640, CV_32FC3), image;
+  cv::randu(noise, 0.0, 1.0);
+  cv::GaussianBlur(noise, image, cv::Size(0, 0), 2.0);
+  const std::vector<double> s = sk.rest_state(320, 260);
+  const Templates t = capture(sk, grid, s, image, opts);
+  cv::Mat moved;
+  cv::warpAffine(image, moved, cv::Matx23d(1, 0, 7, 0, 1, -4), image.size(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
+  // Two backgrounds (RGBA, premultiplied, seen everywhere): the picture itself shifted back, and noise.
+  cv::Mat bg_a, bg_b, other(480, 640, CV_32FC3);
+  cv::randu(other, 0.0, 1.0);
+  cv::Mat ones(480, 640, CV_32F, cv::Scalar(1));
+  cv::merge(std::vector<cv::Mat>{image, ones}, bg_a);
+  std::vector<cv::Mat> ch;
+  cv::split(other, ch);
+  ch.push_back(ones);
+  cv::merge(ch, bg_b);
+  const auto planes = make_frame_planes();
+  const TrackResult kept_a = track(sk, grid, t, moved, bg_a, s, opts, planes.get());
+  const TrackResult kept_b = track(sk, grid, t, moved, bg_b, s, opts, planes.get());
+  const TrackResult fresh_a = track(sk, grid, t, moved, bg_a, s, opts);
+  const TrackResult fresh_b = track(sk, grid, t, moved, bg_b, s, opts);
+  EXPECT_EQ(kept_a.state, fresh_a.state);
+  EXPECT_EQ(kept_b.state, fresh_b.state);
+  EXPECT_EQ(kept_b.residual, fresh_b.residual);
+  EXPECT_EQ(kept_b.evidence, fresh_b.evidence);
+  EXPECT_NE(kept_a.evidence, kept_b.evidence);  // the background is not part of what was kept
+}
+
 TEST(Tracker, TheMaskFitCoversARenderedFigure) {
   const Skeleton sk = full19();
   std::vector<double> s = sk.rest_state(320, 240);
