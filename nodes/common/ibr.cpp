@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <mutex>
 #include <stdexcept>
 
@@ -131,7 +132,17 @@ struct Transfer {
   Pose view;
 };
 
-using Slots = std::vector<std::atomic<uint64_t>>;
+// The depth buffer: one key per view pixel. Allocated without initialisation (a vector of atomics would
+// zero it first) and then filled with kEmpty once, in parallel.
+class Slots {
+ public:
+  explicit Slots(size_t n) : keys_(new std::atomic<uint64_t>[n]) {}  // (C++17: not initialised)
+  std::atomic<uint64_t>& operator[](size_t i) { return keys_[i]; }
+  const std::atomic<uint64_t>& operator[](size_t i) const { return keys_[i]; }
+
+ private:
+  std::unique_ptr<std::atomic<uint64_t>[]> keys_;
+};
 
 Slots empty_slots(size_t n) {
   Slots slots(n);
