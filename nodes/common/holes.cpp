@@ -64,6 +64,14 @@ struct LocalMap {
   double min_reference_depth = 0;  // 0: any
 };
 
+// A layer's local map fitted for one 2 x 2 cell of hole pixels (fill_holes shares it within the cell).
+struct CellFit {
+  uint64_t stamp = 0;  // the fill_holes call and pair of rows it was fitted for (0: none)
+  int layer = -1, x = 0, y = 0;
+  bool ok = false;
+  LocalMap m;
+};
+
 // The same map seen from the pixel (dx, dy) away.
 LocalMap moved(const LocalMap& m, int dx, int dy) {
   LocalMap n = m;
@@ -623,6 +631,8 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
     throw std::invalid_argument("max_radius must be at least 0.5 px");
   if (!(o.depth_jump > 0)) throw std::invalid_argument("depth_jump must be positive");
   const int w = view.width, h = view.height, nc = view.nchannels();
+  static std::atomic<uint64_t> calls{0};
+  const uint64_t call = ++calls;  // (from 1: a stamp of 0 is no fit's)
   // A covered pixel's R G B A Z L are then the view's first six channels, copied as one block.
   const bool view_is_output_first = c.r == 0 && c.g == 1 && c.b == 2 && c.a == 3 && c.z == 4 && c.l == 5;
 
@@ -665,14 +675,13 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
     // too few samples is not tried again in the cell. Up to two layers per cell. A quarter of the fits at
     // most; on the room as accurate, on the cones' holes 0.15-0.27 dB better between the two real views and
     // up to 0.19 dB worse beyond them.
-    struct CellFit {
-      int pair = -1;  // the pair of rows it was fitted in: a fit of another pair is stale (no reset per pair)
-      int layer = -1, x = 0, y = 0;
-      bool ok = false;
-      LocalMap m;
-    };
-    std::vector<CellFit> cell_fits(size_t(2 * ((w + 1) / 2)));
+    // The fits live in a buffer of the thread's, kept between calls (a task is often a single pair of
+    // rows), stamped with the call and the pair they were made for: any other stamp is stale, so nothing is
+    // reset or constructed per task.
+    thread_local std::vector<CellFit> cell_fits;
+    if (cell_fits.size() < size_t(2 * ((w + 1) / 2))) cell_fits.resize(size_t(2 * ((w + 1) / 2)));
     for (int pair = pair0; pair < pair1; ++pair) {
+      const uint64_t stamp = (call << 32) | uint64_t(pair);
       for (int y = 2 * pair; y < std::min(h, 2 * pair + 2); ++y) {
         const float* in = view.row(y);
         float* o6 = out.row(y);
@@ -746,14 +755,14 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
             LocalMap m;
             bool fitted;
             CellFit* cell = &cell_fits[size_t(2 * (x / 2))];
-            if (cell[0].pair == pair && cell[0].layer == layer) {
+            if (cell[0].stamp == stamp && cell[0].layer == layer) {
               m = moved(cell[0].m, x - cell[0].x, y - cell[0].y), fitted = cell[0].ok;
-            } else if (cell[1].pair == pair && cell[1].layer == layer) {
+            } else if (cell[1].stamp == stamp && cell[1].layer == layer) {
               m = moved(cell[1].m, x - cell[1].x, y - cell[1].y), fitted = cell[1].ok;
             } else {
               fitted = fit_local_map(view, c, ids, reference, rz, x, y, layer, first, o.search, o.depth_jump, m);
-              CellFit& f = cell[0].pair != pair ? cell[0] : cell[1];
-              f.pair = pair, f.layer = layer, f.x = x, f.y = y, f.ok = fitted, f.m = m;
+              CellFit& f = cell[0].stamp != stamp ? cell[0] : cell[1];
+              f.stamp = stamp, f.layer = layer, f.x = x, f.y = y, f.ok = fitted, f.m = m;
             }
             if (!fitted || !covers(reference, rl, ra, rz, m, layer)) continue;
             within = true;
