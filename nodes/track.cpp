@@ -89,7 +89,7 @@ class Track final : public DeclaredNode {
     spec_.type = "Track";
     spec_.doc = "Tracks a 2-D scaled-prismatic figure: templates from the frame where its pose is given, the "
                 "pose predicted at constant velocity and fitted to each frame (Ceres), helped by the background.";
-    spec_.version = 3;
+    spec_.version = 4;  // 4: the scales clamped after each level's solve instead of bounded inside it
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"background", ValueType::Image,

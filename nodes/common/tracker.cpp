@@ -465,11 +465,9 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
       break;
     }
     problem.AddResidualBlock(new PriorCost(predicted, inv_prior), nullptr, res.state.data());
-    for (const Link& lk : sk.links)
-      if (lk.scale_index >= 0) {
-        problem.SetParameterLowerBound(res.state.data(), int(2 + n) + lk.scale_index, opts.min_scale);
-        problem.SetParameterUpperBound(res.state.data(), int(2 + n) + lk.scale_index, opts.max_scale);
-      }
+    // The scales' bounds are applied to each level's result, not given to Ceres: with bounds it runs a
+    // projected line search every iteration, a second Jacobian evaluation each (README: 8-9 ms a coupled
+    // frame). The prior holds the scales near the prediction while the solver runs.
     ceres::Solver::Options so;
     so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
     so.max_num_iterations = opts.iterations;
@@ -485,6 +483,11 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
       res.state = before;
       res.solved = false;
     }
+    for (const Link& lk : sk.links)
+      if (lk.scale_index >= 0) {
+        double& scale = res.state[2 + n + size_t(lk.scale_index)];
+        scale = std::clamp(scale, opts.min_scale, opts.max_scale);
+      }
     res.iterations += int(summary.iterations.size());
     if (l == 0) finest = plane;
   }
