@@ -83,19 +83,35 @@ TEST(Tracker, AFrameOfNaNsGivesThePredictionAndSaysSo) {
   EXPECT_TRUE(std::isfinite(r.residual) && std::isfinite(r.structure));
 }
 
+namespace {
+
+// The figure at rest on smooth noise, with templates taken there, and the picture moved.
+struct FigureOnNoise {
+  Skeleton sk = full19();
+  TrackOptions opts;
+  TemplateGrid grid = TemplateGrid::make(sk, opts.step);
+  cv::Mat image;
+  std::vector<double> start = sk.rest_state(320, 260);
+  Templates templates;
+  FigureOnNoise() {
+    cv::Mat noise(480, 640, CV_32FC3);
+    cv::randu(noise, 0.0, 1.0);
+    cv::GaussianBlur(noise, image, cv::Size(0, 0), 2.0);
+    templates = capture(sk, grid, start, image, opts);
+  }
+  cv::Mat moved(double dx, double dy) const {
+    cv::Mat out;
+    cv::warpAffine(image, out, cv::Matx23d(1, 0, dx, 0, 1, dy), image.size(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
+    return out;
+  }
+};
+
+}  // namespace
+
 TEST(Tracker, RecoversAShiftedFigureOnNoise) {
-  const Skeleton sk = full19();
-  const TrackOptions opts;
-  const TemplateGrid grid = TemplateGrid::make(sk, opts.step);
-  cv::Mat noise(480, 640, CV_32FC3), image;
-  cv::randu(noise, 0.0, 1.0);
-  cv::GaussianBlur(noise, image, cv::Size(0, 0), 2.0);
-  const std::vector<double> s = sk.rest_state(320, 260);
-  const Templates t = capture(sk, grid, s, image, opts);
-  cv::Mat moved;
-  const cv::Matx23d shift(1, 0, 9, 0, 1, -6);  // the whole picture 9 px right, 6 px up
-  cv::warpAffine(image, moved, shift, image.size(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
-  const TrackResult r = track(sk, grid, t, moved, cv::Mat(), s, opts);
+  const FigureOnNoise f;
+  const cv::Mat moved = f.moved(9, -6);  // the whole picture 9 px right, 6 px up
+  const TrackResult r = track(f.sk, f.grid, f.templates, moved, cv::Mat(), f.start, f.opts);
   EXPECT_TRUE(r.solved);
   EXPECT_NEAR(r.state[0], 329, 0.1);
   EXPECT_NEAR(r.state[1], 254, 0.1);
@@ -104,30 +120,22 @@ TEST(Tracker, RecoversAShiftedFigureOnNoise) {
 // A coupled group's passes over a frame: the frame's planes kept from the first call and used by a second
 // against another background give exactly what calls without them give.
 TEST(Tracker, KeptFramePlanesGiveTheSameFitAsFreshOnes) {
-  const Skeleton sk = full19();
-  const TrackOptions opts;
-  const TemplateGrid grid = TemplateGrid::make(sk, opts.step);
-  cv::Mat noise(480, 640, CV_32FC3), image;
-  cv::randu(noise, 0.0, 1.0);
-  cv::GaussianBlur(noise, image, cv::Size(0, 0), 2.0);
-  const std::vector<double> s = sk.rest_state(320, 260);
-  const Templates t = capture(sk, grid, s, image, opts);
-  cv::Mat moved;
-  cv::warpAffine(image, moved, cv::Matx23d(1, 0, 7, 0, 1, -4), image.size(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
-  // Two backgrounds (RGBA, premultiplied, seen everywhere): the picture itself shifted back, and noise.
+  const FigureOnNoise f;
+  const cv::Mat moved = f.moved(7, -4);
+  // Two backgrounds (RGBA, premultiplied, seen everywhere): the unmoved picture, and other noise.
   cv::Mat bg_a, bg_b, other(480, 640, CV_32FC3);
   cv::randu(other, 0.0, 1.0);
-  cv::Mat ones(480, 640, CV_32F, cv::Scalar(1));
-  cv::merge(std::vector<cv::Mat>{image, ones}, bg_a);
+  const cv::Mat ones(480, 640, CV_32F, cv::Scalar(1));
+  cv::merge(std::vector<cv::Mat>{f.image, ones}, bg_a);
   std::vector<cv::Mat> ch;
   cv::split(other, ch);
   ch.push_back(ones);
   cv::merge(ch, bg_b);
   const auto planes = make_frame_planes();
-  const TrackResult kept_a = track(sk, grid, t, moved, bg_a, s, opts, planes.get());
-  const TrackResult kept_b = track(sk, grid, t, moved, bg_b, s, opts, planes.get());
-  const TrackResult fresh_a = track(sk, grid, t, moved, bg_a, s, opts);
-  const TrackResult fresh_b = track(sk, grid, t, moved, bg_b, s, opts);
+  const TrackResult kept_a = track(f.sk, f.grid, f.templates, moved, bg_a, f.start, f.opts, planes.get());
+  const TrackResult kept_b = track(f.sk, f.grid, f.templates, moved, bg_b, f.start, f.opts, planes.get());
+  const TrackResult fresh_a = track(f.sk, f.grid, f.templates, moved, bg_a, f.start, f.opts);
+  const TrackResult fresh_b = track(f.sk, f.grid, f.templates, moved, bg_b, f.start, f.opts);
   EXPECT_EQ(kept_a.state, fresh_a.state);
   EXPECT_EQ(kept_b.state, fresh_b.state);
   EXPECT_EQ(kept_b.residual, fresh_b.residual);
