@@ -1,7 +1,6 @@
 #include "nodes/register_bg.h"
 
 #include <cmath>
-#include <deque>
 #include <memory>
 #include <mutex>
 
@@ -53,39 +52,40 @@ cv::Mat background_mask(const Image& matte, int width, int height, double thresh
 constexpr int kRefineLevels = 2;  // pyramid levels of a coupled group's later pass (README)
 
 // The registration's prepared images (both greys blurred and reduced, the reference mask's levels, the
-// frame's gradients) for the last few (frame, previous background) pairs registered: a coupled group's
-// later passes over a frame change only the figure mask, and take them from here. Keyed by the input
-// values themselves, held so that no other value can take their address, and by the options that shape
-// the images; a pure function of those, so a hit gives exactly what a rebuild would.
+// frame's gradients) for the last (frame, previous background) pair registered: a coupled group's later
+// passes over a frame change only the figure mask, and take them from here. Keyed by the input values
+// themselves, held so that no other value can take their address, and by the options that shape the
+// images; a pure function of those, so a hit gives exactly what a rebuild would. (One entry: about 9 MB at
+// 854 x 480; two kept measured no faster.)
 class PreparedMemo {
  public:
   template <class Make>
   std::shared_ptr<const reg::PreparedImages> get(const ValuePtr& image, const ValuePtr& previous, int levels,
                                                  double blur, int stride, Make&& make) {
+    const Key key{image, previous, levels, blur, stride};
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      for (const Entry& e : entries_)
-        if (e.image == image && e.previous == previous && e.levels == levels && e.blur == blur && e.stride == stride)
-          return e.prepared;
+      if (prepared_ && key_ == key) return prepared_;
     }
     std::shared_ptr<const reg::PreparedImages> prepared = make();  // outside the lock: nodes run in parallel
     std::lock_guard<std::mutex> lock(mutex_);
-    entries_.push_front({image, previous, levels, blur, stride, prepared});
-    if (entries_.size() > kEntries) entries_.pop_back();
+    key_ = key, prepared_ = prepared;
     return prepared;
   }
 
  private:
-  static constexpr size_t kEntries = 1;  // about 9 MB at 854 x 480
-  struct Entry {
+  struct Key {
     ValuePtr image, previous;
-    int levels;
-    double blur;
-    int stride;
-    std::shared_ptr<const reg::PreparedImages> prepared;
+    int levels = 0;
+    double blur = 0;
+    int stride = 0;
+    bool operator==(const Key& o) const {
+      return image == o.image && previous == o.previous && levels == o.levels && blur == o.blur && stride == o.stride;
+    }
   };
   std::mutex mutex_;
-  std::deque<Entry> entries_;
+  Key key_;
+  std::shared_ptr<const reg::PreparedImages> prepared_;
 };
 
 class RegisterBG final : public DeclaredNode {
@@ -131,6 +131,7 @@ class RegisterBG final : public DeclaredNode {
     const Params& p = ctx.params();
     const int t = ctx.frame();
     const Image& image = ctx.image("image");
+    // The frame's checks, on every pass (its grey is made only where the memo below has none).
     pixels::require_full_frame(image, "image", t);
     pixels::rgb_channels(image, "image", t);
     cv::Mat cur_mask(image.height, image.width, CV_8U, cv::Scalar(255));

@@ -588,19 +588,11 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
   pixels::parallel_rows(0, h, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       const uchar* is_open = open.ptr<uchar>(y);
-      const double fy = std::clamp((y + 0.5) / 2 - 0.5, 0.0, h1 - 1.0);
-      const int iy = std::min(int(fy), std::max(0, h1 - 2)), jy = std::min(iy + 1, h1 - 1);
-      const float uy = float(fy - iy);
+      const LinearTap ty = linear_tap(y, 0.5, h1);
       for (int x = 0; x < w; ++x) {
         if (!is_open[x]) continue;
-        const double fx = std::clamp((x + 0.5) / 2 - 0.5, 0.0, w1 - 1.0);
-        const int ix = std::min(int(fx), std::max(0, w1 - 2)), jx = std::min(ix + 1, w1 - 1);
-        const float ux = float(fx - ix);
-        auto at = [&](const cv::Mat& m) {
-          return (1 - uy) * ((1 - ux) * m.at<cv::Vec4f>(iy, ix) + ux * m.at<cv::Vec4f>(iy, jx)) +
-                 uy * ((1 - ux) * m.at<cv::Vec4f>(jy, ix) + ux * m.at<cv::Vec4f>(jy, jx));
-        };
-        const cv::Vec4f rgba = at(first.rgba), zl = at(first.zlwc);
+        const LinearTap tx = linear_tap(x, 0.5, w1);
+        const cv::Vec4f rgba = bilinear(first.rgba, tx, ty), zl = bilinear(first.zlwc, tx, ty);
         float* o6 = out.row(y) + size_t(x) * kOut;
         for (int k = 0; k < 4; ++k) o6[k] = rgba[k];
         o6[4] = zl[0];
