@@ -452,6 +452,10 @@ class PullPush {
   std::atomic<bool> any_empty_{false};
 };
 
+// Pull-push levels with fewer cells than this run on one thread: the coarser levels are too small to be
+// worth waking a second one for.
+constexpr size_t kParallelCells = 50000;
+
 // The taps of an area reduction from n samples to m: output i averages the input over [i s, (i + 1) s),
 // s = n / m, each input sample weighted by its overlap (the weights cv::resize's INTER_AREA uses).
 struct AreaTaps {
@@ -527,8 +531,7 @@ cv::Mat halve_by_area(const cv::Mat& in) {
       }
     }
   };
-  // The coarser levels are too small to be worth waking a second thread for.
-  if (in.total() >= 50000) {
+  if (in.total() >= kParallelCells) {
     pixels::parallel_rows(0, h, rows);
   } else {
     rows(0, h);
@@ -577,7 +580,7 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
         }
       }
     };
-    if (here.rgba.total() >= 50000) {  // (the coarser levels: not worth waking a second thread for)
+    if (here.rgba.total() >= kParallelCells) {
       pixels::parallel_rows(0, here.rgba.rows, rows);
     } else {
       rows(0, here.rgba.rows);
