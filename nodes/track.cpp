@@ -88,8 +88,9 @@ class Track final : public DeclaredNode {
   Track() {
     spec_.type = "Track";
     spec_.doc = "Tracks a 2-D scaled-prismatic figure: templates from the frame where its pose is given, the "
-                "pose predicted at constant velocity and fitted to each frame (Ceres), helped by the background.";
-    spec_.version = 4;  // 4: the scales clamped after each level's solve instead of bounded inside it
+                "pose predicted at constant velocity and fitted to each frame (Levenberg-Marquardt, robust loss), helped by the background.";
+    spec_.version = 5;  // 4: the scales clamped after each level's solve instead of bounded inside it;
+                        // 5: our own Levenberg-Marquardt (Ceres' rules) on the normal equations
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"background", ValueType::Image,

@@ -147,33 +147,42 @@ std::vector<double> Skeleton::state_from_endpoints(const std::vector<double>& po
   return s;
 }
 
-void Skeleton::point_jacobian(const Posed& posed, int link, double f, double b, double* out) const {
-  const int d = dof();
+int Skeleton::point_jacobian_columns(const Posed& posed, int link, double f, double b, int* column,
+                                     cv::Vec2d* derivative) const {
   const size_t n = links.size();
-  std::fill(out, out + 2 * d, 0.0);
   const cv::Vec2d x = posed.joint[link] + posed.direction[link] * (f * posed.length[link]) +
                       normal(posed.direction[link]) * b;
-  out[0] = 1;
-  out[d + 1] = 1;
+  int count = 0;
+  auto put = [&](size_t k, const cv::Vec2d& g) {
+    column[count] = int(k);
+    derivative[count++] = g;
+  };
+  put(0, {1, 0});
+  put(1, {0, 1});
   const Link& own = links[size_t(link)];
-  if (own.scale_index >= 0) {
-    const cv::Vec2d g = posed.direction[link] * (f * own.length);
-    out[2 + n + size_t(own.scale_index)] = g[0];
-    out[d + 2 + n + size_t(own.scale_index)] = g[1];
-  }
+  if (own.scale_index >= 0) put(2 + n + size_t(own.scale_index), posed.direction[link] * (f * own.length));
   // Each link on the chain to the root rotates x about its joint; each ancestor's
   // length moves the child on the chain along the ancestor's direction.
   int child = -1;
   for (int j = link; j >= 0; child = j, j = links[size_t(j)].parent) {
     const cv::Vec2d r = x - posed.joint[j];
-    out[2 + j] = -r[1];
-    out[d + 2 + j] = r[0];
+    put(2 + size_t(j), {-r[1], r[0]});
     const Link& lj = links[size_t(j)];
-    if (child >= 0 && lj.scale_index >= 0) {
-      const cv::Vec2d g = posed.direction[j] * (lj.length * links[size_t(child)].along);
-      out[2 + n + size_t(lj.scale_index)] = g[0];
-      out[d + 2 + n + size_t(lj.scale_index)] = g[1];
-    }
+    if (child >= 0 && lj.scale_index >= 0)
+      put(2 + n + size_t(lj.scale_index), posed.direction[j] * (lj.length * links[size_t(child)].along));
+  }
+  return count;
+}
+
+void Skeleton::point_jacobian(const Posed& posed, int link, double f, double b, double* out) const {
+  const int d = dof();
+  std::fill(out, out + 2 * d, 0.0);
+  std::vector<int> column(size_t(d) + 2);
+  std::vector<cv::Vec2d> derivative(size_t(d) + 2);
+  const int count = point_jacobian_columns(posed, link, f, b, column.data(), derivative.data());
+  for (int k = 0; k < count; ++k) {
+    out[column[size_t(k)]] = derivative[size_t(k)][0];
+    out[d + column[size_t(k)]] = derivative[size_t(k)][1];
   }
 }
 

@@ -58,6 +58,10 @@ class Skeleton {
   // d(point)/d(state) for a point rigidly attached to link i (x = joint + dir*(f*len) + normal*b),
   // written into the 2 x dof row-major block `out`.
   void point_jacobian(const Posed& posed, int link, double f, double b, double* out) const;
+  // The same derivative by its nonzero columns (the root's translation and the angles and scales on the
+  // link's chain, each column once): writes at most dof() of them and returns how many.
+  int point_jacobian_columns(const Posed& posed, int link, double f, double b, int* column,
+                             cv::Vec2d* derivative) const;
 };
 
 }  // namespace swg::figure

@@ -10,6 +10,7 @@
 #include <ceres/ceres.h>
 #include <opencv2/imgproc.hpp>
 
+#include "nodes/common/least_squares.h"
 #include "nodes/common/pixels.h"
 
 namespace swg::figure {
@@ -81,7 +82,7 @@ struct Plane {
   }
 };
 
-// Forward kinematics shared by every residual block at one state (Ceres
+// Forward kinematics shared by every residual block of the mask fit at one state (Ceres
 // evaluates them one after another at the same parameters, on one thread),
 // and one scratch buffer for a point's Jacobian.
 struct PoseCache {
@@ -105,71 +106,107 @@ struct PoseCache {
   }
 };
 
-// One template sample: its colour error (in robust standard deviations) and,
-// with a background, how background-like the pixel under it is.
-class SampleCost final : public ceres::CostFunction {
+// One blur level's fit, evaluated straight into the normal equations: every usable template sample's
+// colour error (in robust standard deviations) and, with a background, how background-like the pixel
+// under it is, as one residual block under the robust loss; plus a weak Gaussian prior towards the
+// prediction, which keeps the directions the image cannot see (a textureless link's length) where they
+// were. A sample's Jacobian is its image gradients times the point's, and the point's is nonzero only on
+// the sample's chain (the root's translation, the chain's angles and scales), so each block adds a few
+// dozen Hessian entries. Off the frame, or on a NaN pixel, a sample is no evidence either way.
+class TemplateFit {
  public:
-  SampleCost(PoseCache& cache, const Sample& s, const cv::Vec3f& colour, const Plane& image,
-             const Plane* evidence, double inv_sigma, double evidence_weight)
-      : cache_(cache), s_(s), colour_(colour), image_(image), evidence_(evidence), inv_sigma_(inv_sigma),
-        evidence_weight_(evidence_weight) {
-    set_num_residuals(evidence ? 4 : 3);
-    mutable_parameter_block_sizes()->push_back(cache.sk.dof());
+  TemplateFit(const Skeleton& sk, const TemplateGrid& grid, const Templates& t, int level, const Plane& image,
+              const Plane* evidence, double inv_sigma, double evidence_weight, const ceres::LossFunction& loss,
+              const std::vector<double>& prior_mean, const std::vector<double>& prior_inv_sigma)
+      : sk_(sk), image_(image), evidence_(evidence), inv_sigma_(inv_sigma), evidence_weight_(evidence_weight),
+        loss_(loss), prior_mean_(prior_mean), prior_inv_sigma_(prior_inv_sigma) {
+    for (size_t k = 0; k < grid.samples.size(); ++k)
+      if (t.weight[k] > 0) used_.push_back({grid.samples[k], t.colour[size_t(level)][k]});
   }
-  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
-    const Posed& p = cache_.at(params[0]);
-    const cv::Vec2d x = sample_point(p, s_);
-    const int d = cache_.sk.dof(), nr = num_residuals();
-    float v[3], gx[3], gy[3], e = 0, ex = 0, ey = 0;
-    const bool inside = image_.at(x, v, gx, gy) && (!evidence_ || evidence_->at(x, &e, &ex, &ey));
-    if (!inside) {  // off the frame: no evidence either way
-      std::fill(residuals, residuals + nr, 0.0);
-      if (jacobians && jacobians[0]) std::fill(jacobians[0], jacobians[0] + size_t(nr) * d, 0.0);
-      return true;
+  bool empty() const { return used_.empty(); }
+
+  bool operator()(const std::vector<double>& state, lm::NormalEquations& out) const {
+    const Posed p = sk_.forward(state);
+    const int d = sk_.dof();
+    std::vector<int> column(static_cast<size_t>(d));
+    std::vector<cv::Vec2d> derivative(column.size()), weighted(column.size());
+    double* H = out.hessian.data();  // column-major: entry (i, j) at i + j * d
+    double robust = 0;
+    for (const Used& u : used_) {
+      const cv::Vec2d x = sample_point(p, u.sample);
+      float v[3], gx[3], gy[3], e = 0, ex = 0, ey = 0;
+      if (!image_.at(x, v, gx, gy) || (evidence_ && !evidence_->at(x, &e, &ex, &ey))) continue;
+      // Residuals r and their gradients a (in image coordinates) of this block.
+      double r[4], a[4][2];
+      int nr = 3;
+      for (int c = 0; c < 3; ++c) {
+        r[c] = (v[c] - u.colour[c]) * inv_sigma_;
+        a[c][0] = inv_sigma_ * gx[c];
+        a[c][1] = inv_sigma_ * gy[c];
+      }
+      if (evidence_) {
+        r[3] = evidence_weight_ * (1.0 - e);
+        a[3][0] = -evidence_weight_ * ex;
+        a[3][1] = -evidence_weight_ * ey;
+        nr = 4;
+      }
+      double sq = 0;
+      for (int c = 0; c < nr; ++c) sq += r[c] * r[c];
+      if (!std::isfinite(sq)) continue;
+      double rho[3];
+      loss_.Evaluate(sq, rho);
+      robust += rho[0];
+      // The block's weighted 2 x 2 curvature and gradient in image coordinates, then through the chain.
+      double g0 = 0, g1 = 0, c00 = 0, c01 = 0, c11 = 0;
+      for (int c = 0; c < nr; ++c) {
+        g0 += r[c] * a[c][0];
+        g1 += r[c] * a[c][1];
+        c00 += a[c][0] * a[c][0];
+        c01 += a[c][0] * a[c][1];
+        c11 += a[c][1] * a[c][1];
+      }
+      const double w = rho[1];
+      g0 *= w, g1 *= w, c00 *= w, c01 *= w, c11 *= w;
+      const int count = sk_.point_jacobian_columns(p, u.sample.link, u.sample.f, u.sample.b, column.data(),
+                                                   derivative.data());
+      for (int i = 0; i < count; ++i) {
+        const cv::Vec2d& P = derivative[size_t(i)];
+        weighted[size_t(i)] = {c00 * P[0] + c01 * P[1], c01 * P[0] + c11 * P[1]};
+        out.gradient[column[size_t(i)]] += g0 * P[0] + g1 * P[1];
+      }
+      for (int j = 0; j < count; ++j) {
+        const int cj = column[size_t(j)];
+        const cv::Vec2d& W = weighted[size_t(j)];
+        for (int i = 0; i < count; ++i) {
+          const int ci = column[size_t(i)];
+          if (ci <= cj) H[ci + size_t(cj) * d] += derivative[size_t(i)].dot(W);
+        }
+      }
     }
-    for (int c = 0; c < 3; ++c) residuals[c] = (v[c] - colour_[c]) * inv_sigma_;
-    if (evidence_) residuals[3] = evidence_weight_ * (1.0 - e);
-    if (jacobians && jacobians[0]) {
-      const double* jp = cache_.point_jacobian(s_.link, s_.f, s_.b);
-      double* out = jacobians[0];
-      for (int c = 0; c < 3; ++c)
-        for (int k = 0; k < d; ++k) out[c * d + k] = inv_sigma_ * (gx[c] * jp[k] + gy[c] * jp[d + k]);
-      if (evidence_)
-        for (int k = 0; k < d; ++k) out[3 * d + k] = -evidence_weight_ * (ex * jp[k] + ey * jp[d + k]);
+    double prior = 0;
+    for (int k = 0; k < d; ++k) {
+      const double s = prior_inv_sigma_[size_t(k)], r = (state[size_t(k)] - prior_mean_[size_t(k)]) * s;
+      prior += r * r;
+      out.gradient[k] += s * r;
+      H[k + size_t(k) * d] += s * s;
     }
+    out.cost = 0.5 * (robust + prior);
     return true;
   }
 
  private:
-  PoseCache& cache_;
-  Sample s_;
-  cv::Vec3f colour_;
+  struct Used {
+    Sample sample;
+    cv::Vec3f colour;
+  };
+  const Skeleton& sk_;
   const Plane& image_;
   const Plane* evidence_;
   double inv_sigma_, evidence_weight_;
-};
-
-// A weak Gaussian prior towards the prediction: keeps the directions the
-// image cannot see (a textureless link's length) where they were.
-class PriorCost final : public ceres::CostFunction {
- public:
-  PriorCost(std::vector<double> mean, std::vector<double> inv_sigma)
-      : mean_(std::move(mean)), inv_sigma_(std::move(inv_sigma)) {
-    set_num_residuals(int(mean_.size()));
-    mutable_parameter_block_sizes()->push_back(int(mean_.size()));
-  }
-  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
-    const size_t n = mean_.size();
-    for (size_t k = 0; k < n; ++k) residuals[k] = (params[0][k] - mean_[k]) * inv_sigma_[k];
-    if (jacobians && jacobians[0]) {
-      std::fill(jacobians[0], jacobians[0] + n * n, 0.0);
-      for (size_t k = 0; k < n; ++k) jacobians[0][k * n + k] = inv_sigma_[k];
-    }
-    return true;
-  }
-
- private:
-  std::vector<double> mean_, inv_sigma_;
+  const ceres::LossFunction& loss_;
+  const std::vector<double>& prior_mean_;
+  const std::vector<double>& prior_inv_sigma_;
+  std::vector<Used> used_;
 };
 
 double median(std::vector<double> v) {
@@ -245,31 +282,75 @@ class CoarseSearch {
       if (t.weight[k] > 0 && k % 3 == 0) used_.push_back(k);
   }
 
-  void translation(std::vector<double>& state, double range, double step) const {
+  // step: px, a whole number (the search's blur sigma), so that every shift moves each sample by whole
+  // texels: its bilinear weights are found once and each shift only moves the texels it reads.
+  void translation(std::vector<double>& state, double range, int step) const {
+    CV_Assert(image_.channels == 3 && (!evidence_ || evidence_->value.size() == image_.value.size()));
     const Posed p = sk_.forward(state);
-    std::vector<cv::Vec2d> at;
-    std::vector<size_t> which;
+    struct Tap {
+      int u, w;  // the texel left of and above the sample at no shift
+      float k[4];
+      size_t sample;
+    };
+    std::vector<Tap> taps;
     for (size_t k : used_) {
-      at.push_back(sample_point(p, grid_.samples[k]));
-      which.push_back(k);
+      const cv::Vec2d x = sample_point(p, grid_.samples[k]);
+      const double u = x[0] - 0.5 - image_.origin.x, w = x[1] - 0.5 - image_.origin.y;
+      Tap t{kNever, kNever, {0, 0, 0, 0}, k};
+      if (std::abs(u) < 1e6 && std::abs(w) < 1e6) {  // (also false for NaN)
+        t.u = int(std::floor(u));
+        t.w = int(std::floor(w));
+        const float a = float(u - t.u), b = float(w - t.w);
+        t.k[0] = (1 - a) * (1 - b), t.k[1] = a * (1 - b), t.k[2] = (1 - a) * b, t.k[3] = a * b;
+      }
+      taps.push_back(t);
     }
-    if (at.empty()) return;
+    if (taps.empty()) return;
     const int n = int(std::floor(range / step));
+    const int last_u = image_.value.cols - 2, last_w = image_.value.rows - 2;  // a bilinear tap reads one more
     // Each row of shifts on its own thread keeps its first minimum; the rows are then compared in
     // order, so the shift chosen is the one a single thread scanning row by row would choose.
     std::vector<std::pair<double, cv::Vec2d>> row_best(size_t(2 * n + 1), {1e300, cv::Vec2d(0, 0)});
     pixels::parallel_rows(-n, n + 1, [&](int j0, int j1) {
-      for (int j = j0; j < j1; ++j)
+      std::vector<double> total(size_t(2 * n + 1));
+      for (int j = j0; j < j1; ++j) {
         for (int i = -n; i <= n; ++i) {
           const cv::Vec2d shift(i * step, j * step);
-          double c = 1e-9 * shift.dot(shift);  // ties go to the prediction
-          for (size_t s = 0; s < at.size(); ++s) c += cost(at[s] + shift, which[s]);
-          auto& [best, best_shift] = row_best[size_t(j + n)];
-          if (c < best) {
-            best = c;
-            best_shift = shift;
+          total[size_t(i + n)] = 1e-9 * shift.dot(shift);  // ties go to the prediction
+        }
+        for (const Tap& t : taps) {  // each shift's total summed in the samples' order
+          const int w = t.w + j * step;
+          if (t.w == kNever || w < 0 || w > last_w) {
+            for (double& c : total) c += kCap;
+            continue;
+          }
+          const float* r0 = image_.value.ptr<float>(w);
+          const float* r1 = image_.value.ptr<float>(w + 1);
+          const float* e0 = evidence_ ? evidence_->value.ptr<float>(w) : nullptr;
+          const float* e1 = evidence_ ? evidence_->value.ptr<float>(w + 1) : nullptr;
+          const cv::Vec3f& colour = t_.colour[size_t(level_)][t.sample];
+          for (int i = -n; i <= n; ++i) {
+            const int u = t.u + i * step;
+            if (u < 0 || u > last_u) {
+              total[size_t(i + n)] += kCap;
+              continue;
+            }
+            const float* a0 = r0 + 3 * size_t(u);
+            const float* a1 = r1 + 3 * size_t(u);
+            float v[3];
+            for (int c = 0; c < 3; ++c) v[c] = t.k[0] * a0[c] + t.k[1] * a0[c + 3] + t.k[2] * a1[c] + t.k[3] * a1[c + 3];
+            float e = 0;
+            if (evidence_) e = t.k[0] * e0[u] + t.k[1] * e0[u + 1] + t.k[2] * e1[u] + t.k[3] * e1[u + 1];
+            total[size_t(i + n)] += mismatch(v, colour, evidence_ ? &e : nullptr);
           }
         }
+        auto& [best, best_shift] = row_best[size_t(j + n)];
+        for (int i = -n; i <= n; ++i)
+          if (total[size_t(i + n)] < best) {
+            best = total[size_t(i + n)];
+            best_shift = cv::Vec2d(i * step, j * step);
+          }
+      }
     });
     double best = 1e300;
     cv::Vec2d best_shift(0, 0);
@@ -306,15 +387,21 @@ class CoarseSearch {
   }
 
  private:
-  double cost(const cv::Vec2d& x, size_t k) const {
-    constexpr double cap = 0.15 * 0.15;  // a colour error this large counts as a mismatch, however large
-    float v[3], e = 0.5f;
-    if (!image_.at(x, v)) return cap;
-    const cv::Vec3f& c = t_.colour[size_t(level_)][k];
+  static constexpr double kCap = 0.15 * 0.15;  // a colour error this large counts as a mismatch, however large
+  static constexpr int kNever = -(1 << 29);      // a sample no shift brings onto the plane
+
+  // A sample's cost at colour v (and figure evidence e, with a background).
+  double mismatch(const float* v, const cv::Vec3f& c, const float* e) const {
     const double d = ((v[0] - c[0]) * (v[0] - c[0]) + (v[1] - c[1]) * (v[1] - c[1]) + (v[2] - c[2]) * (v[2] - c[2])) / 3.0;
-    double total = std::min(d, cap);
-    if (evidence_ && evidence_->at(x, &e)) total += cap * evidence_weight_ * (1 - e) * (1 - e) / 4;
+    double total = std::min(d, kCap);
+    if (e) total += kCap * evidence_weight_ * (1 - *e) * (1 - *e) / 4;
     return total;
+  }
+  double cost(const cv::Vec2d& x, size_t k) const {
+    float v[3], e = 0.5f;
+    if (!image_.at(x, v)) return kCap;
+    const bool seen = evidence_ && evidence_->at(x, &e);
+    return mismatch(v, t_.colour[size_t(level_)][k], seen ? &e : nullptr);
   }
 
   const Skeleton& sk_;
@@ -382,11 +469,14 @@ Templates capture(const Skeleton& sk, const TemplateGrid& grid, const std::vecto
 class FramePlanes {
  public:
   // The plane of image(roi) blurred by sigma: built on first use, the same object after.
-  const Plane& get(const cv::Mat& image, const cv::Rect& roi, double sigma) {
+  const Plane& get(const cv::Mat& image, const cv::Rect& roi, double sigma) { return get_region(image(roi), roi.tl(), sigma); }
+  // The same for a region already cut out, whose first pixel is frame pixel `origin`.
+  const Plane& get_region(const cv::Mat& region, cv::Point origin, double sigma) {
+    const cv::Rect roi(origin, region.size());
     std::lock_guard<std::mutex> lock(mutex_);
     for (const Entry& e : entries_)
       if (e.roi == roi && e.sigma == sigma) return *e.plane;
-    entries_.push_back({roi, sigma, std::make_unique<Plane>(image(roi), roi.tl(), sigma)});
+    entries_.push_back({roi, sigma, std::make_unique<Plane>(region, origin, sigma)});
     return *entries_.back().plane;
   }
 
@@ -422,6 +512,7 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
 
   cv::Mat evidence;
   if (!background.empty()) evidence = figure_evidence(image, background, roi);
+  FramePlanes evidence_planes;  // (the search and the coarsest level share a blur, the finest level and the scoring)
   std::vector<double> inv_prior(size_t(d), 1.0 / opts.prior_angle);
   inv_prior[0] = inv_prior[1] = 1.0 / opts.prior_position;
   for (size_t k = 2 + n; k < size_t(d); ++k) inv_prior[k] = 1.0 / opts.prior_scale;
@@ -430,56 +521,38 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
     const int l = opts.levels - 1;
     const double sigma = std::max(2.0, blur_sigma(l));
     const Plane& plane = frame_planes.get(image, roi, sigma);
-    const Plane ev = evidence.empty() ? Plane() : Plane(evidence, roi.tl(), sigma);
-    const CoarseSearch search(sk, grid, templates, l, plane, evidence.empty() ? nullptr : &ev, opts.background_weight);
-    if (opts.search > 0) search.translation(res.state, opts.search, sigma);
+    const Plane* ev = evidence.empty() ? nullptr : &evidence_planes.get_region(evidence, roi.tl(), sigma);
+    const CoarseSearch search(sk, grid, templates, l, plane, ev, opts.background_weight);
+    if (opts.search > 0) search.translation(res.state, opts.search, int(sigma));  // (sigma: 2, 4, 8...)
     if (opts.angle_search > 0) search.angles(res.state, opts.angle_search, 0.05);
   }
 
-  PoseCache cache{sk, {}, {}};
   res.solved = true;
   Plane finest;
   for (int l = opts.levels - 1; l >= 0; --l) {
     const Plane& plane = frame_planes.get(image, roi, blur_sigma(l));
-    const Plane evidence_plane = evidence.empty() ? Plane() : Plane(evidence, roi.tl(), blur_sigma(l));
+    const Plane* evidence_plane = evidence.empty() ? nullptr : &evidence_planes.get_region(evidence, roi.tl(), blur_sigma(l));
     // The noise scale the loss is measured in: robust spread of the errors where this level starts.
     const double sigma =
         std::clamp(1.4826 * median(colour_errors(sk, grid, templates, l, plane, res.state, nullptr)), 0.004, 0.3);
-    ceres::Problem::Options po;
-    po.enable_fast_removal = false;
-    ceres::Problem problem(po);
-    ceres::LossFunction* loss = opts.loss == "cauchy" ? static_cast<ceres::LossFunction*>(new ceres::CauchyLoss(opts.huber))
-                                : opts.loss == "tukey" ? static_cast<ceres::LossFunction*>(new ceres::TukeyLoss(3.5 * opts.huber))
-                                                       : new ceres::HuberLoss(opts.huber);
-    bool any = false;
-    for (size_t k = 0; k < grid.samples.size(); ++k) {
-      if (templates.weight[k] <= 0) continue;
-      problem.AddResidualBlock(new SampleCost(cache, grid.samples[k], templates.colour[size_t(l)][k], plane,
-                                              evidence.empty() ? nullptr : &evidence_plane, 1.0 / sigma,
-                                              opts.background_weight),
-                               loss, res.state.data());
-      any = true;
-    }
-    if (!any) {
-      delete loss;
-      break;
-    }
-    problem.AddResidualBlock(new PriorCost(predicted, inv_prior), nullptr, res.state.data());
-    // The scales' bounds are applied to each level's result, not given to Ceres: with bounds it runs a
-    // projected line search every iteration, a second Jacobian evaluation each (README: 8-9 ms a coupled
-    // frame). The prior holds the scales near the prediction while the solver runs.
-    ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-    so.max_num_iterations = opts.iterations;
-    so.num_threads = 1;  // frames are already parallel across nodes; the pose cache assumes one thread
-    so.logging_type = ceres::SILENT;
+    const std::unique_ptr<ceres::LossFunction> loss(
+        opts.loss == "cauchy"  ? static_cast<ceres::LossFunction*>(new ceres::CauchyLoss(opts.huber))
+        : opts.loss == "tukey" ? static_cast<ceres::LossFunction*>(new ceres::TukeyLoss(3.5 * opts.huber))
+                               : new ceres::HuberLoss(opts.huber));
+    const TemplateFit fit(sk, grid, templates, l, plane, evidence_plane, 1.0 / sigma,
+                          opts.background_weight, *loss, predicted, inv_prior);
+    if (fit.empty()) break;
+    // The scales' bounds are applied to each level's result, not inside the solver: the prior holds the
+    // scales near the prediction while it runs (bounds made Ceres run a projected line search, a second
+    // Jacobian evaluation, every iteration).
+    lm::Options so;
+    so.max_iterations = opts.iterations;
     so.function_tolerance = 1e-5;
-    ceres::Solver::Summary summary;
     const std::vector<double> before = res.state;
-    ceres::Solve(so, &problem, &summary);
+    const lm::Summary summary = lm::solve(res.state, std::cref(fit), so);
     bool finite = true;
     for (double v : res.state) finite = finite && std::isfinite(v);
-    if (!summary.IsSolutionUsable() || !finite) {
+    if (!summary.usable || !finite) {
       res.state = before;
       res.solved = false;
     }
@@ -488,7 +561,7 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
         double& scale = res.state[2 + n + size_t(lk.scale_index)];
         scale = std::clamp(scale, opts.min_scale, opts.max_scale);
       }
-    res.iterations += int(summary.iterations.size());
+    res.iterations += summary.iterations;
     if (l == 0) finest = plane;
   }
   if (finest.value.empty()) finest = frame_planes.get(image, roi, 0.0);
@@ -513,7 +586,7 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
     res.structure = count ? sum / count : 0.0;
   }
   if (!evidence.empty()) {
-    const Plane ev(evidence, roi.tl(), 0.0);
+    const Plane& ev = evidence_planes.get_region(evidence, roi.tl(), 0.0);
     const Posed p = sk.forward(res.state);
     double sum = 0;
     int count = 0;
@@ -527,6 +600,28 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
 }
 
 namespace {
+
+// A weak Gaussian prior towards a mean state.
+class PriorCost final : public ceres::CostFunction {
+ public:
+  PriorCost(std::vector<double> mean, std::vector<double> inv_sigma)
+      : mean_(std::move(mean)), inv_sigma_(std::move(inv_sigma)) {
+    set_num_residuals(int(mean_.size()));
+    mutable_parameter_block_sizes()->push_back(int(mean_.size()));
+  }
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    const size_t n = mean_.size();
+    for (size_t k = 0; k < n; ++k) residuals[k] = (params[0][k] - mean_[k]) * inv_sigma_[k];
+    if (jacobians && jacobians[0]) {
+      std::fill(jacobians[0], jacobians[0] + n * n, 0.0);
+      for (size_t k = 0; k < n; ++k) jacobians[0][k * n + k] = inv_sigma_[k];
+    }
+    return true;
+  }
+
+ private:
+  std::vector<double> mean_, inv_sigma_;
+};
 
 // A template sample should lie inside the mask: its distance to the mask, in units of 4 px.
 class InsideCost final : public ceres::CostFunction {

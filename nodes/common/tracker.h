@@ -1,6 +1,6 @@
 // The figure tracker of paper 2.1: per-link appearance templates taken at an
 // initial frame, the pose predicted at constant velocity and then fitted by
-// non-linear least squares (Ceres, Levenberg-Marquardt, Huber loss per
+// non-linear least squares (Levenberg-Marquardt with Ceres' rules, least_squares.h; Huber loss per
 // template sample), coarse to fine over blur levels, helped by differencing
 // against the background as the previous frames saw it.
 //
