@@ -149,9 +149,16 @@ class RegisterBG final : public DeclaredNode {
     cv::Matx33d H = cv::Matx33d::eye(), to0_prev = cv::Matx33d::eye();
     std::string model = p.string("model") == "auto" ? "translation" : p.string("model");
     double confidence = 1.0;
-    Image bg(image.width, image.height, Box{0, 0, image.width, image.height}, {"R", "G", "B", "A"});
-    Image prior(image.width, image.height, Box{0, 0, image.width, image.height}, {"R", "G", "B", "A"});
-    Image unsettled(image.width, image.height, Box{0, 0, image.width, image.height}, {"n"});
+    // With a previous background every pixel of the three outputs is written below; the first frame's
+    // start from zero (unseen, nothing carried, no counts).
+    const Box full{0, 0, image.width, image.height};
+    auto make = [&](std::vector<std::string> names) {
+      return prev_bg ? Image::uninitialised(image.width, image.height, full, std::move(names))
+                     : Image(image.width, image.height, full, std::move(names));
+    };
+    Image bg = make({"R", "G", "B", "A"});
+    Image prior = make({"R", "G", "B", "A"});
+    Image unsettled = make({"n"});
     const float persistence = float(std::max<int64_t>(1, p.integer("persistence")));
     const float threshold = float(p.number("change_threshold"));
     const int r = image.channel("R"), g = image.channel("G"), b = image.channel("B");
@@ -221,6 +228,7 @@ class RegisterBG final : public DeclaredNode {
           float* n = unsettled.row(y);
           for (int x = 0; x < image.width; ++x, src += nc, o += 4, old += 4) {
             bool take = use[x] != 0;
+            float frames_contradicted = 0;
             if (take && old[3] > 0.999f) {
               // A seen background that the frame contradicts: more likely a part of the figure the mask
               // missed than a change of the scene, until it has lasted `persistence` frames.
@@ -228,11 +236,12 @@ class RegisterBG final : public DeclaredNode {
               const float d = std::max({std::fabs(src[r] - old[0] * inv), std::fabs(src[g] - old[1] * inv),
                                         std::fabs(src[b] - old[2] * inv)});
               if (d > threshold) {
-                n[x] = n_old[x] + 1;
-                take = n[x] >= persistence;
-                if (take) n[x] = 0;
+                frames_contradicted = n_old[x] + 1;
+                take = frames_contradicted >= persistence;
+                if (take) frames_contradicted = 0;
               }
             }
+            n[x] = frames_contradicted;
             if (take) {
               o[0] = src[r]; o[1] = src[g]; o[2] = src[b]; o[3] = 1.0f;
             } else {
