@@ -367,13 +367,22 @@ def _davis_track(graph, args):
           f"{np.mean(res['j'][1:]):.3f}; at frames {res['corrections']}")
 
 
-def _track_graph(preset, n, coupled, model="translation", iterations=2):
+# How far (px, standard deviation per coordinate) `bench track --starts` moves each joint of the start
+# pose: well under what a user's click can place, so a difference it makes is the tracker's sensitivity.
+START_JITTER_PX = 0.1
+
+
+def _track_graph(preset, n, coupled, model="translation", iterations=2, start=0):
+    """start: 0, the true pose at frame 0; k > 0, that pose moved by START_JITTER_PX noise of seed k."""
     from .graph import Graph
     from .synth import Scene
     scene = Scene(preset)
     g = Graph(frames=f"0-{n - 1}")
     g.node("Synth", "plate", preset=preset)
-    pose0 = scene.truth(0).joints.reshape(-1).tolist()
+    pose0 = scene.truth(0).joints.reshape(-1)
+    if start:
+        pose0 = pose0 + np.random.default_rng(start).normal(0.0, START_JITTER_PX, pose0.shape)
+    pose0 = pose0.tolist()
     if coupled:
         g.node("Track", "track", image="plate.image", background="register.prior_background", pose=pose0)
         g.node("RegisterBG", "register", image="plate.image", mask="track.matte", model=model)
@@ -381,6 +390,35 @@ def _track_graph(preset, n, coupled, model="translation", iterations=2):
     else:
         g.node("Track", "track", image="plate.image", pose=pose0)
     return g, scene
+
+
+def _track_run(preset, label, coupled, n, start):
+    """One row of bench track: Track alone or coupled over n frames of a preset, from start pose `start`."""
+    import tempfile
+    from . import metrics
+    from .effort import full_alpha
+    with tempfile.TemporaryDirectory() as tmp:
+        cache = _core.Cache(tmp, 1 << 30)  # released with the run (open_cache would keep it)
+        g, scene = _track_graph(preset, n, coupled, start=start)
+        truth = [scene.render(t)["alpha"] > 0.5 for t in range(n)]  # outside the timing
+        report = g.run(nodes=["track"], jobs=1, cache=cache)
+        spent = sum(v["seconds"] for k, v in report["nodes"].items() if k in ("track", "register"))
+        # What the user waits for: the run less the synthetic plates' making (a Read would be cheap),
+        # so the engine and the disk cache's writes count.
+        wall = report["seconds"] - report["nodes"]["plate"]["seconds"]
+        errs, js, corner = [], [], []
+        for t in range(n):
+            pose = np.asarray(g.value("track.pose", t, cache=cache)).reshape(-1, 2, 2)
+            errs.append(float(np.linalg.norm(pose - scene.truth(t).joints, axis=2).mean()))
+            js.append(metrics.jaccard(full_alpha(g.value("track.matte", t, cache=cache)) > 0.5, truth[t]))
+            if coupled:
+                corner.append(metrics.corner_error(g.value("register.to_frame0", t, cache=cache)["matrix"],
+                                                   scene.truth(t).to_frame0, 854, 480))
+        del cache
+    return {"scene": preset, "graph": label, "start": start, "ms": 1000 * spent / n, "wall_ms": 1000 * wall / n,
+            "joint_err": float(np.mean(errs)), "joint_err_median": float(np.median(errs)),
+            "j_mean": float(np.mean(js)), "j_below": int(sum(j < 0.6 for j in js)),
+            "corner_err": float(np.mean(corner)) if corner else None}
 
 
 def bench_track(args):
@@ -393,37 +431,26 @@ def bench_track(args):
     print(f"Track benchmark: {args.frames} frames at 854x480 per scene, {platform.machine()}, {os.cpu_count()} cores; "
           f"pose given at frame 0 only; joint error = mean distance of every link's two end points to the truth (px); "
           f"ms/frame: the nodes' compute; wall ms: the run less the synthetic plates' making (engine and disk cache in)")
+    if args.starts > 1:
+        print(f"each row: {args.starts} runs, from the true start pose and from it moved by {START_JITTER_PX} px "
+              f"noise (seeds 1-{args.starts - 1}); times are medians, errors means, J's range in brackets")
     print(f"{'scene':13s} {'graph':22s} {'ms/frame':>8s} {'wall ms':>8s} {'joint err':>9s} {'median':>7s} {'J mean':>7s} "
           f"{'J<0.6':>6s} {'corner err':>10s}")
     rows = []
     for preset in ([] if args.no_runs else args.presets.split(",")):
         for label, coupled in (("Track alone", False), ("Track+RegisterBG x2", True)):
-            with tempfile.TemporaryDirectory() as tmp:
-                cache = _core.Cache(tmp, 1 << 30)  # released with the run (open_cache would keep it)
-                g, scene = _track_graph(preset, args.frames, coupled)
-                truth = [scene.render(t)["alpha"] > 0.5 for t in range(args.frames)]  # outside the timing
-                report = g.run(nodes=["track"], jobs=1, cache=cache)
-                spent = sum(v["seconds"] for k, v in report["nodes"].items() if k in ("track", "register"))
-                # What the user waits for: the run less the synthetic plates' making (a Read would be cheap),
-                # so the engine and the disk cache's writes count.
-                wall = report["seconds"] - report["nodes"]["plate"]["seconds"]
-                errs, js, corner = [], [], []
-                for t in range(args.frames):
-                    pose = np.asarray(g.value("track.pose", t, cache=cache)).reshape(-1, 2, 2)
-                    errs.append(float(np.linalg.norm(pose - scene.truth(t).joints, axis=2).mean()))
-                    js.append(metrics.jaccard(full_alpha(g.value("track.matte", t, cache=cache)) > 0.5, truth[t]))
-                    if coupled:
-                        corner.append(metrics.corner_error(g.value("register.to_frame0", t, cache=cache)["matrix"],
-                                                           scene.truth(t).to_frame0, 854, 480))
-                del cache
-            row = {"scene": preset, "graph": label, "ms": 1000 * spent / args.frames,
-                   "wall_ms": 1000 * wall / args.frames, "joint_err": float(np.mean(errs)),
-                   "joint_err_median": float(np.median(errs)), "j_mean": float(np.mean(js)),
-                   "j_below": int(sum(j < 0.6 for j in js)), "corner_err": float(np.mean(corner)) if corner else None}
+            runs = [_track_run(preset, label, coupled, args.frames, start) for start in range(args.starts)]
+            row = {"scene": preset, "graph": label, "starts": runs,
+                   "j_range": [min(r["j_mean"] for r in runs), max(r["j_mean"] for r in runs)]}
+            for k in ("ms", "wall_ms"):
+                row[k] = float(np.median([r[k] for r in runs]))
+            for k in ("joint_err", "joint_err_median", "j_mean", "j_below", "corner_err"):
+                row[k] = float(np.mean([r[k] for r in runs])) if coupled or k != "corner_err" else None
             rows.append(row)
+            spread = f" ({row['j_range'][0]:.3f}-{row['j_range'][1]:.3f})" if len(runs) > 1 else ""
             print(f"{preset:13s} {label:22s} {row['ms']:8.1f} {row['wall_ms']:8.1f} {row['joint_err']:9.2f} {row['joint_err_median']:7.2f} "
-                  f"{row['j_mean']:7.3f} {row['j_below']:6d} " + (f"{row['corner_err']:10.3f}" if corner else f"{'-':>10s}"),
-                  flush=True)
+                  f"{row['j_mean']:7.3f} {row['j_below']:6.0f} " +
+                  (f"{row['corner_err']:10.3f}" if coupled else f"{'-':>10s}") + spread, flush=True)
     print("\nsimulated user (paper 2.1: a correction wherever the coarse matte's J < 0.6; it re-initialises "
           "the tracker from the true pose there), Track+RegisterBG x2:")
     effort = []
@@ -791,6 +818,8 @@ def main(argv=None):
     tr.add_argument("--frames", type=int, default=170)
     tr.add_argument("--no-runs", action="store_true", help="skip the per-scene runs (only the effort and the sweep)")
     tr.add_argument("--no-effort", action="store_true", help="skip the simulated user")
+    tr.add_argument("--starts", type=int, default=1,
+                    help="runs per row from start poses moved by %s px noise (the tracker's sensitivity)" % START_JITTER_PX)
     tr.add_argument("--json")
     tr.set_defaults(fn=bench_track)
     bgp = sub.add_parser("background", help="background reconstruction beside the paper's Figure 2 baseline")
