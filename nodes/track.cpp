@@ -212,8 +212,8 @@ class Track final : public DeclaredNode {
       if (v.size() == previous.size())
         for (size_t k = 0; k < v.size(); ++k) predicted[k] += p.number("momentum") * v[k];
       cv::Mat background;
-      if (ValuePtr bg = ctx.input("background"))
-        background = pixels::rgba_mat(std::get<Image>(*bg), image.width, image.height, "background", t);
+      const ValuePtr bg = ctx.input("background");  // (held: the matrix may share its pixels)
+      if (bg) background = pixels::rgba_view(std::get<Image>(*bg), image.width, image.height, "background", t);
       const fig::TrackResult res = fig::track(sk, grid, templates, rgb, background, predicted, opts, frame.planes.get());
       state = res.state;
       for (size_t k = 0; k < state.size(); ++k) velocity[k] = state[k] - previous[k];
@@ -228,8 +228,8 @@ class Track final : public DeclaredNode {
     }
 
     cv::Rect box;
-    const cv::Mat m = fig::render_matte(sk, state, rgb.size(), &box);
-    Image matte = pixels::image_of(m, box, "A");
+    const cv::Mat inside = fig::render_matte_window(sk, state, rgb.size(), &box);
+    Image matte = pixels::image_of_window(inside, box, rgb.cols, rgb.rows, "A");
     return {{"pose", floats(sk.endpoints(state))},
             {"velocity", floats(velocity)},
             {"matte", std::make_shared<const Value>(std::move(matte))},

@@ -114,6 +114,13 @@ cv::Mat rgba_mat(const Image& image, int width, int height, const cv::Rect& wind
   return out;
 }
 
+cv::Mat rgba_view(const Image& image, int width, int height, const std::string& port, int frame) {
+  const bool full_rgba = image.data == Box{0, 0, width, height} && image.width == width && image.height == height &&
+                         image.channels == std::vector<std::string>{"R", "G", "B", "A"};
+  if (!full_rgba) return rgba_mat(image, width, height, port, frame);
+  return cv::Mat(height, width, CV_32FC4, const_cast<float*>(image.pixels.data()));
+}
+
 Image image_of(const cv::Mat& mat, const cv::Rect& window, const std::string& channel) {
   CV_Assert(mat.type() == CV_32F);
   return image_of_window(mat(window), window, mat.cols, mat.rows, channel);

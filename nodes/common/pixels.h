@@ -47,6 +47,9 @@ cv::Mat rgb_mat(const Image& image, const cv::Rect& window, const std::string& p
 cv::Mat rgba_mat(const Image& image, int width, int height, const std::string& port, int frame);
 cv::Mat rgba_mat(const Image& image, int width, int height, const cv::Rect& window, const std::string& port,
                  int frame);
+// The same over the whole format, sharing the image's pixels (no copy) where it already is a full-frame
+// R, G, B, A buffer: read the matrix only, and only while the image lives.
+cv::Mat rgba_view(const Image& image, int width, int height, const std::string& port, int frame);
 
 // One channel named `channel` holding `mat` (CV_32F, the whole format) inside `window`.
 Image image_of(const cv::Mat& mat, const cv::Rect& window, const std::string& channel);

@@ -770,22 +770,27 @@ std::vector<double> fit_to_mask(const Skeleton& sk, const cv::Mat& mask, const s
   return best_state;
 }
 
-cv::Mat render_matte(const Skeleton& sk, const std::vector<double>& state, cv::Size size, cv::Rect* box) {
+cv::Mat render_matte_window(const Skeleton& sk, const std::vector<double>& state, cv::Size size, cv::Rect* box) {
   const Posed p = sk.forward(state);
-  cv::Mat m(size, CV_32F, cv::Scalar(0.0f));
+  std::vector<cv::Rect> link_box(sk.links.size());
   cv::Rect covered;
   for (size_t i = 0; i < sk.links.size(); ++i) {
     const double r = sk.links[i].width / 2;
     const cv::Vec2d a = p.joint[i], b = p.end(int(i));
-    const cv::Rect lb = cv::Rect(cv::Point(int(std::floor(std::min(a[0], b[0]) - r - 1)),
-                                           int(std::floor(std::min(a[1], b[1]) - r - 1))),
-                                 cv::Point(int(std::ceil(std::max(a[0], b[0]) + r + 2)),
-                                           int(std::ceil(std::max(a[1], b[1]) + r + 2)))) &
-                         cv::Rect(0, 0, size.width, size.height);
-    if (lb.empty()) continue;
-    covered = covered.empty() ? lb : (covered | lb);
+    link_box[i] = cv::Rect(cv::Point(int(std::floor(std::min(a[0], b[0]) - r - 1)),
+                                     int(std::floor(std::min(a[1], b[1]) - r - 1))),
+                           cv::Point(int(std::ceil(std::max(a[0], b[0]) + r + 2)),
+                                     int(std::ceil(std::max(a[1], b[1]) + r + 2)))) &
+                  cv::Rect(0, 0, size.width, size.height);
+    if (!link_box[i].empty()) covered = covered.empty() ? link_box[i] : (covered | link_box[i]);
+  }
+  cv::Mat m(covered.size(), CV_32F, cv::Scalar(0.0f));
+  for (size_t i = 0; i < sk.links.size(); ++i) {
+    const cv::Rect& lb = link_box[i];
+    const double r = sk.links[i].width / 2;
+    const cv::Vec2d a = p.joint[i], b = p.end(int(i));
     for (int y = lb.y; y < lb.y + lb.height; ++y) {
-      float* o = m.ptr<float>(y);
+      float* o = m.ptr<float>(y - covered.y) - covered.x;
       for (int x = lb.x; x < lb.x + lb.width; ++x) {
         // Coverage of the pixel: 1 inside, 0 outside, linear across the one-pixel edge.
         const float c = float(std::clamp(r - segment_distance({x + 0.5, y + 0.5}, a, b) + 0.5, 0.0, 1.0));
@@ -793,6 +798,15 @@ cv::Mat render_matte(const Skeleton& sk, const std::vector<double>& state, cv::S
       }
     }
   }
+  if (box) *box = covered;
+  return m;
+}
+
+cv::Mat render_matte(const Skeleton& sk, const std::vector<double>& state, cv::Size size, cv::Rect* box) {
+  cv::Rect covered;
+  const cv::Mat inside = render_matte_window(sk, state, size, &covered);
+  cv::Mat m(size, CV_32F, cv::Scalar(0.0f));
+  inside.copyTo(m(covered));
   if (box) *box = covered;
   return m;
 }

@@ -90,5 +90,7 @@ std::vector<double> fit_to_mask(const Skeleton& skeleton, const cv::Mat& mask, c
 // The coarse figure matte: every link's capsule (its width, round ends),
 // antialiased, as a CV_32F image of `size` (values 0..1); `box` receives the covered pixels.
 cv::Mat render_matte(const Skeleton& skeleton, const std::vector<double>& state, cv::Size size, cv::Rect* box);
+// The same matte's pixels inside `box` only (what a data window holds), without the frame around it.
+cv::Mat render_matte_window(const Skeleton& skeleton, const std::vector<double>& state, cv::Size size, cv::Rect* box);
 
 }  // namespace swg::figure
