@@ -372,8 +372,9 @@ def _davis_track(graph, args):
 START_JITTER_PX = 0.1
 
 
-def _track_graph(preset, n, coupled, model="translation", iterations=2, start=0):
-    """start: 0, the true pose at frame 0; k > 0, that pose moved by START_JITTER_PX noise of seed k."""
+def _track_graph(preset, n, coupled, model="translation", iterations=2, start=0, overrides=()):
+    """start: 0, the true pose at frame 0; k > 0, that pose moved by START_JITTER_PX noise of seed k.
+    overrides: (node, param, frame, value) set where the graph has that node (`--set`, as in swgraph run)."""
     from .graph import Graph
     from .synth import Scene
     scene = Scene(preset)
@@ -389,17 +390,20 @@ def _track_graph(preset, n, coupled, model="translation", iterations=2, start=0)
         g.couple(["track", "register"], iterations)
     else:
         g.node("Track", "track", image="plate.image", pose=pose0)
+    for node, param, frame, value in overrides:
+        if node in g.nodes:
+            g.nodes[node].set(param, value, frame)
     return g, scene
 
 
-def _track_run(preset, label, coupled, n, start):
+def _track_run(preset, label, coupled, n, start, overrides=()):
     """One row of bench track: Track alone or coupled over n frames of a preset, from start pose `start`."""
     import tempfile
     from . import metrics
     from .effort import full_alpha
     with tempfile.TemporaryDirectory() as tmp:
         cache = _core.Cache(tmp, 1 << 30)  # released with the run (open_cache would keep it)
-        g, scene = _track_graph(preset, n, coupled, start=start)
+        g, scene = _track_graph(preset, n, coupled, start=start, overrides=overrides)
         truth = [scene.render(t)["alpha"] > 0.5 for t in range(n)]  # outside the timing
         report = g.run(nodes=["track"], jobs=1, cache=cache)
         spent = sum(v["seconds"] for k, v in report["nodes"].items() if k in ("track", "register"))
@@ -431,6 +435,10 @@ def bench_track(args):
     print(f"Track benchmark: {args.frames} frames at 854x480 per scene, {platform.machine()}, {os.cpu_count()} cores; "
           f"pose given at frame 0 only; joint error = mean distance of every link's two end points to the truth (px); "
           f"ms/frame: the nodes' compute; wall ms: the run less the synthetic plates' making (engine and disk cache in)")
+    from .cli import _parse_set
+    overrides = [_parse_set(text) for text in args.set or []]
+    if overrides:
+        print("set: " + ", ".join(args.set))
     if args.starts > 1:
         print(f"each row: {args.starts} runs, from the true start pose and from it moved by {START_JITTER_PX} px "
               f"noise (seeds 1-{args.starts - 1}); times are medians, errors means, J's range in brackets")
@@ -439,7 +447,8 @@ def bench_track(args):
     rows = []
     for preset in ([] if args.no_runs else args.presets.split(",")):
         for label, coupled in (("Track alone", False), ("Track+RegisterBG x2", True)):
-            runs = [_track_run(preset, label, coupled, args.frames, start) for start in range(args.starts)]
+            runs = [_track_run(preset, label, coupled, args.frames, start, overrides)
+                    for start in range(args.starts)]
             row = {"scene": preset, "graph": label, "starts": runs,
                    "j_range": [min(r["j_mean"] for r in runs), max(r["j_mean"] for r in runs)]}
             for k in ("ms", "wall_ms"):
@@ -818,6 +827,8 @@ def main(argv=None):
     tr.add_argument("--frames", type=int, default=170)
     tr.add_argument("--no-runs", action="store_true", help="skip the per-scene runs (only the effort and the sweep)")
     tr.add_argument("--no-effort", action="store_true", help="skip the simulated user")
+    tr.add_argument("--set", action="append", metavar="NODE.PARAM=VALUE",
+                    help="a parameter of track or register in every row's graph (repeatable), e.g. track.levels=1")
     tr.add_argument("--starts", type=int, default=1,
                     help="runs per row from start poses moved by %s px noise (the tracker's sensitivity)" % START_JITTER_PX)
     tr.add_argument("--json")
