@@ -18,12 +18,12 @@ namespace {
 
 constexpr const char* kActionMagic = "swgraph-action 1";
 
-bool write_exr(const std::string& path, const Image& im) {
+bool write_exr(const std::string& path, const Image& im, const std::string& compression) {
   std::string tmp = temporary_name(path);
   auto out = OIIO::ImageOutput::create(tmp);
   if (!out) return false;
   OIIO::ImageSpec spec = image_spec(im, OIIO::TypeDesc::FLOAT);
-  spec.attribute("compression", "zip");
+  spec.attribute("compression", compression);
   bool ok = out->open(tmp, spec) && out->write_image(OIIO::TypeDesc::FLOAT, im.pixels.data()) && out->close();
   if (!ok) {
     std::error_code ec;
@@ -80,8 +80,15 @@ bool read_file(const std::string& path, std::string& out) {
   return true;
 }
 
-Cache::Cache(std::string directory, int64_t memory_limit_bytes)
-    : dir_(std::move(directory)), memory_limit_(memory_limit_bytes) {
+Cache::Cache(std::string directory, int64_t memory_limit_bytes, std::string compression)
+    : dir_(std::move(directory)), compression_(std::move(compression)), memory_limit_(memory_limit_bytes) {
+  bool known = false;
+  std::string names;
+  for (const char* c : kCacheCompressions) {
+    known = known || compression_ == c;
+    names += (names.empty() ? "" : ", ") + std::string(c);
+  }
+  if (!known) throw GraphError("unknown cache compression '" + compression_ + "' (one of " + names + ")", "", "compression");
   if (!dir_.empty()) {
     fs::create_directories(fs::path(dir_) / "values");
     fs::create_directories(fs::path(dir_) / "actions");
@@ -214,7 +221,7 @@ void Cache::writer_loop() {
       if (!w.value) {
         write_file_atomic(w.path, w.bytes);
       } else if (use_exr(*w.value)) {
-        if (!write_exr(w.path, std::get<Image>(*w.value))) failed = "cannot write cache image " + w.path;
+        if (!write_exr(w.path, std::get<Image>(*w.value), compression_)) failed = "cannot write cache image " + w.path;
       } else {
         write_file_atomic(w.path, serialize(*w.value));
       }

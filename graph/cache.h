@@ -38,14 +38,20 @@ struct VerifyReport {
   std::vector<std::string> damaged;  // paths removed because they failed verification
 };
 
+// How the disk store compresses images (OpenEXR's lossless codecs). The writer's zlib ("zip") was most of a
+// cached run's time on two cores: RLE writes the same images 3.7x faster at 1.45x the size (README).
+inline constexpr const char* kCacheCompressions[] = {"rle", "zip", "zips", "piz", "none"};
+inline constexpr const char* kDefaultCacheCompression = "rle";
+
 class Cache {
  public:
-  // An empty directory means memory only.
-  Cache(std::string directory, int64_t memory_limit_bytes);
+  // An empty directory means memory only. compression: one of kCacheCompressions (a GraphError otherwise).
+  Cache(std::string directory, int64_t memory_limit_bytes, std::string compression = kDefaultCacheCompression);
   ~Cache();  // waits for the writes asked for (their errors are lost here: call flush() to see them)
   Cache(const Cache&) = delete;
   Cache& operator=(const Cache&) = delete;
   const std::string& directory() const { return dir_; }
+  const std::string& compression() const { return compression_; }
 
   bool get_action(const Digest& key, ActionRecord& out);
   void put_action(const Digest& key, const ActionRecord& record);
@@ -80,6 +86,7 @@ class Cache {
   void remember(const Digest& d, const ValuePtr& v);
 
   std::string dir_;
+  std::string compression_;
   int64_t memory_limit_;
   std::mutex mutex_;
   std::list<Digest> lru_;  // front = most recent

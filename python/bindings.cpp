@@ -779,9 +779,13 @@ PYBIND11_MODULE(_core, m) {
     Registry::instance().add(std::make_shared<PyNode>(spec_from_python(spec), impl));
   }, "Register a node type implemented in Python (spec dict, object with compute(ctx))");
 
+  m.attr("DEFAULT_CACHE_COMPRESSION") = kDefaultCacheCompression;
+  m.attr("CACHE_COMPRESSIONS") = std::vector<std::string>(std::begin(kCacheCompressions), std::end(kCacheCompressions));
   py::class_<Cache, std::shared_ptr<Cache>>(m, "Cache")
-      .def(py::init<std::string, int64_t>(), py::arg("directory"), py::arg("memory_limit"))
+      .def(py::init<std::string, int64_t, std::string>(), py::arg("directory"), py::arg("memory_limit"),
+           py::arg("compression") = kDefaultCacheCompression)
       .def_property_readonly("directory", &Cache::directory)
+      .def_property_readonly("compression", &Cache::compression)
       .def("stats", [](Cache& c) {
         CacheStats s;
         {

@@ -6,6 +6,7 @@ import sys
 
 import yaml
 
+from . import _core
 from .errors import GraphError
 from .graph import CACHE_DIR_NAME, node_types, open_cache
 from .graphfile import load
@@ -39,7 +40,7 @@ def cmd_run(args):
         if node not in graph.nodes:
             raise GraphError(f"--set names no node '{node}'", port="--set")
         graph.nodes[node].set(param, value, frame)
-    cache = open_cache(args.cache or graph.default_cache_dir(), _size(args.memory))
+    cache = open_cache(args.cache or graph.default_cache_dir(), _size(args.memory), args.cache_compression)
     progress = None if args.quiet else ProgressPrinter()
     report = graph.run(frames=args.frames, jobs=args.jobs, cache=cache, explain=args.explain, progress=progress)
     if args.stats:
@@ -206,6 +207,9 @@ def build_parser():
     r.add_argument("--cache", help=f"cache directory (default: {CACHE_DIR_NAME} beside the graph file)")
     r.add_argument("--memory", default="2G",
                    help="size of the in-memory value cache in front of the disk cache (default: 2G)")
+    r.add_argument("--cache-compression", choices=list(_core.CACHE_COMPRESSIONS),
+                   help=f"how the disk cache stores images (default: {_core.DEFAULT_CACHE_COMPRESSION}, the fastest "
+                        "to write of the lossless codecs that compress; zip: about 2/3 of its size, 3-4x slower)")
     r.add_argument("--jobs", type=int, default=0, help="frames computed in parallel (default: all cores)")
     r.add_argument("--explain", action="store_true", help="say why each recomputed (node, frame) was recomputed")
     r.add_argument("--stats", metavar="FILE", help="write per-node computed/cached counts and seconds as JSON")

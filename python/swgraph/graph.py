@@ -323,10 +323,13 @@ def _parse_connection(text, node, port):
 _caches = {}
 
 
-def open_cache(directory, memory_limit=DEFAULT_MEMORY_LIMIT):
+def open_cache(directory, memory_limit=DEFAULT_MEMORY_LIMIT, compression=None):
     """One Cache per directory per process, so values stay in memory between runs.
-    memory_limit: bytes of values kept in memory (a new limit replaces the cache object)."""
+    memory_limit: bytes of values kept in memory; compression: how images are stored on disk (rle, the
+    default, zip, zips, piz or none: lossless all; any of them reads back). A new limit or compression
+    replaces the cache object."""
     key = os.path.abspath(directory) if directory else ""
-    if key not in _caches or _caches[key][1] != int(memory_limit):
-        _caches[key] = (_core.Cache(key, int(memory_limit)), int(memory_limit))
+    settings = (int(memory_limit), compression or _core.DEFAULT_CACHE_COMPRESSION)
+    if key not in _caches or _caches[key][1] != settings:
+        _caches[key] = (_core.Cache(key, *settings), settings)
     return _caches[key][0]

@@ -203,3 +203,38 @@ def test_a_nodes_seconds_leave_out_the_inputs_it_waited_for(tmp_path):
     assert s["nodes"]["ramp"]["computed"] == 4
     assert s["nodes"]["ramp"]["input_seconds"] >= 4 * nap
     assert s["nodes"]["ramp"]["seconds"] < 2 * nap  # its own work on a 9 x 4 image, without the naps
+
+
+def _exr_compression(path):
+    """The compression byte of an OpenEXR header (0 none, 1 rle, 2 zips, 3 zip, 4 piz)."""
+    head = open(path, "rb").read(4096)
+    at = head.index(b"compression\x00compression\x00")
+    return head[at + len(b"compression\x00compression\x00") + 4]
+
+
+def _cached_images(cache_dir):
+    return [os.path.join(d, f) for d, _, files in os.walk(cache_dir / "values") for f in files if f.endswith(".exr")]
+
+
+def test_cache_compression_is_lossless_and_a_cache_of_any_reads_back(graph_file, tmp_path):
+    codes = {"none": 0, "rle": 1, "zips": 2, "zip": 3, "piz": 4}
+    assert set(_core.CACHE_COMPRESSIONS) <= set(codes) and _core.DEFAULT_CACHE_COMPRESSION in codes
+    run(graph_file, "--cache-compression", "zip")
+    written = outputs(tmp_path)
+    images = _cached_images(tmp_path / ".swgraph-cache")
+    assert images and all(_exr_compression(p) == codes["zip"] for p in images)
+    # Another compression reads the zip cache: nothing upstream of the deleted files is recomputed.
+    for p in (tmp_path / "out").iterdir():
+        p.unlink()
+    s = run(graph_file, "--cache-compression", "rle")
+    assert s["nodes"]["out"]["computed"] == 20 and s["nodes"]["ramp"]["computed"] == 0
+    assert outputs(tmp_path) == written
+    for name in _core.CACHE_COMPRESSIONS:  # each one from cold: the same files, its own codec in the cache
+        d = tmp_path / name
+        d.mkdir()
+        (d / "g.yaml").write_text(GRAPH)
+        run(d / "g.yaml", "--cache-compression", name)
+        assert outputs(d) == written, name
+        assert all(_exr_compression(p) == codes[name] for p in _cached_images(d / ".swgraph-cache")), name
+    with pytest.raises(swgraph.GraphError, match="unknown cache compression 'lzw'.*rle, zip"):
+        _core.Cache(str(tmp_path / "bad"), 1 << 20, "lzw")
