@@ -150,21 +150,21 @@ class TemplateFit {
         a[3][1] = -evidence_weight_ * ey;
         nr = 4;
       }
-      double sq = 0;
-      for (int c = 0; c < nr; ++c) sq += r[c] * r[c];
-      if (!std::isfinite(sq)) continue;
-      double rho[3];
-      loss_.Evaluate(sq, rho);
-      robust += rho[0];
-      // The block's weighted 2 x 2 curvature and gradient in image coordinates, then through the chain.
-      double g0 = 0, g1 = 0, c00 = 0, c01 = 0, c11 = 0;
+      // The block's squared norm, and its 2 x 2 curvature and gradient in image coordinates.
+      double sq = 0, g0 = 0, g1 = 0, c00 = 0, c01 = 0, c11 = 0;
       for (int c = 0; c < nr; ++c) {
+        sq += r[c] * r[c];
         g0 += r[c] * a[c][0];
         g1 += r[c] * a[c][1];
         c00 += a[c][0] * a[c][0];
         c01 += a[c][0] * a[c][1];
         c11 += a[c][1] * a[c][1];
       }
+      if (!std::isfinite(sq + g0 + g1 + c00 + c11)) continue;  // a NaN pixel under or beside the sample
+      double rho[3];
+      loss_.Evaluate(sq, rho);
+      robust += rho[0];
+      // Weighted by the loss, then through the chain.
       const double w = rho[1];
       g0 *= w, g1 *= w, c00 *= w, c01 *= w, c11 *= w;
       const int count = sk_.point_jacobian_columns(p, u.sample.link, u.sample.f, u.sample.b, column.data(),

@@ -117,6 +117,23 @@ TEST(Tracker, RecoversAShiftedFigureOnNoise) {
   EXPECT_NEAR(r.state[1], 254, 0.1);
 }
 
+// Dead pixels (NaN) in scattered columns across the figure: the samples on or beside them are left out and
+// the rest still find the shift (a NaN in one sample's gradient must not spoil the whole solve).
+TEST(Tracker, NaNColumnsAcrossTheFigureAreLeftOutOfTheFit) {
+  const FigureOnNoise f;
+  cv::Mat moved = f.moved(9, -6);
+  for (int x = 200; x < 440; x += 37) moved.col(x).setTo(cv::Scalar::all(std::nan("")));
+  TrackOptions opts = f.opts;
+  opts.search = 0;  // the solver alone
+  std::vector<double> start = f.start;  // (325, 257): 4 and 3 px from the answer
+  start[0] += 5;
+  start[1] -= 3;
+  const TrackResult r = track(f.sk, f.grid, f.templates, moved, cv::Mat(), start, opts);
+  EXPECT_TRUE(r.solved);
+  EXPECT_NEAR(r.state[0], 329, 0.2);
+  EXPECT_NEAR(r.state[1], 254, 0.2);
+}
+
 // A coupled group's passes over a frame: the frame's planes kept from the first call and used by a second
 // against another background give exactly what calls without them give.
 TEST(Tracker, KeptFramePlanesGiveTheSameFitAsFreshOnes) {
