@@ -39,7 +39,7 @@ struct VerifyReport {
 };
 
 // How the disk store compresses images (OpenEXR's lossless codecs). The writer's zlib ("zip") was most of a
-// cached run's time on two cores: RLE writes the same images 3.7x faster at 1.45x the size (README).
+// cached run's time on two cores: RLE writes the same images 3.7x faster at 1.5x the size (README).
 inline constexpr const char* kCacheCompressions[] = {"rle", "zip", "zips", "piz", "none"};
 inline constexpr const char* kDefaultCacheCompression = "rle";
 
