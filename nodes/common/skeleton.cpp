@@ -177,8 +177,8 @@ int Skeleton::point_jacobian_columns(const Posed& posed, int link, double f, dou
 void Skeleton::point_jacobian(const Posed& posed, int link, double f, double b, double* out) const {
   const int d = dof();
   std::fill(out, out + 2 * d, 0.0);
-  std::vector<int> column(size_t(d) + 2);
-  std::vector<cv::Vec2d> derivative(size_t(d) + 2);
+  std::vector<int> column(static_cast<size_t>(d));  // (at most dof() columns: each once)
+  std::vector<cv::Vec2d> derivative(column.size());
   const int count = point_jacobian_columns(posed, link, f, b, column.data(), derivative.data());
   for (int k = 0; k < count; ++k) {
     out[column[size_t(k)]] = derivative[size_t(k)][0];
