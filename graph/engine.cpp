@@ -54,6 +54,7 @@ struct UnitInfo {
   int group = -1;            // index into graph.groups, or -1
   bool sequential = false;
   int noutputs = 0;
+  std::vector<bool> read_in_group;  // per unit output: a member reads it at the same frame (a coupled group)
   std::string label;
 };
 
@@ -200,6 +201,17 @@ Engine::Engine(Graph graph, std::shared_ptr<Cache> cache)
       info.output_offset = u.noutputs;
       u.noutputs += int(info.type->spec().outputs.size());
       u.sequential = u.sequential || info.type->spec().sequential;
+    }
+    u.read_in_group.assign(size_t(u.noutputs), false);
+  }
+  for (const auto& info : I.nodes) {  // what a pass of a group must hand on to the group's members
+    const NodeSpec& spec = info.type->spec();
+    for (size_t p = 0; p < spec.inputs.size(); ++p) {
+      const int src = info.source[p];
+      if (src < 0 || I.nodes[src].unit != info.unit || info.inst->inputs.at(spec.inputs[p].name).offset != 0) continue;
+      const NodeInfo& from = I.nodes[src];
+      const std::string& output = info.inst->inputs.at(spec.inputs[p].name).output;
+      I.units[info.unit].read_in_group[size_t(from.output_offset + from.type->spec().output_index(output))] = true;
     }
   }
   // A same-frame cycle between units can never be evaluated.
@@ -541,7 +553,13 @@ class Run {
           const int o = own_output(output);
           return it > 0 ? previous_iteration[o] : nullptr;
         };
-        ComputeContext ctx(t->frame, params, graph.base_dir, fetch_input, previous, previous_pass);
+        // A pass that cannot be the group's last (the first of two or more: no convergence test follows
+        // it) is only read by the group's members: what none of them reads may be left out.
+        const bool pass_is_final_candidate = u.group < 0 || it > 0 || iterations == 1;
+        auto wanted = [&](const std::string& output) {
+          return pass_is_final_candidate || u.read_in_group[size_t(own_output(output))];
+        };
+        ComputeContext ctx(t->frame, params, graph.base_dir, fetch_input, previous, previous_pass, wanted);
         Outputs outs;
         auto t0 = Clock::now();
         try {
@@ -554,6 +572,10 @@ class Run {
         const double secs = std::max(0.0, seconds_since(t0) - input_secs);
         for (size_t o = 0; o < spec.outputs.size(); ++o) {
           auto found = outs.find(spec.outputs[o].name);
+          if ((found == outs.end() || !found->second) && !wanted(spec.outputs[o].name)) {
+            current[info.output_offset + o] = nullptr;  // left out: no member reads it, nor will
+            continue;
+          }
           if (found == outs.end() || !found->second)
             throw GraphError("did not produce output '" + spec.outputs[o].name + "'", info.inst->name,
                              spec.outputs[o].name, t->frame);
@@ -569,8 +591,9 @@ class Run {
       }
       if (u.group >= 0 && it > 0 && it + 1 < iterations) {  // after the last pass there is nothing to decide
         bool changed = false;
-        for (int o = 0; o < u.noutputs && !changed; ++o)
-          changed = differs_by_more_than(*current[o], *previous_iteration[o], tolerance);
+        for (int o = 0; o < u.noutputs && !changed; ++o)  // outputs the pass before left out: not compared
+          changed = current[o] && previous_iteration[o] &&
+                    differs_by_more_than(*current[o], *previous_iteration[o], tolerance);
         if (!changed) break;
       }
       previous_iteration = current;

@@ -88,6 +88,32 @@ class PreparedMemo {
   std::shared_ptr<const reg::PreparedImages> prepared_;
 };
 
+// src (the previous frame's) carried into this frame through H (this frame's pixels -> the previous
+// frame's), zero outside; into dst where it already has src's type and size. warpAffine where H is affine
+// (every translation model): the same result as warpPerspective's, in about two thirds of its time.
+void carry(const cv::Mat& src, cv::Mat& dst, const cv::Matx33d& H, int interpolation) {
+  const int flags = interpolation | cv::WARP_INVERSE_MAP;
+  if (H(2, 0) == 0 && H(2, 1) == 0 && H(2, 2) == 1)
+    cv::warpAffine(src, dst, cv::Matx23d(H.val), src.size(), flags, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+  else
+    cv::warpPerspective(src, dst, H, src.size(), flags, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+}
+
+// The node's outputs; an empty image is one left out (not wanted on this pass).
+Outputs outputs(const cv::Matx33d& H, const cv::Matx33d& to0_prev, const std::string& model, double confidence,
+                Image&& bg, Image&& prior, Image&& unsettled) {
+  Outputs out{{"transform", transform_value(H, model)},
+              {"to_frame0", transform_value(to0_prev * H, model)},
+              {"confidence", std::make_shared<const Value>(confidence)}};
+  auto put = [&](const char* name, Image&& im) {
+    if (im.width > 0) out[name] = std::make_shared<const Value>(std::move(im));
+  };
+  put("background", std::move(bg));
+  put("prior_background", std::move(prior));
+  put("unsettled", std::move(unsettled));
+  return out;
+}
+
 class RegisterBG final : public DeclaredNode {
  public:
   RegisterBG() {
@@ -156,13 +182,12 @@ class RegisterBG final : public DeclaredNode {
       return prev_bg ? Image::uninitialised(image.width, image.height, full, std::move(names))
                      : Image(image.width, image.height, full, std::move(names));
     };
-    Image bg = make({"R", "G", "B", "A"});
     Image prior = make({"R", "G", "B", "A"});
-    Image unsettled = make({"n"});
     const float persistence = float(std::max<int64_t>(1, p.integer("persistence")));
     const float threshold = float(p.number("change_threshold"));
     const int r = image.channel("R"), g = image.channel("G"), b = image.channel("B");
     const int nc = image.nchannels();
+    Image bg, unsettled;  // made where they are wanted
     if (prev_bg) {
       const Image& prev = std::get<Image>(*prev_bg);
       to0_prev = matrix_of(std::get<Transform>(*ctx.previous("to_frame0")));
@@ -207,17 +232,19 @@ class RegisterBG final : public DeclaredNode {
       // the figure, and Track differences the frame against it.
       cv::Mat prev_mat(prev.height, prev.width, CV_32FC4, const_cast<float*>(prev.pixels.data()));
       cv::Mat carried(prior.height, prior.width, CV_32FC4, prior.pixels.data());
-      cv::warpPerspective(prev_mat, carried, H, carried.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
-                          cv::BORDER_CONSTANT, cv::Scalar::all(0));
+      carry(prev_mat, carried, H, cv::INTER_LINEAR);
+      if (!ctx.wanted("background") && !ctx.wanted("unsettled"))  // a coupled group's first pass: Track
+        return outputs(H, to0_prev, model, confidence, {}, std::move(prior), {});  // reads only the prior
       cv::Mat count;  // the previous frame's counts, carried through the motion (nearest: they are counts)
       if (ValuePtr u = ctx.previous("unsettled")) {
         const Image& pu = std::get<Image>(*u);
         const cv::Mat pm(pu.height, pu.width, CV_32F, const_cast<float*>(pu.pixels.data()));
-        cv::warpPerspective(pm, count, H, cv::Size(image.width, image.height), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP,
-                            cv::BORDER_CONSTANT, cv::Scalar(0));
+        carry(pm, count, H, cv::INTER_NEAREST);
       } else {
         count = cv::Mat::zeros(image.height, image.width, CV_32F);
       }
+      bg = make({"R", "G", "B", "A"});
+      unsettled = make({"n"});
       pixels::parallel_rows(0, image.height, [&](int y0, int y1) {  // per pixel: any split gives the same
         for (int y = y0; y < y1; ++y) {
           const float* src = image.row(y);
@@ -251,6 +278,8 @@ class RegisterBG final : public DeclaredNode {
         }
       });
     } else {
+      bg = make({"R", "G", "B", "A"});
+      unsettled = make({"n"});
       for (int y = 0; y < image.height; ++y) {
         const float* src = image.row(y);
         const uchar* use = cur_mask.ptr<uchar>(y);
@@ -261,12 +290,7 @@ class RegisterBG final : public DeclaredNode {
           }
       }
     }
-    return {{"transform", transform_value(H, model)},
-            {"to_frame0", transform_value(to0_prev * H, model)},
-            {"background", std::make_shared<const Value>(std::move(bg))},
-            {"confidence", std::make_shared<const Value>(confidence)},
-            {"prior_background", std::make_shared<const Value>(std::move(prior))},
-            {"unsettled", std::make_shared<const Value>(std::move(unsettled))}};
+    return outputs(H, to0_prev, model, confidence, std::move(bg), std::move(prior), std::move(unsettled));
   }
 
  private:

@@ -486,7 +486,10 @@ PYBIND11_MODULE(_core, m) {
       .def("previous_pass", [](const PyComputeContext& c, const std::string& output) {
         return to_python(c.ctx->previous_pass(output));
       }, "in a coupled group, this node's own output from the group's previous pass over this frame (None on "
-         "the first pass and outside a group)");
+         "the first pass and outside a group)")
+      .def("wanted", [](const PyComputeContext& c, const std::string& output) { return c.ctx->wanted(output); },
+           "whether anything can read this output of this compute: False only on a coupled group's first pass "
+           "of two or more for an output no member of the group reads, which the node may then leave out");
 
   m.def("set_skeleton_dir", &figure::set_skeleton_dir, "Where skeletons named without a path are found");
   m.def("skeleton_endpoints", [](const std::string& path, std::vector<double> state, double size) {

@@ -226,6 +226,54 @@ TEST_F(EngineTest, CoupledGroupStopsAfterNIterations) {
   EXPECT_DOUBLE_EQ(number(e.value("b", "out", 0, {})), 0.375);
 }
 
+// A coupled group's first pass of two or more is read only by the group's members: an output none of them
+// reads is not wanted there (and may be left out); every later pass, which can be the last, wants all.
+TEST_F(EngineTest, ACoupledGroupsFirstPassWantsOnlyWhatTheGroupReads) {
+  auto graph_with = [](const std::string& a_type, int iterations, double tolerance, bool b_reads_spare) {
+    Graph g;
+    g.range = {0, 2};
+    KeyedParam three;
+    three.base = 3.0;
+    g.nodes = {node("ta", "TestSource", {}, {{"bias", three}}), node("tb", "TestSource"),
+               node("a", a_type, {{"target", {"ta", "value"}}, {"other", {"b", "out"}}}),
+               node("b", "TestRelax", {{"target", {"tb", "value"}}, {"other", {"a", b_reads_spare ? "spare" : "out"}}}),
+               node("after", "TestAdd", {{"a", {"a", "out"}}, {"b", {"a", b_reads_spare ? "out" : "spare"}}})};
+    g.groups = {CoupledGroup{{"a", "b"}, iterations, tolerance}};
+    return g;
+  };
+  for (auto [iterations, tolerance] : {std::pair{2, 0.0}, std::pair{100, 1e-12}}) {
+    computes("TestRelaxSpare left out") = 0;
+    Engine e(graph_with("TestRelaxSpare", iterations, tolerance, false), std::make_shared<Cache>("", 1 << 20));
+    RunReport r = e.run({"after"}, {0, 1, 2}, {});
+    EXPECT_EQ(computes("TestRelaxSpare left out").load(), 3);  // once a frame: the first pass
+    for (int t = 0; t <= 2; ++t) {
+      const double out = number(e.value("a", "out", t, {}));
+      EXPECT_DOUBLE_EQ(number(e.value("a", "spare", t, {})), out + 10);  // the last pass's
+      EXPECT_DOUBLE_EQ(number(e.value("after", "sum", t, {})), 2 * out + 10);
+    }
+    // The passes and results are those of the same group whose node always makes every output (the
+    // convergence test compares what both passes made).
+    Graph plain = graph_with("TestRelax", iterations, tolerance, false);
+    plain.nodes.pop_back();  // TestRelax has no spare
+    Engine ep(plain, std::make_shared<Cache>("", 1 << 20));
+    RunReport rp = ep.run({"b"}, {0, 1, 2}, {});
+    for (int t = 0; t <= 2; ++t) {
+      EXPECT_EQ(r.iterations["a+b"][t], rp.iterations["a+b"][t]);
+      EXPECT_DOUBLE_EQ(number(e.value("b", "out", t, {})), number(ep.value("b", "out", t, {})));
+    }
+  }
+  // Read inside the group, spare is wanted on every pass.
+  computes("TestRelaxSpare left out") = 0;
+  Engine e(graph_with("TestRelaxSpare", 2, 0.0, true), std::make_shared<Cache>("", 1 << 20));
+  e.run({"after"}, {0, 1, 2}, {});
+  EXPECT_EQ(computes("TestRelaxSpare left out").load(), 0);
+  // Outside a group, and with one pass, everything is wanted.
+  Graph single = graph_with("TestRelaxSpare", 1, 0.0, false);
+  Engine e1(single, std::make_shared<Cache>("", 1 << 20));
+  e1.run({"after"}, {0}, {});
+  EXPECT_EQ(computes("TestRelaxSpare left out").load(), 0);
+}
+
 TEST_F(EngineTest, ANodeSeesItsOwnPreviousPassOverTheSameFrameOnly) {
   Graph g;
   g.range = {0, 1};

@@ -110,6 +110,28 @@ class TestCountPasses : public NodeType {
   NodeSpec spec_;
 };
 
+// TestRelax with a second output, spare = out + 10, made only where it is wanted (counting the computes
+// that left it out): the engine's rule for a coupled group's first pass.
+class TestRelaxSpare : public NodeType {
+ public:
+  TestRelaxSpare() {
+    spec_.type = "TestRelaxSpare";
+    spec_.inputs = {{"target", ValueType::Number, ""}, {"other", ValueType::Number, "", true}};
+    spec_.outputs = {{"out", ValueType::Number, ""}, {"spare", ValueType::Number, ""}};
+  }
+  const NodeSpec& spec() const override { return spec_; }
+  Outputs compute(const ComputeContext& c) const override {
+    ValuePtr o = c.input("other");
+    double t = std::get<double>(*c.input("target"));
+    double v = o ? 0.5 * (t + std::get<double>(*o)) : t;
+    Outputs out{{"out", std::make_shared<const Value>(v)}};
+    if (c.wanted("spare")) out["spare"] = std::make_shared<const Value>(v + 10);
+    else ++computes("TestRelaxSpare left out");
+    return out;
+  }
+  NodeSpec spec_;
+};
+
 inline void register_testing_nodes() {
   static bool once = [] {
     Registry::instance().add(std::make_shared<TestSource>());
@@ -117,6 +139,7 @@ inline void register_testing_nodes() {
     Registry::instance().add(std::make_shared<TestAdd>());
     Registry::instance().add(std::make_shared<TestRelax>());
     Registry::instance().add(std::make_shared<TestCountPasses>());
+    Registry::instance().add(std::make_shared<TestRelaxSpare>());
     return true;
   }();
   (void)once;
