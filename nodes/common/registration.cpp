@@ -104,19 +104,6 @@ std::vector<cv::Point> grid_samples(const Level& L, int stride, int* positions =
   return out;
 }
 
-// The median of |v|, from at most 4096 evenly spread values: a robust scale
-// needs no more, and the full selection was most of the registration's time.
-double median_abs(const std::vector<float>& v) {
-  if (v.empty()) return 0;
-  const size_t step = std::max<size_t>(1, v.size() / 4096);
-  std::vector<float> a;
-  a.reserve(v.size() / step + 1);
-  for (size_t i = 0; i < v.size(); i += step) a.push_back(std::fabs(v[i]));
-  auto mid = a.begin() + a.size() / 2;
-  std::nth_element(a.begin(), mid, a.end());
-  return *mid;
-}
-
 cv::Mat mask_or_all(const cv::Mat& m, const cv::Size& s) {
   return m.empty() ? cv::Mat(s, CV_8U, cv::Scalar(255)) : m;
 }
@@ -126,9 +113,11 @@ cv::Mat mask_or_all(const cv::Mat& m, const cv::Size& s) {
 // neighbours are usable. g and o absorb a change of exposure between the frames
 // (fitted robustly each time), so lighting drift does not pull the motion.
 struct Residuals {
-  std::vector<float> r;
+  std::vector<float> warped, templ;  // ref(H x) and cur(x) of each usable sample, in sample order
   std::vector<cv::Point> at;
+  std::vector<float> r;  // filled by the pass that uses them (final_residuals, or the normal equations)
   double gain = 1, offset = 0;
+  float residual(size_t i) const { return float(gain * warped[i] + offset - templ[i]); }
 };
 
 // Work is split into a fixed number of bands (not one per thread) whose results are joined in order, so
@@ -143,76 +132,98 @@ void for_bands(size_t samples, const std::function<void(const cv::Range&)>& body
   else body(cv::Range(0, kBands));
 }
 
-Residuals residuals(const Level& L, const std::vector<cv::Point>& samples, const cv::Matx33d& H,
-                    bool photometric = true) {
+// fn(i0, i1, band) over the fixed bands of n items.
+void over_bands(size_t n, const std::function<void(size_t, size_t, int)>& fn) {
+  for_bands(n, [&](const cv::Range& range) {
+    for (int band = range.start; band < range.end; ++band) fn(n * size_t(band) / kBands, n * size_t(band + 1) / kBands, band);
+  });
+}
+
+// The median of |v(i)| over i < n, from at most 4096 evenly spread values: a robust scale needs no more,
+// and the full selection was most of the registration's time.
+template <class Value>
+double median_abs_of(size_t n, Value&& v) {
+  if (n == 0) return 0;
+  const size_t step = std::max<size_t>(1, n / 4096);
+  std::vector<float> a;
+  a.reserve(n / step + 1);
+  for (size_t i = 0; i < n; i += step) a.push_back(std::fabs(v(i)));
+  auto mid = a.begin() + a.size() / 2;
+  std::nth_element(a.begin(), mid, a.end());
+  return *mid;
+}
+
+double median_abs(const std::vector<float>& v) {
+  return median_abs_of(v.size(), [&](size_t i) { return v[i]; });
+}
+
+// The warped reference and the template at the samples that land on usable reference pixels, in order
+// (each band gathers into its own stretch of the arrays, then they are closed up); the exposure is not
+// fitted yet (gain 1, offset 0).
+Residuals gather(const Level& L, const std::vector<cv::Point>& samples, const cv::Matx33d& H) {
   Residuals out;
   const int w = L.ref.cols, h = L.ref.rows;
   const bool affine = H(2, 0) == 0 && H(2, 1) == 0;
-  struct Band {
-    std::vector<float> warped, templ;
-    std::vector<cv::Point> at;
-  };
-  std::vector<Band> bands(kBands);
   const size_t count = samples.size();
-  for_bands(count, [&](const cv::Range& range) {
-    for (int band = range.start; band < range.end; ++band) {
-      Band& B = bands[size_t(band)];
-      const size_t i0 = count * size_t(band) / kBands, i1 = count * size_t(band + 1) / kBands;
-      B.warped.reserve(i1 - i0);
-      B.templ.reserve(i1 - i0);
-      B.at.reserve(i1 - i0);
-      for (size_t i = i0; i < i1; ++i) {
-        const int x = samples[i].x, y = samples[i].y;
-        double u = H(0, 0) * x + H(0, 1) * y + H(0, 2), v = H(1, 0) * x + H(1, 1) * y + H(1, 2);
-        if (!affine) {
-          double z = H(2, 0) * x + H(2, 1) * y + H(2, 2);
-          u /= z;
-          v /= z;
-        }
-        if (!(u >= 0 && v >= 0 && u < w - 1 && v < h - 1)) continue;
-        const int x0 = int(u), y0 = int(v);
-        const uchar* m0 = L.ref_mask.ptr<uchar>(y0) + x0;
-        const uchar* m1 = L.ref_mask.ptr<uchar>(y0 + 1) + x0;
-        if (!m0[0] || !m0[1] || !m1[0] || !m1[1]) continue;
-        const float fx = float(u - x0), fy = float(v - y0);
-        const float* q0 = L.ref.ptr<float>(y0) + x0;
-        const float* q1 = L.ref.ptr<float>(y0 + 1) + x0;
-        B.warped.push_back((q0[0] * (1 - fx) + q0[1] * fx) * (1 - fy) + (q1[0] * (1 - fx) + q1[1] * fx) * fy);
-        B.templ.push_back(L.cur.at<float>(y, x));
-        B.at.emplace_back(x, y);
+  out.warped.resize(count);
+  out.templ.resize(count);
+  out.at.resize(count);
+  std::array<size_t, kBands> kept{};
+  over_bands(count, [&](size_t i0, size_t i1, int band) {
+    size_t k = i0;
+    for (size_t i = i0; i < i1; ++i) {
+      const int x = samples[i].x, y = samples[i].y;
+      double u = H(0, 0) * x + H(0, 1) * y + H(0, 2), v = H(1, 0) * x + H(1, 1) * y + H(1, 2);
+      if (!affine) {
+        double z = H(2, 0) * x + H(2, 1) * y + H(2, 2);
+        u /= z;
+        v /= z;
       }
+      if (!(u >= 0 && v >= 0 && u < w - 1 && v < h - 1)) continue;
+      const int x0 = int(u), y0 = int(v);
+      const uchar* m0 = L.ref_mask.ptr<uchar>(y0) + x0;
+      const uchar* m1 = L.ref_mask.ptr<uchar>(y0 + 1) + x0;
+      if (!m0[0] || !m0[1] || !m1[0] || !m1[1]) continue;
+      const float fx = float(u - x0), fy = float(v - y0);
+      const float* q0 = L.ref.ptr<float>(y0) + x0;
+      const float* q1 = L.ref.ptr<float>(y0 + 1) + x0;
+      out.warped[k] = (q0[0] * (1 - fx) + q0[1] * fx) * (1 - fy) + (q1[0] * (1 - fx) + q1[1] * fx) * fy;
+      out.templ[k] = L.cur.at<float>(y, x);
+      out.at[k] = cv::Point(x, y);
+      ++k;
     }
+    kept[size_t(band)] = k - i0;
   });
-  std::vector<float> warped, templ;
-  size_t total = 0;
-  for (const Band& B : bands) total += B.warped.size();
-  warped.reserve(total);
-  templ.reserve(total);
-  out.at.reserve(total);
-  for (const Band& B : bands) {
-    warped.insert(warped.end(), B.warped.begin(), B.warped.end());
-    templ.insert(templ.end(), B.templ.begin(), B.templ.end());
-    out.at.insert(out.at.end(), B.at.begin(), B.at.end());
+  size_t n = 0;
+  for (int band = 0; band < kBands; ++band) {
+    const size_t i0 = count * size_t(band) / kBands, m = kept[size_t(band)];
+    if (n != i0) {
+      std::copy_n(out.warped.begin() + i0, m, out.warped.begin() + n);
+      std::copy_n(out.templ.begin() + i0, m, out.templ.begin() + n);
+      std::copy_n(out.at.begin() + i0, m, out.at.begin() + n);
+    }
+    n += m;
   }
-  const size_t n = warped.size();
-  out.r.resize(n);
-  auto over_bands = [n](const std::function<void(size_t, size_t, int)>& fn) {
-    for_bands(n, [&](const cv::Range& range) {
-      for (int band = range.start; band < range.end; ++band) fn(n * size_t(band) / kBands, n * size_t(band + 1) / kBands, band);
-    });
-  };
-  over_bands([&](size_t i0, size_t i1, int) {
-    for (size_t i = i0; i < i1; ++i) out.r[i] = warped[i] - templ[i];
-  });
-  if (!photometric || n < 16) return out;
-  // Exposure: templ ~ g * warped + o, by least squares reweighted once against outliers.
-  std::vector<float> weight(n, 1.0f);
+  out.warped.resize(n);
+  out.templ.resize(n);
+  out.at.resize(n);
+  return out;
+}
+
+// Exposure: templ ~ g * warped + o, by least squares reweighted once against outliers (residuals beyond
+// 3 robust standard deviations of the first fit left out of the second).
+void fit_exposure(Residuals& R) {
+  const size_t n = R.warped.size();
+  if (n < 16) return;
+  double k = std::numeric_limits<double>::infinity();  // the first fit weighs every sample
   for (int pass = 0; pass < 2; ++pass) {
+    const double g0 = R.gain, o0 = R.offset;
     std::array<std::array<double, 5>, kBands> part{};  // sw sx sy sxx sxy per band, summed in order
-    over_bands([&](size_t i0, size_t i1, int band) {
+    over_bands(n, [&](size_t i0, size_t i1, int band) {
       double sw = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
       for (size_t i = i0; i < i1; ++i) {
-        const double wi = weight[i], xi = warped[i], yi = templ[i];
+        const double xi = R.warped[i], yi = R.templ[i];
+        const double wi = pass == 0 || std::fabs(float(g0 * xi + o0 - yi)) <= k ? 1.0 : 0.0;
         sw += wi; sx += wi * xi; sy += wi * yi; sxx += wi * xi * xi; sxy += wi * xi * yi;
       }
       part[size_t(band)] = {sw, sx, sy, sxx, sxy};
@@ -221,22 +232,34 @@ Residuals residuals(const Level& L, const std::vector<cv::Point>& samples, const
     for (const auto& q : part) sw += q[0], sx += q[1], sy += q[2], sxx += q[3], sxy += q[4];
     const double det = sw * sxx - sx * sx;
     if (sw <= 0 || std::fabs(det) < 1e-12 * sw * sw) break;  // flat image: no exposure to fit
-    out.gain = std::clamp((sw * sxy - sx * sy) / det, 0.5, 2.0);
-    out.offset = (sy - out.gain * sx) / sw;
-    over_bands([&](size_t i0, size_t i1, int) {
-      for (size_t i = i0; i < i1; ++i) out.r[i] = float(out.gain * warped[i] + out.offset - templ[i]);
-    });
-    if (pass == 1) break;  // the last pass's weights would go unused
-    const double k = 3.0 * std::max(1.4826 * median_abs(out.r), 1e-4);
-    over_bands([&](size_t i0, size_t i1, int) {
-      for (size_t i = i0; i < i1; ++i) weight[i] = std::fabs(out.r[i]) <= k ? 1.0f : 0.0f;
-    });
+    R.gain = std::clamp((sw * sxy - sx * sy) / det, 0.5, 2.0);
+    R.offset = (sy - R.gain * sx) / sw;
+    if (pass == 0) k = 3.0 * std::max(1.4826 * median_abs_of(n, [&](size_t i) { return R.residual(i); }), 1e-4);
   }
-  return out;
+}
+
+// The exposure-corrected residuals of every gathered sample, in R.r.
+void final_residuals(Residuals& R) {
+  const size_t n = R.warped.size();
+  R.r.resize(n);
+  over_bands(n, [&](size_t i0, size_t i1, int) {
+    for (size_t i = i0; i < i1; ++i) R.r[i] = R.residual(i);
+  });
+}
+
+// Gathered, exposure fitted, residuals made: what the final score reads.
+Residuals residuals(const Level& L, const std::vector<cv::Point>& samples, const cv::Matx33d& H) {
+  Residuals R = gather(L, samples, H);
+  fit_exposure(R);
+  final_residuals(R);
+  return R;
 }
 
 double robust_sigma(const std::vector<float>& r) {
   return std::max(1.4826 * median_abs(r), 1e-4);  // never zero: a perfect match is still noisy data
+}
+double robust_sigma_of(const Residuals& R) {
+  return std::max(1.4826 * median_abs_of(R.warped.size(), [&](size_t i) { return R.residual(i); }), 1e-4);
 }
 
 // Robust weights: Huber while far from the answer (coarse levels), then Tukey's
@@ -401,7 +424,7 @@ void accumulate(Model model, const Residuals& R, const Level& L, size_t i0, size
                 bool redescending, cv::Matx<double, kMaxParams, kMaxParams>& A, cv::Vec<double, kMaxParams>& b) {
   double sd[kMaxParams];
   for (size_t i = i0; i < i1; ++i) {
-    const double r = R.r[i];
+    const double r = R.residual(i);
     const double w = robust_weight(r, sigma, huber, redescending);
     if (w == 0.0) continue;
     const cv::Point p = R.at[i];
@@ -434,16 +457,18 @@ Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& i
     cv::Matx33d Hl = to_level(H, l);
     bool converged = false;
     for (int it = 0; it < opts.iterations; ++it) {
-      Residuals R = residuals(L, L.samples, Hl);
-      if (R.r.size() < size_t(4 * kMaxParams)) break;  // too little to go on at this level
-      const double sigma = robust_sigma(R.r);
+      Residuals R = gather(L, L.samples, Hl);
+      if (R.warped.size() < size_t(4 * kMaxParams)) break;  // too little to go on at this level
+      fit_exposure(R);
+      // The residuals themselves are made where the normal equations read them (one pass fewer).
+      const double sigma = robust_sigma_of(R);
       const bool redescending = l == 0 && it >= 2;
       // The weighted normal equations, in fixed bands of the samples summed in order.
       using Normal = std::pair<cv::Matx<double, kMaxParams, kMaxParams>, cv::Vec<double, kMaxParams>>;
       std::vector<Normal> parts(kBands, Normal(cv::Matx<double, kMaxParams, kMaxParams>::zeros(),
                                                cv::Vec<double, kMaxParams>::all(0)));
       const int n = parameter_count(model);
-      const size_t count = R.r.size();
+      const size_t count = R.warped.size();
       for_bands(count, [&](const cv::Range& range) {
         for (int band = range.start; band < range.end; ++band) {
           auto& [Ab, bb] = parts[size_t(band)];
