@@ -555,11 +555,10 @@ class Run {
         };
         // A pass that cannot be the group's last (the first of two or more: no convergence test follows
         // it) is only read by the group's members: what none of them reads may be left out.
-        const bool pass_is_final_candidate = u.group < 0 || it > 0 || iterations == 1;
-        auto wanted = [&](const std::string& output) {
-          return pass_is_final_candidate || u.read_in_group[size_t(own_output(output))];
-        };
-        ComputeContext ctx(t->frame, params, graph.base_dir, fetch_input, previous, previous_pass, wanted);
+        const bool later_pass_follows = u.group >= 0 && it == 0 && iterations > 1;
+        auto read_in_group = [&](const std::string& output) { return bool(u.read_in_group[size_t(own_output(output))]); };
+        ComputeContext ctx(t->frame, params, graph.base_dir, fetch_input, previous, previous_pass, later_pass_follows,
+                           read_in_group);
         Outputs outs;
         auto t0 = Clock::now();
         try {
@@ -572,7 +571,7 @@ class Run {
         const double secs = std::max(0.0, seconds_since(t0) - input_secs);
         for (size_t o = 0; o < spec.outputs.size(); ++o) {
           auto found = outs.find(spec.outputs[o].name);
-          if ((found == outs.end() || !found->second) && !wanted(spec.outputs[o].name)) {
+          if ((found == outs.end() || !found->second) && !ctx.wanted(spec.outputs[o].name)) {
             current[info.output_offset + o] = nullptr;  // left out: no member reads it, nor will
             continue;
           }

@@ -60,10 +60,12 @@ class ComputeContext {
   using Fetch = std::function<ValuePtr(const std::string& input, int frame)>;
   using Previous = std::function<ValuePtr(const std::string& output)>;
   using Wanted = std::function<bool(const std::string& output)>;
+  // later_pass_follows, wanted: see below (a coupled group's first pass of two or more; null: every output).
   ComputeContext(int frame, const Params& params, const std::string& base_dir, Fetch fetch, Previous previous,
-                 Previous previous_pass = nullptr, Wanted wanted = nullptr)
+                 Previous previous_pass = nullptr, bool later_pass_follows = false, Wanted read_in_group = nullptr)
       : frame_(frame), params_(params), base_dir_(base_dir), fetch_(std::move(fetch)),
-        previous_(std::move(previous)), previous_pass_(std::move(previous_pass)), wanted_(std::move(wanted)) {}
+        previous_(std::move(previous)), previous_pass_(std::move(previous_pass)),
+        later_pass_follows_(later_pass_follows), read_in_group_(std::move(read_in_group)) {}
   int frame() const { return frame_; }
   const Params& params() const { return params_; }
   // Directory relative paths are resolved against (the graph file's).
@@ -75,10 +77,15 @@ class ComputeContext {
   // In a coupled group, this node's own output from the group's previous pass over this frame: where a
   // later pass may start from (null on the first pass and outside a group).
   ValuePtr previous_pass(const std::string& output) const { return previous_pass_ ? previous_pass_(output) : nullptr; }
-  // Whether anything can read this output of this compute. False only on a coupled group's pass that cannot
-  // be its last (the first of two or more) for an output no member of the group reads at this frame: the
-  // node may leave it out of its outputs (its previous_pass then hands back null for it), and save the work.
-  bool wanted(const std::string& output) const { return !wanted_ || wanted_(output); }
+  // Whether this is a coupled group's pass that cannot be its last (the first of two or more: no
+  // convergence test follows it), so that a later pass over the frame follows it for certain.
+  bool later_pass_follows() const { return later_pass_follows_; }
+  // Whether anything can read this output of this compute: false only on such a pass, for an output no
+  // member of the group reads at this frame. The node may leave it out of its outputs (its previous_pass
+  // then hands back null for it), and save the work.
+  bool wanted(const std::string& output) const {
+    return !later_pass_follows_ || !read_in_group_ || read_in_group_(output);
+  }
   // Throws if absent or not an image. The reference stays valid for the whole compute.
   const Image& image(const std::string& name) const;
 
@@ -90,7 +97,8 @@ class ComputeContext {
   Fetch fetch_;
   Previous previous_;
   Previous previous_pass_;
-  Wanted wanted_;
+  bool later_pass_follows_;
+  Wanted read_in_group_;
 };
 
 using Outputs = std::map<std::string, ValuePtr>;

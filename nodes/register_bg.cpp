@@ -120,7 +120,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 9;  // 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
+    spec_.version = 10;  // 10: a coupled group's pass that another follows stops above full resolution and leaves out background and unsettled; 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};
@@ -212,6 +212,10 @@ class RegisterBG final : public DeclaredNode {
         // is crossed already, so the two finest levels do (the one finest level measured worse downstream).
         predicted = matrix_of(std::get<Transform>(*last));
         opts.levels = std::min(opts.levels, kRefineLevels);
+      } else if (ctx.later_pass_follows()) {
+        // A pass that the next refines on the two finest levels stops above full resolution: its motion
+        // only carries the prior that Track fits against next (README).
+        opts.finest_level = std::min(opts.levels, kRefineLevels) - 1;
       }
       reg::Result res;
       reg::Model m;

@@ -487,6 +487,8 @@ PYBIND11_MODULE(_core, m) {
         return to_python(c.ctx->previous_pass(output));
       }, "in a coupled group, this node's own output from the group's previous pass over this frame (None on "
          "the first pass and outside a group)")
+      .def("later_pass_follows", [](const PyComputeContext& c) { return c.ctx->later_pass_follows(); },
+           "whether this is a coupled group's pass that cannot be its last (the first of two or more)")
       .def("wanted", [](const PyComputeContext& c, const std::string& output) { return c.ctx->wanted(output); },
            "whether anything can read this output of this compute: False only on a coupled group's first pass "
            "of two or more for an output no member of the group reads, which the node may then leave out");

@@ -452,7 +452,8 @@ Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& i
   cv::Matx33d H = project(initial, model, current.cols, current.rows);
   Result res;
   res.model = model;
-  for (int l = levels - 1; l >= 0; --l) {
+  const int finest = std::clamp(opts.finest_level, 0, levels - 1);
+  for (int l = levels - 1; l >= finest; --l) {
     const Level& L = pyr[l];
     cv::Matx33d Hl = to_level(H, l);
     bool converged = false;
@@ -514,7 +515,7 @@ Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& i
       }
     }
     H = to_level(Hl, -l);
-    if (l == 0) res.converged = converged;
+    if (l == finest) res.converged = converged;
   }
   // Score at full resolution: robust scale and inliers.
   Residuals R = residuals(pyr[0], pyramid.score_grid, H);

@@ -24,6 +24,8 @@ struct Options {
   int finest_stride = 4;     // one sample per n x n block at full resolution (strongest gradient), n/2 a
                              // level coarser, and so on down to every pixel; the final score on an n-grid
   double blur = 1.0;         // Gaussian sigma (px) applied at full resolution before anything else
+  int finest_level = 0;      // the finest level fitted (1: stop at half resolution, where a later fit refines);
+                             // the result is still scored at full resolution
 };
 
 struct Result {

@@ -243,9 +243,11 @@ TEST_F(EngineTest, ACoupledGroupsFirstPassWantsOnlyWhatTheGroupReads) {
   };
   for (auto [iterations, tolerance] : {std::pair{2, 0.0}, std::pair{100, 1e-12}}) {
     computes("TestRelaxSpare left out") = 0;
+    computes("TestRelaxSpare before a later pass") = 0;
     Engine e(graph_with("TestRelaxSpare", iterations, tolerance, false), std::make_shared<Cache>("", 1 << 20));
     RunReport r = e.run({"after"}, {0, 1, 2}, {});
     EXPECT_EQ(computes("TestRelaxSpare left out").load(), 3);  // once a frame: the first pass
+    EXPECT_EQ(computes("TestRelaxSpare before a later pass").load(), 3);
     for (int t = 0; t <= 2; ++t) {
       const double out = number(e.value("a", "out", t, {}));
       EXPECT_DOUBLE_EQ(number(e.value("a", "spare", t, {})), out + 10);  // the last pass's
@@ -262,16 +264,20 @@ TEST_F(EngineTest, ACoupledGroupsFirstPassWantsOnlyWhatTheGroupReads) {
       EXPECT_DOUBLE_EQ(number(e.value("b", "out", t, {})), number(ep.value("b", "out", t, {})));
     }
   }
-  // Read inside the group, spare is wanted on every pass.
+  // Read inside the group, spare is wanted on every pass (the first is still followed by another).
   computes("TestRelaxSpare left out") = 0;
+  computes("TestRelaxSpare before a later pass") = 0;
   Engine e(graph_with("TestRelaxSpare", 2, 0.0, true), std::make_shared<Cache>("", 1 << 20));
   e.run({"after"}, {0, 1, 2}, {});
   EXPECT_EQ(computes("TestRelaxSpare left out").load(), 0);
-  // Outside a group, and with one pass, everything is wanted.
+  EXPECT_EQ(computes("TestRelaxSpare before a later pass").load(), 3);
+  // With one pass, everything is wanted and no pass follows.
+  computes("TestRelaxSpare before a later pass") = 0;
   Graph single = graph_with("TestRelaxSpare", 1, 0.0, false);
   Engine e1(single, std::make_shared<Cache>("", 1 << 20));
   e1.run({"after"}, {0}, {});
   EXPECT_EQ(computes("TestRelaxSpare left out").load(), 0);
+  EXPECT_EQ(computes("TestRelaxSpare before a later pass").load(), 0);
 }
 
 TEST_F(EngineTest, ANodeSeesItsOwnPreviousPassOverTheSameFrameOnly) {

@@ -127,6 +127,7 @@ class TestRelaxSpare : public NodeType {
     Outputs out{{"out", std::make_shared<const Value>(v)}};
     if (c.wanted("spare")) out["spare"] = std::make_shared<const Value>(v + 10);
     else ++computes("TestRelaxSpare left out");
+    if (c.later_pass_follows()) ++computes("TestRelaxSpare before a later pass");
     return out;
   }
   NodeSpec spec_;

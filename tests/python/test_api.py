@@ -71,6 +71,21 @@ def test_port_refs_with_offsets(tmp_path):
     assert g.value("s.total", 3) == 0 + 1 + 2  # frame 0 reads frame -1, which does not exist
 
 
+def test_a_python_node_may_leave_out_what_a_coupled_groups_first_pass_does_not_need():
+    g = swgraph.Graph(frames="0-1")
+    g.node("TestSparePass", "a", other="relay.total")
+    g.node("TestRunningSum", "relay", value="a.out")
+    g.couple(["a", "relay"], 2)
+    from testnodes import TestSparePass
+    TestSparePass.passes.clear()
+    g.run(nodes=["relay"], jobs=1)
+    assert TestSparePass.passes == [(0, True, False), (0, False, True), (1, True, False), (1, False, True)]
+    # Pass 1: a.out = 1 (spare left out: nothing in the group reads it), relay = 1 (+ its total at t-1);
+    # pass 2 (the last, everything wanted): a.out = 1 + relay.
+    assert g.value("a.out", 0) == 2.0 and g.value("a.spare", 0) == 20.0
+    assert g.value("a.seen", 0) == 0.0  # the last pass's: no pass follows it
+
+
 def test_a_python_node_sees_its_previous_pass_in_a_coupled_group():
     g = swgraph.Graph(frames="0-1")
     g.node("TestPassCount", "count", other="relay.total")

@@ -205,3 +205,20 @@ class TestPassCount:
         ctx.input("other")
         before = ctx.previous_pass("out")
         return {"out": (before or 0.0) + 1.0}
+
+
+@swgraph.register_node
+class TestSparePass:
+    doc = "out = 1 + other (0 without); spare = 10 out, made only where it is wanted; seen: 1 before a later pass"
+    inputs = [("other", "Number", "the group's other member", True)]
+    outputs = [("out", "Number", ""), ("spare", "Number", ""), ("seen", "Number", "")]
+
+    passes = []  # (frame, later_pass_follows, spare wanted) of every compute, for the tests to read
+
+    def compute(self, ctx):
+        out = 1.0 + (ctx.input("other") or 0.0)
+        TestSparePass.passes.append((ctx.frame, ctx.later_pass_follows(), ctx.wanted("spare")))
+        result = {"out": out, "seen": 1.0 if ctx.later_pass_follows() else 0.0}
+        if ctx.wanted("spare"):
+            result["spare"] = 10 * out
+        return result
