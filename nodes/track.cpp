@@ -62,21 +62,19 @@ fig::Templates templates_of(const fig::TemplateGrid& grid, const Image& im, int 
 class FrameMemo {
  public:
   struct Frame {
+    ValuePtr image;  // held: rgb may share its pixels
     cv::Mat rgb;
     std::shared_ptr<fig::FramePlanes> planes;
   };
   Frame get(const ValuePtr& image, int frame) {
     std::lock_guard<std::mutex> lock(mutex_);  // (a miss converts while holding it: one frame at a time)
-    if (image_ != image) {
-      frame_ = {pixels::rgb_mat(std::get<Image>(*image), "image", frame), fig::make_frame_planes()};
-      image_ = image;
-    }
+    if (frame_.image != image)
+      frame_ = {image, pixels::rgb_view(std::get<Image>(*image), "image", frame), fig::make_frame_planes()};
     return frame_;
   }
 
  private:
   std::mutex mutex_;
-  ValuePtr image_;
   Frame frame_;
 };
 

@@ -92,6 +92,13 @@ cv::Mat rgb_mat(const Image& image, const cv::Rect& window, const std::string& p
   return out;
 }
 
+cv::Mat rgb_view(const Image& image, const std::string& port, int frame) {
+  const bool full_rgb = image.data == Box{0, 0, image.width, image.height} &&
+                        image.channels == std::vector<std::string>{"R", "G", "B"};
+  if (!full_rgb) return rgb_mat(image, port, frame);
+  return cv::Mat(image.height, image.width, CV_32FC3, const_cast<float*>(image.pixels.data()));
+}
+
 cv::Mat rgba_mat(const Image& image, int width, int height, const std::string& port, int frame) {
   return rgba_mat(image, width, height, cv::Rect(0, 0, width, height), port, frame);
 }

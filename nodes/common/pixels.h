@@ -40,6 +40,9 @@ cv::Mat matte_mat(const Image& matte, const cv::Rect& window, const std::string&
 
 // R, G, B of a full-frame image as CV_32FC3 (throws naming port and frame otherwise); or of `window`.
 cv::Mat rgb_mat(const Image& image, const std::string& port, int frame);
+// The same, sharing the image's pixels (no copy) where it already is a full-frame R, G, B buffer: read the
+// matrix only, and only while the image lives.
+cv::Mat rgb_view(const Image& image, const std::string& port, int frame);
 cv::Mat rgb_mat(const Image& image, const cv::Rect& window, const std::string& port, int frame);
 
 // R, G, B, A over a width x height format as CV_32FC4 (0 outside the data window; A = 1 where the image has
