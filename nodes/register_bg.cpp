@@ -99,6 +99,33 @@ void carry(const cv::Mat& src, cv::Mat& dst, const cv::Matx33d& H, int interpola
     cv::warpPerspective(src, dst, H, src.size(), flags, cv::BORDER_CONSTANT, cv::Scalar::all(0));
 }
 
+// The previous frame's unsettled count nearest to where H carries this frame's pixel (x, y) (counts are
+// not interpolated); 0 outside its data window, and without counts.
+inline float carried_count(const Image* counts, const cv::Matx33d& H, int x, int y) {
+  if (!counts) return 0.0f;
+  const double z = H(2, 0) * x + H(2, 1) * y + H(2, 2);
+  if (!(z > 0)) return 0.0f;
+  const double u = std::floor((H(0, 0) * x + H(0, 1) * y + H(0, 2)) / z + 0.5);
+  const double v = std::floor((H(1, 0) * x + H(1, 1) * y + H(1, 2)) / z + 0.5);
+  const Box& d = counts->data;
+  if (!(u >= d.x0 && u < d.x1 && v >= d.y0 && v < d.y1)) return 0.0f;  // (also NaN)
+  return counts->row(int(v))[int(u) - d.x0];
+}
+
+// This frame's counts as an image whose data window is their nonzero box (zero outside, as every image):
+// they sit where the figure's mask missed it and where the scene changed, seldom the whole frame.
+Image counts_image(const cv::Mat& counts, const std::vector<int>& first, const std::vector<int>& last) {
+  Box box{counts.cols, counts.rows, 0, 0};
+  for (int y = 0; y < counts.rows; ++y)
+    if (last[size_t(y)] >= 0)
+      box = Box{std::min(box.x0, first[size_t(y)]), std::min(box.y0, y), std::max(box.x1, last[size_t(y)] + 1), y + 1};
+  if (box.empty()) return Image(counts.cols, counts.rows, Box{0, 0, 0, 0}, {"n"});
+  Image out = Image::uninitialised(counts.cols, counts.rows, box, {"n"});
+  for (int y = box.y0; y < box.y1; ++y)
+    std::copy(counts.ptr<float>(y) + box.x0, counts.ptr<float>(y) + box.x1, out.row(y));
+  return out;
+}
+
 // The node's outputs; an empty image is one left out (not wanted on this pass).
 Outputs outputs(const cv::Matx33d& H, const cv::Matx33d& to0_prev, const std::string& model, double confidence,
                 Image&& bg, Image&& prior, Image&& unsettled) {
@@ -106,7 +133,7 @@ Outputs outputs(const cv::Matx33d& H, const cv::Matx33d& to0_prev, const std::st
               {"to_frame0", transform_value(to0_prev * H, model)},
               {"confidence", std::make_shared<const Value>(confidence)}};
   auto put = [&](const char* name, Image&& im) {
-    if (im.width > 0) out[name] = std::make_shared<const Value>(std::move(im));
+    if (im.width > 0) out[name] = std::make_shared<const Value>(std::move(im));  // (a format, if no pixels)
   };
   put("background", std::move(bg));
   put("prior_background", std::move(prior));
@@ -120,7 +147,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 10;  // 10: a coupled group's pass that another follows stops above full resolution and leaves out background and unsettled; 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
+    spec_.version = 10;  // 10: a coupled group's pass that another follows stops above full resolution and leaves out background and unsettled; unsettled in the data window of its nonzero counts; 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};
@@ -133,8 +160,8 @@ class RegisterBG final : public DeclaredNode {
          "the previous frame's reconstructed background registered into this frame, RGBA (A = 0 where "
          "never seen): what the background looked like before this frame, for Track to difference against"},
         {"unsettled", ValueType::Image,
-         "per pixel, the frames in a row it has differed from the background (n): a change is taken into the "
-         "background only once it persists"}};
+         "per pixel, the frames in a row it has differed from the background (n; its data window the box of the "
+         "nonzero counts): a change is taken into the background only once it persists"}};
     spec_.params = {
         {"model", ParamType::Choice, std::string("auto"),
          "motion model; auto picks the simplest the frame supports by Torr's GRIC",
@@ -239,24 +266,21 @@ class RegisterBG final : public DeclaredNode {
       carry(prev_mat, carried, H, cv::INTER_LINEAR);
       if (!ctx.wanted("background") && !ctx.wanted("unsettled"))  // a coupled group's first pass: Track
         return outputs(H, to0_prev, model, confidence, {}, std::move(prior), {});  // reads only the prior
-      cv::Mat count;  // the previous frame's counts, carried through the motion (nearest: they are counts)
-      if (ValuePtr u = ctx.previous("unsettled")) {
-        const Image& pu = std::get<Image>(*u);
-        const cv::Mat pm(pu.height, pu.width, CV_32F, const_cast<float*>(pu.pixels.data()));
-        carry(pm, count, H, cv::INTER_NEAREST);
-      } else {
-        count = cv::Mat::zeros(image.height, image.width, CV_32F);
-      }
+      const Image* counts = nullptr;  // the previous frame's, read where a pixel is contradicted again
+      if (ValuePtr u = ctx.previous("unsettled")) counts = &std::get<Image>(*u);
       bg = make({"R", "G", "B", "A"});
-      unsettled = make({"n"});
+      cv::Mat fresh(image.height, image.width, CV_32F);  // this frame's counts, every pixel written
+      std::vector<int> first(size_t(image.height)), last(size_t(image.height));  // each row's nonzero span
       pixels::parallel_rows(0, image.height, [&](int y0, int y1) {  // per pixel: any split gives the same
         for (int y = y0; y < y1; ++y) {
           const float* src = image.row(y);
           const uchar* use = cur_mask.ptr<uchar>(y);
           const float* old = carried.ptr<float>(y);
-          const float* n_old = count.ptr<float>(y);
           float* o = bg.row(y);
-          float* n = unsettled.row(y);
+          float* n = fresh.ptr<float>(y);
+          int& x_first = first[size_t(y)];
+          int& x_last = last[size_t(y)];
+          x_first = image.width, x_last = -1;
           for (int x = 0; x < image.width; ++x, src += nc, o += 4, old += 4) {
             bool take = use[x] != 0;
             float frames_contradicted = 0;
@@ -267,12 +291,13 @@ class RegisterBG final : public DeclaredNode {
               const float d = std::max({std::fabs(src[r] - old[0] * inv), std::fabs(src[g] - old[1] * inv),
                                         std::fabs(src[b] - old[2] * inv)});
               if (d > threshold) {
-                frames_contradicted = n_old[x] + 1;
+                frames_contradicted = carried_count(counts, H, x, y) + 1;
                 take = frames_contradicted >= persistence;
                 if (take) frames_contradicted = 0;
               }
             }
             n[x] = frames_contradicted;
+            if (frames_contradicted != 0) x_first = std::min(x_first, x), x_last = x;
             if (take) {
               o[0] = src[r]; o[1] = src[g]; o[2] = src[b]; o[3] = 1.0f;
             } else {
@@ -281,9 +306,10 @@ class RegisterBG final : public DeclaredNode {
           }
         }
       });
+      unsettled = counts_image(fresh, first, last);
     } else {
       bg = make({"R", "G", "B", "A"});
-      unsettled = make({"n"});
+      unsettled = Image(image.width, image.height, Box{0, 0, 0, 0}, {"n"});  // nothing counted yet
       for (int y = 0; y < image.height; ++y) {
         const float* src = image.row(y);
         const uchar* use = cur_mask.ptr<uchar>(y);

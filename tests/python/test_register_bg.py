@@ -63,7 +63,10 @@ def test_holes_under_the_figure_are_filled_from_earlier_frames():
     seen = prior[..., 3:4]
     change = np.abs(r["image"] - prior[..., :3] / np.maximum(seen, 1e-6)).max(axis=-1)
     assert (change[held] > 0.05).all() and (seen[..., 0][held] > 0.999).all()
-    assert (g.value("rb.unsettled", t).pixels[..., 0][held] >= 1).all()
+    unsettled = g.value("rb.unsettled", t)
+    assert (unsettled.full()[..., 0][held] >= 1).all()
+    inside = unsettled.pixels[..., 0]  # over the data window: the box of the nonzero counts, each edge touched
+    assert (inside[[0, -1], :] != 0).any(axis=1).all() and (inside[:, [0, -1]] != 0).any(axis=0).all()
 
 
 def test_nothing_to_register_on_is_a_sensible_answer_not_nan(tmp_path):
