@@ -21,17 +21,24 @@ namespace reg = swg::registration;
 using geometry::matrix_of;
 using geometry::transform_value;
 
-// Luminance of linear RGB as a CV_32F image (the image must cover its whole format).
-cv::Mat luminance(const Image& im, const std::string& port, int frame) {
+// Luminance of linear RGB as a CV_32F image (the image must cover its whole format); with `seen`, also
+// 255 there where A is 1 (the same pass over the pixels).
+cv::Mat luminance(const Image& im, const std::string& port, int frame, cv::Mat* seen = nullptr) {
   pixels::require_full_frame(im, port, frame);
   const auto [r, g, b] = pixels::rgb_channels(im, port, frame);
+  const int a = im.channel("A");
+  if (seen && a < 0) throw GraphError("has no A channel", "", port, frame);
   cv::Mat out(im.height, im.width, CV_32F);
   const int nc = im.nchannels();
   pixels::parallel_rows(0, im.height, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       const float* p = im.row(y);
       float* o = out.ptr<float>(y);
-      for (int x = 0; x < im.width; ++x, p += nc) o[x] = color::luminance(p[r], p[g], p[b]);
+      uchar* m = seen ? seen->ptr<uchar>(y) : nullptr;
+      for (int x = 0; x < im.width; ++x, p += nc) {
+        o[x] = color::luminance(p[r], p[g], p[b]);
+        if (m) m[x] = p[a] > 0.999f ? 255 : 0;
+      }
     }
   });
   return out;
@@ -222,16 +229,8 @@ class RegisterBG final : public DeclaredNode {
       if (prev.width != image.width || prev.height != image.height)
         throw GraphError("the previous background's format differs from the image's", "", "image", t);
       const auto prepared = memo_.get(ctx.input("image"), prev_bg, opts.levels, opts.blur, opts.finest_stride, [&] {
-        cv::Mat ref = luminance(prev, "background", t);
-        cv::Mat ref_mask(prev.height, prev.width, CV_8U);
-        const int pa = prev.channel("A");
-        pixels::parallel_rows(0, prev.height, [&](int y0, int y1) {
-          for (int y = y0; y < y1; ++y) {
-            const float* q = prev.row(y);
-            uchar* o = ref_mask.ptr<uchar>(y);
-            for (int x = 0; x < prev.width; ++x) o[x] = q[size_t(x) * prev.nchannels() + pa] > 0.999f ? 255 : 0;
-          }
-        });
+        cv::Mat ref_mask(prev.height, prev.width, CV_8U);  // where the background was seen (A = 1)
+        cv::Mat ref = luminance(prev, "background", t, &ref_mask);
         return reg::prepare_images(ref, ref_mask, luminance(image, "image", t), opts);
       });
       if (ValuePtr last = ctx.previous_pass("transform")) {
