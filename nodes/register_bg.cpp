@@ -133,12 +133,11 @@ Image counts_image(const cv::Mat& counts, const std::vector<int>& first, const s
   return out;
 }
 
-// The node's outputs; an empty image is one left out (not wanted on this pass).
+// The node's outputs; an empty image, or a negative confidence, is one left out (not wanted on this pass).
 Outputs outputs(const cv::Matx33d& H, const cv::Matx33d& to0_prev, const std::string& model, double confidence,
                 Image&& bg, Image&& prior, Image&& unsettled) {
-  Outputs out{{"transform", transform_value(H, model)},
-              {"to_frame0", transform_value(to0_prev * H, model)},
-              {"confidence", std::make_shared<const Value>(confidence)}};
+  Outputs out{{"transform", transform_value(H, model)}, {"to_frame0", transform_value(to0_prev * H, model)}};
+  if (confidence >= 0) out["confidence"] = std::make_shared<const Value>(confidence);
   auto put = [&](const char* name, Image&& im) {
     if (im.width > 0) out[name] = std::make_shared<const Value>(std::move(im));  // (a format, if no pixels)
   };
@@ -242,6 +241,7 @@ class RegisterBG final : public DeclaredNode {
         // A pass that the next refines on the two finest levels stops above full resolution: its motion
         // only carries the prior that Track fits against next (README).
         opts.finest_level = std::min(opts.levels, kRefineLevels) - 1;
+        opts.score = ctx.wanted("confidence");  // (its only reader, but for the model auto chooses by)
       }
       reg::Result res;
       reg::Model m;
@@ -264,7 +264,7 @@ class RegisterBG final : public DeclaredNode {
       cv::Mat carried(prior.height, prior.width, CV_32FC4, prior.pixels.data());
       carry(prev_mat, carried, H, cv::INTER_LINEAR);
       if (!ctx.wanted("background") && !ctx.wanted("unsettled"))  // a coupled group's first pass: Track
-        return outputs(H, to0_prev, model, confidence, {}, std::move(prior), {});  // reads only the prior
+        return outputs(H, to0_prev, model, ctx.wanted("confidence") ? confidence : -1, {}, std::move(prior), {});
       const Image* counts = nullptr;  // the previous frame's, read where a pixel is contradicted again
       if (ValuePtr u = ctx.previous("unsettled")) counts = &std::get<Image>(*u);
       bg = make({"R", "G", "B", "A"});

@@ -453,12 +453,14 @@ Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& i
   Result res;
   res.model = model;
   const int finest = std::clamp(opts.finest_level, 0, levels - 1);
+  size_t last_samples = 0;  // the last step's usable samples
   for (int l = levels - 1; l >= finest; --l) {
     const Level& L = pyr[l];
     cv::Matx33d Hl = to_level(H, l);
     bool converged = false;
     for (int it = 0; it < opts.iterations; ++it) {
       Residuals R = gather(L, L.samples, Hl);
+      last_samples = R.warped.size();
       if (R.warped.size() < size_t(4 * kMaxParams)) break;  // too little to go on at this level
       fit_exposure(R);
       // The residuals themselves are made where the normal equations read them (one pass fewer).
@@ -517,9 +519,13 @@ Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& i
     H = to_level(Hl, -l);
     if (l == finest) res.converged = converged;
   }
+  res.H = H;
+  if (!opts.score) {
+    res.usable = int(last_samples);
+    return res;
+  }
   // Score at full resolution: robust scale and inliers.
   Residuals R = residuals(pyr[0], pyramid.score_grid, H);
-  res.H = H;
   res.usable = int(R.r.size());
   res.usable_fraction = pyramid.score_positions > 0 ? double(res.usable) / pyramid.score_positions : 0.0;
   if (!R.r.empty()) {
@@ -582,10 +588,12 @@ Result register_auto(const PreparedImages& prepared, const cv::Mat& current_mask
   std::vector<Residuals> scored;
   cv::Matx33d start = initial;
   const Pyramid pyr = build_pyramid(prepared, current_mask, opts.levels);  // one for all four
+  Options scored_opts = opts;
+  scored_opts.score = true;  // the choice is made on the scores
   int levels = int(pyr.levels.size());
   for (Model m : {Model::Translation, Model::Similarity, Model::Affine, Model::Homography}) {
     scored.emplace_back();
-    fits.push_back(fit(pyr, levels, m, start, opts, &scored.back()));
+    fits.push_back(fit(pyr, levels, m, start, scored_opts, &scored.back()));
     start = fits.back().H;
     // The translation fit has crossed the large motion: richer models refine it on fewer levels.
     levels = std::min(levels, 2);

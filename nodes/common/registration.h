@@ -26,6 +26,8 @@ struct Options {
   double blur = 1.0;         // Gaussian sigma (px) applied at full resolution before anything else
   int finest_level = 0;      // the finest level fitted (1: stop at half resolution, where a later fit refines);
                              // the result is still scored at full resolution
+  bool score = true;         // false: not scored (sigma, inliers, gric stay 0; usable counts the last step's
+                             // samples): for a fit whose score nothing reads (register_auto always scores)
 };
 
 struct Result {
