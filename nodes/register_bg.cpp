@@ -48,11 +48,21 @@ cv::Mat luminance(const Image& im, const std::string& port, int frame, cv::Mat* 
 cv::Mat background_mask(const Image& matte, int width, int height, double threshold, int grow, int frame) {
   if (matte.width != width || matte.height != height)
     throw GraphError("the mask's format differs from the image's", "", "mask", frame);
-  cv::Mat figure = pixels::binary_mask(matte, threshold, "mask", frame);
-  if (grow > 0)
-    cv::dilate(figure, figure, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * grow + 1, 2 * grow + 1)));
-  cv::Mat bg;
-  cv::bitwise_not(figure, bg);
+  const cv::Mat figure = pixels::binary_mask(matte, threshold, "mask", frame);  // 0 outside the data window
+  cv::Mat bg(height, width, CV_8U, cv::Scalar(255));
+  const Box box = matte.data.intersected(Box{0, 0, width, height});
+  if (box.empty()) return bg;
+  // Only the matte's window, grown, can change (the figure's mask is empty beyond it): the dilation there.
+  const int g = std::max(grow, 0);
+  const cv::Rect roi =
+      cv::Rect(box.x0 - g, box.y0 - g, box.width() + 2 * g, box.height() + 2 * g) & cv::Rect(0, 0, width, height);
+  cv::Mat grown;
+  if (grow > 0)  // (a view into the whole mask: the dilation reads the zeros around the window as its own)
+    cv::dilate(figure(roi), grown, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * grow + 1, 2 * grow + 1)));
+  else
+    grown = figure(roi);
+  cv::Mat inside = bg(roi);
+  cv::bitwise_not(grown, inside);
   return bg;
 }
 

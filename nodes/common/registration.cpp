@@ -66,27 +66,53 @@ struct Level {
   std::vector<cv::Point> samples;
 };
 
-// Level L's samples: per block, the usable pixel (away from the border) of largest |gradient|^2.
-std::vector<cv::Point> select_samples(const Level& L, int block) {
-  std::vector<cv::Point> out;
+// Visits level L's blocks of `block` px (away from the border) in order: fn(bx, by, x1, y1).
+template <class Fn>
+void for_blocks(const Level& L, int block, Fn&& fn) {
   const int rows = L.cur.rows, cols = L.cur.cols;
   for (int by = 1; by < rows - 1; by += block)
-    for (int bx = 1; bx < cols - 1; bx += block) {
-      float best = -1;
-      cv::Point at;
-      for (int y = by; y < std::min(by + block, rows - 1); ++y) {
-        const uchar* m = L.cur_mask.ptr<uchar>(y);
-        const float *gx = L.gx.ptr<float>(y), *gy = L.gy.ptr<float>(y);
-        for (int x = bx; x < std::min(bx + block, cols - 1); ++x) {
-          const float g = gx[x] * gx[x] + gy[x] * gy[x];
-          if (m[x] && g > best) {
-            best = g;
-            at = cv::Point(x, y);
-          }
-        }
+    for (int bx = 1; bx < cols - 1; bx += block) fn(bx, by, std::min(bx + block, cols - 1), std::min(by + block, rows - 1));
+}
+
+// In the block [bx, x1) x [by, y1), the first pixel (rows in order) of largest |gradient|^2 among those
+// `usable` admits; false if none.
+template <class Usable>
+bool strongest(const Level& L, int bx, int by, int x1, int y1, Usable&& usable, cv::Point& at) {
+  float best = -1;
+  for (int y = by; y < y1; ++y) {
+    const float *gx = L.gx.ptr<float>(y), *gy = L.gy.ptr<float>(y);
+    for (int x = bx; x < x1; ++x) {
+      const float g = gx[x] * gx[x] + gy[x] * gy[x];
+      if (g > best && usable(x, y)) {
+        best = g;
+        at = cv::Point(x, y);
       }
-      if (best >= 0) out.push_back(at);
     }
+  }
+  return best >= 0;
+}
+
+// Level L's samples: per block, the usable pixel (away from the border) of largest |gradient|^2. Where
+// the block's strongest pixel of all is usable it is that one (the first of the largest: no earlier pixel
+// ties it), so only blocks the mask cuts into are searched again.
+// `block_best`: the strongest pixel of each block whatever the mask (x < 0: none with a finite gradient),
+// or null to search every block.
+std::vector<cv::Point> select_samples(const Level& L, int block, const std::vector<cv::Point>* block_best) {
+  std::vector<cv::Point> out;
+  size_t k = 0;
+  for_blocks(L, block, [&](int bx, int by, int x1, int y1) {
+    cv::Point at(-1, -1);
+    if (block_best) {
+      const cv::Point best = (*block_best)[k++];
+      if (best.x < 0) return;
+      if (L.cur_mask.at<uchar>(best) != 0) {
+        out.push_back(best);
+        return;
+      }
+    }
+    if (strongest(L, bx, by, x1, y1, [&](int x, int y) { return L.cur_mask.ptr<uchar>(y)[x] != 0; }, at))
+      out.push_back(at);
+  });
   return out;
 }
 
@@ -362,6 +388,9 @@ int stride_for(const Options& opts, cv::Size size) {
 
 struct PreparedImages {
   std::vector<Level> levels;  // ref, ref_mask, cur, gx, gy of each level (no current mask, no samples)
+  // Per level sampled by blocks (stride >> level > 1), each block's strongest pixel whatever the mask, in
+  // select_samples' order: found once for the frame, whatever masks a coupled group's passes bring.
+  std::vector<std::vector<cv::Point>> block_best;
   int stride = 1;
 };
 
@@ -384,11 +413,20 @@ std::shared_ptr<const PreparedImages> prepare_images(const cv::Mat& reference, c
     cv::erode(pyr[l - 1].ref_mask, rm, cv::Mat(), cv::Point(-1, -1), 1);
     cv::resize(rm, pyr[l].ref_mask, pyr[l].ref.size(), 0, 0, cv::INTER_NEAREST);
   }
-  for (Level& L : pyr) {
+  out->stride = stride_for(opts, current.size());
+  for (size_t l = 0; l < pyr.size(); ++l) {
+    Level& L = pyr[l];
     cv::Sobel(L.cur, L.gx, CV_32F, 1, 0, 3, 1.0 / 8);
     cv::Sobel(L.cur, L.gy, CV_32F, 0, 1, 3, 1.0 / 8);
+    const int block = std::max(1, out->stride >> int(l));  // as build_pyramid samples the level
+    std::vector<cv::Point>& best = out->block_best.emplace_back();
+    if (block > 1)
+      for_blocks(L, block, [&](int bx, int by, int x1, int y1) {
+        cv::Point at(-1, -1);
+        strongest(L, bx, by, x1, y1, [](int, int) { return true; }, at);
+        best.push_back(at);
+      });
   }
-  out->stride = stride_for(opts, current.size());
   return out;
 }
 
@@ -412,7 +450,8 @@ Pyramid build_pyramid(const PreparedImages& prepared, const cv::Mat& current_mas
   for (size_t l = 0; l < pyr.size(); ++l) {
     // The sampling density falls with the stride at full resolution and rises by 4 per coarser level
     // (down to every pixel): each level keeps about as many samples as its finer neighbour.
-    pyr[l].samples = select_samples(pyr[l], std::max(1, stride >> int(l)));  // block 1: every usable pixel
+    const int block = std::max(1, stride >> int(l));  // block 1: every usable pixel
+    pyr[l].samples = select_samples(pyr[l], block, block > 1 ? &prepared.block_best[l] : nullptr);
   }
   out.score_grid = grid_samples(pyr[0], stride, &out.score_positions);
   return out;
