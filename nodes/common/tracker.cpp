@@ -282,16 +282,32 @@ class CoarseSearch {
       if (t.weight[k] > 0 && k % 3 == 0) used_.push_back(k);
   }
 
+  // A template sample's texel left of and above it at no shift, its bilinear weights there.
+  struct Tap {
+    int u, w;
+    float k[4];
+    size_t sample;
+  };
+  // The sample's cost with its texel moved to (u, w) of the plane (inside it, with the one right and below).
+  double mismatch_at(const Tap& t, int u, int w) const {
+    const float* a0 = image_.value.ptr<float>(w) + 3 * size_t(u);
+    const float* a1 = image_.value.ptr<float>(w + 1) + 3 * size_t(u);
+    float v[3];
+    for (int c = 0; c < 3; ++c) v[c] = t.k[0] * a0[c] + t.k[1] * a0[c + 3] + t.k[2] * a1[c] + t.k[3] * a1[c + 3];
+    float e = 0;
+    if (evidence_) {
+      const float* e0 = evidence_->value.ptr<float>(w);
+      const float* e1 = evidence_->value.ptr<float>(w + 1);
+      e = t.k[0] * e0[u] + t.k[1] * e0[u + 1] + t.k[2] * e1[u] + t.k[3] * e1[u + 1];
+    }
+    return mismatch(v, t_.colour[size_t(level_)][t.sample], evidence_ ? &e : nullptr);
+  }
+
   // step: px, a whole number (the search's blur sigma), so that every shift moves each sample by whole
   // texels: its bilinear weights are found once and each shift only moves the texels it reads.
   void translation(std::vector<double>& state, double range, int step) const {
     CV_Assert(image_.channels == 3 && (!evidence_ || evidence_->value.size() == image_.value.size()));
     const Posed p = sk_.forward(state);
-    struct Tap {
-      int u, w;  // the texel left of and above the sample at no shift
-      float k[4];
-      size_t sample;
-    };
     std::vector<Tap> taps;
     for (size_t k : used_) {
       const cv::Vec2d x = sample_point(p, grid_.samples[k]);
@@ -310,46 +326,57 @@ class CoarseSearch {
     const int last_u = image_.value.cols - 2, last_w = image_.value.rows - 2;  // a bilinear tap reads one more
     // Each row of shifts on its own thread keeps its first minimum; the rows are then compared in
     // order, so the shift chosen is the one a single thread scanning row by row would choose.
+    // A shift whose partial total already exceeds a full total this thread has found (its rows' bests
+    // so far) cannot be the minimum: its sum stops there. Every term is >= 0 (with a non-negative
+    // evidence weight), so a partial sum only grows, the minimum's own sum is never stopped, and the shift
+    // chosen is the one the whole scan chooses.
+    const bool prune = evidence_weight_ >= 0;
+    constexpr size_t kPruneEvery = 16;  // samples between the checks
     std::vector<std::pair<double, cv::Vec2d>> row_best(size_t(2 * n + 1), {1e300, cv::Vec2d(0, 0)});
+    const double predicted_total = [&] {  // the first bound: no shift, the prediction (usually near the best)
+      double sum = 0;
+      for (const Tap& t : taps) {
+        if (t.w == kNever || t.w < 0 || t.w > last_w || t.u < 0 || t.u > last_u) {
+          sum += kCap;
+          continue;
+        }
+        sum += mismatch_at(t, t.u, t.w);
+      }
+      return sum;
+    }();
     pixels::parallel_rows(-n, n + 1, [&](int j0, int j1) {
       std::vector<double> total(size_t(2 * n + 1));
+      std::vector<int> alive;  // the shifts of this row still summed, in order
+      double bound = predicted_total;
       for (int j = j0; j < j1; ++j) {
+        alive.clear();
         for (int i = -n; i <= n; ++i) {
           const cv::Vec2d shift(i * step, j * step);
           total[size_t(i + n)] = 1e-9 * shift.dot(shift);  // ties go to the prediction
+          alive.push_back(i);
         }
-        for (const Tap& t : taps) {  // each shift's total summed in the samples' order
+        for (size_t k = 0; k < taps.size() && !alive.empty(); ++k) {  // each total summed in the samples' order
+          const Tap& t = taps[k];
+          if (prune && k % kPruneEvery == kPruneEvery - 1)
+            alive.erase(std::remove_if(alive.begin(), alive.end(), [&](int i) { return total[size_t(i + n)] > bound; }),
+                        alive.end());
           const int w = t.w + j * step;
           if (t.w == kNever || w < 0 || w > last_w) {
-            for (double& c : total) c += kCap;
+            for (int i : alive) total[size_t(i + n)] += kCap;
             continue;
           }
-          const float* r0 = image_.value.ptr<float>(w);
-          const float* r1 = image_.value.ptr<float>(w + 1);
-          const float* e0 = evidence_ ? evidence_->value.ptr<float>(w) : nullptr;
-          const float* e1 = evidence_ ? evidence_->value.ptr<float>(w + 1) : nullptr;
-          const cv::Vec3f& colour = t_.colour[size_t(level_)][t.sample];
-          for (int i = -n; i <= n; ++i) {
+          for (int i : alive) {
             const int u = t.u + i * step;
-            if (u < 0 || u > last_u) {
-              total[size_t(i + n)] += kCap;
-              continue;
-            }
-            const float* a0 = r0 + 3 * size_t(u);
-            const float* a1 = r1 + 3 * size_t(u);
-            float v[3];
-            for (int c = 0; c < 3; ++c) v[c] = t.k[0] * a0[c] + t.k[1] * a0[c + 3] + t.k[2] * a1[c] + t.k[3] * a1[c + 3];
-            float e = 0;
-            if (evidence_) e = t.k[0] * e0[u] + t.k[1] * e0[u + 1] + t.k[2] * e1[u] + t.k[3] * e1[u + 1];
-            total[size_t(i + n)] += mismatch(v, colour, evidence_ ? &e : nullptr);
+            total[size_t(i + n)] += u < 0 || u > last_u ? kCap : mismatch_at(t, u, w);
           }
         }
         auto& [best, best_shift] = row_best[size_t(j + n)];
-        for (int i = -n; i <= n; ++i)
+        for (int i : alive)  // summed to the end
           if (total[size_t(i + n)] < best) {
             best = total[size_t(i + n)];
             best_shift = cv::Vec2d(i * step, j * step);
           }
+        bound = std::min(bound, best);
       }
     });
     double best = 1e300;
