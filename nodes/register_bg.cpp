@@ -107,7 +107,8 @@ class PreparedMemo {
 
 // src (the previous frame's) carried into this frame through H (this frame's pixels -> the previous
 // frame's), zero outside; into dst where it already has src's type and size. warpAffine where H is affine
-// (every translation model): the same result as warpPerspective's, in about two thirds of its time.
+// (every translation model): bit-identical to warpPerspective on the translations checked (the coupled
+// astaire outputs), in about two thirds of its time.
 void carry(const cv::Mat& src, cv::Mat& dst, const cv::Matx33d& H, int interpolation) {
   const int flags = interpolation | cv::WARP_INVERSE_MAP;
   if (H(2, 0) == 0 && H(2, 1) == 0 && H(2, 2) == 1)
