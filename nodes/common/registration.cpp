@@ -179,10 +179,6 @@ double median_abs_of(size_t n, Value&& v) {
   return *mid;
 }
 
-double median_abs(const std::vector<float>& v) {
-  return median_abs_of(v.size(), [&](size_t i) { return v[i]; });
-}
-
 // The warped reference and the template at the samples that land on usable reference pixels, in order
 // (each band gathers into its own stretch of the arrays, then they are closed up); the exposure is not
 // fitted yet (gain 1, offset 0).
@@ -281,10 +277,8 @@ Residuals residuals(const Level& L, const std::vector<cv::Point>& samples, const
   return R;
 }
 
-double robust_sigma(const std::vector<float>& r) {
-  return std::max(1.4826 * median_abs(r), 1e-4);  // never zero: a perfect match is still noisy data
-}
-double robust_sigma_of(const Residuals& R) {
+// The residuals' robust standard deviation; never zero: a perfect match is still noisy data.
+double robust_sigma(const Residuals& R) {
   return std::max(1.4826 * median_abs_of(R.warped.size(), [&](size_t i) { return R.residual(i); }), 1e-4);
 }
 
@@ -503,7 +497,7 @@ Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& i
       if (R.warped.size() < size_t(4 * kMaxParams)) break;  // too little to go on at this level
       fit_exposure(R);
       // The residuals themselves are made where the normal equations read them (one pass fewer).
-      const double sigma = robust_sigma_of(R);
+      const double sigma = robust_sigma(R);
       const bool redescending = l == 0 && it >= 2;
       // The weighted normal equations, in fixed bands of the samples summed in order.
       using Normal = std::pair<cv::Matx<double, kMaxParams, kMaxParams>, cv::Vec<double, kMaxParams>>;
@@ -568,7 +562,7 @@ Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& i
   res.usable = int(R.r.size());
   res.usable_fraction = pyramid.score_positions > 0 ? double(res.usable) / pyramid.score_positions : 0.0;
   if (!R.r.empty()) {
-    res.sigma = robust_sigma(R.r);
+    res.sigma = robust_sigma(R);
     int inliers = 0;
     for (float r : R.r) inliers += std::fabs(r) <= 3.0 * res.sigma;
     res.inliers = double(inliers) / R.r.size();

@@ -326,10 +326,10 @@ class CoarseSearch {
     const int last_u = image_.value.cols - 2, last_w = image_.value.rows - 2;  // a bilinear tap reads one more
     // Each row of shifts on its own thread keeps its first minimum; the rows are then compared in
     // order, so the shift chosen is the one a single thread scanning row by row would choose.
-    // A shift whose partial total already exceeds a full total this thread has found (its rows' bests
-    // so far) cannot be the minimum: its sum stops there. Every term is >= 0 (with a non-negative
-    // evidence weight), so a partial sum only grows, the minimum's own sum is never stopped, and the shift
-    // chosen is the one the whole scan chooses.
+    // A shift whose partial total already exceeds a full total of another (the prediction's, then this
+    // thread's rows' bests) cannot be the minimum: its sum stops there. Every term is >= 0 (with a
+    // non-negative evidence weight), so a partial sum only grows, the minimum's own sum is never stopped,
+    // and the shift chosen is the one the whole scan chooses.
     const bool prune = evidence_weight_ >= 0;
     constexpr size_t kPruneEvery = 16;  // samples between the checks
     std::vector<std::pair<double, cv::Vec2d>> row_best(size_t(2 * n + 1), {1e300, cv::Vec2d(0, 0)});
