@@ -106,11 +106,11 @@ class PreparedMemo {
 };
 
 // src (the previous frame's) carried into this frame through H (this frame's pixels -> the previous
-// frame's), zero outside; into dst where it already has src's type and size. warpAffine where H is affine
-// (every translation model): bit-identical to warpPerspective on the translations checked (the coupled
-// astaire outputs), in about two thirds of its time.
-void carry(const cv::Mat& src, cv::Mat& dst, const cv::Matx33d& H, int interpolation) {
-  const int flags = interpolation | cv::WARP_INVERSE_MAP;
+// frame's), bilinear, zero outside; into dst where it already has src's type and size. warpAffine where H
+// is affine (every translation model): bit-identical to warpPerspective on the translations checked (the
+// coupled astaire outputs), in about two thirds of its time.
+void carry(const cv::Mat& src, cv::Mat& dst, const cv::Matx33d& H) {
+  const int flags = cv::INTER_LINEAR | cv::WARP_INVERSE_MAP;
   if (H(2, 0) == 0 && H(2, 1) == 0 && H(2, 2) == 1)
     cv::warpAffine(src, dst, cv::Matx23d(H.val), src.size(), flags, cv::BORDER_CONSTANT, cv::Scalar::all(0));
   else
@@ -144,18 +144,9 @@ Image counts_image(const cv::Mat& counts, const std::vector<int>& first, const s
   return out;
 }
 
-// The node's outputs; an empty image, or a negative confidence, is one left out (not wanted on this pass).
-Outputs outputs(const cv::Matx33d& H, const cv::Matx33d& to0_prev, const std::string& model, double confidence,
-                Image&& bg, Image&& prior, Image&& unsettled) {
-  Outputs out{{"transform", transform_value(H, model)}, {"to_frame0", transform_value(to0_prev * H, model)}};
-  if (confidence >= 0) out["confidence"] = std::make_shared<const Value>(confidence);
-  auto put = [&](const char* name, Image&& im) {
-    if (im.width > 0) out[name] = std::make_shared<const Value>(std::move(im));  // (a format, if no pixels)
-  };
-  put("background", std::move(bg));
-  put("prior_background", std::move(prior));
-  put("unsettled", std::move(unsettled));
-  return out;
+// The motion's outputs; the images and the confidence are added where they are made.
+Outputs motion_outputs(const cv::Matx33d& H, const cv::Matx33d& to0_prev, const std::string& model) {
+  return {{"transform", transform_value(H, model)}, {"to_frame0", transform_value(to0_prev * H, model)}};
 }
 
 class RegisterBG final : public DeclaredNode {
@@ -273,9 +264,13 @@ class RegisterBG final : public DeclaredNode {
       // the figure, and Track differences the frame against it.
       cv::Mat prev_mat(prev.height, prev.width, CV_32FC4, const_cast<float*>(prev.pixels.data()));
       cv::Mat carried(prior.height, prior.width, CV_32FC4, prior.pixels.data());
-      carry(prev_mat, carried, H, cv::INTER_LINEAR);
-      if (!ctx.wanted("background") && !ctx.wanted("unsettled"))  // a coupled group's first pass: Track
-        return outputs(H, to0_prev, model, ctx.wanted("confidence") ? confidence : -1, {}, std::move(prior), {});
+      carry(prev_mat, carried, H);
+      if (!ctx.wanted("background") && !ctx.wanted("unsettled")) {  // a coupled group's first pass: Track
+        Outputs out = motion_outputs(H, to0_prev, model);                // reads only the prior
+        out["prior_background"] = std::make_shared<const Value>(std::move(prior));
+        if (ctx.wanted("confidence")) out["confidence"] = std::make_shared<const Value>(confidence);
+        return out;
+      }
       const Image* counts = nullptr;  // the previous frame's, read where a pixel is contradicted again
       if (ValuePtr u = ctx.previous("unsettled")) counts = &std::get<Image>(*u);
       bg = make({"R", "G", "B", "A"});
@@ -330,7 +325,12 @@ class RegisterBG final : public DeclaredNode {
           }
       }
     }
-    return outputs(H, to0_prev, model, confidence, std::move(bg), std::move(prior), std::move(unsettled));
+    Outputs out = motion_outputs(H, to0_prev, model);
+    out["confidence"] = std::make_shared<const Value>(confidence);
+    out["background"] = std::make_shared<const Value>(std::move(bg));
+    out["prior_background"] = std::make_shared<const Value>(std::move(prior));
+    out["unsettled"] = std::make_shared<const Value>(std::move(unsettled));
+    return out;
   }
 
  private:

@@ -92,10 +92,16 @@ cv::Mat rgb_mat(const Image& image, const cv::Rect& window, const std::string& p
   return out;
 }
 
+namespace {
+// Whether the image's own buffer is a width x height matrix of exactly these channels (a view can share it).
+bool is_full_buffer(const Image& image, int width, int height, const std::vector<std::string>& channels) {
+  return image.width == width && image.height == height && image.data == Box{0, 0, width, height} &&
+         image.channels == channels;
+}
+}  // namespace
+
 cv::Mat rgb_view(const Image& image, const std::string& port, int frame) {
-  const bool full_rgb = image.data == Box{0, 0, image.width, image.height} &&
-                        image.channels == std::vector<std::string>{"R", "G", "B"};
-  if (!full_rgb) return rgb_mat(image, port, frame);
+  if (!is_full_buffer(image, image.width, image.height, {"R", "G", "B"})) return rgb_mat(image, port, frame);
   return cv::Mat(image.height, image.width, CV_32FC3, const_cast<float*>(image.pixels.data()));
 }
 
@@ -122,9 +128,7 @@ cv::Mat rgba_mat(const Image& image, int width, int height, const cv::Rect& wind
 }
 
 cv::Mat rgba_view(const Image& image, int width, int height, const std::string& port, int frame) {
-  const bool full_rgba = image.data == Box{0, 0, width, height} && image.width == width && image.height == height &&
-                         image.channels == std::vector<std::string>{"R", "G", "B", "A"};
-  if (!full_rgba) return rgba_mat(image, width, height, port, frame);
+  if (!is_full_buffer(image, width, height, {"R", "G", "B", "A"})) return rgba_mat(image, width, height, port, frame);
   return cv::Mat(height, width, CV_32FC4, const_cast<float*>(image.pixels.data()));
 }
 

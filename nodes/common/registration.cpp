@@ -505,16 +505,13 @@ Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& i
                                                cv::Vec<double, kMaxParams>::all(0)));
       const int n = parameter_count(model);
       const size_t count = R.warped.size();
-      for_bands(count, [&](const cv::Range& range) {
-        for (int band = range.start; band < range.end; ++band) {
-          auto& [Ab, bb] = parts[size_t(band)];
-          const size_t i0 = count * size_t(band) / kBands, i1 = count * size_t(band + 1) / kBands;
-          switch (model) {  // the parameter count known to the compiler: the loops unroll
-            case Model::Translation: accumulate<2>(model, R, L, i0, i1, sigma, opts.huber, redescending, Ab, bb); break;
-            case Model::Similarity: accumulate<4>(model, R, L, i0, i1, sigma, opts.huber, redescending, Ab, bb); break;
-            case Model::Affine: accumulate<6>(model, R, L, i0, i1, sigma, opts.huber, redescending, Ab, bb); break;
-            case Model::Homography: accumulate<8>(model, R, L, i0, i1, sigma, opts.huber, redescending, Ab, bb); break;
-          }
+      over_bands(count, [&](size_t i0, size_t i1, int band) {
+        auto& [Ab, bb] = parts[size_t(band)];
+        switch (model) {  // the parameter count known to the compiler: the loops unroll
+          case Model::Translation: accumulate<2>(model, R, L, i0, i1, sigma, opts.huber, redescending, Ab, bb); break;
+          case Model::Similarity: accumulate<4>(model, R, L, i0, i1, sigma, opts.huber, redescending, Ab, bb); break;
+          case Model::Affine: accumulate<6>(model, R, L, i0, i1, sigma, opts.huber, redescending, Ab, bb); break;
+          case Model::Homography: accumulate<8>(model, R, L, i0, i1, sigma, opts.huber, redescending, Ab, bb); break;
         }
       });
       cv::Matx<double, kMaxParams, kMaxParams> A = cv::Matx<double, kMaxParams, kMaxParams>::zeros();
