@@ -2,7 +2,10 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <map>
 #include <mutex>
+#include <sstream>
 #include <stdexcept>
 
 #include <yaml-cpp/yaml.h>
@@ -40,14 +43,52 @@ std::string find_skeleton(const std::string& base_dir, const std::string& name) 
   return "";
 }
 
+namespace {
+
+// The file's text as parsed last, per path and size: Track loads its skeleton on every frame and pass, and
+// parsing the YAML cost more than a millisecond each time. Keyed by the text itself, so an edited file is
+// parsed again.
+struct ParsedSkeleton {
+  std::string text;
+  Skeleton skeleton;
+};
+std::mutex parsed_mutex;
+void require_positive_size(const std::string& path, double size) {  // (before the memo: NaN keys no map)
+  if (!(size > 0) || !std::isfinite(size)) throw std::runtime_error(path + ": the figure size must be positive");
+}
+std::map<std::pair<std::string, double>, ParsedSkeleton>& parsed_skeletons() {
+  static std::map<std::pair<std::string, double>, ParsedSkeleton> parsed;
+  return parsed;
+}
+
+}  // namespace
+
 Skeleton Skeleton::load(const std::string& path, double size) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (!in) throw std::runtime_error(path + ": cannot be read");
+  require_positive_size(path, size);
+  const std::pair<std::string, double> key{path, size};
+  {
+    std::lock_guard<std::mutex> lock(parsed_mutex);
+    const auto it = parsed_skeletons().find(key);
+    if (it != parsed_skeletons().end() && it->second.text == text.str()) return it->second.skeleton;
+  }
+  Skeleton s = parse(path, text.str(), size);
+  std::lock_guard<std::mutex> lock(parsed_mutex);
+  parsed_skeletons()[key] = {text.str(), s};
+  return s;
+}
+
+Skeleton Skeleton::parse(const std::string& path, const std::string& text, double size) {
   YAML::Node root;
   try {
-    root = YAML::LoadFile(path);
+    root = YAML::Load(text);
   } catch (const YAML::Exception& e) {
     throw std::runtime_error(path + ": " + e.what());
   }
-  if (!(size > 0) || !std::isfinite(size)) throw std::runtime_error(path + ": the figure size must be positive");
+  require_positive_size(path, size);
   Skeleton s;
   s.name = root["name"] ? root["name"].as<std::string>() : path;
   const YAML::Node links = root["links"];

@@ -42,6 +42,8 @@ class Skeleton {
   // Reads a skeleton file (YAML, as python/swgraph/skeletons/full19.yaml), scaling every
   // length and width by `size`. Throws std::runtime_error naming the file and link.
   static Skeleton load(const std::string& path, double size = 1.0);
+  // The same from the file's text (`path` names it in errors).
+  static Skeleton parse(const std::string& path, const std::string& text, double size = 1.0);
 
   std::string name;
   std::vector<Link> links;
