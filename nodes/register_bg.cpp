@@ -1,5 +1,6 @@
 #include "nodes/register_bg.h"
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <mutex>
@@ -105,13 +106,58 @@ class PreparedMemo {
   std::shared_ptr<const reg::PreparedImages> prepared_;
 };
 
+// src (CV_32FC4) moved by a translation: dst(x, y) = src(x + tx, y + ty), bilinear, zero outside (as
+// warpAffine's constant border). Exact weights: OpenCV's warps round the position to 1/32 px (its
+// INTER_TAB_SIZE), and a translation needs no per-pixel table: a third of warpAffine's time (both carries
+// of a coupled astaire frame 6.4 -> 2.1 ms).
+void translate(const cv::Mat& src, cv::Mat& dst, double tx, double ty) {
+  CV_Assert(src.type() == CV_32FC4 && dst.type() == CV_32FC4 && dst.size() == src.size());
+  const int width = src.cols, height = src.rows;
+  const double fx = std::floor(tx), fy = std::floor(ty);
+  if (!(std::abs(fx) <= width && std::abs(fy) <= height)) {  // nothing of src lands in dst (also NaN)
+    dst.setTo(cv::Scalar::all(0));
+    return;
+  }
+  const int ix = int(fx), iy = int(fy);
+  const float ax = float(tx - fx), ay = float(ty - fy);
+  const float w[4] = {(1 - ax) * (1 - ay), ax * (1 - ay), (1 - ax) * ay, ax * ay};
+  // Columns whose two taps x + ix and x + ix + 1 both lie inside src.
+  const int x_lo = std::clamp(-ix, 0, width), x_hi = std::clamp(width - 1 - ix, x_lo, width);
+  pixels::parallel_rows(0, height, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      const int sy = y + iy;
+      const float* r0 = sy >= 0 && sy < height ? src.ptr<float>(sy) : nullptr;
+      const float* r1 = sy + 1 >= 0 && sy + 1 < height ? src.ptr<float>(sy + 1) : nullptr;
+      float* o = dst.ptr<float>(y);
+      auto tap = [&](const float* row, int sx, int c) { return row && sx >= 0 && sx < width ? row[4 * sx + c] : 0.0f; };
+      auto edge = [&](int x) {
+        const int sx = x + ix;
+        for (int c = 0; c < 4; ++c)
+          o[4 * x + c] = w[0] * tap(r0, sx, c) + w[1] * tap(r0, sx + 1, c) + w[2] * tap(r1, sx, c) + w[3] * tap(r1, sx + 1, c);
+      };
+      for (int x = 0; x < x_lo; ++x) edge(x);
+      if (r0 && r1) {
+        const float* a = r0 + 4 * (x_lo + ix);
+        const float* b = r1 + 4 * (x_lo + ix);
+        for (int k = 4 * x_lo; k < 4 * x_hi; ++k, ++a, ++b) o[k] = w[0] * a[0] + w[1] * a[4] + w[2] * b[0] + w[3] * b[4];
+      } else {
+        for (int x = x_lo; x < x_hi; ++x) edge(x);
+      }
+      for (int x = x_hi; x < width; ++x) edge(x);
+    }
+  });
+}
+
 // src (the previous frame's) carried into this frame through H (this frame's pixels -> the previous
-// frame's), bilinear, zero outside; into dst where it already has src's type and size. warpAffine where H
-// is affine (every translation model): bit-identical to warpPerspective on the translations checked (the
-// coupled astaire outputs), in about two thirds of its time.
+// frame's), bilinear, zero outside; into dst, which already has src's type and size. A translation (every
+// frame of the translation model) moves it by translate(); otherwise warpAffine where H is affine (about two
+// thirds of warpPerspective's time), warpPerspective.
 void carry(const cv::Mat& src, cv::Mat& dst, const cv::Matx33d& H) {
   const int flags = cv::INTER_LINEAR | cv::WARP_INVERSE_MAP;
-  if (H(2, 0) == 0 && H(2, 1) == 0 && H(2, 2) == 1)
+  const bool affine = H(2, 0) == 0 && H(2, 1) == 0 && H(2, 2) == 1;
+  if (affine && H(0, 0) == 1 && H(1, 1) == 1 && H(0, 1) == 0 && H(1, 0) == 0)
+    translate(src, dst, H(0, 2), H(1, 2));
+  else if (affine)
     cv::warpAffine(src, dst, cv::Matx23d(H.val), src.size(), flags, cv::BORDER_CONSTANT, cv::Scalar::all(0));
   else
     cv::warpPerspective(src, dst, H, src.size(), flags, cv::BORDER_CONSTANT, cv::Scalar::all(0));
@@ -155,7 +201,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 10;  // 10: a coupled group's pass that another follows stops above full resolution and leaves out background and unsettled; unsettled in the data window of its nonzero counts; 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
+    spec_.version = 11;  // 11: a translation carried with exact bilinear weights (not warpAffine's 1/32 px); 10: a coupled group's pass that another follows stops above full resolution and leaves out background and unsettled; unsettled in the data window of its nonzero counts; 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};

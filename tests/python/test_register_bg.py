@@ -69,6 +69,41 @@ def test_holes_under_the_figure_are_filled_from_earlier_frames():
     assert (inside[[0, -1], :] != 0).any(axis=1).all() and (inside[:, [0, -1]] != 0).any(axis=0).all()
 
 
+def bilinear_zero_outside(image, xs, ys):
+    """image (h, w, c) sampled at float pixel positions xs, ys (pixel centres at integers), exact weights in
+    float64, taps outside the image 0."""
+    h, w = image.shape[:2]
+    x0, y0 = np.floor(xs).astype(int), np.floor(ys).astype(int)
+    ax, ay = (xs - x0)[..., None], (ys - y0)[..., None]
+    out = np.zeros(xs.shape + image.shape[2:])
+    for dx, dy, weight in ((0, 0, (1 - ax) * (1 - ay)), (1, 0, ax * (1 - ay)), (0, 1, (1 - ax) * ay), (1, 1, ax * ay)):
+        x, y = x0 + dx, y0 + dy
+        inside = (x >= 0) & (x < w) & (y >= 0) & (y < h)
+        out += np.where(inside[..., None], weight * image[np.clip(y, 0, h - 1), np.clip(x, 0, w - 1)], 0.0)
+    return out
+
+
+@pytest.mark.parametrize("preset,model", [("astaire", "translation"), ("rotation_zoom", "affine")])
+def test_the_prior_is_the_previous_background_moved_by_the_transform(preset, model):
+    # Bilinear with exact weights, zero where the previous frame did not reach (its edge blended with zero).
+    g, _ = run_register(preset, 4, model=model)
+    t = 3
+    H = np.asarray(g.value("rb.transform", t)["matrix"], dtype=np.float64)
+    assert np.any(H[:2, 2] % 1 != 0)  # a fractional motion: the weights matter
+    previous = g.value("rb.background", t - 1).pixels.astype(np.float64)
+    prior = g.value("rb.prior_background", t).pixels
+    h, w = prior.shape[:2]
+    ys, xs = np.mgrid[0:h, 0:w].astype(np.float64)
+    expected = bilinear_zero_outside(previous, H[0, 0] * xs + H[0, 1] * ys + H[0, 2], H[1, 0] * xs + H[1, 1] * ys + H[1, 2])
+    error = np.abs(prior - expected)
+    if model == "translation":  # our own warp: exact to float rounding, edges included
+        assert error.max() < 1e-5, error.max()
+    else:  # OpenCV's warpAffine rounds each position to 1/32 px: half of that times the local gradient at most
+        gradient = np.abs(np.diff(previous, axis=1)).max() + np.abs(np.diff(previous, axis=0)).max()
+        assert error.max() <= gradient / 64 + 1e-5, (error.max(), gradient)
+        assert np.median(error) < 1e-3
+
+
 def test_nothing_to_register_on_is_a_sensible_answer_not_nan(tmp_path):
     g = swgraph.Graph(frames="0-3")
     s = g.node("Synth", "s", preset="astaire")
@@ -116,4 +151,5 @@ def test_a_figure_the_mask_misses_stays_out_of_the_background_unless_it_stays_pu
         first = g.value("sq.square", 0).pixels[..., 0] > 0.5
         errors[persistence] = (np.abs(bg - truth)[now].max(), np.abs(bg - truth)[first].max())
     assert errors[1][0] > 0.3  # taken as it is: the square is in the background where it is now
-    assert errors[8][0] < 1e-6 and errors[8][1] < 1e-6, errors
+    # (not 0: the motion found is within 1e-4 px of none, and the background is carried by exactly that)
+    assert errors[8][0] < 1e-4 and errors[8][1] < 1e-4, errors
