@@ -28,6 +28,22 @@ def test_the_tracker_and_the_scenes_share_one_kinematics(name):
         np.testing.assert_allclose(_core.skeleton_endpoints(skeleton_path(name), back.tolist()), pose, atol=1e-9)
 
 
+def test_an_edited_skeleton_file_is_read_again(tmp_path):
+    # Skeletons are parsed once per file text and size: an edit of the file must still be seen.
+    path = tmp_path / "arm.yaml"
+    text = "links:\n  - {name: upper, length: 40, width: 10}\n  - {name: lower, parent: upper, attach: [1, 0], length: 30, width: 8}\n"
+    path.write_text(text)
+    state = [10.0, 20.0, 0.0, 0.0]
+    assert _core.skeleton_endpoints(str(path), state) == pytest.approx([10, 20, 50, 20, 50, 20, 80, 20])
+    assert _core.skeleton_endpoints(str(path), state, size=2.0) == pytest.approx([10, 20, 90, 20, 90, 20, 150, 20])
+    path.write_text(text.replace("length: 30", "length: 35"))
+    assert _core.skeleton_endpoints(str(path), state) == pytest.approx([10, 20, 50, 20, 50, 20, 85, 20])
+    with pytest.raises(Exception, match="figure size must be positive"):
+        _core.skeleton_endpoints(str(path), state, size=float("nan"))
+    with pytest.raises(Exception, match="cannot be read"):
+        _core.skeleton_endpoints(str(tmp_path / "missing.yaml"), state)
+
+
 def figure_graph(frames, track=None, **figure):
     g = swgraph.Graph(frames=f"0-{frames - 1}")
     f = g.node("TestFigure", "fig", **figure)
