@@ -6,6 +6,24 @@
 
 namespace swg::pixels {
 
+void parallel_filter(const cv::Mat& src, cv::Mat& dst, const std::function<void(const cv::Mat&, cv::Mat&)>& fn) {
+  CV_Assert(dst.rows == src.rows && dst.cols == src.cols);
+  constexpr int kMinRows = 16;  // a band's filter set-up and its border rows cost about this many rows
+  const int bands = std::clamp(src.rows / kMinRows, 1, std::max(1, cv::getNumThreads()));
+  if (bands == 1) {
+    fn(src, dst);
+    return;
+  }
+  cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& r) {
+    for (int k = r.start; k < r.end; ++k) {
+      const cv::Range rows(src.rows * k / bands, src.rows * (k + 1) / bands);
+      cv::Mat out = dst.rowRange(rows);  // (the filter writes into the view: its size and type match)
+      fn(src.rowRange(rows), out);
+      CV_Assert(out.data == dst.ptr(rows.start));
+    }
+  }, bands);
+}
+
 static void scale_by_alpha(Image& im, bool divide) {
   const int a = im.channel("A");
   if (a < 0) return;

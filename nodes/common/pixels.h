@@ -17,6 +17,13 @@ inline void parallel_rows(int y_begin, int y_end, const std::function<void(int, 
   cv::parallel_for_(cv::Range(y_begin, y_end), [&](const cv::Range& r) { fn(r.start, r.end); });
 }
 
+// fn(src's rows, dst's same rows) over one row band per thread, in parallel, for a filter (OpenCV's
+// GaussianBlur, Sobel, ...) that writes dst, already allocated with its size and type. A band is a view into
+// src, and OpenCV's filters read a view's real neighbours beyond its rows (unless BORDER_ISOLATED),
+// extrapolating only at the edges of the matrix it views: the result is the one call's over the whole,
+// bit for bit (OpenCV 4.6 runs these filters on one thread).
+void parallel_filter(const cv::Mat& src, cv::Mat& dst, const std::function<void(const cv::Mat&, cv::Mat&)>& fn);
+
 // The image over the bounding box of its pixels with alpha (A) above 0; an empty data window when none.
 Image cropped_to_alpha(const Image& image);
 

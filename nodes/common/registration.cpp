@@ -8,6 +8,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "nodes/common/pixels.h"
+
 namespace swg::registration {
 
 namespace {
@@ -396,8 +398,11 @@ std::shared_ptr<const PreparedImages> prepare_images(const cv::Mat& reference, c
   pyr.resize(size_t(std::max(1, opts.levels)));
   // A little blur first: resampled texture near the Nyquist limit is not shift-consistent between
   // frames (it aliases differently at each sub-pixel phase), and would pull the estimate around.
-  cv::GaussianBlur(reference, pyr[0].ref, cv::Size(5, 5), opts.blur);
-  cv::GaussianBlur(current, pyr[0].cur, cv::Size(5, 5), opts.blur);
+  auto blur = [&](const cv::Mat& in, cv::Mat& out) { cv::GaussianBlur(in, out, cv::Size(5, 5), opts.blur); };
+  pyr[0].ref.create(reference.size(), CV_32F);
+  pyr[0].cur.create(current.size(), CV_32F);
+  pixels::parallel_filter(reference, pyr[0].ref, blur);
+  pixels::parallel_filter(current, pyr[0].cur, blur);
   pyr[0].ref_mask = mask_or_all(reference_mask, reference.size());
   for (size_t l = 1; l < pyr.size(); ++l) {
     cv::pyrDown(pyr[l - 1].ref, pyr[l].ref);
@@ -410,8 +415,10 @@ std::shared_ptr<const PreparedImages> prepare_images(const cv::Mat& reference, c
   out->stride = stride_for(opts, current.size());
   for (size_t l = 0; l < pyr.size(); ++l) {
     Level& L = pyr[l];
-    cv::Sobel(L.cur, L.gx, CV_32F, 1, 0, 3, 1.0 / 8);
-    cv::Sobel(L.cur, L.gy, CV_32F, 0, 1, 3, 1.0 / 8);
+    L.gx.create(L.cur.size(), CV_32F);
+    L.gy.create(L.cur.size(), CV_32F);
+    pixels::parallel_filter(L.cur, L.gx, [](const cv::Mat& in, cv::Mat& out) { cv::Sobel(in, out, CV_32F, 1, 0, 3, 1.0 / 8); });
+    pixels::parallel_filter(L.cur, L.gy, [](const cv::Mat& in, cv::Mat& out) { cv::Sobel(in, out, CV_32F, 0, 1, 3, 1.0 / 8); });
     const int block = std::max(1, out->stride >> int(l));  // as build_pyramid samples the level
     std::vector<cv::Point>& best = out->block_best.emplace_back();
     if (block > 1)

@@ -56,10 +56,23 @@ struct Plane {
 
   Plane() = default;
   Plane(const cv::Mat& region, cv::Point at, double sigma) : origin(at), channels(region.channels()) {
-    if (sigma > 0) cv::GaussianBlur(region, value, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
-    else value = region;
-    cv::Sobel(value, gx, CV_32F, 1, 0, 1, 0.5, 0, cv::BORDER_REPLICATE);
-    cv::Sobel(value, gy, CV_32F, 0, 1, 1, 0.5, 0, cv::BORDER_REPLICATE);
+    // (Over row bands in parallel: the same pixels as one call.)
+    if (sigma > 0) {
+      value.create(region.size(), region.type());
+      pixels::parallel_filter(region, value, [&](const cv::Mat& in, cv::Mat& out) {
+        cv::GaussianBlur(in, out, cv::Size(), sigma, sigma, cv::BORDER_REPLICATE);
+      });
+    } else {
+      value = region;
+    }
+    gx.create(value.size(), CV_32FC(channels));
+    gy.create(value.size(), CV_32FC(channels));
+    pixels::parallel_filter(value, gx, [](const cv::Mat& in, cv::Mat& out) {
+      cv::Sobel(in, out, CV_32F, 1, 0, 1, 0.5, 0, cv::BORDER_REPLICATE);
+    });
+    pixels::parallel_filter(value, gy, [](const cv::Mat& in, cv::Mat& out) {
+      cv::Sobel(in, out, CV_32F, 0, 1, 1, 0.5, 0, cv::BORDER_REPLICATE);
+    });
   }
   // Bilinear value (and gradient, when asked) at frame position x; false outside.
   bool at(const cv::Vec2d& x, float* v, float* dx = nullptr, float* dy = nullptr) const {
@@ -239,31 +252,39 @@ std::vector<double> colour_errors(const Skeleton& sk, const TemplateGrid& grid, 
 // How unlike the background each pixel is (0: exactly the background, 1: far from it,
 // 0.5 where the background was never seen), from the robust spread of the differences.
 cv::Mat figure_evidence(const cv::Mat& image, const cv::Mat& background, const cv::Rect& roi) {
-  cv::Mat f(roi.size(), CV_32F, cv::Scalar(0.5f));
-  cv::Mat d2(roi.size(), CV_32F, cv::Scalar(-1.0f));
-  std::vector<double> diffs;
-  for (int y = 0; y < roi.height; ++y) {
-    const cv::Vec3f* im = image.ptr<cv::Vec3f>(roi.y + y) + roi.x;
-    const cv::Vec4f* bg = background.ptr<cv::Vec4f>(roi.y + y) + roi.x;
-    float* o = d2.ptr<float>(y);
-    for (int x = 0; x < roi.width; ++x) {
-      const float a = bg[x][3];
-      if (!(a >= 0.5f)) continue;
-      float s = 0;
-      for (int c = 0; c < 3; ++c) s += (im[x][c] - bg[x][c] / a) * (im[x][c] - bg[x][c] / a);
-      if (!std::isfinite(s)) continue;  // unknown: neither figure nor background
-      o[x] = s;
-      if (((x ^ y) & 3) == 0) diffs.push_back(std::sqrt(s));
+  cv::Mat f(roi.size(), CV_32F);
+  cv::Mat d2(roi.size(), CV_32F);
+  std::vector<double> diffs;  // (the median does not depend on their order: the bands add theirs as they end)
+  std::mutex diffs_mutex;
+  pixels::parallel_rows(0, roi.height, [&](int y0, int y1) {
+    std::vector<double> band;
+    for (int y = y0; y < y1; ++y) {
+      const cv::Vec3f* im = image.ptr<cv::Vec3f>(roi.y + y) + roi.x;
+      const cv::Vec4f* bg = background.ptr<cv::Vec4f>(roi.y + y) + roi.x;
+      float* o = d2.ptr<float>(y);
+      for (int x = 0; x < roi.width; ++x) {
+        o[x] = -1.0f;
+        const float a = bg[x][3];
+        if (!(a >= 0.5f)) continue;
+        float s = 0;
+        for (int c = 0; c < 3; ++c) s += (im[x][c] - bg[x][c] / a) * (im[x][c] - bg[x][c] / a);
+        if (!std::isfinite(s)) continue;  // unknown: neither figure nor background
+        o[x] = s;
+        if (((x ^ y) & 3) == 0) band.push_back(std::sqrt(s));
+      }
     }
-  }
+    std::lock_guard<std::mutex> lock(diffs_mutex);
+    diffs.insert(diffs.end(), band.begin(), band.end());
+  });
   const double spread = std::max(0.01, 3.0 * 1.4826 * median(diffs));
   const float inv = float(1.0 / (2 * spread * spread));
-  for (int y = 0; y < roi.height; ++y) {
-    const float* s = d2.ptr<float>(y);
-    float* o = f.ptr<float>(y);
-    for (int x = 0; x < roi.width; ++x)
-      if (s[x] >= 0) o[x] = 1.0f - std::exp(-s[x] * inv);
-  }
+  pixels::parallel_rows(0, roi.height, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      const float* s = d2.ptr<float>(y);
+      float* o = f.ptr<float>(y);
+      for (int x = 0; x < roi.width; ++x) o[x] = s[x] >= 0 ? 1.0f - std::exp(-s[x] * inv) : 0.5f;
+    }
+  });
   return f;
 }
 
