@@ -87,10 +87,9 @@ class Track final : public DeclaredNode {
     spec_.type = "Track";
     spec_.doc = "Tracks a 2-D scaled-prismatic figure: templates from the frame where its pose is given, the "
                 "pose predicted at constant velocity and fitted to each frame (Levenberg-Marquardt, robust loss), helped by the background.";
-    spec_.version = 7;  // 4: the scales clamped after each level's solve instead of bounded inside it;
+    spec_.version = 6;  // 4: the scales clamped after each level's solve instead of bounded inside it;
                         // 5: our own Levenberg-Marquardt (Ceres' rules) on the normal equations;
-                        // 6: a sample whose gradient reads a NaN pixel left out (it failed the solve);
-                        // 7: the normal equations summed over 4 bands of samples in parallel (rounding)
+                        // 6: a sample whose gradient reads a NaN pixel left out (it failed the solve)
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"background", ValueType::Image,

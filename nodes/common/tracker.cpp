@@ -1,7 +1,6 @@
 #include "nodes/common/tracker.h"
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <cstring>
 #include <memory>
@@ -142,52 +141,11 @@ class TemplateFit {
   bool operator()(const std::vector<double>& state, lm::NormalEquations& out) const {
     const Posed p = sk_.forward(state);
     const int d = sk_.dof();
-    // The samples in a fixed number of bands, each summing its own normal equations, joined in order: the
-    // sums do not depend on the thread count.
-    struct Part {
-      double robust = 0;
-      Eigen::VectorXd gradient;
-      Eigen::MatrixXd hessian;
-    };
-    std::array<Part, kBands> parts;
-    cv::parallel_for_(cv::Range(0, kBands), [&](const cv::Range& range) {
-      for (int band = range.start; band < range.end; ++band) {
-        Part& part = parts[size_t(band)];
-        part.gradient.setZero(d);
-        part.hessian.setZero(d, d);
-        accumulate(p, used_.size() * size_t(band) / kBands, used_.size() * size_t(band + 1) / kBands, part.robust,
-                   part.gradient.data(), part.hessian.data());
-      }
-    });
-    double robust = 0;
-    for (const Part& part : parts) {
-      robust += part.robust;
-      out.gradient += part.gradient;
-      out.hessian += part.hessian;
-    }
-    double* H = out.hessian.data();  // column-major: entry (i, j) at i + j * d
-    double prior = 0;
-    for (int k = 0; k < d; ++k) {
-      const double s = prior_inv_sigma_[size_t(k)], r = (state[size_t(k)] - prior_mean_[size_t(k)]) * s;
-      prior += r * r;
-      out.gradient[k] += s * r;
-      H[k + size_t(k) * d] += s * s;
-    }
-    out.cost = 0.5 * (robust + prior);
-    return true;
-  }
-
- private:
-  static constexpr int kBands = 4;
-
-  // Samples i0..i1's robust cost into `robust`, their gradient and Hessian (upper triangle, column-major d x d)
-  // into g and H.
-  void accumulate(const Posed& p, size_t i0, size_t i1, double& robust, double* g, double* H) const {
-    const int d = sk_.dof();
     std::vector<int> column(static_cast<size_t>(d));
     std::vector<cv::Vec2d> derivative(column.size()), weighted(column.size());
-    for (size_t k = i0; k < i1; ++k) {
-      const Used& u = used_[k];
+    double* H = out.hessian.data();  // column-major: entry (i, j) at i + j * d
+    double robust = 0;
+    for (const Used& u : used_) {
       const cv::Vec2d x = sample_point(p, u.sample);
       float v[3], gx[3], gy[3], e = 0, ex = 0, ey = 0;
       if (!image_.at(x, v, gx, gy) || (evidence_ && !evidence_->at(x, &e, &ex, &ey))) continue;
@@ -227,7 +185,7 @@ class TemplateFit {
       for (int i = 0; i < count; ++i) {
         const cv::Vec2d& P = derivative[size_t(i)];
         weighted[size_t(i)] = {c00 * P[0] + c01 * P[1], c01 * P[0] + c11 * P[1]};
-        g[column[size_t(i)]] += g0 * P[0] + g1 * P[1];
+        out.gradient[column[size_t(i)]] += g0 * P[0] + g1 * P[1];
       }
       for (int j = 0; j < count; ++j) {
         const int cj = column[size_t(j)];
@@ -238,8 +196,18 @@ class TemplateFit {
         }
       }
     }
+    double prior = 0;
+    for (int k = 0; k < d; ++k) {
+      const double s = prior_inv_sigma_[size_t(k)], r = (state[size_t(k)] - prior_mean_[size_t(k)]) * s;
+      prior += r * r;
+      out.gradient[k] += s * r;
+      H[k + size_t(k) * d] += s * s;
+    }
+    out.cost = 0.5 * (robust + prior);
+    return true;
   }
 
+ private:
   struct Used {
     Sample sample;
     cv::Vec3f colour;
