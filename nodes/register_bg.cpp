@@ -106,20 +106,22 @@ class PreparedMemo {
   std::shared_ptr<const reg::PreparedImages> prepared_;
 };
 
-// src (CV_32FC4) moved by a translation: dst(x, y) = src(x + tx, y + ty), bilinear, zero outside (as
-// warpAffine's constant border). Exact weights: OpenCV's warps round the position to 1/32 px (its
-// INTER_TAB_SIZE), and a translation needs no per-pixel table: a third of warpAffine's time (both carries
-// of a coupled astaire frame 6.4 -> 2.1 ms).
+// src (CV_32FC4) moved by a translation: dst(x, y) = src(x + tx, y + ty), bilinear, zero outside: what
+// warpAffine computes (its constant border; its position rounded to 1/32 px in its fixed point, with its
+// table's weights, summed in its order), without the per-pixel tables a translation does not need: a third
+// of its time (both carries of a coupled astaire frame 6.4 -> 2.1 ms).
 void translate(const cv::Mat& src, cv::Mat& dst, double tx, double ty) {
   CV_Assert(src.type() == CV_32FC4 && dst.type() == CV_32FC4 && dst.size() == src.size());
   const int width = src.cols, height = src.rows;
-  const double fx = std::floor(tx), fy = std::floor(ty);
-  if (!(std::abs(fx) <= width && std::abs(fy) <= height)) {  // nothing of src lands in dst (also NaN)
+  if (!(std::abs(tx) <= width + 1 && std::abs(ty) <= height + 1)) {  // nothing of src lands in dst (also NaN)
     dst.setTo(cv::Scalar::all(0));
     return;
   }
-  const int ix = int(fx), iy = int(fy);
-  const float ax = float(tx - fx), ay = float(ty - fy);
+  // OpenCV's warpAffine: a position in 1/1024 px, rounded to its table's 1/32 (INTER_BITS 5, AB_BITS 10).
+  auto to_32ths = [](double t) { return (cvRound(t * 1024) + 16) >> 5; };
+  const int qx = to_32ths(tx), qy = to_32ths(ty);
+  const int ix = qx >> 5, iy = qy >> 5;  // (arithmetic shifts: floor)
+  const float ax = float(qx & 31) / 32, ay = float(qy & 31) / 32;
   const float w[4] = {(1 - ax) * (1 - ay), ax * (1 - ay), (1 - ax) * ay, ax * ay};
   // Columns whose two taps x + ix and x + ix + 1 both lie inside src.
   const int x_lo = std::clamp(-ix, 0, width), x_hi = std::clamp(width - 1 - ix, x_lo, width);
@@ -150,8 +152,9 @@ void translate(const cv::Mat& src, cv::Mat& dst, double tx, double ty) {
 
 // src (the previous frame's) carried into this frame through H (this frame's pixels -> the previous
 // frame's), bilinear, zero outside; into dst, which already has src's type and size. A translation (every
-// frame of the translation model) moves it by translate(); otherwise warpAffine where H is affine (about two
-// thirds of warpPerspective's time), warpPerspective.
+// frame of the translation model) moves it by translate(), bit-identical to warpAffine (the digests of every
+// coupled astaire output over 12 frames); otherwise warpAffine where H is affine (about two thirds of
+// warpPerspective's time), warpPerspective.
 void carry(const cv::Mat& src, cv::Mat& dst, const cv::Matx33d& H) {
   const int flags = cv::INTER_LINEAR | cv::WARP_INVERSE_MAP;
   const bool affine = H(2, 0) == 0 && H(2, 1) == 0 && H(2, 2) == 1;
@@ -201,7 +204,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 11;  // 11: a translation carried with exact bilinear weights (not warpAffine's 1/32 px); 10: a coupled group's pass that another follows stops above full resolution and leaves out background and unsettled; unsettled in the data window of its nonzero counts; 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
+    spec_.version = 10;  // 10: a coupled group's pass that another follows stops above full resolution and leaves out background and unsettled; unsettled in the data window of its nonzero counts; 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};

@@ -85,23 +85,27 @@ def bilinear_zero_outside(image, xs, ys):
 
 @pytest.mark.parametrize("preset,model", [("astaire", "translation"), ("rotation_zoom", "affine")])
 def test_the_prior_is_the_previous_background_moved_by_the_transform(preset, model):
-    # Bilinear with exact weights, zero where the previous frame did not reach (its edge blended with zero).
+    # Bilinear, zero where the previous frame did not reach (its edge blended with zero), each position
+    # rounded to 1/32 px as OpenCV's warpAffine does (the translation model's own warp does the same, and
+    # is bit-identical to it on the coupled astaire frames' digests).
     g, _ = run_register(preset, 4, model=model)
     t = 3
     H = np.asarray(g.value("rb.transform", t)["matrix"], dtype=np.float64)
     assert np.any(H[:2, 2] % 1 != 0)  # a fractional motion: the weights matter
-    previous = g.value("rb.background", t - 1).pixels.astype(np.float64)
+    previous = g.value("rb.background", t - 1).pixels
     prior = g.value("rb.prior_background", t).pixels
     h, w = prior.shape[:2]
     ys, xs = np.mgrid[0:h, 0:w].astype(np.float64)
-    expected = bilinear_zero_outside(previous, H[0, 0] * xs + H[0, 1] * ys + H[0, 2], H[1, 0] * xs + H[1, 1] * ys + H[1, 2])
-    error = np.abs(prior - expected)
-    if model == "translation":  # our own warp: exact to float rounding, edges included
-        assert error.max() < 1e-5, error.max()
-    else:  # OpenCV's warpAffine rounds each position to 1/32 px: half of that times the local gradient at most
-        gradient = np.abs(np.diff(previous, axis=1)).max() + np.abs(np.diff(previous, axis=0)).max()
-        assert error.max() <= gradient / 64 + 1e-5, (error.max(), gradient)
-        assert np.median(error) < 1e-3
+    u, v = H[0, 0] * xs + H[0, 1] * ys + H[0, 2], H[1, 0] * xs + H[1, 1] * ys + H[1, 2]
+    exact = bilinear_zero_outside(previous.astype(np.float64), u, v)
+    rounded = bilinear_zero_outside(previous.astype(np.float64), np.floor(u * 32 + 0.5) / 32, np.floor(v * 32 + 0.5) / 32)
+    gradient = np.abs(np.diff(previous, axis=1)).max() + np.abs(np.diff(previous, axis=0)).max()
+    assert np.abs(prior - exact).max() <= gradient / 64 + 1e-5  # at most half a 32nd of a pixel off
+    if model == "translation":  # (under a rotation OpenCV rounds each pixel's position in its own fixed point)
+        assert np.abs(prior - rounded).max() < 1e-5, np.abs(prior - rounded).max()
+    opencv = cv2.warpAffine(previous, H[:2], (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                            borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    assert np.abs(prior - opencv).max() < 1e-5
 
 
 def test_nothing_to_register_on_is_a_sensible_answer_not_nan(tmp_path):
@@ -151,5 +155,4 @@ def test_a_figure_the_mask_misses_stays_out_of_the_background_unless_it_stays_pu
         first = g.value("sq.square", 0).pixels[..., 0] > 0.5
         errors[persistence] = (np.abs(bg - truth)[now].max(), np.abs(bg - truth)[first].max())
     assert errors[1][0] > 0.3  # taken as it is: the square is in the background where it is now
-    # (not 0: the motion found is within 1e-4 px of none, and the background is carried by exactly that)
-    assert errors[8][0] < 1e-4 and errors[8][1] < 1e-4, errors
+    assert errors[8][0] < 1e-6 and errors[8][1] < 1e-6, errors
