@@ -106,6 +106,30 @@ class PreparedMemo {
   std::shared_ptr<const reg::PreparedImages> prepared_;
 };
 
+// The grey and seen-mask (luminance(..., &seen)) of the background this node made last, which the next
+// frame reads as its previous one: made by the merge that writes its pixels, while they are at hand,
+// rather than read back from 6.6 MB of RGBA next frame. Keyed by the value itself, held so that no other
+// value can take its address; a miss (another graph's node, a frame computed out of order, a value read
+// from the disk cache) makes them from the image as before.
+class GreyMemo {
+ public:
+  void put(ValuePtr background, cv::Mat grey, cv::Mat seen) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    background_ = std::move(background), grey_ = std::move(grey), seen_ = std::move(seen);
+  }
+  bool get(const ValuePtr& background, cv::Mat& grey, cv::Mat& seen) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!background_ || background_ != background) return false;
+    grey = grey_, seen = seen_;
+    return true;
+  }
+
+ private:
+  std::mutex mutex_;
+  ValuePtr background_;
+  cv::Mat grey_, seen_;
+};
+
 // src (CV_32FC4) moved by a translation: dst(x, y) = src(x + tx, y + ty), bilinear, zero outside: what
 // warpAffine computes (its constant border; its position rounded to 1/32 px in its fixed point, with its
 // table's weights, summed in its order), without the per-pixel tables a translation does not need: a third
@@ -272,6 +296,7 @@ class RegisterBG final : public DeclaredNode {
     const int r = image.channel("R"), g = image.channel("G"), b = image.channel("B");
     const int nc = image.nchannels();
     Image bg, unsettled;  // made where they are wanted
+    ValuePtr background;  // bg, once made
     if (prev_bg) {
       const Image& prev = std::get<Image>(*prev_bg);
       to0_prev = matrix_of(std::get<Transform>(*ctx.previous("to_frame0")));
@@ -279,8 +304,11 @@ class RegisterBG final : public DeclaredNode {
       if (prev.width != image.width || prev.height != image.height)
         throw GraphError("the previous background's format differs from the image's", "", "image", t);
       const auto prepared = memo_.get(ctx.input("image"), prev_bg, opts.levels, opts.blur, opts.finest_stride, [&] {
-        cv::Mat ref_mask(prev.height, prev.width, CV_8U);  // where the background was seen (A = 1)
-        cv::Mat ref = luminance(prev, "background", t, &ref_mask);
+        cv::Mat ref, ref_mask;  // the grey, and where the background was seen (A = 1)
+        if (!grey_memo_.get(prev_bg, ref, ref_mask)) {
+          ref_mask.create(prev.height, prev.width, CV_8U);
+          ref = luminance(prev, "background", t, &ref_mask);
+        }
         return reg::prepare_images(ref, ref_mask, luminance(image, "image", t), opts);
       });
       if (ValuePtr last = ctx.previous_pass("transform")) {
@@ -324,6 +352,7 @@ class RegisterBG final : public DeclaredNode {
       if (ValuePtr u = ctx.previous("unsettled")) counts = &std::get<Image>(*u);
       bg = make({"R", "G", "B", "A"});
       cv::Mat fresh(image.height, image.width, CV_32F);  // this frame's counts, every pixel written
+      cv::Mat grey(image.height, image.width, CV_32F), seen(image.height, image.width, CV_8U);  // for the next frame
       std::vector<int> first(size_t(image.height)), last(size_t(image.height));  // each row's nonzero span
       pixels::parallel_rows(0, image.height, [&](int y0, int y1) {  // per pixel: any split gives the same
         for (int y = y0; y < y1; ++y) {
@@ -332,6 +361,8 @@ class RegisterBG final : public DeclaredNode {
           const float* old = carried.ptr<float>(y);
           float* o = bg.row(y);
           float* n = fresh.ptr<float>(y);
+          float* lum = grey.ptr<float>(y);
+          uchar* lit = seen.ptr<uchar>(y);
           int& x_first = first[size_t(y)];
           int& x_last = last[size_t(y)];
           x_first = image.width, x_last = -1;
@@ -357,10 +388,14 @@ class RegisterBG final : public DeclaredNode {
             } else {
               o[0] = old[0]; o[1] = old[1]; o[2] = old[2]; o[3] = old[3];  // premultiplied: unseen stays 0
             }
+            lum[x] = color::luminance(o[0], o[1], o[2]);  // as luminance(bg, ..., &seen) would make them
+            lit[x] = o[3] > 0.999f ? 255 : 0;
           }
         }
       });
       unsettled = counts_image(fresh, first, last);
+      background = std::make_shared<const Value>(std::move(bg));
+      grey_memo_.put(background, std::move(grey), std::move(seen));
     } else {
       bg = make({"R", "G", "B", "A"});
       unsettled = Image(image.width, image.height, Box{0, 0, 0, 0}, {"n"});  // nothing counted yet
@@ -373,10 +408,11 @@ class RegisterBG final : public DeclaredNode {
             o[0] = src[r]; o[1] = src[g]; o[2] = src[b]; o[3] = 1.0f;
           }
       }
+      background = std::make_shared<const Value>(std::move(bg));
     }
     Outputs out = motion_outputs(H, to0_prev, model);
     out["confidence"] = std::make_shared<const Value>(confidence);
-    out["background"] = std::make_shared<const Value>(std::move(bg));
+    out["background"] = std::move(background);
     out["prior_background"] = std::make_shared<const Value>(std::move(prior));
     out["unsettled"] = std::make_shared<const Value>(std::move(unsettled));
     return out;
@@ -384,6 +420,7 @@ class RegisterBG final : public DeclaredNode {
 
  private:
   mutable PreparedMemo memo_;
+  mutable GreyMemo grey_memo_;
 };
 
 }  // namespace
