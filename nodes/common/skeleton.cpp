@@ -65,19 +65,20 @@ std::map<std::pair<std::string, double>, ParsedSkeleton>& parsed_skeletons() {
 
 Skeleton Skeleton::load(const std::string& path, double size) {
   std::ifstream in(path, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
+  std::ostringstream read;
+  read << in.rdbuf();
   if (!in) throw std::runtime_error(path + ": cannot be read");
   require_positive_size(path, size);
+  std::string text = read.str();
   const std::pair<std::string, double> key{path, size};
   {
     std::lock_guard<std::mutex> lock(parsed_mutex);
     const auto it = parsed_skeletons().find(key);
-    if (it != parsed_skeletons().end() && it->second.text == text.str()) return it->second.skeleton;
+    if (it != parsed_skeletons().end() && it->second.text == text) return it->second.skeleton;
   }
-  Skeleton s = parse(path, text.str(), size);
+  Skeleton s = parse(path, text, size);
   std::lock_guard<std::mutex> lock(parsed_mutex);
-  parsed_skeletons()[key] = {text.str(), s};
+  parsed_skeletons()[key] = {std::move(text), s};
   return s;
 }
 
