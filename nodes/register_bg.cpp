@@ -295,8 +295,8 @@ class RegisterBG final : public DeclaredNode {
     const float threshold = float(p.number("change_threshold"));
     const int r = image.channel("R"), g = image.channel("G"), b = image.channel("B");
     const int nc = image.nchannels();
-    Image bg, unsettled;  // made where they are wanted
-    ValuePtr background;  // bg, once made
+    Image unsettled;
+    ValuePtr background;
     if (prev_bg) {
       const Image& prev = std::get<Image>(*prev_bg);
       to0_prev = matrix_of(std::get<Transform>(*ctx.previous("to_frame0")));
@@ -350,7 +350,7 @@ class RegisterBG final : public DeclaredNode {
       }
       const Image* counts = nullptr;  // the previous frame's, read where a pixel is contradicted again
       if (ValuePtr u = ctx.previous("unsettled")) counts = &std::get<Image>(*u);
-      bg = make({"R", "G", "B", "A"});
+      Image bg = make({"R", "G", "B", "A"});
       cv::Mat fresh(image.height, image.width, CV_32F);  // this frame's counts, every pixel written
       cv::Mat grey(image.height, image.width, CV_32F), seen(image.height, image.width, CV_8U);  // for the next frame
       std::vector<int> first(size_t(image.height)), last(size_t(image.height));  // each row's nonzero span
@@ -397,7 +397,7 @@ class RegisterBG final : public DeclaredNode {
       background = std::make_shared<const Value>(std::move(bg));
       grey_memo_.put(background, std::move(grey), std::move(seen));
     } else {
-      bg = make({"R", "G", "B", "A"});
+      Image bg = make({"R", "G", "B", "A"});
       unsettled = Image(image.width, image.height, Box{0, 0, 0, 0}, {"n"});  // nothing counted yet
       for (int y = 0; y < image.height; ++y) {
         const float* src = image.row(y);
