@@ -219,10 +219,12 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
 // stay premultiplied). False if no texel of the layer is under the footprint.
 bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, int rz, const LocalMap& m, int layer,
          double max_radius, float* rgba) {
-  // Footprint: the view pixel (unit variance of 1/4) mapped back, plus the same reconstruction filter.
-  const cv::Matx22d V = 0.25 * (m.J * m.J.t() + cv::Matx22d::eye());
+  // Footprint: the view pixel (unit variance of 1/4) mapped back, plus the same reconstruction filter:
+  // V = (J J' + I) / 4, written out (as cv::Matx it went through temporaries on the stack).
+  const cv::Matx22d& J = m.J;
+  const double a = (J(0, 0) * J(0, 0) + J(0, 1) * J(0, 1) + 1) * 0.25, b = (J(0, 0) * J(1, 0) + J(0, 1) * J(1, 1)) * 0.25,
+               d = (J(1, 0) * J(1, 0) + J(1, 1) * J(1, 1) + 1) * 0.25;
   // Its eigen-decomposition in closed form (symmetric 2 x 2), axes clamped to [0.5, max_radius] px.
-  const double a = V(0, 0), b = V(0, 1), d = V(1, 1);
   const double mean = 0.5 * (a + d), diff = std::sqrt(0.25 * (a - d) * (a - d) + b * b);
   const double lo = 0.25, hi = max_radius * max_radius;
   const double l0 = std::clamp(mean + diff, lo, hi), l1 = std::clamp(mean - diff, lo, hi);
@@ -233,14 +235,19 @@ bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, int rz, const
   // Inverse of the clamped covariance: e e'/l0 + f f'/l1 with f the perpendicular of e.
   const double il0 = 1 / l0, il1 = 1 / l1;
   const double A = ex * ex * il0 + ey * ey * il1, B = ex * ey * (il0 - il1), C = ey * ey * il0 + ex * ex * il1;
-  const double extent = 2 * std::sqrt(std::max(l0, l1));  // the footprint cut at 2 sigma (weight e^-2)
+  // The footprint is cut at 2 sigma (q <= 4, weight e^-2): its texels' centres lie within 2 sqrt(S_xx) in x
+  // and 2 sqrt(S_yy) in y of the source, S = l0 e e' + l1 f f' the clamped covariance (widened by a hair
+  // against rounding: the test on q below still decides each texel). A crack's box is then 3 x 3 texels.
+  const double extent_x = 2 * std::sqrt(ex * ex * l0 + ey * ey * l1) + 1e-9,
+               extent_y = 2 * std::sqrt(ey * ey * l0 + ex * ex * l1) + 1e-9;
   const int nc = ref.nchannels();
   const Box& win = ref.data;
-  const int x0 = std::max(win.x0, floor_int(m.source[0] - extent)), x1 = std::min(win.x1 - 1, ceil_int(m.source[0] + extent));
-  const int y0 = std::max(win.y0, floor_int(m.source[1] - extent)), y1 = std::min(win.y1 - 1, ceil_int(m.source[1] + extent));
+  const double cx = m.source[0] - 0.5, cy = m.source[1] - 0.5;  // the source in texel indices
+  const int x0 = std::max(win.x0, ceil_int(cx - extent_x)), x1 = std::min(win.x1 - 1, floor_int(cx + extent_x));
+  const int y0 = std::max(win.y0, ceil_int(cy - extent_y)), y1 = std::min(win.y1 - 1, floor_int(cy + extent_y));
   double sum[4] = {0, 0, 0, 0}, wsum = 0;
   const double inv_A = 1 / A;
-  // A small box (a crack's is 4 x 5) is scanned whole, each texel's q tested before any of its channels is
+  // A small box (a crack's is 3 x 3) is scanned whole, each texel's q tested before any of its channels is
   // read (27% faster than bounding each row by a square root); a large one row by row between the
   // ellipse's bounds. The same texels either way, in the same order.
   const bool small_box = (x1 - x0 + 1) * (y1 - y0 + 1) <= 64;
