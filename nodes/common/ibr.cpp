@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <type_traits>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -159,12 +160,13 @@ Slots empty_slots(size_t n) {
 // compared at the holes only).
 // Returns the bounding box of the slots it wrote (a slot once written keeps a key of this pass: the view's
 // own are never replaced by the exposure pass's).
+enum TransferKind { kPlanar, kHorizontalBaseline, kGeneral };
+
 template <class Match>
 Box splat(const Image& layer, const Transfer& tr, int width, int height, const Match& match, Slots& slots,
           bool exposure) {
   std::mutex box_mutex;
   Box written;
-  const uint64_t tag = exposure ? kHidden : 0;
   const int nc = layer.nchannels();
   const int ca = layer.channel("A");
   const Box& win = layer.data;
@@ -174,30 +176,40 @@ Box splat(const Image& layer, const Transfer& tr, int width, int height, const M
   cv::Vec3d Kx0(tr.Kinv(0, 0), tr.Kinv(1, 0), tr.Kinv(2, 0));
   const cv::Vec3d r2(tr.view.R(2, 0), tr.view.R(2, 1), tr.view.R(2, 2));
   const double dz_du = r2.dot(Kx0);
-  pixels::parallel_rows(win.y0, win.y1, [&](int y0, int y1) {
-    Box local{width, height, 0, 0};
+  // One loop for each kind of transfer and pass, each with only its own arithmetic: with the three kinds in
+  // one loop their coefficients did not fit in registers, and the loop ran 1.7x slower.
+  // Everything the loop reads is copied into it first (the lambda's captures are references, and the
+  // compiler reloads them from memory after every atomic operation on the depth buffer).
+  auto rows = [&, nc, ca, width, height, dz_du](auto kind, auto exposure_pass, int y0, int y1, Box& bounds) {
+    constexpr int kKind = decltype(kind)::value;
+    constexpr bool kExposure = decltype(exposure_pass)::value;
+    const Match match_here = match;
+    const int wx0 = win.x0, wx1 = win.x1, wy0 = win.y0;
+    std::atomic<uint64_t>* const slot0 = &slots[0];
+    Box local = bounds;
     double Mu[3][3], Mrow[3][3];
     for (int j = 0; j < 3; ++j)
       for (int k = 0; k < 3; ++k) Mu[j][k] = tr.T.T[0][j][k];
+    const cv::Matx33d H = tr.H3;
+    const double t2 = tr.view.t[2];
     for (int y = y0; y < y1; ++y) {
       const double v = y + 0.5;
       for (int j = 0; j < 3; ++j)
         for (int k = 0; k < 3; ++k) Mrow[j][k] = tr.T.T[1][j][k] * v + tr.T.T[2][j][k];
       const cv::Vec3d e_row(tr.F(0, 1) * v + tr.F(0, 2), tr.F(1, 1) * v + tr.F(1, 2), tr.F(2, 1) * v + tr.F(2, 2));
       const double z_row = r2.dot(tr.Kinv * cv::Vec3d(0, v, 1));
-      const cv::Matx33d& H = tr.H3;
       const float* row = layer.row(y);
-      for (int x = win.x0; x < win.x1; ++x) {
-        const float* px = row + size_t(x - win.x0) * nc;
+      for (int x = wx0; x < wx1; ++x) {
+        const float* px = row + size_t(x - wx0) * nc;
         if (ca >= 0 && !(px[ca] > 0)) continue;
         cv::Vec2d x2;
         double depth;
-        if (!match(x, y, px, x2, depth)) continue;
+        if (!match_here(x, y, px, x2, depth)) continue;
         const double u = x + 0.5;
         double x3[3];
-        if (tr.planar) {
+        if constexpr (kKind == kPlanar) {
           for (int k = 0; k < 3; ++k) x3[k] = H(k, 0) * u + H(k, 1) * v + H(k, 2);
-        } else if (tr.horizontal_baseline) {
+        } else if constexpr (kKind == kHorizontalBaseline) {
           // The second view one unit to the right: epipolar lines are rows, the perpendicular through x2 is
           // the column x = x2, l2 ~ (1, 0, -x2): the contraction keeps two of its three terms.
           for (int k = 0; k < 3; ++k) x3[k] = (Mu[0][k] * u + Mrow[0][k]) - x2[0] * (Mu[2][k] * u + Mrow[2][k]);
@@ -209,24 +221,45 @@ Box splat(const Image& layer, const Transfer& tr, int width, int height, const M
           for (int k = 0; k < 3; ++k)
             x3[k] = l0 * (Mu[0][k] * u + Mrow[0][k]) + l1 * (Mu[1][k] * u + Mrow[1][k]) + l2 * (Mu[2][k] * u + Mrow[2][k]);
         }
-        const double z = depth * (dz_du * u + z_row) + tr.view.t[2];
+        const double z = depth * (dz_du * u + z_row) + t2;
         if (!(z > 1e-6 * depth) || !(std::abs(x3[2]) > 1e-300)) continue;  // behind the virtual camera
         const double inv = 1 / x3[2], tu = x3[0] * inv, tv = x3[1] * inv;
         if (!(tu >= 0 && tu < width && tv >= 0 && tv < height)) continue;  // NaN fails too
         const float zf = float(z);
         if (!(zf > 0) || !std::isfinite(zf)) continue;
         const size_t slot = size_t(int(tv)) * width + int(tu);
-        if (exposure && !(slots[slot].load(std::memory_order_relaxed) & kHidden)) continue;  // the view's own
+        if (kExposure && !(slot0[slot].load(std::memory_order_relaxed) & kHidden)) continue;  // the view's own
         uint32_t bits;
         std::memcpy(&bits, &zf, 4);
         // The source as (row << 16 | column): row-major order for ties, and no division to decode it.
-        const uint64_t source = (uint64_t(y - win.y0) << 16) | uint64_t(x - win.x0);
-        if (keep_nearest(slots[slot], tag | (uint64_t(bits) << 32) | source)) {
+        const uint64_t source = (uint64_t(y - wy0) << 16) | uint64_t(x - wx0);
+        if (keep_nearest(slot0[slot], (kExposure ? kHidden : 0) | (uint64_t(bits) << 32) | source)) {
           const int ix = int(tu), iy = int(tv);
           local.x0 = std::min(local.x0, ix), local.x1 = std::max(local.x1, ix + 1);
           local.y0 = std::min(local.y0, iy), local.y1 = std::max(local.y1, iy + 1);
         }
       }
+    }
+    bounds = local;
+  };
+  const int kind = tr.planar ? kPlanar : tr.horizontal_baseline ? kHorizontalBaseline : kGeneral;
+  pixels::parallel_rows(win.y0, win.y1, [&](int y0, int y1) {
+    Box local{width, height, 0, 0};
+    using Yes = std::true_type;
+    using No = std::false_type;
+    auto pass = [&](auto k) {
+      if (exposure) {
+        rows(k, Yes{}, y0, y1, local);
+      } else {
+        rows(k, No{}, y0, y1, local);
+      }
+    };
+    if (kind == kPlanar) {
+      pass(std::integral_constant<int, kPlanar>{});
+    } else if (kind == kHorizontalBaseline) {
+      pass(std::integral_constant<int, kHorizontalBaseline>{});
+    } else {
+      pass(std::integral_constant<int, kGeneral>{});
     }
     std::lock_guard<std::mutex> lock(box_mutex);
     written = written.united(local);  // (a band that wrote nothing is an empty box)
@@ -267,7 +300,10 @@ Image resolve(const Image& layer, const Slots& slots, int width, int height, Box
         o[1] = px[cg];
         o[2] = px[cb];
         o[3] = ca >= 0 ? px[ca] : 1.0f;
-        std::memcpy(&o[4], &bits, 4);
+        float z;
+        std::memcpy(&z, &bits, 4);
+        o[4] = z;  // (a float store: a memcpy into the output could alias anything, and the loop's constants were
+                   // reloaded for every pixel)
         o[5] = cl >= 0 ? px[cl] : 0.0f;
         o[6] = sx + 0.5f;
         o[7] = sy + 0.5f;
