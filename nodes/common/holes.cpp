@@ -134,47 +134,49 @@ const double* cauchy_weights(int r) {
 bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids, const Image& ref, int ref_z, int x,
                    int y, int layer, int first_radius, int search, double depth_jump, LocalMap& out) {
   const int nc = view.nchannels();
-  thread_local std::vector<Sample> samples;
   for (int r = std::max(1, first_radius); r <= std::max(1, search); r *= 2) {  // a crack's 3 x 3 first
-    samples.clear();
-    double zmin = HUGE_VAL, zmax = 0;
     const double* weight = cauchy_weights(r);
-    // Every sample's terms as they are gathered: without a depth jump among them (the common case) these
-    // are the fit's.
-    NormalEquations all;
     // A wide window is sampled sparsely: an affine fit needs a spread of points, not all of them.
     const int step = std::max(1, r / 4);
     const int xs = std::max(0, x - r), xe = std::min(view.width - 1, x + r);
-    for (int yy = std::max(0, y - r); yy <= std::min(view.height - 1, y + r); yy += step) {
-      const float* row = view.row(yy);
-      const uchar* id_row = ids.ptr<uchar>(yy);
-      const int ddy = yy - y;
-      auto take = [&](int xx) {
-        const float* p = row + size_t(xx) * nc;
-        const int ddx = xx - x;
-        samples.push_back({float(ddx), float(ddy), p[c.sx], p[c.sy], p[c.z]});
-        all.add(weight[ddx * ddx + ddy * ddy], samples.back());
-        zmin = std::min(zmin, double(p[c.z]));
-        zmax = std::max(zmax, double(p[c.z]));
-      };
+    // visit(sample) for the layer's pixels of the window, row by row, in order.
+    auto for_each_sample = [&](auto&& visit) {
+      for (int yy = std::max(0, y - r); yy <= std::min(view.height - 1, y + r); yy += step) {
+        const float* row = view.row(yy);
+        const uchar* id_row = ids.ptr<uchar>(yy);
+        const int ddy = yy - y;
+        auto take = [&](int xx) {
+          const float* p = row + size_t(xx) * nc;
+          visit(Sample{float(xx - x), float(ddy), p[c.sx], p[c.sy], p[c.z]});
+        };
 #if defined(__SSE2__)
-      if (step <= 16) {  // 16 ids compared at once; the matches at the step's positions, in order
-        const __m128i want = _mm_set1_epi8(char(layer));
-        const unsigned pattern = step == 1 ? 0xffffu : step == 2 ? 0x5555u : step == 4 ? 0x1111u : step == 8 ? 0x0101u : 0x0001u;
-        for (int base = xs; base <= xe; base += 16) {
-          unsigned bits = unsigned(_mm_movemask_epi8(
-                              _mm_cmpeq_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(id_row + base)), want))) &
-                          pattern;
-          if (xe - base < 15) bits &= (2u << (xe - base)) - 1;
-          for (; bits; bits &= bits - 1) take(base + __builtin_ctz(bits));
+        if (step <= 16) {  // 16 ids compared at once; the matches at the step's positions, in order
+          const __m128i want = _mm_set1_epi8(char(layer));
+          const unsigned pattern = step == 1 ? 0xffffu : step == 2 ? 0x5555u : step == 4 ? 0x1111u : step == 8 ? 0x0101u : 0x0001u;
+          for (int base = xs; base <= xe; base += 16) {
+            unsigned bits = unsigned(_mm_movemask_epi8(
+                                _mm_cmpeq_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(id_row + base)), want))) &
+                            pattern;
+            if (xe - base < 15) bits &= (2u << (xe - base)) - 1;
+            for (; bits; bits &= bits - 1) take(base + __builtin_ctz(bits));
+          }
+          continue;
         }
-        continue;
-      }
 #endif
-      for (int xx = xs; xx <= xe; xx += step)
-        if (id_row[xx] == layer) take(xx);
-    }
-    if (samples.size() < 6) continue;
+        for (int xx = xs; xx <= xe; xx += step)
+          if (id_row[xx] == layer) take(xx);
+      }
+    };
+    // Every sample's terms as they are gathered: without a depth jump among them (the common case) these
+    // are the fit's; across a jump (rare) the window is gathered again for the farther surface's.
+    double zmin = HUGE_VAL, zmax = 0;
+    NormalEquations all;
+    for_each_sample([&](const Sample& q) {
+      all.add(weight[int(q.dx * q.dx + q.dy * q.dy)], q);
+      zmin = std::min(zmin, double(q.z));
+      zmax = std::max(zmax, double(q.z));
+    });
+    if (all.count < 6) continue;
     const bool jump = zmax > zmin * (1 + depth_jump);
     const double split = std::sqrt(zmin * zmax);
     double near_ref = 0, far_ref = HUGE_VAL;
@@ -184,14 +186,14 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
     };
     NormalEquations far;  // across a jump: the farther surface's samples only
     if (jump)
-      for (const Sample& q : samples) {
+      for_each_sample([&](const Sample& q) {
         if (q.z < split) {
           if (ref_z >= 0) near_ref = std::max(near_ref, ref_depth(q));
-          continue;
+          return;
         }
         if (ref_z >= 0) far_ref = std::min(far_ref, ref_depth(q));
         far.add(weight[int(q.dx * q.dx + q.dy * q.dy)], q);
-      }
+      });
     const NormalEquations& e = jump ? far : all;
     if (e.count < 6) continue;
     const cv::Matx33d N(e.w0, e.wx, e.wy, e.wx, e.wxx, e.wxy, e.wy, e.wxy, e.wyy);
@@ -280,7 +282,8 @@ bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, int rz, const
     }
   }
   if (!(wsum > 1e-12)) return false;
-  for (int i = 0; i < 4; ++i) rgba[i] = float(sum[i] / wsum);
+  const double inv_wsum = 1 / wsum;  // (one division, not four)
+  for (int i = 0; i < 4; ++i) rgba[i] = float(sum[i] * inv_wsum);
   return true;
 }
 
