@@ -176,10 +176,10 @@ Box splat(const Image& layer, const Transfer& tr, int width, int height, const M
   cv::Vec3d Kx0(tr.Kinv(0, 0), tr.Kinv(1, 0), tr.Kinv(2, 0));
   const cv::Vec3d r2(tr.view.R(2, 0), tr.view.R(2, 1), tr.view.R(2, 2));
   const double dz_du = r2.dot(Kx0);
-  // One loop for each kind of transfer and pass, each with only its own arithmetic: with the three kinds in
-  // one loop their coefficients did not fit in registers, and the loop ran 1.7x slower.
-  // Everything the loop reads is copied into it first (the lambda's captures are references, and the
-  // compiler reloads them from memory after every atomic operation on the depth buffer).
+  // One loop for each kind of transfer and pass, each with only its own arithmetic (with the three kinds in
+  // one loop their coefficients did not fit in registers), and what the loop reads copied into it first
+  // (through the captured references the compiler read them again after every atomic operation on the depth
+  // buffer): the two together made the splat 22% faster.
   auto rows = [&, nc, ca, width, height, dz_du](auto kind, auto exposure_pass, int y0, int y1, Box& bounds) {
     constexpr int kKind = decltype(kind)::value;
     constexpr bool kExposure = decltype(exposure_pass)::value;

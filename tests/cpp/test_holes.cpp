@@ -120,6 +120,38 @@ TEST(HoleFill, DisocclusionIsFilledOnlyFromTheExposedPixelsNeverBlended) {
   EXPECT_EQ(cv::countNonZero(painted_kinds == kInpainted), none.open);
 }
 
+// One layer with a depth step in it (a red square of the same id in front of a far plane whose blue is 0.5
+// everywhere): the gap the moved square opens beside it should be filled from the farther surface only and
+// the square's own cracks (it is magnified) from the square; any blend of the two shows as a blue strictly
+// between 0 and 0.5.
+// DISABLED: FAILS TODAY (found 2026-12-13, issue 6's note). About 400 hole pixels blend: the crack EWA takes
+// the layer's texels at any depth (a crack beside the step averages both surfaces), and a local fit of the
+// far surface alone, continued to where the square hides it in the reference, counts as covering (the
+// texels under it are the layer's, though of the square) and is EWA-filled red; pull-push then carries
+// those blends on. Limiting a crack's texels to its own depth (tried) removes the first kind only.
+TEST(HoleFill, DISABLED_AcrossADepthStepInOneLayerOnlyTheFartherSideIsFitted) {
+  const Camera c = camera_for(kW, kH, 200);
+  Image layer = plane_with_square(Box{80, 50, 120, 100}, cv::Vec3f(1, 0, 0));
+  for (int y = 50; y < 100; ++y)
+    for (int x = 80; x < 120; ++x) layer.row(y)[size_t(x) * 6 + 5] = 0;  // one layer id for both surfaces
+  const Image v = render_view(layer, c, pose_of({0.4, 0, 0.5, 0, 0, 0}), kW, kH);
+  cv::Mat kinds;
+  HoleFillSummary s;
+  const Image out = fill_holes(v, layer, nullptr, HoleFillOptions{}, &kinds, &s);
+  EXPECT_EQ(s.open, 0);
+  int far = 0, near = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      if (kinds.at<uchar>(y, x) == kCovered) continue;
+      const float b = at(out, x, y)[2];
+      ASSERT_TRUE(b < 1e-4f || std::abs(b - 0.5f) < 1e-4f) << "a blend at (" << x << ", " << y << "): blue " << b;
+      (b < 1e-4f ? near : far) += 1;
+    }
+  // The gap: the square moves 50 px left (the plane 10), less its magnification; its cracks: a third of it.
+  EXPECT_GT(far, 20 * 50);
+  EXPECT_GT(near, 500);
+}
+
 // Every kind of hole at once (cracks of a magnified far plane, the strip a moved near square uncovers, the
 // frame's edge): the result does not depend on the thread count (HoleFill's row pairs, and the local maps
 // their cells share, are the unit of work).
