@@ -53,15 +53,44 @@ inline int ceil_int(double v) {
 
 // The local affine map from view pixels to reference pixels (and depth) at a hole pixel, fitted by weighted
 // least squares to the covered pixels of its layer nearby. Where those straddle a depth jump (a
-// disocclusion inside one layer) only the farther surface's are used, and EWA then takes only reference
-// texels at least as far (`min_reference_depth`), so the nearer surface is never smeared into the hole.
+// disocclusion inside one layer) only the farther surface's are used. The reference depths of the texels
+// the fit's pixels came from bound the surface's (`reference_depth`, widened by the depth jump): covers()
+// and EWA take only the layer's texels within them, so a surface of the same layer at another depth (the
+// nearer side of a step, which hides the fitted one in the reference) is never smeared into the hole.
 // False where there are too few neighbours.
+// A texel's depth is known where it is positive and finite: elsewhere (no depth measured there, as the
+// ground truth's unknown disparities) any range contains it.
+inline bool known_depth(double z) { return z > 0 && z < HUGE_VAL; }
+struct DepthRange {
+  double lo = 0, hi = HUGE_VAL;  // any, without the reference's depth
+  bool contains(float z) const { return !known_depth(z) || (z >= lo && z <= hi); }
+};
 struct LocalMap {
   cv::Vec2d source;
   cv::Matx22d J;  // d(source) / d(view pixel)
   double depth;
   cv::Vec2d depth_gradient{0, 0};  // d(depth) / d(view pixel)
-  double min_reference_depth = 0;  // 0: any
+  DepthRange reference_depth;
+};
+
+// The reference's depth at the texel under a source position (clamped to its data window).
+inline float reference_depth_at(const Image& ref, int ref_z, double sx, double sy) {
+  const int ix = std::clamp(floor_int(sx), ref.data.x0, ref.data.x1 - 1), iy = std::clamp(floor_int(sy), ref.data.y0, ref.data.y1 - 1);
+  return ref.row(iy)[size_t(ix - ref.data.x0) * ref.nchannels() + ref_z];
+}
+
+// The known depths [lo, hi] of a surface's texels, widened by the relative step that marks a jump; any
+// where none was known (lo > hi).
+DepthRange widened(double lo, double hi, double depth_jump) {
+  return lo <= hi ? DepthRange{lo / (1 + depth_jump), hi * (1 + depth_jump)} : DepthRange{};
+}
+
+// The known reference depths of a surface's texels, gathered one at a time.
+struct KnownDepths {
+  double lo = HUGE_VAL, hi = 0;
+  void add(double z) {
+    if (known_depth(z)) lo = std::min(lo, z), hi = std::max(hi, z);
+  }
 };
 
 // A layer's local map fitted for one 2 x 2 cell of hole pixels (fill_holes shares it within the cell).
@@ -170,30 +199,26 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
     // Every sample's terms as they are gathered: without a depth jump among them (the common case) these
     // are the fit's; across a jump (rare) the window is gathered again for the farther surface's.
     double zmin = HUGE_VAL, zmax = 0;
+    KnownDepths ref_depths;
     NormalEquations all;
     for_each_sample([&](const Sample& q) {
       all.add(weight[int(q.dx * q.dx + q.dy * q.dy)], q);
       zmin = std::min(zmin, double(q.z));
       zmax = std::max(zmax, double(q.z));
+      if (ref_z >= 0) ref_depths.add(reference_depth_at(ref, ref_z, q.sx, q.sy));
     });
     if (all.count < 6) continue;
     const bool jump = zmax > zmin * (1 + depth_jump);
     const double split = std::sqrt(zmin * zmax);
-    double near_ref = 0, far_ref = HUGE_VAL;
-    auto ref_depth = [&](const Sample& q) {
-      const int ix = std::clamp(int(q.sx), ref.data.x0, ref.data.x1 - 1), iy = std::clamp(int(q.sy), ref.data.y0, ref.data.y1 - 1);
-      return double(ref.row(iy)[size_t(ix - ref.data.x0) * ref.nchannels() + ref_z]);
-    };
     NormalEquations far;  // across a jump: the farther surface's samples only
-    if (jump)
+    if (jump) {
+      ref_depths = KnownDepths{};
       for_each_sample([&](const Sample& q) {
-        if (q.z < split) {
-          if (ref_z >= 0) near_ref = std::max(near_ref, ref_depth(q));
-          return;
-        }
-        if (ref_z >= 0) far_ref = std::min(far_ref, ref_depth(q));
+        if (q.z < split) return;
+        if (ref_z >= 0) ref_depths.add(reference_depth_at(ref, ref_z, q.sx, q.sy));
         far.add(weight[int(q.dx * q.dx + q.dy * q.dy)], q);
       });
+    }
     const NormalEquations& e = jump ? far : all;
     if (e.count < 6) continue;
     const cv::Matx33d N(e.w0, e.wx, e.wy, e.wx, e.wxx, e.wxy, e.wy, e.wxy, e.wyy);
@@ -208,9 +233,7 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
     out.depth = coef(0, 2);
     out.depth_gradient = cv::Vec2d(coef(1, 2), coef(2, 2));
     if (!(out.depth > 0)) out.depth = rhs(0, 2) / N(0, 0);  // extrapolated past the camera: the mean
-    out.min_reference_depth = 0;
-    if (jump && ref_z >= 0 && far_ref < HUGE_VAL)
-      out.min_reference_depth = far_ref > near_ref ? std::sqrt(far_ref * std::max(near_ref, 1e-30)) : 0;
+    out.reference_depth = widened(ref_depths.lo, ref_depths.hi, depth_jump);
     return std::isfinite(out.source[0]) && std::isfinite(out.source[1]) && out.depth > 0;
   }
   return false;
@@ -272,7 +295,7 @@ bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, int rz, const
       if (q > 4) continue;
       const float* p = row + size_t(x - win.x0) * nc;
       if (rl >= 0 && layer_id(p[rl]) != layer) continue;
-      if (rz >= 0 && m.min_reference_depth > 0 && !(p[rz] >= m.min_reference_depth)) continue;
+      if (rz >= 0 && !m.reference_depth.contains(p[rz])) continue;
       const double w = gaussian_of_q(q);
       sum[0] += w * p[rr];
       sum[1] += w * p[rg];
@@ -289,8 +312,8 @@ bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, int rz, const
 
 // The local map at a one-pixel crack from its two opposite neighbours (left and right, or above and below),
 // when they are of one layer at one depth; false otherwise (the general fit decides).
-bool crack_map(const Image& view, const ViewChannels& c, const cv::Mat& ids, int x, int y, double depth_jump,
-               LocalMap& m, int& layer) {
+bool crack_map(const Image& view, const ViewChannels& c, const cv::Mat& ids, const Image& ref, int ref_z, int x, int y,
+               double depth_jump, LocalMap& m, int& layer) {
   const int w = view.width, h = view.height, nc = view.nchannels();
   auto at = [&](int xx, int yy) { return view.row(yy) + size_t(xx) * nc; };
   auto id = [&](int xx, int yy) { return xx >= 0 && xx < w && yy >= 0 && yy < h ? int(ids.at<uchar>(yy, xx)) : int(kNoLayer); };
@@ -314,7 +337,13 @@ bool crack_map(const Image& view, const ViewChannels& c, const cv::Mat& ids, int
     m.J = axis == 0 ? cv::Matx22d(along[0], across[0], along[1], across[1])
                     : cv::Matx22d(across[0], along[0], across[1], along[1]);
     m.depth = 0.5 * (pa[c.z] + pb[c.z]);
-    m.min_reference_depth = 0;
+    m.reference_depth = DepthRange{};
+    if (ref_z >= 0) {  // the two neighbours' texels bound the surface's depth
+      KnownDepths ends;
+      ends.add(reference_depth_at(ref, ref_z, pa[c.sx], pa[c.sy]));
+      ends.add(reference_depth_at(ref, ref_z, pb[c.sx], pb[c.sy]));
+      m.reference_depth = widened(ends.lo, ends.hi, depth_jump);
+    }
     layer = a;
     return true;
   }
@@ -332,7 +361,7 @@ bool covers(const Image& ref, int rl, int ra, int rz, const LocalMap& m, int lay
       const float* p = ref.row(y) + size_t(x - ref.data.x0) * ref.nchannels();
       if (ra >= 0 && !(p[ra] > 0)) return false;
       if (rl >= 0 && layer_id(p[rl]) != layer) return false;
-      if (rz >= 0 && m.min_reference_depth > 0 && !(p[rz] >= m.min_reference_depth)) return false;
+      if (rz >= 0 && !m.reference_depth.contains(p[rz])) return false;
     }
   return true;
 }
@@ -711,7 +740,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
             LocalMap m;
             int layer = -1;
             // (gap 1: a covered 4-neighbour, which a crack needs)
-            if (o.intralayer && gap_row[x] == 1 && crack_map(view, c, ids, x, y, o.depth_jump, m, layer) &&
+            if (o.intralayer && gap_row[x] == 1 && crack_map(view, c, ids, reference, rz, x, y, o.depth_jump, m, layer) &&
                 ewa(reference, rr, rg, rb, ra, rl, rz, m, layer, o.max_radius, o6)) {
               kind = kIntralayer;
               o6[4] = float(m.depth);

@@ -3,6 +3,10 @@
 //   and Heckbert's Elliptical Weighted Average of the layer's own texels: the hole pixel's footprint is
 //   mapped back into the reference view through the local affine fit of the inverse map (sx, sy) of the
 //   pixels around it, widened by a unit reconstruction filter, its axes clamped to [0.5, max_radius] px.
+//   With a reference Z, only texels within the reference depths of the pixels the map was fitted to
+//   (widened by depth_jump) count, for EWA and for whether the surface covers the hole at all: a surface
+//   of the same layer at another depth is not smeared in. Texels without a depth (Z <= 0, not finite)
+//   count as any depth's.
 // - interlayer: bordered by different layers (a disocclusion). Filled only from the layers' hidden pixels
 //   forward-mapped into the same view (TrifocalTransfer.exposed), nearest first.
 // A hole pixel's kind: whether a layer around it (the first covered pixel in each of 8 directions, within

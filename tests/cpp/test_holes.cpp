@@ -1,6 +1,7 @@
 // HoleFill's two kinds of hole, by construction.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #ifdef __GLIBC__
 #include <malloc.h>
@@ -120,36 +121,83 @@ TEST(HoleFill, DisocclusionIsFilledOnlyFromTheExposedPixelsNeverBlended) {
   EXPECT_EQ(cv::countNonZero(painted_kinds == kInpainted), none.open);
 }
 
-// One layer with a depth step in it (a red square of the same id in front of a far plane whose blue is 0.5
-// everywhere): the gap the moved square opens beside it should be filled from the farther surface only and
-// the square's own cracks (it is magnified) from the square; any blend of the two shows as a blue strictly
-// between 0 and 0.5.
-// DISABLED: FAILS TODAY (found 2026-12-13, issue 6's note). About 400 hole pixels blend: the crack EWA takes
-// the layer's texels at any depth (a crack beside the step averages both surfaces), and a local fit of the
-// far surface alone, continued to where the square hides it in the reference, counts as covering (the
-// texels under it are the layer's, though of the square) and is EWA-filled red; pull-push then carries
-// those blends on. Limiting a crack's texels to its own depth (tried) removes the first kind only.
-TEST(HoleFill, DISABLED_AcrossADepthStepInOneLayerOnlyTheFartherSideIsFitted) {
-  const Camera c = camera_for(kW, kH, 200);
-  Image layer = plane_with_square(Box{80, 50, 120, 100}, cv::Vec3f(1, 0, 0));
-  for (int y = 50; y < 100; ++y)
-    for (int x = 80; x < 120; ++x) layer.row(y)[size_t(x) * 6 + 5] = 0;  // one layer id for both surfaces
-  const Image v = render_view(layer, c, pose_of({0.4, 0, 0.5, 0, 0, 0}), kW, kH);
+// One layer with a depth step in it: a red square of the same id in front of a far plane whose blue is 0.5
+// everywhere, seen from a camera that moves the square 50 px left and the plane 10 px. Any blend of the two
+// surfaces shows as a blue strictly between 0 and 0.5.
+struct StepInOneLayer {
+  Image out;
   cv::Mat kinds;
-  HoleFillSummary s;
-  const Image out = fill_holes(v, layer, nullptr, HoleFillOptions{}, &kinds, &s);
-  EXPECT_EQ(s.open, 0);
-  int far = 0, near = 0;
-  for (int y = 0; y < kH; ++y)
-    for (int x = 0; x < kW; ++x) {
-      if (kinds.at<uchar>(y, x) == kCovered) continue;
-      const float b = at(out, x, y)[2];
-      ASSERT_TRUE(b < 1e-4f || std::abs(b - 0.5f) < 1e-4f) << "a blend at (" << x << ", " << y << "): blue " << b;
-      (b < 1e-4f ? near : far) += 1;
+  HoleFillSummary summary;
+  StepInOneLayer() {
+    const Camera c = camera_for(kW, kH, 200);
+    Image layer = plane_with_square(Box{80, 50, 120, 100}, cv::Vec3f(1, 0, 0));
+    for (int y = 50; y < 100; ++y)
+      for (int x = 80; x < 120; ++x) layer.row(y)[size_t(x) * 6 + 5] = 0;  // one layer id for both surfaces
+    const Image v = render_view(layer, c, pose_of({0.4, 0, 0.5, 0, 0, 0}), kW, kH);
+    out = fill_holes(v, layer, nullptr, HoleFillOptions{}, &kinds, &summary);
+  }
+  // The hole pixels of `kind` that are all far plane, all square, and a blend of the two.
+  std::array<int, 3> far_near_blend(HoleKind kind) const {
+    std::array<int, 3> n{0, 0, 0};
+    for (int y = 0; y < kH; ++y)
+      for (int x = 0; x < kW; ++x) {
+        if (kinds.at<uchar>(y, x) != kind) continue;
+        const float b = at(out, x, y)[2];
+        n[std::abs(b - 0.5f) < 1e-4f ? 0 : b < 1e-4f ? 1 : 2] += 1;
+      }
+    return n;
+  }
+};
+
+// The square's cracks (it is magnified) are EWA-filled from the square alone, and the gap it opens beside
+// it is not taken for the plane continued (the square hides the plane there in the reference): each fit's
+// texels are bounded by the reference depths of the pixels it was fitted to. Before HoleFill v9 about 400
+// hole pixels blended here (cracks by the step averaged both surfaces; the plane's fit, continued under the
+// square, counted as covering and was EWA-filled red).
+TEST(HoleFill, AcrossADepthStepInOneLayerEwaTakesOnlyTheFittedSurface) {
+  const StepInOneLayer step;
+  EXPECT_EQ(step.summary.open, 0);
+  const auto intra = step.far_near_blend(kIntralayer);
+  EXPECT_EQ(intra[2], 0) << "EWA blended the two surfaces";
+  EXPECT_GT(intra[1], 500);  // the square's cracks
+  // The gap is no surface's continuation: the farther side's pixels extend into it (pull-push deeper in).
+  const auto rest = step.far_near_blend(kInpainted);
+  EXPECT_EQ(rest[1], 0);
+  EXPECT_GT(rest[0], 1500);  // of about 2650 (the gap: about 40 x 50 px less the square's magnification)
+}
+
+// Texels without a depth (Z 0: a ground truth's unknown disparities) are not transferred, so they leave a
+// hole in the view; the surface around it continues over it, and EWA takes those texels as any depth's.
+TEST(HoleFill, TexelsWithoutADepthAreTheSurroundingSurfacesToEwa) {
+  const Camera c = camera_for(kW, kH, 200);
+  Image layer = plane_layer(4.0, 0);
+  for (int y = 60; y < 70; ++y)
+    for (int x = 90; x < 100; ++x) {
+      float* p = layer.row(y) + size_t(x) * 6;
+      p[1] = 1, p[4] = 0;  // green, no depth
     }
-  // The gap: the square moves 50 px left (the plane 10), less its magnification; its cracks: a third of it.
-  EXPECT_GT(far, 20 * 50);
-  EXPECT_GT(near, 500);
+  const Image v = render_view(layer, c, pose_of({0.2, 0, 0, 0, 0, 0}), kW, kH);
+  cv::Mat kinds;
+  const Image out = fill_holes(v, layer, nullptr, HoleFillOptions{}, &kinds);
+  int inside = 0;
+  for (int y = 62; y < 68; ++y)  // inside the patch, which moved 10 px left
+    for (int x = 82; x < 88; ++x) {
+      if (at(v, x, y)[3] > 0) continue;
+      ++inside;
+      ASSERT_EQ(kinds.at<uchar>(y, x), kIntralayer) << x << "," << y;
+      ASSERT_NEAR(at(out, x, y)[1], 1.0f, 1e-4) << x << "," << y;
+    }
+  EXPECT_EQ(inside, 36);
+}
+
+// DISABLED: FAILS TODAY (issue 6's note). About 500 of the gap's 2650 pixels, those further than `search`
+// from the plane beside the gap, are pull-pushed from what is nearest, and nearest is the square: its red
+// mixes in (far_bias weighs the plane's pixels far above the square's only where a cell of the pyramid has
+// both). The same happens across two layers where no exposed pixels exist. A fix needs a pull-push that
+// keeps to the farther side of a depth step.
+TEST(HoleFill, DISABLED_AcrossADepthStepInOneLayerOnlyTheFartherSideFillsTheGap) {
+  const StepInOneLayer step;
+  EXPECT_EQ(step.far_near_blend(kInpainted)[2], 0);
 }
 
 // Every kind of hole at once (cracks of a magnified far plane, the strip a moved near square uncovers, the
