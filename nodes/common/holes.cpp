@@ -110,18 +110,15 @@ LocalMap moved(const LocalMap& m, int dx, int dy) {
   return n;
 }
 
-// exp(-q / 2) for q in [0, 9] (EWA cuts its footprint at q = 4), tabulated: EWA evaluates it per texel.
-double gaussian_of_q(double q) {
-  static const std::array<float, 1025> table = [] {
-    std::array<float, 1025> t{};
-    for (size_t i = 0; i < t.size(); ++i) t[i] = float(std::exp(-0.5 * 9.0 * double(i) / 1024));
-    return t;
-  }();
-  const double f = q * (1024 / 9.0);
-  const int i = std::min(1023, int(f));
-  const double u = f - i;
-  return table[size_t(i)] * (1 - u) + table[size_t(i) + 1] * u;
-}
+// exp(-q / 2) for q in [0, 4] (EWA's footprint is cut at q = 4), tabulated at steps of 1/1024 and read at
+// the nearest (a weight off by 2.5e-4 of itself at most; the weights are normalised): EWA evaluates it per
+// texel. The table is a namespace-scope constant, so no call tests a guard for its initialisation.
+const std::array<float, 4097> kGaussianOfQ = [] {
+  std::array<float, 4097> t{};
+  for (size_t i = 0; i < t.size(); ++i) t[i] = float(std::exp(-0.5 * double(i) / 1024));
+  return t;
+}();
+inline float gaussian_of_q(double q) { return kGaussianOfQ[size_t(std::min(4096, int(q * 1024 + 0.5)))]; }
 
 struct Sample {
   float dx, dy, sx, sy, z;  // exact as floats (small integer offsets and the view's own floats)
@@ -249,33 +246,43 @@ bool ewa(const Image& ref, int rr, int rg, int rb, int ra, int rl, int rz, const
   const cv::Matx22d& J = m.J;
   const double a = (J(0, 0) * J(0, 0) + J(0, 1) * J(0, 1) + 1) * 0.25, b = (J(0, 0) * J(1, 0) + J(0, 1) * J(1, 1)) * 0.25,
                d = (J(1, 0) * J(1, 0) + J(1, 1) * J(1, 1) + 1) * 0.25;
-  // Its eigen-decomposition in closed form (symmetric 2 x 2), axes clamped to [0.5, max_radius] px.
-  const double mean = 0.5 * (a + d), diff = std::sqrt(0.25 * (a - d) * (a - d) + b * b);
-  const double lo = 0.25, hi = max_radius * max_radius;
-  const double l0 = std::clamp(mean + diff, lo, hi), l1 = std::clamp(mean - diff, lo, hi);
-  double ex = b, ey = mean + diff - a;  // eigenvector of the larger eigenvalue
-  if (std::abs(ex) + std::abs(ey) < 1e-12) ex = a >= d ? 1 : 0, ey = a >= d ? 0 : 1;
-  const double en = 1 / std::sqrt(ex * ex + ey * ey);
-  ex *= en, ey *= en;
-  // Inverse of the clamped covariance: e e'/l0 + f f'/l1 with f the perpendicular of e.
-  const double il0 = 1 / l0, il1 = 1 / l1;
-  const double A = ex * ex * il0 + ey * ey * il1, B = ex * ey * (il0 - il1), C = ey * ey * il0 + ex * ex * il1;
   // The footprint is cut at 2 sigma (q <= 4, weight e^-2): its texels' centres lie within 2 sqrt(S_xx) in x
-  // and 2 sqrt(S_yy) in y of the source, S = l0 e e' + l1 f f' the clamped covariance (widened by a hair
-  // against rounding: the test on q below still decides each texel). A crack's box is then 3 x 3 texels.
-  const double extent_x = 2 * std::sqrt(ex * ex * l0 + ey * ey * l1) + 1e-9,
-               extent_y = 2 * std::sqrt(ey * ey * l0 + ex * ex * l1) + 1e-9;
+  // and 2 sqrt(S_yy) in y of the source, S the (clamped) covariance, widened by a hair against rounding (the
+  // test on q below still decides each texel). A crack's box is then 3 x 3 texels.
+  const double hi = max_radius * max_radius;
+  double A, B, C, extent_x, extent_y;  // q = A dx^2 + 2 B dx dy + C dy^2: S's inverse
+  if (a + d <= hi) {
+    // Both axes within [0.5, max_radius] px (the larger eigenvalue is at most the trace, and V >= I / 4):
+    // nothing to clamp, V inverted as it is (the common case, without the eigen-decomposition's roots).
+    const double inv_det = 1 / (a * d - b * b);
+    A = d * inv_det, B = -b * inv_det, C = a * inv_det;
+    extent_x = 2 * std::sqrt(a) + 1e-9, extent_y = 2 * std::sqrt(d) + 1e-9;
+  } else {
+    // The eigen-decomposition in closed form (symmetric 2 x 2), axes clamped to [0.5, max_radius] px.
+    const double mean = 0.5 * (a + d), diff = std::sqrt(0.25 * (a - d) * (a - d) + b * b);
+    const double lo = 0.25;
+    const double l0 = std::clamp(mean + diff, lo, hi), l1 = std::clamp(mean - diff, lo, hi);
+    double ex = b, ey = mean + diff - a;  // eigenvector of the larger eigenvalue
+    if (std::abs(ex) + std::abs(ey) < 1e-12) ex = a >= d ? 1 : 0, ey = a >= d ? 0 : 1;
+    const double en = 1 / std::sqrt(ex * ex + ey * ey);
+    ex *= en, ey *= en;
+    // Inverse of the clamped covariance: e e'/l0 + f f'/l1 with f the perpendicular of e.
+    const double il0 = 1 / l0, il1 = 1 / l1;
+    A = ex * ex * il0 + ey * ey * il1, B = ex * ey * (il0 - il1), C = ey * ey * il0 + ex * ex * il1;
+    extent_x = 2 * std::sqrt(ex * ex * l0 + ey * ey * l1) + 1e-9;
+    extent_y = 2 * std::sqrt(ey * ey * l0 + ex * ex * l1) + 1e-9;
+  }
   const int nc = ref.nchannels();
   const Box& win = ref.data;
   const double cx = m.source[0] - 0.5, cy = m.source[1] - 0.5;  // the source in texel indices
   const int x0 = std::max(win.x0, ceil_int(cx - extent_x)), x1 = std::min(win.x1 - 1, floor_int(cx + extent_x));
   const int y0 = std::max(win.y0, ceil_int(cy - extent_y)), y1 = std::min(win.y1 - 1, floor_int(cy + extent_y));
   double sum[4] = {0, 0, 0, 0}, wsum = 0;
-  const double inv_A = 1 / A;
   // A small box (a crack's is 3 x 3) is scanned whole, each texel's q tested before any of its channels is
   // read (27% faster than bounding each row by a square root); a large one row by row between the
   // ellipse's bounds. The same texels either way, in the same order.
   const bool small_box = (x1 - x0 + 1) * (y1 - y0 + 1) <= 64;
+  const double inv_A = small_box ? 0 : 1 / A;
   for (int y = y0; y <= y1; ++y) {
     const float* row = ref.row(y);
     const double dy = y + 0.5 - m.source[1];
