@@ -282,11 +282,14 @@ Image resolve(const Image& layer, const Slots& slots, int width, int height, Box
   const size_t stride = size_t(win.width()) * size_t(nc);
   const int wx0 = win.x0, wy0 = win.y0;
   const uint64_t tag = exposure ? kHidden : 0;
-  pixels::parallel_rows(window.y0, window.y1, [&](int y0, int y1) {
+  // What the loop reads is captured by value: through references the compiler read each again after every
+  // store to the output (which might alias them).
+  pixels::parallel_rows(window.y0, window.y1, [&out, &slots, base, stride, wx0, wy0, tag, cr, cg, cb, ca, cl, nc, width,
+                                               wx_begin = window.x0, wx_end = window.x1](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       float* o = out.row(y);
-      const std::atomic<uint64_t>* slot = &slots[size_t(y) * width + window.x0];
-      for (int x = window.x0; x < window.x1; ++x, o += 8, ++slot) {
+      const std::atomic<uint64_t>* slot = &slots[size_t(y) * width + wx_begin];
+      for (int x = wx_begin; x < wx_end; ++x, o += 8, ++slot) {
         const uint64_t key = slot->load(std::memory_order_relaxed);
         if (key == kEmpty || (key & kHidden) != tag) {
           std::fill(o, o + 8, 0.0f);  // a hole
