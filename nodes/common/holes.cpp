@@ -124,6 +124,15 @@ struct Sample {
   float dx, dy, sx, sy, z;  // exact as floats (small integer offsets and the view's own floats)
 };
 
+// The nearest and the farthest of the samples gathered (the first of equals).
+struct NearestAndFarthest {
+  Sample nearest{0, 0, 0, 0, HUGE_VALF}, farthest{0, 0, 0, 0, 0};
+  void add(const Sample& q) {
+    if (q.z < nearest.z) nearest = q;
+    if (q.z > farthest.z) farthest = q;
+  }
+};
+
 // `ids`: the view's layer id per pixel (kNoLayer at holes), compact so that scanning it stays in cache.
 constexpr uchar kNoLayer = 255;
 
@@ -195,27 +204,30 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
     };
     // Every sample's terms as they are gathered: without a depth jump among them (the common case) these
     // are the fit's; across a jump (rare) the window is gathered again for the farther surface's.
-    double zmin = HUGE_VAL, zmax = 0;
-    KnownDepths ref_depths;
+    NearestAndFarthest all_depths;
     NormalEquations all;
     for_each_sample([&](const Sample& q) {
       all.add(weight[int(q.dx * q.dx + q.dy * q.dy)], q);
-      zmin = std::min(zmin, double(q.z));
-      zmax = std::max(zmax, double(q.z));
-      if (ref_z >= 0) ref_depths.add(reference_depth_at(ref, ref_z, q.sx, q.sy));
+      all_depths.add(q);
     });
     if (all.count < 6) continue;
+    const double zmin = all_depths.nearest.z, zmax = all_depths.farthest.z;
     const bool jump = zmax > zmin * (1 + depth_jump);
     const double split = std::sqrt(zmin * zmax);
     NormalEquations far;  // across a jump: the farther surface's samples only
-    if (jump) {
-      ref_depths = KnownDepths{};
+    NearestAndFarthest far_depths;
+    if (jump)
       for_each_sample([&](const Sample& q) {
         if (q.z < split) return;
-        if (ref_z >= 0) ref_depths.add(reference_depth_at(ref, ref_z, q.sx, q.sy));
         far.add(weight[int(q.dx * q.dx + q.dy * q.dy)], q);
+        far_depths.add(q);
       });
-    }
+    // The surface's reference depths: those of the texels its nearest and farthest samples came from (two
+    // lookups, not one per sample: within a window without a jump the two views order depths alike).
+    const NearestAndFarthest& fitted = jump ? far_depths : all_depths;
+    KnownDepths ref_depths;
+    if (ref_z >= 0)
+      for (const Sample* q : {&fitted.nearest, &fitted.farthest}) ref_depths.add(reference_depth_at(ref, ref_z, q->sx, q->sy));
     const NormalEquations& e = jump ? far : all;
     if (e.count < 6) continue;
     const cv::Matx33d N(e.w0, e.wx, e.wy, e.wx, e.wxx, e.wxy, e.wy, e.wxy, e.wyy);
