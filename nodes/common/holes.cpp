@@ -448,12 +448,16 @@ namespace {
 // how empty they are; each open pixel takes level 1 at its position, bilinearly. Smooth, in float, and
 // marked as such (`kinds`). Weights favour the farther surface, (Z / z_max)^far_bias, so that a gap a
 // nearer surface uncovered is filled from what lies behind it rather than smeared from the surface that
-// moved away. Level 1 is summed by the caller, row by row while the view's rows are in cache (add_row);
+// moved away; and where neighbouring cells differ in depth by more than `inpaint_step` (a step), the
+// push keeps to the farther side: its bilinear taps leave the nearer out, and a partly empty cell nearer
+// than the coarser estimate takes that estimate for its empty part (the gap beside a surface is what lay
+// behind it). Level 1 is summed by the caller, row by row while the view's rows are in cache (add_row);
 // finish() does the rest.
 class PullPush {
  public:
-  PullPush(int width, int height, double z_max, int far_bias)
-      : w_(width), h_(height), inv_z_max_(float(1 / (z_max > 0 ? z_max : 1))), far_bias_(far_bias) {
+  PullPush(int width, int height, double z_max, int far_bias, double step)
+      : w_(width), h_(height), inv_z_max_(float(1 / (z_max > 0 ? z_max : 1))), far_bias_(far_bias),
+        step_(float(step)) {
     pyramid_.resize(1);
     pyramid_[0].rgba.create((h_ + 1) / 2, (w_ + 1) / 2, CV_32FC4);
     pyramid_[0].zlwc.create((h_ + 1) / 2, (w_ + 1) / 2, CV_32FC4);
@@ -506,6 +510,7 @@ class PullPush {
   int w_, h_;
   float inv_z_max_;
   int far_bias_;
+  float step_;  // a depth ratio beyond it is a step (HoleFillOptions::inpaint_step)
   std::vector<Level> pyramid_;
   std::atomic<bool> any_empty_{false};
 };
@@ -553,10 +558,35 @@ LinearTap linear_tap(int i, double scale, int n) {
   t.i1 = std::min(t.i0 + 1, n - 1);
   return t;
 }
-cv::Vec4f bilinear(const cv::Mat& m, const LinearTap& tx, const LinearTap& ty) {
-  const cv::Vec4f* r0 = m.ptr<cv::Vec4f>(ty.i0);
-  const cv::Vec4f* r1 = m.ptr<cv::Vec4f>(ty.i1);
-  return (1 - ty.u) * ((1 - tx.u) * r0[tx.i0] + tx.u * r0[tx.i1]) + ty.u * ((1 - tx.u) * r1[tx.i0] + tx.u * r1[tx.i1]);
+
+// The bilinear resampling of a level's means (R G B A, and Z L W C) that keeps to the farthest surface under
+// its taps: a tap nearer than the farthest by more than the step ratio `jump` is left out (the rest
+// renormalised), so that across a depth step the gap is filled from behind, not from the surface that moved
+// off it. Elsewhere (taps within the ratio: a smooth surface, even a slanted one across coarse cells) the
+// plain bilinear.
+void far_bilinear(const cv::Mat& rgba_plane, const cv::Mat& zlwc_plane, const LinearTap& tx, const LinearTap& ty, float jump,
+                  cv::Vec4f& rgba, cv::Vec4f& zl) {
+  const cv::Vec4f* r0 = rgba_plane.ptr<cv::Vec4f>(ty.i0);
+  const cv::Vec4f* r1 = rgba_plane.ptr<cv::Vec4f>(ty.i1);
+  const cv::Vec4f* z0 = zlwc_plane.ptr<cv::Vec4f>(ty.i0);
+  const cv::Vec4f* z1 = zlwc_plane.ptr<cv::Vec4f>(ty.i1);
+  const cv::Vec4f* c[4] = {&r0[tx.i0], &r0[tx.i1], &r1[tx.i0], &r1[tx.i1]};
+  const cv::Vec4f* d[4] = {&z0[tx.i0], &z0[tx.i1], &z1[tx.i0], &z1[tx.i1]};
+  float wt[4] = {(1 - ty.u) * (1 - tx.u), (1 - ty.u) * tx.u, ty.u * (1 - tx.u), ty.u * tx.u};
+  float z_far = 0;
+  for (int i = 0; i < 4; ++i)
+    if (wt[i] > 0) z_far = std::max(z_far, (*d[i])[0]);
+  float kept = 0;
+  for (int i = 0; i < 4; ++i) {
+    if (wt[i] > 0 && (*d[i])[0] * jump < z_far) wt[i] = 0;
+    kept += wt[i];
+  }
+  rgba = cv::Vec4f::all(0), zl = cv::Vec4f::all(0);
+  if (!(kept > 0)) return;
+  for (int i = 0; i < 4; ++i) {
+    const float u = wt[i] / kept;
+    rgba += u * *c[i], zl += u * *d[i];
+  }
 }
 
 // A CV_32FC4 plane reduced to half its size (rounded up) by area, separably: what cv::resize with
@@ -599,6 +629,7 @@ cv::Mat halve_by_area(const cv::Mat& in) {
 
 void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
   const int w = w_, h = h_, w1 = pyramid_[0].rgba.cols, h1 = pyramid_[0].rgba.rows;
+  const float jump = step_;
   std::vector<Level>& pyramid = pyramid_;
   bool any_empty = any_empty_;
   // Coarser levels by area, until no cell is empty (or one is left).
@@ -626,12 +657,19 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
         cv::Vec4f* rest = here.zlwc.ptr<cv::Vec4f>(y);
         const LinearTap ty = coarser ? linear_tap(y, scale_y, coarser->rgba.rows) : LinearTap{};
         for (int x = 0; x < here.rgba.cols; ++x) {
-          const float share = coarser ? std::min(rest[x][3], 1.0f) : 1.0f, inv = 1 / std::max(rest[x][2], 1e-30f);
+          float share = coarser ? std::min(rest[x][3], 1.0f) : 1.0f;
+          const float inv = 1 / std::max(rest[x][2], 1e-30f);
+          cv::Vec4f up_sums, up_rest;
+          if (share < 1) {
+            const LinearTap tx = linear_tap(x, scale_x, coarser->rgba.cols);
+            far_bilinear(coarser->rgba, coarser->zlwc, tx, ty, jump, up_sums, up_rest);
+            // A partly empty cell of a nearer surface than the coarser estimate is the near side of a step:
+            // its empty part is the gap beside it, the farther side's.
+            if (rest[x][0] * inv * jump < up_rest[0]) share = 0;
+          }
           sums[x] *= inv * share;
           rest[x][0] *= inv * share, rest[x][1] *= inv * share;
           if (share < 1) {
-            const LinearTap tx = linear_tap(x, scale_x, coarser->rgba.cols);
-            const cv::Vec4f up_sums = bilinear(coarser->rgba, tx, ty), up_rest = bilinear(coarser->zlwc, tx, ty);
             sums[x] += up_sums * (1 - share);
             rest[x][0] += up_rest[0] * (1 - share), rest[x][1] += up_rest[1] * (1 - share);
           }
@@ -653,7 +691,8 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
       for (int x = 0; x < w; ++x) {
         if (!is_open[x]) continue;
         const LinearTap tx = linear_tap(x, 0.5, w1);
-        const cv::Vec4f rgba = bilinear(first.rgba, tx, ty), zl = bilinear(first.zlwc, tx, ty);
+        cv::Vec4f rgba, zl;
+        far_bilinear(first.rgba, first.zlwc, tx, ty, jump, rgba, zl);
         float* o6 = out.row(y) + size_t(x) * kOut;
         for (int k = 0; k < 4; ++k) o6[k] = rgba[k];
         o6[4] = zl[0];
@@ -683,6 +722,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   if (!(o.max_radius >= 0.5 && std::isfinite(o.max_radius)))
     throw std::invalid_argument("max_radius must be at least 0.5 px");
   if (!(o.depth_jump > 0)) throw std::invalid_argument("depth_jump must be positive");
+  if (!(o.inpaint_step > 1)) throw std::invalid_argument("inpaint_step must be above 1");
   const int w = view.width, h = view.height, nc = view.nchannels();
   static std::atomic<uint64_t> calls{0};
   const uint64_t call = ++calls;  // (from 1: a stamp of 0 is no fit's)
@@ -720,7 +760,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   std::atomic<int> n_intra{0}, n_inter{0}, f_intra{0}, f_inter{0}, n_extended{0};
   // Rows two at a time, so that pull-push's level 1 is summed from them while they are in cache.
   std::optional<PullPush> pull_push;
-  if (o.inpaint_rest) pull_push.emplace(w, h, z_max, o.far_bias);
+  if (o.inpaint_rest) pull_push.emplace(w, h, z_max, o.far_bias, o.inpaint_step);
   pixels::parallel_rows(0, (h + 1) / 2, [&](int pair0, int pair1) {
     int ni = 0, ne = 0, fi = 0, fe = 0, pa = 0;
     // The 2 x 2 cells of a pair of rows share a layer's local map: the first of their pixels to need it

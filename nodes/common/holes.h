@@ -30,6 +30,11 @@ struct HoleFillOptions {
   double depth_jump = 0.1;  // relative depth step between neighbours that marks a disocclusion in one layer
   bool inpaint_rest = true; // inpaint what neither pass fills (else leave it open)
   int far_bias = 8;         // that inpainting weighs filled pixels by (Z / Z_max)^far_bias: the background
+  // ... and keeps to the farther side where its pyramid's neighbouring cells differ in depth by more than this
+  // ratio (a step: a nearer surface moved off a farther one). Larger than 1 + depth_jump: across a coarse
+  // cell a slanted surface's depth changes by more than a fine step's (1.5 cost the room's disocclusions
+  // 0.005 SSIM; 2 to 3 gained 0.002; 4 and above changed nothing there).
+  double inpaint_step = 2;
 };
 
 struct HoleFillSummary {

@@ -190,12 +190,10 @@ TEST(HoleFill, TexelsWithoutADepthAreTheSurroundingSurfacesToEwa) {
   EXPECT_EQ(inside, 36);
 }
 
-// DISABLED: FAILS TODAY (issue 6's note). About 500 of the gap's 2650 pixels, those further than `search`
-// from the plane beside the gap, are pull-pushed from what is nearest, and nearest is the square: its red
-// mixes in (far_bias weighs the plane's pixels far above the square's only where a cell of the pyramid has
-// both). The same happens across two layers where no exposed pixels exist. A fix needs a pull-push that
-// keeps to the farther side of a depth step.
-TEST(HoleFill, DISABLED_AcrossADepthStepInOneLayerOnlyTheFartherSideFillsTheGap) {
+// Deeper into that gap than `search` pull-push fills it, and keeps to the farther side of the step: about
+// 500 of the gap's 2650 pixels blended the square's red in before (a cell of the pyramid that held only the
+// square was as good as any to them).
+TEST(HoleFill, AcrossADepthStepInOneLayerOnlyTheFartherSideFillsTheGap) {
   const StepInOneLayer step;
   EXPECT_EQ(step.far_near_blend(kInpainted)[2], 0);
 }
