@@ -22,7 +22,8 @@ class HoleFill final : public DeclaredNode {
                         // 6: the local fit's Cauchy weight has scale r at every radius (was uniform past 1);
                         // 7: a local map per 2 x 2 cell and layer, shared; 8: pull-push's own area
                         // halving and sparse push (inpainted pixels move by up to 1e-5); 9: EWA and the
-                        // covering test keep to the reference depths of the fitted surface's texels
+                        // covering test keep to the reference depths of the fitted surface's texels, and
+                        // pull-push to the farther side of a depth step
     spec_.inputs = {{"image", ValueType::Image, "the view: TrifocalTransfer.image"},
                     {"reference", ValueType::Image, "the layer the view was rendered from (TrifocalTransfer.layer)"},
                     {"exposed", ValueType::Image, "TrifocalTransfer.exposed: the hidden pixels in the view", true}};
