@@ -683,7 +683,7 @@ PYBIND11_MODULE(_core, m) {
   m.def("ibr_timings", [](py::array_t<float, py::array::c_style | py::array::forcecast> layer,
                           py::array_t<float, py::array::c_style | py::array::forcecast> hidden, double focal,
                           std::vector<double> camera, int repeats, int search, double max_radius,
-                          bool intralayer) {
+                          bool intralayer, int threads) {
     // Timed in C++ so that array copies across the binding do not count; cv::warpPerspective of the same
     // float RGBA frame, with the OpenCV the nodes use, in the same loop.
     const std::vector<std::string> ch = {"R", "G", "B", "A", "Z", "L"};
@@ -710,6 +710,10 @@ PYBIND11_MODULE(_core, m) {
       return warped;
     };
     py::gil_scoped_release nogil;
+    // The OpenCV thread count for the run (0: as it is), restored after it.
+    const int threads_before = cv::getNumThreads();
+    if (threads > 0) cv::setNumThreads(threads);
+    const int threads_used = cv::getNumThreads();
     for (int i = 0; i < repeats; ++i) {
       auto a = std::chrono::steady_clock::now();
       const Image v = transfer();
@@ -740,6 +744,7 @@ PYBIND11_MODULE(_core, m) {
       t_transfer_paired.push_back(ms(a, b));
       t_warp_paired.push_back(ms(b, c));
     }
+    cv::setNumThreads(threads_before);
     py::gil_scoped_acquire gil;
     py::dict out;
     out["transfer"] = t_transfer;
@@ -748,10 +753,10 @@ PYBIND11_MODULE(_core, m) {
     out["warp_perspective"] = t_warp;
     out["transfer_paired"] = t_transfer_paired;
     out["warp_perspective_paired"] = t_warp_paired;
-    out["threads"] = cv::getNumThreads();
+    out["threads"] = threads_used;
     return out;
   }, py::arg("layer"), py::arg("hidden"), py::arg("focal"), py::arg("camera"), py::arg("repeats") = 20,
-     py::arg("search") = 8, py::arg("max_radius") = 8.0, py::arg("intralayer") = true,
+     py::arg("search") = 8, py::arg("max_radius") = 8.0, py::arg("intralayer") = true, py::arg("threads") = 0,
      "ms per run of each stage of rendering a view (R G B A Z L layer and hidden), and cv::warpPerspective; "
      "then the transfer and the warp alone, alternating (_paired)");
 
