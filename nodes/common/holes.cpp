@@ -455,9 +455,9 @@ namespace {
 // finish() does the rest.
 class PullPush {
  public:
-  PullPush(int width, int height, double z_max, int far_bias, double step)
+  PullPush(int width, int height, double z_max, int far_bias, double step, bool surface_holes_plain)
       : w_(width), h_(height), inv_z_max_(float(1 / (z_max > 0 ? z_max : 1))), far_bias_(far_bias),
-        step_(float(step)) {
+        step_(float(step)), surface_holes_plain_(surface_holes_plain) {
     pyramid_.resize(1);
     pyramid_[0].rgba.create((h_ + 1) / 2, (w_ + 1) / 2, CV_32FC4);
     pyramid_[0].zlwc.create((h_ + 1) / 2, (w_ + 1) / 2, CV_32FC4);
@@ -501,6 +501,7 @@ class PullPush {
   struct Level {
     cv::Mat rgba, zlwc;
   };
+  static void push(std::vector<Level>& pyramid, float jump);
   float far_weight(float z) const {  // (z / z_max)^bias by repeated squaring
     float r = std::max(z, 0.0f) * inv_z_max_, p = 1;
     for (int e = far_bias_; e > 0; e >>= 1, r *= r)
@@ -511,6 +512,7 @@ class PullPush {
   float inv_z_max_;
   int far_bias_;
   float step_;  // a depth ratio beyond it is a step (HoleFillOptions::inpaint_step)
+  bool surface_holes_plain_;  // open pixels within a layer filled without keeping to the farther side
   std::vector<Level> pyramid_;
   std::atomic<bool> any_empty_{false};
 };
@@ -629,7 +631,6 @@ cv::Mat halve_by_area(const cv::Mat& in) {
 
 void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
   const int w = w_, h = h_, w1 = pyramid_[0].rgba.cols, h1 = pyramid_[0].rgba.rows;
-  const float jump = step_;
   std::vector<Level>& pyramid = pyramid_;
   bool any_empty = any_empty_;
   // Coarser levels by area, until no cell is empty (or one is left).
@@ -643,9 +644,52 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
       for (int x = 0; x < half.width && !any_empty; ++x) any_empty = next.zlwc.at<cv::Vec4f>(y, x)[3] == 0;
     pyramid.push_back(std::move(next));
   }
-  // Push: each level's sums become means, blended toward the coarser level's by how empty the cells are;
-  // the coarsest level's means as they are. The coarser level is resized up bilinearly (as cv::resize's
-  // INTER_LINEAR: centres aligned, edges replicated) at the partly empty cells only: most are full.
+  // Which open pixels there are: with EWA off, those within a layer are a surface's holes (a crack of a
+  // nearer surface is that surface's: filled plainly, not from behind it), and the others (disocclusions,
+  // gaps) are filled from the farther side of any step; both kinds at once push the pyramid twice. With EWA
+  // on, an open pixel within a layer is one EWA found no texel of its surface for (beyond the reference's
+  // frame): nothing of that surface to keep to, so it goes with the others.
+  bool any_within = false, any_between = false;
+  for (int y = 0; y < h && !(any_within && any_between); ++y) {
+    const uchar* is_open = open.ptr<uchar>(y);
+    const uchar* kind = kinds.ptr<uchar>(y);
+    for (int x = 0; x < w; ++x)
+      if (is_open[x]) (surface_holes_plain_ && kind[x] == kIntralayer ? any_within : any_between) = true;
+  }
+  std::vector<Level> plain;
+  if (any_within && any_between)
+    for (const Level& l : pyramid) plain.push_back(Level{l.rgba.clone(), l.zlwc.clone()});
+  if (any_within && !any_between) plain.swap(pyramid);
+  if (!plain.empty()) push(plain, 1e30f);  // (no ratio is a step)
+  if (!pyramid.empty()) push(pyramid, step_);
+  // Level 0: each open pixel takes level 1 at its position, bilinearly (pixel centres).
+  pixels::parallel_rows(0, h, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      const uchar* is_open = open.ptr<uchar>(y);
+      const LinearTap ty = linear_tap(y, 0.5, h1);
+      for (int x = 0; x < w; ++x) {
+        if (!is_open[x]) continue;
+        const LinearTap tx = linear_tap(x, 0.5, w1);
+        const bool within = surface_holes_plain_ && kinds.at<uchar>(y, x) == kIntralayer;
+        const Level& first = within ? plain[0] : pyramid[0];
+        cv::Vec4f rgba, zl;
+        far_bilinear(first.rgba, first.zlwc, tx, ty, within ? 1e30f : step_, rgba, zl);
+        float* o6 = out.row(y) + size_t(x) * kOut;
+        for (int k = 0; k < 4; ++k) o6[k] = rgba[k];
+        o6[4] = zl[0];
+        o6[5] = float(layer_id(std::max(0.0f, zl[1])));
+        kinds.at<uchar>(y, x) = kInpainted;
+      }
+    }
+  });
+}
+
+// Push: each level's sums become means, blended toward the coarser level's by how empty the cells are;
+// the coarsest level's means as they are. The coarser level is resized up bilinearly (as cv::resize's
+// INTER_LINEAR: centres aligned, edges replicated) at the partly empty cells only: most are full. Across a
+// step (neighbouring cells' depths beyond the ratio `jump`) the taps keep to the farther side, and a partly
+// empty cell nearer than the coarser estimate takes that estimate for its empty part.
+void PullPush::push(std::vector<Level>& pyramid, float jump) {
   for (int l = int(pyramid.size()) - 1; l >= 0; --l) {
     Level& here = pyramid[size_t(l)];
     const Level* coarser = l + 1 < int(pyramid.size()) ? &pyramid[size_t(l) + 1] : nullptr;
@@ -663,9 +707,7 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
           if (share < 1) {
             const LinearTap tx = linear_tap(x, scale_x, coarser->rgba.cols);
             far_bilinear(coarser->rgba, coarser->zlwc, tx, ty, jump, up_sums, up_rest);
-            // A partly empty cell of a nearer surface than the coarser estimate is the near side of a step:
-            // its empty part is the gap beside it, the farther side's.
-            if (rest[x][0] * inv * jump < up_rest[0]) share = 0;
+            if (rest[x][0] * inv * jump < up_rest[0]) share = 0;  // the near side of a step
           }
           sums[x] *= inv * share;
           rest[x][0] *= inv * share, rest[x][1] *= inv * share;
@@ -682,25 +724,6 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
       rows(0, here.rgba.rows);
     }
   }
-  // Level 0: each open pixel takes level 1 at its position, bilinearly (pixel centres).
-  const Level& first = pyramid[0];
-  pixels::parallel_rows(0, h, [&](int y0, int y1) {
-    for (int y = y0; y < y1; ++y) {
-      const uchar* is_open = open.ptr<uchar>(y);
-      const LinearTap ty = linear_tap(y, 0.5, h1);
-      for (int x = 0; x < w; ++x) {
-        if (!is_open[x]) continue;
-        const LinearTap tx = linear_tap(x, 0.5, w1);
-        cv::Vec4f rgba, zl;
-        far_bilinear(first.rgba, first.zlwc, tx, ty, jump, rgba, zl);
-        float* o6 = out.row(y) + size_t(x) * kOut;
-        for (int k = 0; k < 4; ++k) o6[k] = rgba[k];
-        o6[4] = zl[0];
-        o6[5] = float(layer_id(std::max(0.0f, zl[1])));
-        kinds.at<uchar>(y, x) = kInpainted;
-      }
-    }
-  });
 }
 
 }  // namespace
@@ -760,7 +783,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   std::atomic<int> n_intra{0}, n_inter{0}, f_intra{0}, f_inter{0}, n_extended{0};
   // Rows two at a time, so that pull-push's level 1 is summed from them while they are in cache.
   std::optional<PullPush> pull_push;
-  if (o.inpaint_rest) pull_push.emplace(w, h, z_max, o.far_bias, o.inpaint_step);
+  if (o.inpaint_rest) pull_push.emplace(w, h, z_max, o.far_bias, o.inpaint_step, !o.intralayer);
   pixels::parallel_rows(0, (h + 1) / 2, [&](int pair0, int pair1) {
     int ni = 0, ne = 0, fi = 0, fe = 0, pa = 0;
     // The 2 x 2 cells of a pair of rows share a layer's local map: the first of their pixels to need it
