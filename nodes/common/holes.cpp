@@ -575,18 +575,22 @@ void far_bilinear(const cv::Mat& rgba_plane, const cv::Mat& zlwc_plane, const Li
   const cv::Vec4f* c[4] = {&r0[tx.i0], &r0[tx.i1], &r1[tx.i0], &r1[tx.i1]};
   const cv::Vec4f* d[4] = {&z0[tx.i0], &z0[tx.i1], &z1[tx.i0], &z1[tx.i1]};
   float wt[4] = {(1 - ty.u) * (1 - tx.u), (1 - ty.u) * tx.u, ty.u * (1 - tx.u), ty.u * tx.u};
-  float z_far = 0;
+  float z_far = 0, z_near = HUGE_VALF;
   for (int i = 0; i < 4; ++i)
-    if (wt[i] > 0) z_far = std::max(z_far, (*d[i])[0]);
-  float kept = 0;
-  for (int i = 0; i < 4; ++i) {
-    if (wt[i] > 0 && (*d[i])[0] * jump < z_far) wt[i] = 0;
-    kept += wt[i];
+    if (wt[i] > 0) z_far = std::max(z_far, (*d[i])[0]), z_near = std::min(z_near, (*d[i])[0]);
+  float kept = 1;
+  if (z_near * jump < z_far) {  // a step under the taps (rare): the nearer ones left out
+    kept = 0;
+    for (int i = 0; i < 4; ++i) {
+      if (wt[i] > 0 && (*d[i])[0] * jump < z_far) wt[i] = 0;
+      kept += wt[i];
+    }
   }
   rgba = cv::Vec4f::all(0), zl = cv::Vec4f::all(0);
   if (!(kept > 0)) return;
+  const float inv_kept = 1 / kept;
   for (int i = 0; i < 4; ++i) {
-    const float u = wt[i] / kept;
+    const float u = wt[i] * inv_kept;
     rgba += u * *c[i], zl += u * *d[i];
   }
 }
@@ -649,8 +653,8 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
   // gaps) are filled from the farther side of any step; both kinds at once push the pyramid twice. With EWA
   // on, an open pixel within a layer is one EWA found no texel of its surface for (beyond the reference's
   // frame): nothing of that surface to keep to, so it goes with the others.
-  bool any_within = false, any_between = false;
-  for (int y = 0; y < h && !(any_within && any_between); ++y) {
+  bool any_within = false, any_between = !surface_holes_plain_;  // (finish runs only with open pixels)
+  for (int y = 0; y < h && surface_holes_plain_ && !(any_within && any_between); ++y) {
     const uchar* is_open = open.ptr<uchar>(y);
     const uchar* kind = kinds.ptr<uchar>(y);
     for (int x = 0; x < w; ++x)
