@@ -387,20 +387,22 @@ bool covers(const Image& ref, int rl, int ra, int rz, const LocalMap& m, int lay
 
 // See-through pixels: a farther surface's pixel that landed in a crack of a nearer, magnified one
 // (between two nearer pixels, across, down or diagonally). It belongs to the hole it showed through.
+// `depth` holds +inf at holes, so a hole is never a nearer pixel (and a hole marked is one already): the
+// test is branch-free and vectorised.
 void remove_see_through(cv::Mat& ids, const cv::Mat& depth, double depth_jump) {
   const int w = ids.cols, h = ids.rows;
   cv::Mat see_through(h, w, CV_8U, cv::Scalar(0));
+  const float nearer_by = float(1 / (1 + depth_jump));
   pixels::parallel_rows(1, h - 1, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
-      const uchar* id[3] = {ids.ptr<uchar>(y - 1), ids.ptr<uchar>(y), ids.ptr<uchar>(y + 1)};
-      const float* z[3] = {depth.ptr<float>(y - 1), depth.ptr<float>(y), depth.ptr<float>(y + 1)};
+      const float* up = depth.ptr<float>(y - 1);
+      const float* mid = depth.ptr<float>(y);
+      const float* down = depth.ptr<float>(y + 1);
       uchar* out = see_through.ptr<uchar>(y);
       for (int x = 1; x < w - 1; ++x) {
-        if (id[1][x] == kNoLayer) continue;
-        const double limit = z[1][x] / (1 + depth_jump);
-        auto nearer = [&](int row, int xx) { return id[row][xx] != kNoLayer && z[row][xx] < limit; };
-        out[x] = (nearer(1, x - 1) && nearer(1, x + 1)) || (nearer(0, x) && nearer(2, x)) ||
-                 (nearer(0, x - 1) && nearer(2, x + 1)) || (nearer(0, x + 1) && nearer(2, x - 1));
+        const float limit = mid[x] * nearer_by;
+        out[x] = uchar(((mid[x - 1] < limit) & (mid[x + 1] < limit)) | ((up[x] < limit) & (down[x] < limit)) |
+                       ((up[x - 1] < limit) & (down[x + 1] < limit)) | ((up[x + 1] < limit) & (down[x - 1] < limit)));
       }
     }
   });
@@ -770,7 +772,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
       float* z = depth.ptr<float>(y);
       for (int x = 0; x < w; ++x, p += nc) {
         d[x] = p[c.a] > 0 ? uchar(std::min(layer_id(p[c.l]), int(kNoLayer) - 1)) : kNoLayer;
-        z[x] = p[c.z];
+        z[x] = p[c.a] > 0 ? p[c.z] : HUGE_VALF;  // a hole is nearer than nothing (the see-through test)
         if (p[c.a] > 0) band_max = std::max(band_max, p[c.z]);
       }
     }
