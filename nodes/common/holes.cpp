@@ -393,7 +393,9 @@ void remove_see_through(cv::Mat& ids, const cv::Mat& depth, double depth_jump) {
   const int w = ids.cols, h = ids.rows;
   cv::Mat see_through(h, w, CV_8U, cv::Scalar(0));
   const float nearer_by = float(1 / (1 + depth_jump));
-  pixels::parallel_rows(1, h - 1, [&](int y0, int y1) {
+  pixels::parallel_rows(1, h - 1, [&depth, &see_through, w_ = w, nearer_by_ = nearer_by](int y0, int y1) {
+    const int w = w_;
+    const float nearer_by = nearer_by_;  // (locals: through the closure, read again after every byte stored)
     for (int y = y0; y < y1; ++y) {
       const float* up = depth.ptr<float>(y - 1);
       const float* mid = depth.ptr<float>(y);
@@ -411,32 +413,55 @@ void remove_see_through(cv::Mat& ids, const cv::Mat& depth, double depth_jump) {
 
 }  // namespace
 
-cv::Mat city_block_distance(const cv::Mat& ids, uchar empty) {
+cv::Mat city_block_distance(const cv::Mat& ids, uchar empty, int limit) {
   CV_Assert(ids.type() == CV_8U);
-  const int w = ids.cols, h = ids.rows;
+  CV_Assert(limit >= 1 && limit <= 254);
+  const int w = ids.cols, h = ids.rows, cap = limit + 1;
   cv::Mat d(h, w, CV_8U);
-  pixels::parallel_rows(0, h, [&](int y0, int y1) {
+  // (What the loops read is copied into locals of each task: through the closure, read again after every
+  // byte stored, it kept them from vectorising.)
+  pixels::parallel_rows(0, h, [&ids, &d, w_ = w, limit_ = limit, cap_ = cap, empty_ = empty](int y0, int y1) {
+    const int w = w_, limit = limit_, cap = cap_;
+    const uchar empty = empty_;
+    // Along rows. A small limit (a hole's search) by `limit` steps of a 3-tap minimum over the row, which
+    // vectorise (the two sweeps of a large one carry a dependency from pixel to pixel: 5x slower for 8).
+    std::vector<uchar> a(size_t(w) + 2, uchar(cap)), b(size_t(w) + 2, uchar(cap));  // (padded at both ends)
     for (int y = y0; y < y1; ++y) {
       const uchar* id = ids.ptr<uchar>(y);
       uchar* r = d.ptr<uchar>(y);
-      int run = 255;
-      for (int x = 0; x < w; ++x) r[x] = uchar(run = id[x] != empty ? 0 : std::min(run + 1, 255));
-      run = 255;
-      for (int x = w - 1; x >= 0; --x) r[x] = uchar(run = std::min(int(r[x]), std::min(run + 1, 255)));
+      if (limit <= 32) {
+        for (int x = 0; x < w; ++x) a[size_t(x) + 1] = id[x] != empty ? 0 : uchar(cap);
+        for (int step = 0; step < limit; ++step) {
+          const uchar* __restrict in = a.data();
+          uchar* __restrict out = b.data();
+          for (int x = 1; x <= w; ++x) {
+            const uchar side = in[x - 1] < in[x + 1] ? in[x - 1] : in[x + 1];
+            const uchar via = uchar(side + 1);
+            out[x] = in[x] < via ? in[x] : via;
+          }
+          a.swap(b);
+        }
+        std::copy(a.begin() + 1, a.begin() + 1 + w, r);
+        continue;
+      }
+      int run = cap;
+      for (int x = 0; x < w; ++x) r[x] = uchar(run = id[x] != empty ? 0 : std::min(run + 1, cap));
+      run = cap;
+      for (int x = w - 1; x >= 0; --x) r[x] = uchar(run = std::min(int(r[x]), std::min(run + 1, cap)));
     }
   });
   constexpr int kColumns = 64;  // a block of columns per task, scanned a row at a time
-  pixels::parallel_rows(0, (w + kColumns - 1) / kColumns, [&](int b0, int b1) {
-    const int x0 = b0 * kColumns, x1 = std::min(w, b1 * kColumns);
+  pixels::parallel_rows(0, (w + kColumns - 1) / kColumns, [&d, w, h_ = h, cap_ = cap](int b0, int b1) {
+    const int x0 = b0 * kColumns, x1 = std::min(w, b1 * kColumns), h = h_, cap = cap_;
     for (int y = 1; y < h; ++y) {
       const uchar* above = d.ptr<uchar>(y - 1);
       uchar* r = d.ptr<uchar>(y);
-      for (int x = x0; x < x1; ++x) r[x] = std::min(r[x], uchar(std::min(above[x] + 1, 255)));
+      for (int x = x0; x < x1; ++x) r[x] = std::min(r[x], uchar(std::min(above[x] + 1, cap)));
     }
     for (int y = h - 2; y >= 0; --y) {
       const uchar* below = d.ptr<uchar>(y + 1);
       uchar* r = d.ptr<uchar>(y);
-      for (int x = x0; x < x1; ++x) r[x] = std::min(r[x], uchar(std::min(below[x] + 1, 255)));
+      for (int x = x0; x < x1; ++x) r[x] = std::min(r[x], uchar(std::min(below[x] + 1, cap)));
     }
   });
   return d;
@@ -782,7 +807,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   remove_see_through(ids, depth, o.depth_jump);
   // City-block distance to the nearest covered pixel: deeper in a hole than `search`, no layer is near
   // enough to scan for or fit.
-  const cv::Mat gap = city_block_distance(ids, kNoLayer);
+  const cv::Mat gap = city_block_distance(ids, kNoLayer, std::min(o.search, 254));  // (only <= search is read)
   Image out = Image::uninitialised(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});  // all written below
   cv::Mat kinds(h, w, CV_8U, cv::Scalar(kCovered));
   cv::Mat open(h, w, CV_8U, cv::Scalar(0));

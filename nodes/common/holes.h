@@ -52,8 +52,9 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
                  cv::Mat* kinds = nullptr, HoleFillSummary* summary = nullptr);
 
 // City-block (L1) distance from each pixel of a CV_8U label map to the nearest pixel whose label is not
-// `empty`, saturated at 255 (all 255 when every pixel is empty); what cv::distanceTransform(labels ==
-// empty, DIST_L1, 3, CV_8U) gives (tested), computed separably (rows, then columns) in parallel.
-cv::Mat city_block_distance(const cv::Mat& labels, uchar empty);
+// `empty`, saturated at limit + 1 (1 <= limit <= 254; all limit + 1 when every pixel is empty); what
+// cv::distanceTransform(labels == empty, DIST_L1, 3, CV_8U) gives, clipped so (tested), computed separably
+// (rows, then columns) in parallel.
+cv::Mat city_block_distance(const cv::Mat& labels, uchar empty, int limit = 254);
 
 }  // namespace swg::ibr

@@ -308,10 +308,13 @@ TEST(HoleFill, CityBlockDistanceIsOpenCvsL1DistanceTransform) {
       for (int y = 0; y < size.height; ++y)
         for (int x = 0; x < size.width; ++x)
           labels.at<uchar>(y, x) = rng.uniform(0.0, 1.0) < covered ? uchar(rng.uniform(0, 3)) : uchar(255);
-      const cv::Mat ours = city_block_distance(labels, 255);
       cv::Mat theirs;
       cv::distanceTransform(labels == 255, theirs, cv::DIST_L1, 3, CV_8U);
-      EXPECT_EQ(cv::countNonZero(ours != theirs), 0) << size << " covered " << covered;
+      for (const int limit : {1, 3, 8, 32, 33, 254}) {  // (both ways along rows: steps up to 32, sweeps above)
+        cv::Mat clipped = cv::min(theirs, limit + 1);
+        const cv::Mat ours = city_block_distance(labels, 255, limit);
+        EXPECT_EQ(cv::countNonZero(ours != clipped), 0) << size << " covered " << covered << " limit " << limit;
+      }
     }
 }
 
