@@ -790,15 +790,18 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   std::mutex z_mutex;
   double z_max = 0;  // the farthest covered depth (the pull-push's weights)
   pixels::parallel_rows(0, h, [&](int y0, int y1) {
+    // (locals: through the captures, read again after every byte stored)
+    const int width = w, channels = nc, ca = c.a, cl = c.l, cz = c.z;
     float band_max = 0;
     for (int y = y0; y < y1; ++y) {
       const float* p = view.row(y);
       uchar* d = ids.ptr<uchar>(y);
       float* z = depth.ptr<float>(y);
-      for (int x = 0; x < w; ++x, p += nc) {
-        d[x] = p[c.a] > 0 ? uchar(std::min(layer_id(p[c.l]), int(kNoLayer) - 1)) : kNoLayer;
-        z[x] = p[c.a] > 0 ? p[c.z] : HUGE_VALF;  // a hole is nearer than nothing (the see-through test)
-        if (p[c.a] > 0) band_max = std::max(band_max, p[c.z]);
+      for (int x = 0; x < width; ++x, p += channels) {
+        const bool covered = p[ca] > 0;
+        d[x] = covered ? uchar(std::min(layer_id(p[cl]), int(kNoLayer) - 1)) : kNoLayer;
+        z[x] = covered ? p[cz] : HUGE_VALF;  // a hole is nearer than nothing (the see-through test)
+        if (covered) band_max = std::max(band_max, p[cz]);
       }
     }
     std::lock_guard<std::mutex> lock(z_mutex);
