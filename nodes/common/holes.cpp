@@ -810,7 +810,8 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   remove_see_through(ids, depth, o.depth_jump);
   // City-block distance to the nearest covered pixel: deeper in a hole than `search`, no layer is near
   // enough to scan for or fit.
-  const cv::Mat gap = city_block_distance(ids, kNoLayer, std::min(o.search, 254));  // (only <= search is read)
+  // (only distances up to search are read, and 1 for cracks)
+  const cv::Mat gap = city_block_distance(ids, kNoLayer, std::clamp(o.search, 1, 254));
   Image out = Image::uninitialised(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});  // all written below
   cv::Mat kinds(h, w, CV_8U, cv::Scalar(kCovered));
   cv::Mat open(h, w, CV_8U, cv::Scalar(0));
