@@ -710,8 +710,11 @@ PYBIND11_MODULE(_core, m) {
       return warped;
     };
     py::gil_scoped_release nogil;
-    // The OpenCV thread count for the run (0: as it is), restored after it.
-    const int threads_before = cv::getNumThreads();
+    // The OpenCV thread count for the run (0: as it is), restored after it whatever happens.
+    struct RestoreThreads {
+      int before = cv::getNumThreads();
+      ~RestoreThreads() { cv::setNumThreads(before); }
+    } restore_threads;
     if (threads > 0) cv::setNumThreads(threads);
     const int threads_used = cv::getNumThreads();
     for (int i = 0; i < repeats; ++i) {
@@ -744,7 +747,6 @@ PYBIND11_MODULE(_core, m) {
       t_transfer_paired.push_back(ms(a, b));
       t_warp_paired.push_back(ms(b, c));
     }
-    cv::setNumThreads(threads_before);
     py::gil_scoped_acquire gil;
     py::dict out;
     out["transfer"] = t_transfer;

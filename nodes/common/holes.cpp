@@ -424,7 +424,8 @@ cv::Mat city_block_distance(const cv::Mat& ids, uchar empty, int limit) {
     const int w = w_, limit = limit_, cap = cap_;
     const uchar empty = empty_;
     // Along rows. A small limit (a hole's search) by `limit` steps of a 3-tap minimum over the row, which
-    // vectorise (the two sweeps of a large one carry a dependency from pixel to pixel: 5x slower for 8).
+    // vectorise; the two sweeps of a large one carry a dependency from pixel to pixel (with the column
+    // passes vectorised too, HoleFill 0.65 ms faster for search 8 than by the sweeps).
     std::vector<uchar> a(size_t(w) + 2, uchar(cap)), b(size_t(w) + 2, uchar(cap));  // (padded at both ends)
     for (int y = y0; y < y1; ++y) {
       const uchar* id = ids.ptr<uchar>(y);
@@ -588,6 +589,10 @@ LinearTap linear_tap(int i, double scale, int n) {
   return t;
 }
 
+// A step ratio no two depths exceed (any product with it is infinite or NaN, never below a depth): the
+// plain bilinear and push.
+constexpr float kNoStep = HUGE_VALF;
+
 // The bilinear resampling of a level's means (R G B A, and Z L W C) that keeps to the farthest surface under
 // its taps: a tap nearer than the farthest by more than the step ratio `jump` is left out (the rest
 // renormalised), so that across a depth step the gap is filled from behind, not from the surface that moved
@@ -685,13 +690,13 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
     const uchar* is_open = open.ptr<uchar>(y);
     const uchar* kind = kinds.ptr<uchar>(y);
     for (int x = 0; x < w; ++x)
-      if (is_open[x]) (surface_holes_plain_ && kind[x] == kIntralayer ? any_within : any_between) = true;
+      if (is_open[x]) (kind[x] == kIntralayer ? any_within : any_between) = true;
   }
   std::vector<Level> plain;
   if (any_within && any_between)
     for (const Level& l : pyramid) plain.push_back(Level{l.rgba.clone(), l.zlwc.clone()});
   if (any_within && !any_between) plain.swap(pyramid);
-  if (!plain.empty()) push(plain, 1e30f);  // (no ratio is a step)
+  if (!plain.empty()) push(plain, kNoStep);
   if (!pyramid.empty()) push(pyramid, step_);
   // Level 0: each open pixel takes level 1 at its position, bilinearly (pixel centres).
   pixels::parallel_rows(0, h, [&](int y0, int y1) {
@@ -704,7 +709,7 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
         const bool within = surface_holes_plain_ && kinds.at<uchar>(y, x) == kIntralayer;
         const Level& first = within ? plain[0] : pyramid[0];
         cv::Vec4f rgba, zl;
-        far_bilinear(first.rgba, first.zlwc, tx, ty, within ? 1e30f : step_, rgba, zl);
+        far_bilinear(first.rgba, first.zlwc, tx, ty, within ? kNoStep : step_, rgba, zl);
         float* o6 = out.row(y) + size_t(x) * kOut;
         for (int k = 0; k < 4; ++k) o6[k] = rgba[k];
         o6[4] = zl[0];
