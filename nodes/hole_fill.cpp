@@ -57,7 +57,7 @@ class HoleFill final : public DeclaredNode {
     if (!(o.depth_jump > 0 && o.depth_jump < 100)) throw GraphError("depth_jump must be positive", "", "depth_jump", t);
     if (!(o.max_radius >= 0.5 && o.max_radius <= 256))
       throw GraphError("max_radius must be 0.5 to 256 px", "", "max_radius", t);
-    if (o.search < 1 || o.search > 256) throw GraphError("search must be 1 to 256 px", "", "search", t);
+    if (o.search < 1 || o.search > 254) throw GraphError("search must be 1 to 254 px", "", "search", t);
     const Image& view = ctx.image("image");
     const Image& reference = ctx.image("reference");
     const Image* exposed = ctx.input("exposed") ? &ctx.image("exposed") : nullptr;

@@ -478,6 +478,61 @@ cv::Mat city_block_distance(const cv::Mat& ids, uchar empty, int limit) {
   return d;
 }
 
+int ray_distance_along_row(const uchar* row, int width, uchar empty, int x, int dx, int limit) {
+  const int steps = std::min(limit, dx < 0 ? x : width - 1 - x);  // to the frame's edge at most
+  const uint64_t empties = uint64_t(empty) * 0x0101010101010101ull;
+  for (int first = 1; first <= steps; first += 8) {  // steps first .. first + 7, as one word
+    const int n = std::min(8, steps - first + 1);
+    if (n == 8) {
+      // The word's bytes in memory order: steps first .. first + 7 to the right, first + 7 .. first to
+      // the left. A byte's top bit marks it not empty (set where any bit differs from empty's).
+      uint64_t word;
+      std::memcpy(&word, row + (dx > 0 ? x + first : x - first - 7), 8);
+      const uint64_t differ = word ^ empties, low7 = 0x7f7f7f7f7f7f7f7full;
+      const uint64_t taken = (((differ & low7) + low7) | differ) & ~low7;
+      if (taken) return dx > 0 ? first + __builtin_ctzll(taken) / 8 : first + 7 - (63 - __builtin_clzll(taken)) / 8;
+      continue;
+    }
+    for (int s = first; s < first + n; ++s)  // the last few before the edge or the limit
+      if (row[x + dx * s] != empty) return s;
+  }
+  return limit + 1;
+}
+
+std::array<cv::Mat, 6> ray_distances_across_rows(const cv::Mat& labels, uchar empty, int limit) {
+  CV_Assert(labels.type() == CV_8U);
+  CV_Assert(limit >= 1 && limit <= 254);
+  const int w = labels.cols, h = labels.rows;
+  std::array<cv::Mat, 6> rays;
+  for (cv::Mat& r : rays) r.create(h, w, CV_8U);
+  // A row from the one before it along the ray: d = 1 where that row's pixel one step along is not empty,
+  // else that pixel's d + 1 (saturated). The loop vectorises (what it reads copied into locals: through the
+  // closure, read again after every byte stored).
+  cv::parallel_for_(cv::Range(0, 6), [&labels, &rays, w_ = w, h_ = h, limit_ = limit, empty_ = empty](const cv::Range& tasks) {
+    const int w = w_, h = h_;
+    const uchar empty = empty_, none = uchar(limit_ + 1);
+    for (int task = tasks.start; task < tasks.end; ++task) {
+      const int dx = kRayDx[task + 2], dy = kRayDy[task + 2];
+      const int first = dy < 0 ? 0 : h - 1, end = dy < 0 ? h : -1;
+      const int xa = std::max(0, -dx), xb = std::min(w, w - dx);  // x + dx within the frame
+      cv::Mat& plane = rays[size_t(task)];
+      std::fill(plane.ptr<uchar>(first), plane.ptr<uchar>(first) + w, none);
+      for (int y = first - dy; y != end; y -= dy) {
+        uchar* __restrict out = plane.ptr<uchar>(y);
+        const uchar* __restrict lab = labels.ptr<uchar>(y + dy);
+        const uchar* __restrict before = plane.ptr<uchar>(y + dy);
+        for (int x = 0; x < xa; ++x) out[x] = none;
+        for (int x = xb; x < w; ++x) out[x] = none;
+        for (int x = xa; x < xb; ++x) {
+          const uchar via = before[x + dx] < none ? uchar(before[x + dx] + 1) : none;
+          out[x] = lab[x + dx] != empty ? uchar(1) : via;
+        }
+      }
+    }
+  });
+  return rays;
+}
+
 namespace {
 
 // What neither pass could fill (nothing of any layer maps there) is interpolated from what was filled by
@@ -811,6 +866,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
     throw std::invalid_argument("max_radius must be at least 0.5 px");
   if (!(o.depth_jump > 0)) throw std::invalid_argument("depth_jump must be positive");
   if (!(o.inpaint_step > 1)) throw std::invalid_argument("inpaint_step must be above 1");
+  if (o.search < 0 || o.search > 254) throw std::invalid_argument("search must be 0 to 254 px");
   const int w = view.width, h = view.height, nc = view.nchannels();
   static std::atomic<uint64_t> calls{0};
   const uint64_t call = ++calls;  // (from 1: a stamp of 0 is no fit's)
@@ -845,7 +901,10 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   // City-block distance to the nearest covered pixel: deeper in a hole than `search`, no layer is near
   // enough to scan for or fit.
   // (only distances up to search are read, and 1 for cracks)
-  const cv::Mat gap = city_block_distance(ids, kNoLayer, std::clamp(o.search, 1, 254));
+  const cv::Mat gap = city_block_distance(ids, kNoLayer, std::max(o.search, 1));
+  // How far each hole pixel's first covered pixel lies in each direction with a vertical step.
+  const int ray_limit = std::max(o.search, 1);
+  const std::array<cv::Mat, 6> rays = ray_distances_across_rows(ids, kNoLayer, ray_limit);
   Image out = Image::uninitialised(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});  // all written below
   cv::Mat kinds(h, w, CV_8U, cv::Scalar(kCovered));
   cv::Mat open(h, w, CV_8U, cv::Scalar(0));
@@ -904,23 +963,17 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
           // surface first. A layer whose surface, continued by its local map, covers the pixel (the mapped-back
           // position lands on its own texels in the reference) has a hole within it (paper 3.3: undersampled,
           // surrounded by itself): EWA. Where none does, the pixel is between layers (a disocclusion).
-          static const int dx[8] = {-1, 1, 0, 0, -1, 1, -1, 1}, dy[8] = {0, 0, -1, 1, -1, -1, 1, 1};
+          const int* dx = kRayDx;
+          const int* dy = kRayDy;
           std::array<std::tuple<float, int, int, int>, 8> around;  // (depth, layer, distance, direction)
           int n_around = 0;
           for (int k = 0; k < 8 && gap_row[x] <= o.search; ++k) {
-            // As far as `search` or the frame's edge, whichever is nearer.
-            int steps = o.search;
-            if (dx[k]) steps = std::min(steps, dx[k] < 0 ? x : w - 1 - x);
-            if (dy[k]) steps = std::min(steps, dy[k] < 0 ? y : h - 1 - y);
-            const ptrdiff_t offset = ptrdiff_t(dy[k]) * ptrdiff_t(ids.step) + dx[k];
-            const uchar* id = ids.ptr<uchar>(y) + x;
-            for (int step = 1; step <= steps; ++step) {
-              id += offset;
-              if (*id == kNoLayer) continue;
-              const int xx = x + dx[k] * step, yy = y + dy[k] * step;
-              around[size_t(n_around++)] = {depth.ptr<float>(yy)[xx], int(*id), step, k};
-              break;
-            }
+            // (as far as `search` or the frame's edge, whichever is nearer)
+            const int step = k < 2 ? ray_distance_along_row(id_row, w, kNoLayer, x, dx[k], ray_limit)
+                                   : rays[size_t(k - 2)].ptr<uchar>(y)[x];
+            if (step > o.search) continue;
+            const int xx = x + dx[k] * step, yy = y + dy[k] * step;
+            around[size_t(n_around++)] = {depth.ptr<float>(yy)[xx], int(ids.ptr<uchar>(yy)[xx]), step, k};
           }
           for (int i = 1; i < n_around; ++i)  // nearest first (at most 8: insertion)
             for (int j = i; j > 0 && around[size_t(j)] < around[size_t(j - 1)]; --j) std::swap(around[size_t(j)], around[size_t(j - 1)]);

@@ -14,6 +14,7 @@
 // pass fills (nothing of any layer maps there: beyond the reference's frame, behind every layer) is
 // interpolated from what was filled by pull-push, and marked so; or left open (all zero).
 #pragma once
+#include <array>
 #include <opencv2/core.hpp>
 
 #include "graph/value.h"
@@ -26,7 +27,7 @@ struct HoleFillOptions {
   bool intralayer = true;   // EWA (else intralayer holes stay open)
   bool interlayer = true;   // from the exposed pixels (else interlayer holes stay open)
   double max_radius = 8;    // px: the largest EWA ellipse axis in the reference view
-  int search = 8;           // px: how far a hole pixel looks for the layers around it and their local map
+  int search = 8;           // px (0 to 254): how far a hole pixel looks for the layers around it and their local map
   double depth_jump = 0.1;  // relative depth step between neighbours that marks a disocclusion in one layer
   bool inpaint_rest = true; // inpaint what neither pass fills (else leave it open)
   int far_bias = 8;         // that inpainting weighs filled pixels by (Z / Z_max)^far_bias: the background
@@ -56,5 +57,18 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
 // cv::distanceTransform(labels == empty, DIST_L1, 3, CV_8U) gives, clipped so (tested), computed separably
 // (rows, then columns) in parallel.
 cv::Mat city_block_distance(const cv::Mat& labels, uchar empty, int limit = 254);
+
+// The 8 directions a hole pixel looks along for the layers around it, as (dx, dy): left, right, up, down,
+// then the diagonals up-left, up-right, down-left, down-right.
+constexpr int kRayDx[8] = {-1, 1, 0, 0, -1, 1, -1, 1}, kRayDy[8] = {0, 0, -1, 1, -1, -1, 1, 1};
+
+// How many steps along a direction a pixel's first pixel not `empty` lies, limit + 1 where there is none
+// within limit steps or before the frame's edge (1 <= limit <= 254). Walking each ray of each hole pixel
+// cost more in its unpredictable exits than in its reads; instead:
+// - along the row (directions 0 and 1) at one pixel, 8 labels per word read;
+// - for the six directions with a vertical step (2 to 7), for every pixel at once: element k - 2, a CV_8U
+//   map, each row from the one before it, in parallel by direction.
+int ray_distance_along_row(const uchar* row, int width, uchar empty, int x, int dx, int limit);
+std::array<cv::Mat, 6> ray_distances_across_rows(const cv::Mat& labels, uchar empty, int limit);
 
 }  // namespace swg::ibr

@@ -318,4 +318,41 @@ TEST(HoleFill, CityBlockDistanceIsOpenCvsL1DistanceTransform) {
     }
 }
 
+// The first pixel not empty along a ray, walked one step at a time: what the ray distances must give.
+int walked_ray(const cv::Mat& labels, uchar empty, int x, int y, int dx, int dy, int limit) {
+  for (int s = 1; s <= limit; ++s) {
+    const int xx = x + dx * s, yy = y + dy * s;
+    if (xx < 0 || xx >= labels.cols || yy < 0 || yy >= labels.rows) break;
+    if (labels.at<uchar>(yy, xx) != empty) return s;
+  }
+  return limit + 1;
+}
+
+// The search's ray distances against the walk, every pixel and direction: along rows (8 labels a word,
+// and the few before an edge one at a time) and across them (the planes' row-to-row sweep), on frames
+// thinner and wider than a word, with sparse and dense labels, either empty value, limits from 1 to 254.
+TEST(HoleFill, RayDistancesAreTheFirstLabelWalkedAlongEachRay) {
+  cv::RNG rng(11);
+  for (const cv::Size size : {cv::Size(1, 1), cv::Size(1, 30), cv::Size(30, 1), cv::Size(9, 9), cv::Size(70, 23)})
+    for (const double covered : {0.0, 0.03, 0.3, 1.0})
+      for (const uchar empty : {uchar(255), uchar(0)}) {
+        cv::Mat labels(size, CV_8U);
+        for (int y = 0; y < size.height; ++y)
+          for (int x = 0; x < size.width; ++x)
+            labels.at<uchar>(y, x) = rng.uniform(0.0, 1.0) < covered ? uchar(rng.uniform(1, 254)) : empty;
+        for (const int limit : {1, 3, 8, 9, 17, 254}) {
+          const std::array<cv::Mat, 6> across = ray_distances_across_rows(labels, empty, limit);
+          int wrong = 0;
+          for (int y = 0; y < size.height; ++y)
+            for (int x = 0; x < size.width; ++x)
+              for (int k = 0; k < 8; ++k) {
+                const int ours = k < 2 ? ray_distance_along_row(labels.ptr<uchar>(y), size.width, empty, x, kRayDx[k], limit)
+                                       : across[size_t(k - 2)].at<uchar>(y, x);
+                wrong += ours != walked_ray(labels, empty, x, y, kRayDx[k], kRayDy[k], limit);
+              }
+          EXPECT_EQ(wrong, 0) << size << " covered " << covered << " empty " << int(empty) << " limit " << limit;
+        }
+      }
+}
+
 }  // namespace swg::ibr
