@@ -93,7 +93,7 @@ struct KnownDepths {
   }
 };
 
-// A layer's local map fitted for one 2 x 2 cell of hole pixels (fill_holes shares it within the cell).
+// A layer's local map fitted for one cell of hole pixels, kCellWidth x 2 (fill_holes shares it in the cell).
 struct CellFit {
   uint64_t stamp = 0;  // the fill_holes call and pair of rows it was fitted for (0: none)
   int layer = -1, x = 0, y = 0;
@@ -848,6 +848,9 @@ void PullPush::push(std::vector<Level>& pyramid, float jump) {
 
 }  // namespace
 
+// The width of the cells of a pair of rows that share their fits (fill_holes).
+constexpr int kCellWidth = 4;
+
 Image fill_holes(const Image& view, const Image& reference, const Image* exposed, const HoleFillOptions& o,
                  cv::Mat* kinds_out, HoleFillSummary* summary) {
   const ViewChannels c = view_channels(view);
@@ -914,16 +917,18 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   if (o.inpaint_rest) pull_push.emplace(w, h, z_max, o.far_bias, o.inpaint_step, !o.intralayer);
   pixels::parallel_rows(0, (h + 1) / 2, [&](int pair0, int pair1) {
     int ni = 0, ne = 0, fi = 0, fe = 0, pa = 0;
-    // The 2 x 2 cells of a pair of rows share a layer's local map: the first of their pixels to need it
-    // fits it, the others take it moved to themselves (an affine map moves exactly), and a fit that found
-    // too few samples is not tried again in the cell. Up to two layers per cell. A quarter of the fits at
-    // most; on the room as accurate, on the cones' holes 0.15-0.27 dB better between the two real views and
-    // up to 0.19 dB worse beyond them.
+    // The cells of a pair of rows, kCellWidth pixels wide, share a layer's local map: the first of their
+    // pixels to need it fits it, the others take it moved to themselves (an affine map moves exactly), and
+    // a fit that found too few samples is not tried again in the cell. Up to two layers per cell. Against
+    // a fit per pixel, 2 x 2 cells were as accurate on the room, on the cones' holes 0.15-0.27 dB better
+    // between the two real views and up to 0.19 dB worse beyond them; 4 x 2 cells against 2 x 2: 27% fewer
+    // fits (0.4 ms per frame), the room's holes within a layer 0.06 dB worse, the cones' 0.00-0.06 better.
     // The fits live in a buffer of the thread's, kept between calls (a task is often a single pair of
     // rows), stamped with the call and the pair they were made for: any other stamp is stale, so nothing is
     // reset or constructed per task.
     thread_local std::vector<CellFit> cell_fits;
-    if (cell_fits.size() < size_t(2 * ((w + 1) / 2))) cell_fits.resize(size_t(2 * ((w + 1) / 2)));
+    const size_t n_cell_fits = 2 * size_t((w + kCellWidth - 1) / kCellWidth);
+    if (cell_fits.size() < n_cell_fits) cell_fits.resize(n_cell_fits);
     for (int pair = pair0; pair < pair1; ++pair) {
       const uint64_t stamp = (call << 32) | uint64_t(pair);
       for (int y = 2 * pair; y < std::min(h, 2 * pair + 2); ++y) {
@@ -992,7 +997,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
             if (first > o.search) continue;
             LocalMap m;
             bool fitted;
-            CellFit* cell = &cell_fits[size_t(2 * (x / 2))];
+            CellFit* cell = &cell_fits[size_t(2 * (x / kCellWidth))];
             if (cell[0].stamp == stamp && cell[0].layer == layer) {
               m = moved(cell[0].m, x - cell[0].x, y - cell[0].y), fitted = cell[0].ok;
             } else if (cell[1].stamp == stamp && cell[1].layer == layer) {
