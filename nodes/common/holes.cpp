@@ -554,6 +554,7 @@ class PullPush {
     pyramid_.resize(1);
     pyramid_[0].rgba.create((h_ + 1) / 2, (w_ + 1) / 2, CV_32FC4);
     pyramid_[0].zlwc.create((h_ + 1) / 2, (w_ + 1) / 2, CV_32FC4);
+    open_cells_.create((h_ + 1) / 2, (w_ + 1) / 2, CV_8U);
   }
 
   // Level 1's row y from the filled rows 2y and 2y + 1 (those below h left out); one thread per row. Each
@@ -568,13 +569,18 @@ class PullPush {
     thread_local std::vector<float> weights;  // the two rows' pixels' weights, a quarter of far_weight
     weights.resize(2 * size_t(w_));
     for (int r = 0; r < rows; ++r) quarter_far_weights(filled[r], weights.data() + size_t(r) * w_);
+    uchar* open_cells = open_cells_.ptr<uchar>(y);
     bool any_empty = false;
     for (int x = 0; x < w1; ++x) {
       Float4 colour = {0, 0, 0, 0}, other = {0, 0, 0, 0};  // R G B A; Z L W C
+      bool any_open = false;
       for (int r = 0; r < rows; ++r) {
         Float4 row_colour = {0, 0, 0, 0}, row_other = {0, 0, 0, 0};
         for (int xx = 2 * x; xx < std::min(w_, 2 * x + 2); ++xx) {
-          if (is_open[r][xx]) continue;
+          if (is_open[r][xx]) {
+            any_open = true;
+            continue;
+          }
           const float* q = filled[r] + size_t(xx) * kOut;
           const float wz = weights[size_t(r) * w_ + xx];
           Float4 c;
@@ -588,6 +594,7 @@ class PullPush {
       std::memcpy(&sums[x], &colour, sizeof colour);
       std::memcpy(&rest[x], &other, sizeof other);
       any_empty |= other[3] == 0;
+      open_cells[x] = any_open;
     }
     if (any_empty) any_empty_ = true;
   }
@@ -600,7 +607,7 @@ class PullPush {
   struct Level {
     cv::Mat rgba, zlwc;
   };
-  static void push(std::vector<Level>& pyramid, float jump);
+  static void push(std::vector<Level>& pyramid, float jump, const cv::Mat& read_at_level_1);
   // A quarter of (Z / z_max)^bias (each pixel's share of its cell) for a row of filled pixels, by repeated
   // squaring over the whole row at once: these loops vectorise, where the exponent's loop per pixel cost
   // as much as the rest of level 1's sums.
@@ -626,12 +633,13 @@ class PullPush {
   float step_;  // a depth ratio beyond it is a step (HoleFillOptions::inpaint_step)
   bool surface_holes_plain_;  // open pixels within a layer filled without keeping to the farther side
   std::vector<Level> pyramid_;
+  cv::Mat open_cells_;  // level 1's cells with an open pixel (add_row)
   std::atomic<bool> any_empty_{false};
 };
 
 // Pull-push levels with fewer cells than this run on one thread: the coarser levels are too small to be
 // worth waking a second one for.
-constexpr size_t kParallelCells = 50000;
+constexpr size_t kParallelCells = 10000;
 
 // The taps of an area reduction from n samples to m: output i averages the input over [i s, (i + 1) s),
 // s = n / m, each input sample weighted by its overlap (the weights cv::resize's INTER_AREA uses).
@@ -780,8 +788,13 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
   if (any_within && any_between)
     for (const Level& l : pyramid) plain.push_back(Level{l.rgba.clone(), l.zlwc.clone()});
   if (any_within && !any_between) plain.swap(pyramid);
-  if (!plain.empty()) push(plain, kNoStep);
-  if (!pyramid.empty()) push(pyramid, step_);
+  // Level 1 is read only under the open pixels' bilinear taps: the cells within one of a cell with an open
+  // pixel (a pixel's taps are the cells under it and beside it). Elsewhere (most of it: 3-20% of the room's
+  // cells are read) its push is not needed.
+  cv::Mat read_at_level_1;
+  cv::dilate(open_cells_, read_at_level_1, cv::Mat::ones(3, 3, CV_8U));
+  if (!plain.empty()) push(plain, kNoStep, read_at_level_1);
+  if (!pyramid.empty()) push(pyramid, step_, read_at_level_1);
   // Level 0: each open pixel takes level 1 at its position, bilinearly (pixel centres).
   pixels::parallel_rows(0, h, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
@@ -808,8 +821,9 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
 // the coarsest level's means as they are. The coarser level is resized up bilinearly (as cv::resize's
 // INTER_LINEAR: centres aligned, edges replicated) at the partly empty cells only: most are full. Across a
 // step (neighbouring cells' depths beyond the ratio `jump`) the taps keep to the farther side, and a partly
-// empty cell nearer than the coarser estimate takes that estimate for its empty part.
-void PullPush::push(std::vector<Level>& pyramid, float jump) {
+// empty cell nearer than the coarser estimate takes that estimate for its empty part. Level 1's cells only
+// where `read_at_level_1` is set (the others keep their sums).
+void PullPush::push(std::vector<Level>& pyramid, float jump, const cv::Mat& read_at_level_1) {
   for (int l = int(pyramid.size()) - 1; l >= 0; --l) {
     Level& here = pyramid[size_t(l)];
     const Level* coarser = l + 1 < int(pyramid.size()) ? &pyramid[size_t(l) + 1] : nullptr;
@@ -820,7 +834,9 @@ void PullPush::push(std::vector<Level>& pyramid, float jump) {
         cv::Vec4f* sums = here.rgba.ptr<cv::Vec4f>(y);
         cv::Vec4f* rest = here.zlwc.ptr<cv::Vec4f>(y);
         const LinearTap ty = coarser ? linear_tap(y, scale_y, coarser->rgba.rows) : LinearTap{};
+        const uchar* read = l == 0 ? read_at_level_1.ptr<uchar>(y) : nullptr;
         for (int x = 0; x < here.rgba.cols; ++x) {
+          if (read && !read[x]) continue;
           float share = coarser ? std::min(rest[x][3], 1.0f) : 1.0f;
           const float inv = 1 / std::max(rest[x][2], 1e-30f);
           cv::Vec4f up_sums, up_rest;
