@@ -918,12 +918,11 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
   });
   remove_see_through(ids, depth, o.depth_jump);
   // City-block distance to the nearest covered pixel: deeper in a hole than `search`, no layer is near
-  // enough to scan for or fit.
-  // (only distances up to search are read, and 1 for cracks)
-  const cv::Mat gap = city_block_distance(ids, kNoLayer, std::max(o.search, 1));
-  // How far each hole pixel's first covered pixel lies in each direction with a vertical step.
-  const int ray_limit = std::max(o.search, 1);
-  const std::array<cv::Mat, 6> rays = ray_distances_across_rows(ids, kNoLayer, ray_limit);
+  // enough to scan for or fit; and how far each hole pixel's first covered pixel lies in each direction with
+  // a vertical step. (Only distances up to search are read, and 1 for cracks.)
+  const int distance_limit = std::max(o.search, 1);
+  const cv::Mat gap = city_block_distance(ids, kNoLayer, distance_limit);
+  const std::array<cv::Mat, 6> rays = ray_distances_across_rows(ids, kNoLayer, distance_limit);
   Image out = Image::uninitialised(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});  // all written below
   cv::Mat kinds(h, w, CV_8U, cv::Scalar(kCovered));
   cv::Mat open(h, w, CV_8U, cv::Scalar(0));
@@ -990,7 +989,7 @@ Image fill_holes(const Image& view, const Image& reference, const Image* exposed
           int n_around = 0;
           for (int k = 0; k < 8 && gap_row[x] <= o.search; ++k) {
             // (as far as `search` or the frame's edge, whichever is nearer)
-            const int step = k < 2 ? ray_distance_along_row(id_row, w, kNoLayer, x, dx[k], ray_limit)
+            const int step = k < 2 ? ray_distance_along_row(id_row, w, kNoLayer, x, dx[k], distance_limit)
                                    : rays[size_t(k - 2)].ptr<uchar>(y)[x];
             if (step > o.search) continue;
             const int xx = x + dx[k] * step, yy = y + dy[k] * step;
