@@ -508,10 +508,10 @@ std::array<cv::Mat, 6> ray_distances_across_rows(const cv::Mat& labels, uchar em
   // A row from the one before it along the ray: d = 1 where that row's pixel one step along is not empty,
   // else that pixel's d + 1 (saturated). The loop vectorises (what it reads copied into locals: through the
   // closure, read again after every byte stored).
-  cv::parallel_for_(cv::Range(0, 6), [&labels, &rays, w_ = w, h_ = h, limit_ = limit, empty_ = empty](const cv::Range& tasks) {
+  pixels::parallel_rows(0, 6, [&labels, &rays, w_ = w, h_ = h, limit_ = limit, empty_ = empty](int task0, int task1) {
     const int w = w_, h = h_;
     const uchar empty = empty_, none = uchar(limit_ + 1);
-    for (int task = tasks.start; task < tasks.end; ++task) {
+    for (int task = task0; task < task1; ++task) {  // a task per direction
       const int dx = kRayDx[task + 2], dy = kRayDy[task + 2];
       const int first = dy < 0 ? 0 : h - 1, end = dy < 0 ? h : -1;
       const int xa = std::max(0, -dx), xb = std::min(w, w - dx);  // x + dx within the frame
