@@ -9,11 +9,12 @@ JOBS ?= $(shell nproc)
 
 setup: $(VENV)/.installed
 
-$(VENV)/.installed: requirements.txt scripts/setup-system.sh
+$(VENV)/.installed: requirements.txt requirements-nodeps.txt scripts/setup-system.sh
 	bash scripts/setup-system.sh
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -r requirements.txt
+	$(PY) -m pip install -q --no-deps -r requirements-nodeps.txt
 	touch $@
 
 build: setup

@@ -286,7 +286,19 @@ class PyNode final : public NodeType {
       }
       return out;
     } catch (py::error_already_set& e) {
-      throw GraphError(e.what());
+      // A node's own GraphError keeps its port and frame and stays one line (no Python traceback).
+      py::object cls = py::module_::import("swgraph.errors").attr("GraphError");
+      if (e.matches(cls)) {
+        py::object v = e.value();
+        auto text = [&](const char* attr) {
+          py::object a = v.attr(attr);
+          return a.is_none() ? std::string() : std::string(py::str(a));
+        };
+        py::object frame = v.attr("frame");
+        throw GraphError(text("message"), text("node"), text("port"),
+                         frame.is_none() ? ctx.frame() : frame.cast<int>());
+      }
+      throw GraphError(std::string(py::str(e.type().attr("__name__"))) + ": " + std::string(py::str(e.value())));
     }
   }
 

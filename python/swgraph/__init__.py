@@ -17,6 +17,7 @@ from .graph import Graph, Keyed, node_types, open_cache
 from .graphfile import load
 from .pynode import register_node
 from . import synthnode  # registers the Synth source node
+from . import posedetect  # registers PoseDetect (mediapipe is imported at its first compute)
 
 __all__ = ["Graph", "GraphError", "Image", "Keyed", "load", "node_types", "open_cache", "parse_frames",
            "register_node"]

@@ -1,0 +1,248 @@
+"""PoseDetect: a learned figure prior. BlazePose (MediaPipe's wheel ships the model) run on the figure's
+region of each frame gives 33 keypoints with a confidence each and a soft segmentation of that person.
+
+The person kept is the one on the figure: the detector runs on a crop around where the figure was (the
+init mask at the first frame, the person found at the frame before after it), and a detection counts only
+if most of it lies on that region, so a crowd's most prominent person is never taken for the dancer. A
+frame without such a detection has confidence 0 and an empty segmentation; the region carries on."""
+import os
+import threading
+
+import numpy as np
+
+from .errors import GraphError
+from .pynode import register_node
+
+# BlazePose's 33 landmarks, in the model's order (mediapipe.solutions.pose.PoseLandmark).
+LANDMARKS = ["nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye",
+             "right_eye_outer", "left_ear", "right_ear", "mouth_left", "mouth_right", "left_shoulder",
+             "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist", "left_pinky",
+             "right_pinky", "left_index", "right_index", "left_thumb", "right_thumb", "left_hip", "right_hip",
+             "left_knee", "right_knee", "left_ankle", "right_ankle", "left_heel", "right_heel",
+             "left_foot_index", "right_foot_index"]
+# The landmarks of the limbs and the torso: what a detection's confidence is judged by (a face alone is no figure).
+BODY = [11, 12, 13, 14, 15, 16, 23, 24, 25, 26, 27, 28]
+MODEL_FILES = ("pose_detection/pose_detection.tflite", "pose_landmark/pose_landmark_full.tflite")
+
+
+def bundled_model_dir():
+    """The mediapipe package's modules folder, or "" where mediapipe is not installed."""
+    import importlib.util
+    spec = importlib.util.find_spec("mediapipe")
+    if spec is None or not spec.submodule_search_locations:
+        return ""
+    return os.path.join(list(spec.submodule_search_locations)[0], "modules")
+
+
+class _Detector:
+    """One MediaPipe Pose graph per process, per settings (not thread-safe: calls are serialised)."""
+    _lock = threading.Lock()
+    _graphs = {}
+
+    @classmethod
+    def process(cls, rgb8, min_confidence):
+        with cls._lock:
+            g = cls._graphs.get(min_confidence)
+            if g is None:
+                import mediapipe as mp
+                # static_image_mode: every call stands alone, so a frame's result never depends on which frames
+                # this process saw before (the cache keys it by its inputs only). model_complexity 1 is the
+                # model the wheel ships; the others would be downloaded.
+                g = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=True,
+                                           min_detection_confidence=min_confidence)
+                cls._graphs[min_confidence] = g
+            r = g.process(rgb8)
+            kp = None
+            if r.pose_landmarks is not None:
+                kp = np.array([[l.x, l.y, l.visibility] for l in r.pose_landmarks.landmark], np.float64)
+            seg = None if r.segmentation_mask is None else np.array(r.segmentation_mask, np.float32)
+            return kp, seg
+
+
+_SRGB = None
+
+
+def to_srgb8(linear):
+    """Scene-linear RGB -> 8-bit sRGB, what the model was trained on (a 4096-entry table)."""
+    global _SRGB
+    if _SRGB is None:
+        x = (np.arange(4096) + 0.5) / 4096
+        s = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+        _SRGB = np.clip(np.round(s * 255), 0, 255).astype(np.uint8)
+    idx = np.clip(linear * 4096, 0, 4095).astype(np.int32)
+    return np.ascontiguousarray(_SRGB[idx])
+
+
+def alpha_of(image, name, frame):
+    """The full-frame matte of an image value: its A channel or its only one."""
+    ch = image.channels
+    if "A" in ch:
+        c = ch.index("A")
+    elif len(ch) == 1:
+        c = 0
+    else:
+        raise GraphError(f"needs a matte (an A channel or a single channel), got channels {''.join(ch)}",
+                         port=name, frame=frame)
+    return image.full()[..., c]
+
+
+def box_of(mask):
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        return None
+    return [float(xs.min()), float(ys.min()), float(xs.max() + 1), float(ys.max() + 1)]
+
+
+def crop_around(box, margin, width, height):
+    """The square around a box grown by margin x its larger side on each side, clipped to the frame."""
+    x0, y0, x1, y1 = box
+    side = max(x1 - x0, y1 - y0) * (1 + 2 * margin)
+    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    X0, Y0 = int(max(0, np.floor(cx - side / 2))), int(max(0, np.floor(cy - side / 2)))
+    X1, Y1 = int(min(width, np.ceil(cx + side / 2))), int(min(height, np.ceil(cy + side / 2)))
+    return X0, Y0, X1, Y1
+
+
+def grow(mask, px):
+    import cv2
+    r = max(1, int(round(px)))
+    # A square's dilation costs the same at any size (an ellipse's grows with it).
+    return cv2.dilate(mask.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_RECT, (2 * r + 1, 2 * r + 1))) > 0
+
+
+def detect(rgb, region, margin, min_confidence, min_overlap, turns=3):
+    """The person on `region` (a bool mask of where the figure is expected, or None: anywhere) in a linear
+    RGB frame. Returns (keypoints 33 x 3 in px with confidences, segmentation H x W, confidence) or None."""
+    height, width = rgb.shape[:2]
+    box = [0, 0, width, height] if region is None else box_of(region)
+    if box is None:
+        return None
+    X0, Y0, X1, Y1 = crop_around(box, margin if region is not None else 0.0, width, height)
+    crop = to_srgb8(rgb[Y0:Y1, X0:X1, :3])
+    # The crop as it is; then with everything beyond the figure's reach (its region grown by a fifth of its size)
+    # greyed out, so that the detector's most prominent person has to be on it; then that turned upside down
+    # and on either side (the detector finds upright people best; a dancer on his head is one too).
+    attempts = [(0, False)] + ([(0, True), (180, True), (90, True), (270, True)][:max(0, turns + 1)]
+                               if region is not None else [])
+    hidden = None
+    for rotation, grey in attempts:
+        im = crop
+        if grey:
+            if hidden is None:
+                reach = grow(region[Y0:Y1, X0:X1], 0.2 * max(box[2] - box[0], box[3] - box[1]))
+                hidden = crop.copy()
+                hidden[~reach] = 128
+            im = hidden
+        if rotation:
+            im = np.ascontiguousarray(np.rot90(im, k=rotation // 90))
+        kp, seg = _Detector.process(im, min_confidence)
+        if kp is None or seg is None:
+            continue
+        if rotation:
+            # Back into the crop's frame: the mask turned back, the points' normalised coordinates with it.
+            seg = np.ascontiguousarray(np.rot90(seg, k=-(rotation // 90)))
+            for _ in range(rotation // 90):
+                kp = np.stack([1 - kp[:, 1], kp[:, 0], kp[:, 2]], axis=1)
+        person = seg > 0.5
+        area = int(person.sum())
+        if area == 0:
+            continue
+        if region is not None:
+            inter = int((person & region[Y0:Y1, X0:X1]).sum())
+            if inter < min_overlap * (area + int(region.sum()) - inter):
+                continue  # somebody else
+        # The person's segmentation only: the model's faint values over the rest of the crop are no figure
+        # (a likelihood downstream would lift them), so it is cut to the person's mask grown by a twentieth
+        # of its size.
+        pbox = box_of(person)
+        seg = seg * grow(person, 0.05 * max(pbox[2] - pbox[0], pbox[3] - pbox[1]))
+        full = np.zeros((height, width), np.float32)
+        full[Y0:Y1, X0:X1] = seg
+        pts = np.empty((33, 3))
+        pts[:, 0] = X0 + kp[:, 0] * (X1 - X0)
+        pts[:, 1] = Y0 + kp[:, 1] * (Y1 - Y0)
+        pts[:, 2] = np.clip(kp[:, 2], 0, 1)
+        return pts, full, float(np.median(pts[BODY, 2]))
+    return None
+
+
+@register_node
+class PoseDetect:
+    doc = ("A learned figure prior: BlazePose (MediaPipe) on the figure's region of each frame, 33 keypoints "
+           "with a confidence each and a soft segmentation of the person on the figure (never a bystander)")
+    version = 1
+    sequential = True  # the region searched follows the figure from frame to frame
+    inputs = [("image", "Image", "the frame (linear RGB)"),
+              ("init_mask", "Image", "the figure where the detector starts (A or its only channel; FrameHold of the "
+               "first frame's mask): the person kept is the one on it. Without it, the most prominent person", True)]
+    outputs = [("keypoints", "Floats", "x y confidence per BlazePose landmark (33, python/swgraph/posedetect.py: "
+                "LANDMARKS), px; all 0 where no person was found"),
+               ("segmentation", "Image", "p(person) of the person kept (A); 0 where none was found"),
+               ("confidence", "Number", "how far to trust the detection, 0..1: the median confidence of the "
+                "limbs' and torso's keypoints; 0 where no person was found on the figure"),
+               ("region", "Image", "where the figure is expected at the next frame: this frame's person, or the "
+                "region carried from the frame before where none was found (A)")]
+    params = [("margin", "float", 0.5, "the crop searched: the region's box grown by this fraction of its larger "
+               "side on each side"),
+              ("min_confidence", "float", 0.5, "the person detector's score below which nobody is found"),
+              ("min_overlap", "float", 0.3, "the least intersection over union of a detected person with the "
+               "figure's region (where it was at the frame before) for it to be the figure (true person masks "
+               "overlap the frame before's by 0.5 and more on the DAVIS clips, docs/posedetect.md)")]
+
+    def compute(self, ctx):
+        t = ctx.frame
+        folder = bundled_model_dir()
+        if not folder:
+            raise GraphError("needs the mediapipe package (make setup installs it)", frame=t)
+        for f in MODEL_FILES:
+            if not os.path.isfile(os.path.join(folder, f)):
+                raise GraphError(f"missing model file {os.path.join(folder, f)} (make setup installs it)", frame=t)
+        margin = ctx.param("margin")
+        if not 0 <= margin <= 4:
+            raise GraphError("margin must be 0 to 4", port="margin", frame=t)
+        min_overlap = ctx.param("min_overlap")
+        if not 0 <= min_overlap <= 1:
+            raise GraphError("min_overlap must be 0 to 1", port="min_overlap", frame=t)
+        min_confidence = ctx.param("min_confidence")
+        if not 0 < min_confidence < 1:
+            raise GraphError("min_confidence must be between 0 and 1", port="min_confidence", frame=t)
+
+        image = ctx.input("image")
+        if not {"R", "G", "B"} <= set(image.channels):
+            raise GraphError("needs an RGB image", port="image", frame=t)
+        px = image.full()
+        rgb = np.stack([px[..., image.channels.index(c)] for c in "RGB"], axis=-1)
+        height, width = rgb.shape[:2]
+        previous = ctx.previous("region")
+        if previous is not None:
+            region = alpha_of(previous, "region", t) > 0.5
+        elif ctx.input("init_mask") is not None:
+            m = ctx.input("init_mask")
+            if (m.width, m.height) != (width, height):
+                raise GraphError("the mask's format differs from the image's", port="init_mask", frame=t)
+            region = alpha_of(m, "init_mask", t) > 0.5
+        else:
+            region = None
+        if region is not None and not region.any():
+            region = None  # an empty mask says nothing of where the figure is
+        found = detect(rgb, region, margin, min_confidence, min_overlap)
+        if found is None:
+            keypoints, seg, confidence = np.zeros((33, 3)), None, 0.0
+            carried = region
+        else:
+            keypoints, seg, confidence = found
+            carried = seg > 0.5
+        from ._core import Image
+        return {"keypoints": [float(v) for v in keypoints.ravel()],
+                "segmentation": _window(seg, width, height, Image),
+                "confidence": confidence,
+                "region": _window(None if carried is None else carried.astype(np.float32), width, height, Image)}
+
+
+def _window(alpha, width, height, Image):
+    """An A image holding only the box where alpha is nonzero (an empty one where alpha is None or 0)."""
+    if alpha is None or not (alpha > 0).any():
+        return Image(np.zeros((0, 0, 1), np.float32), ["A"], width, height, 0, 0)
+    ys, xs = np.nonzero(alpha > 0)
+    y0, y1, x0, x1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
+    return Image(np.ascontiguousarray(alpha[y0:y1, x0:x1, None]), ["A"], width, height, int(x0), int(y0))

@@ -1,0 +1,82 @@
+"""PoseDetect on images a package ships (matplotlib's sample portrait): the person kept is the one on the
+figure's region, and a missing model file is one clear error."""
+import os
+
+import numpy as np
+import pytest
+
+import swgraph
+from swgraph import posedetect
+
+mpl = pytest.importorskip("matplotlib")
+PORTRAIT = os.path.join(mpl.get_data_path(), "sample_data", "grace_hopper.jpg")
+
+
+def two_people():
+    """A 640 x 360 frame holding the portrait twice, side by side (linear RGB), and a box over each."""
+    import cv2
+    im = cv2.imread(PORTRAIT)[:, :, ::-1]
+    small = cv2.resize(im, (256, 300), interpolation=cv2.INTER_AREA)
+    frame = np.full((360, 640, 3), 90, np.uint8)
+    frame[30:330, 30:286] = small
+    frame[30:330, 354:610] = small
+    linear = ((frame / 255.0) ** 2.2).astype(np.float32)
+    left, right = np.zeros((360, 640), bool), np.zeros((360, 640), bool)
+    left[60:330, 56:266] = True
+    right[60:330, 380:590] = True
+    return linear, left, right
+
+
+@swgraph.register_node
+class TestTwoPeople:
+    doc = "two_people() as a source: the frame, and a mask over the person on the left or the right"
+    version = 1
+    disk_cache = False
+    outputs = [("image", "Image", "RGB"), ("mask", "Image", "A")]
+    params = [("side", "choice", "left", "whose mask", ["left", "right"])]
+
+    def compute(self, ctx):
+        from swgraph.synthnode import swimage
+        frame, left, right = two_people()
+        m = left if ctx.param("side") == "left" else right
+        return {"image": swimage(frame, ["R", "G", "B"]), "mask": swimage(m[..., None].astype(np.float32), ["A"])}
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_of_two_people_the_one_on_the_init_mask_is_kept(side):
+    g = swgraph.Graph(frames="0-1")
+    src = g.node("TestTwoPeople", "src", side=side)
+    g.node("FrameHold", "first", image=src.mask, frame=0)
+    g.node("PoseDetect", "pose", image=src.image, init_mask="first.image")
+    for t in range(2):  # the first frame from the mask, the next from the person found there
+        seg = g.value("pose.segmentation", t).full()[..., 0] > 0.5
+        assert g.value("pose.confidence", t) > 0
+        cols = np.nonzero(seg.any(axis=0))[0]
+        assert len(cols) > 1000 / 360
+        if side == "left":
+            assert cols.max() < 320, (t, cols.min(), cols.max())
+        else:
+            assert cols.min() > 320, (t, cols.min(), cols.max())
+        kp = np.asarray(g.value("pose.keypoints", t)).reshape(33, 3)
+        nose = kp[posedetect.LANDMARKS.index("nose")]
+        assert (nose[0] < 320) == (side == "left"), nose
+
+
+def test_a_person_not_on_the_region_is_not_taken_for_the_figure():
+    frame, left, right = two_people()
+    nobody = np.zeros_like(left)
+    nobody[5:60, 290:350] = True  # between the two: nobody there
+    assert posedetect.detect(frame, nobody, 0.5, 0.5, 0.3) is None
+    found = posedetect.detect(frame, right, 0.5, 0.5, 0.3)
+    assert found is not None and posedetect.box_of(found[1] > 0.5)[0] > 320
+
+
+def test_a_missing_model_file_is_one_line_naming_the_node(monkeypatch):
+    monkeypatch.setattr(posedetect, "MODEL_FILES", ("pose_landmark/no_such_model.tflite",))
+    g = swgraph.Graph(frames="0-0")
+    src = g.node("TestTwoPeople", "src")
+    g.node("PoseDetect", "detector", image=src.image)
+    with pytest.raises(swgraph.GraphError, match=r"missing model file .*no_such_model\.tflite") as e:
+        g.run(nodes=["detector"])
+    assert e.value.node == "detector"
+    assert "\n" not in str(e.value)
