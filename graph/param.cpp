@@ -44,6 +44,10 @@ std::string coerce(const ParamSpec& spec, ParamValue& v) {
     case ParamType::Float:
       if (auto* i = std::get_if<int64_t>(&v)) v = double(*i);
       if (auto* d = std::get_if<double>(&v)) return std::isfinite(*d) ? "" : "must be finite";
+      if (auto* s = std::get_if<std::string>(&v)) {  // a float that also takes words (size: auto)
+        if (std::find(spec.choices.begin(), spec.choices.end(), *s) != spec.choices.end()) return "";
+        if (!spec.choices.empty()) return "expects a number or " + spec.choices.front() + ", got '" + *s + "'";
+      }
       return wrong();
     case ParamType::String:
     case ParamType::Path:

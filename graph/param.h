@@ -21,7 +21,7 @@ struct ParamSpec {
   ParamType type;
   ParamValue default_value;
   std::string doc;
-  std::vector<std::string> choices;  // Choice only
+  std::vector<std::string> choices;  // Choice: the values; Float: words it takes besides numbers (auto)
   int size = 0;                      // Floats: required length (0 = any)
 };
 
@@ -51,6 +51,8 @@ class Params {
   bool boolean(const std::string& name) const { return std::get<bool>(get(name)); }
   int64_t integer(const std::string& name) const { return std::get<int64_t>(get(name)); }
   double number(const std::string& name) const { return std::get<double>(get(name)); }
+  // A Float that holds one of its words instead of a number (size: auto).
+  bool is_word(const std::string& name) const { return std::holds_alternative<std::string>(get(name)); }
   const std::string& string(const std::string& name) const { return std::get<std::string>(get(name)); }
   const std::vector<double>& floats(const std::string& name) const {
     return std::get<std::vector<double>>(get(name));

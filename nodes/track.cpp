@@ -1,8 +1,12 @@
 #include "nodes/track.h"
 
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <memory>
 #include <mutex>
+
+#include <opencv2/imgproc.hpp>
 
 #include "graph/error.h"
 #include "graph/fileio.h"
@@ -87,9 +91,7 @@ class Track final : public DeclaredNode {
     spec_.type = "Track";
     spec_.doc = "Tracks a 2-D scaled-prismatic figure: templates from the frame where its pose is given, the "
                 "pose predicted at constant velocity and fitted to each frame (Levenberg-Marquardt, robust loss), helped by the background.";
-    spec_.version = 6;  // 4: the scales clamped after each level's solve instead of bounded inside it;
-                        // 5: our own Levenberg-Marquardt (Ceres' rules) on the normal equations;
-                        // 6: a sample whose gradient reads a NaN pixel left out (it failed the solve)
+    spec_.version = 7;  // 7: keypoints, size auto, automatic restarts
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"background", ValueType::Image,
@@ -97,7 +99,11 @@ class Track final : public DeclaredNode {
                      true},
                     {"init_mask", ValueType::Image,
                      "a mask of the figure (A or its only channel) the skeleton is fitted to where the tracker starts "
-                     "without a pose (the DAVIS protocol: hold the first frame's with FrameHold)", true}};
+                     "without a pose (the DAVIS protocol: hold the first frame's with FrameHold)", true},
+                    {"keypoints", ValueType::Floats,
+                     "detected keypoints, x y confidence per landmark (PoseDetect.keypoints): a robust term of the fit, "
+                     "the start of a fit to init_mask, and where a flagged frame restarts by itself; mapped onto the "
+                     "skeleton by the map beside its file (full19.blazepose.yaml)", true}};
     spec_.outputs = {
         {"pose", ValueType::Floats, "every link's start and end point, px: x0 y0 x1 y1 per link"},
         {"velocity", ValueType::Floats, "state change since the previous frame (the next prediction)"},
@@ -109,10 +115,18 @@ class Track final : public DeclaredNode {
         {"flagged", ValueType::Number, "1 where the fit degraded: a frame for the user to check"},
         {"confidence", ValueType::Number,
          "how far to trust the pose, 0..1: reference_residual / residual, 1 where the tracker (re)starts, 0 where "
-         "flagged (MattePrior blurs its prior by it)"}};
+         "flagged (MattePrior blurs its prior by it)"},
+        {"auto_restart", ValueType::Number,
+         "1 where the fit degraded and the tracker restarted by itself from the detected keypoints (new templates); "
+         "not a correction"},
+        {"keypoint_error", ValueType::Number,
+         "median distance of the confident keypoints to their skeleton points, in keypoint_sigma (-1: none)"},
+        {"figure_size", ValueType::Number, "the figure's size relative to the skeleton file, as used (size: auto's estimate)"}};
     spec_.params = {
         {"skeleton", ParamType::Path, std::string("full19"), "skeleton file, or the name of a built-in one"},
-        {"size", ParamType::Float, 1.0, "the figure's size relative to the skeleton file"},
+        {"size", ParamType::Float, std::string("auto"),
+         "the figure's size relative to the skeleton file; auto: from the pose given, else the keypoints, else the "
+         "init mask's area, where the tracker (re)starts", {"auto"}},
         {"pose", ParamType::Floats, std::vector<double>{},
          "the pose at the first frame; a key at frame k is a correction: the tracker restarts there"},
         {"levels", ParamType::Int, int64_t(2), "blur levels, coarse to fine (2 measured best on astaire and occlusion)"},
@@ -129,6 +143,14 @@ class Track final : public DeclaredNode {
         {"max_scale", ParamType::Float, 1.6, "longest a link may get"},
         {"flag_ratio", ParamType::Float, 2.5, "flag frames whose residual exceeds this many reference residuals"},
         {"flag_evidence", ParamType::Float, 0.4, "flag frames where the figure looks this much like the background"},
+        {"keypoint_sigma", ParamType::Float, 0.05,
+         "one unit of a detected keypoint's error, as a fraction of the torso's length"},
+        {"keypoint_weight", ParamType::Float, 20.0, "each detected keypoint counts as this many template samples"},
+        {"keypoint_confidence", ParamType::Float, 0.5, "keypoints less confident than this are left out"},
+        {"flag_keypoints", ParamType::Float, 3.0,
+         "flag frames whose keypoint_error exceeds this (the fit left the detected figure)"},
+        {"restart_confidence", ParamType::Float, 0.7,
+         "a flagged frame restarts from the keypoints where their median confidence is at least this (above 1: never)"},
     };
   }
 
@@ -142,12 +164,6 @@ class Track final : public DeclaredNode {
     const Params& p = ctx.params();
     const int t = ctx.frame();
     const std::string path = fig::find_skeleton(ctx.base_dir(), p.string("skeleton"));
-    fig::Skeleton sk;
-    try {
-      sk = fig::Skeleton::load(path, p.number("size"));
-    } catch (const std::exception& e) {
-      throw GraphError(e.what(), "", "skeleton", t);
-    }
     fig::TrackOptions opts;
     opts.levels = int(std::clamp<int64_t>(p.integer("levels"), 1, 6));
     opts.iterations = int(std::clamp<int64_t>(p.integer("iterations"), 1, 100));
@@ -159,23 +175,83 @@ class Track final : public DeclaredNode {
     opts.background_weight = p.number("background_weight");
     opts.min_scale = p.number("min_scale");
     opts.max_scale = p.number("max_scale");
+    opts.keypoint_weight = p.number("keypoint_weight");
     if (!(opts.step >= 0.5)) throw GraphError("step must be at least 0.5 px", "", "step", t);
     if (!(opts.huber > 0)) throw GraphError("huber must be positive", "", "huber", t);
     if (!(opts.min_scale > 0 && opts.min_scale < opts.max_scale))
       throw GraphError("needs 0 < min_scale < max_scale", "", "min_scale", t);
-    const fig::TemplateGrid grid = fig::TemplateGrid::make(sk, opts.step);
+    if (!(p.number("keypoint_sigma") > 0)) throw GraphError("keypoint_sigma must be positive", "", "keypoint_sigma", t);
+    if (!(opts.keypoint_weight >= 0)) throw GraphError("keypoint_weight must be 0 or more", "", "keypoint_weight", t);
     const Image& image = ctx.image("image");
     const FrameMemo::Frame frame = memo_.get(ctx.input("image"), t);
     const cv::Mat& rgb = frame.rgb;
+
+    ValuePtr prev_pose = ctx.previous("pose");
+    const bool restart = !prev_pose || p.keyed_here("pose");
+    const ValuePtr keypoints_value = ctx.input("keypoints");
+    fig::Skeleton unit;
+    try {
+      unit = fig::Skeleton::load(path, 1.0);
+    } catch (const std::exception& e) {
+      throw GraphError(e.what(), "", "skeleton", t);
+    }
+    std::shared_ptr<fig::KeypointMap> map;
+    std::vector<double> detection;
+    if (keypoints_value) {
+      detection = std::get<Floats>(*keypoints_value);
+      const std::string map_path = fig::find_keypoint_map(path, "blazepose");
+      if (map_path.empty())
+        throw GraphError("no keypoint map beside the skeleton file " + path + " (" +
+                         std::filesystem::path(path).stem().string() + ".blazepose.yaml)", "", "keypoints", t);
+      try {
+        map = std::make_shared<fig::KeypointMap>(fig::KeypointMap::load(map_path, unit));
+      } catch (const std::exception& e) {
+        throw GraphError(e.what(), "", "keypoints", t);
+      }
+      if (detection.size() != size_t(3 * map->landmarks))
+        throw GraphError("expects " + std::to_string(3 * map->landmarks) + " numbers (x y confidence per landmark), got " +
+                         std::to_string(detection.size()), "", "keypoints", t);
+    }
+    const double min_conf = p.number("keypoint_confidence");
+    const double detected = map ? fig::keypoint_confidence(*map, detection) : 0.0;
+
+    // The size: as set, or (auto) carried from the (re)start, where it is estimated.
+    double size;
+    if (!p.is_word("size")) {
+      size = p.number("size");
+      if (!(size > 0)) throw GraphError("size must be positive", "", "size", t);
+    } else if (!restart) {
+      size = std::get<double>(*ctx.previous("figure_size"));
+    } else {
+      size = estimate_size(ctx, unit, map.get(), detection, min_conf, image, t);
+    }
+    fig::Skeleton sk;
+    try {
+      sk = fig::Skeleton::load(path, size);
+    } catch (const std::exception& e) {
+      throw GraphError(e.what(), "", "skeleton", t);
+    }
+    opts.keypoint_sigma = p.number("keypoint_sigma") * sk.links[0].length;
+    const fig::TemplateGrid grid = fig::TemplateGrid::make(sk, opts.step);
     const size_t n = sk.links.size();
+    auto targets_at = [&](const std::vector<double>& state) {
+      return map ? fig::keypoint_targets(sk, *map, detection, state, min_conf) : std::vector<fig::Keypoint>{};
+    };
+    auto clamp_scales = [&](std::vector<double>& state) {
+      for (const auto& l : sk.links)
+        if (l.scale_index >= 0) {
+          double& sc = state[2 + n + size_t(l.scale_index)];
+          sc = std::clamp(sc, opts.min_scale, opts.max_scale);
+        }
+    };
 
     std::vector<double> state, velocity(size_t(sk.dof()), 0.0);
     fig::Templates templates;
     double residual = 0, reference = 0;
-    bool flagged = false;
+    bool flagged = false, auto_restart = false;
     double confidence = 1;
-    ValuePtr prev_pose = ctx.previous("pose");
-    if (!prev_pose || p.keyed_here("pose")) {
+    std::vector<fig::Keypoint> targets;
+    if (restart) {
       // (Re)start: the user's pose is taken as given and the templates are cut from this frame.
       const auto& pose = p.floats("pose");
       if (!pose.empty()) {
@@ -188,8 +264,22 @@ class Track final : public DeclaredNode {
         const Image& m = ctx.image("init_mask");
         if (m.width != image.width || m.height != image.height)
           throw GraphError("the mask's format differs from the image's", "", "init_mask", t);
+        const cv::Mat mask = pixels::binary_mask(m, 0.5, "init_mask", t);
         try {
-          state = fig::fit_to_mask(sk, pixels::binary_mask(m, 0.5, "init_mask", t), nullptr, opts);
+          // Confident keypoints give one more start, in the figure's pose (upside down included).
+          std::vector<double> start;
+          const cv::Rect b = cv::boundingRect(mask);
+          if (map && detected >= min_conf && b.area() > 0 && targets_at(sk.rest_state(0, 0)).size() >= fig::kKeypointsToPlace)
+            start = fig::place_on_keypoints(sk, *map, detection, sk.rest_state(b.x + b.width / 2.0, b.y + b.height / 2.0),
+                                            opts.keypoint_sigma, opts.min_scale, opts.max_scale, min_conf);
+          double cost = 0;
+          state = fig::fit_to_mask(sk, mask, nullptr, opts, &cost);
+          if (!start.empty()) {
+            // The keypoints' start competes with the upright ones: the mask decides.
+            double from_keypoints = 0;
+            std::vector<double> other = fig::fit_to_mask(sk, mask, &start, opts, &from_keypoints);
+            if (from_keypoints < cost) state = std::move(other);
+          }
         } catch (const std::exception& e) {
           throw GraphError(e.what(), "", "init_mask", t);
         }
@@ -197,12 +287,9 @@ class Track final : public DeclaredNode {
         throw GraphError("Track needs the figure's pose where it starts (pose: x0 y0 x1 y1 per link, a key from "
                          "`swgraph correct`, or an init_mask)", "", "pose", t);
       }
-      for (const auto& l : sk.links)
-        if (l.scale_index >= 0) {
-          double& s = state[2 + n + size_t(l.scale_index)];
-          s = std::clamp(s, opts.min_scale, opts.max_scale);
-        }
+      clamp_scales(state);
       templates = fig::capture(sk, grid, state, rgb, opts);
+      targets = targets_at(state);
     } else {
       const std::vector<double> previous = sk.state_from_endpoints(std::get<Floats>(*prev_pose));
       const Floats& v = std::get<Floats>(*ctx.previous("velocity"));
@@ -213,17 +300,36 @@ class Track final : public DeclaredNode {
       cv::Mat background;
       const ValuePtr bg = ctx.input("background");  // (held: the matrix may share its pixels)
       if (bg) background = pixels::rgba_view(std::get<Image>(*bg), image.width, image.height, "background", t);
-      const fig::TrackResult res = fig::track(sk, grid, templates, rgb, background, predicted, opts, frame.planes.get());
+      targets = targets_at(predicted);
+      const fig::TrackResult res = fig::track(sk, grid, templates, rgb, background, predicted, opts, frame.planes.get(),
+                                              targets.empty() ? nullptr : &targets);
       state = res.state;
-      for (size_t k = 0; k < state.size(); ++k) velocity[k] = state[k] - previous[k];
-      for (size_t k = 2; k < 2 + n; ++k) velocity[k] = std::remainder(velocity[k], 2 * 3.14159265358979323846);
       residual = res.residual;
       const double previous_reference = std::get<double>(*ctx.previous("reference_residual"));
       // At least 1% of white: below that, differences are sensor noise, not a slipping fit.
       reference = previous_reference > 0 ? previous_reference : std::max(residual, 0.01);
+      const double kp_error = keypoint_error(sk, state, targets, opts.keypoint_sigma);
       flagged = !res.solved || res.usable < 0.5 || res.structure < 1e-3 || residual > p.number("flag_ratio") * reference ||
-                (res.evidence >= 0 && res.evidence < p.number("flag_evidence"));
+                (res.evidence >= 0 && res.evidence < p.number("flag_evidence")) || kp_error > p.number("flag_keypoints");
       confidence = flagged ? 0.0 : std::min(1.0, reference / std::max(residual, 1e-9));
+      if (flagged && map && detected >= p.number("restart_confidence")) {
+        // The fit degraded where the detector is sure: restart from the detected pose with new templates.
+        std::vector<fig::Keypoint> kp;
+        if (targets_at(state).size() >= fig::kKeypointsToPlace) {
+          state = fig::place_on_keypoints(sk, *map, detection, predicted, opts.keypoint_sigma, opts.min_scale,
+                                          opts.max_scale, min_conf, &kp);
+          clamp_scales(state);
+          templates = fig::capture(sk, grid, state, rgb, opts);
+          residual = reference = 0;  // the next frame's residual is the new reference
+          flagged = false;
+          auto_restart = true;
+          confidence = detected;
+          targets = kp;
+        }
+      }
+      for (size_t k = 0; k < state.size(); ++k) velocity[k] = state[k] - previous[k];
+      for (size_t k = 2; k < 2 + n; ++k) velocity[k] = std::remainder(velocity[k], 2 * 3.14159265358979323846);
+      if (auto_restart) std::fill(velocity.begin(), velocity.end(), 0.0);  // (a jump, not a motion to carry on)
     }
 
     cv::Rect box;
@@ -236,10 +342,63 @@ class Track final : public DeclaredNode {
             {"residual", number(residual)},
             {"reference_residual", number(reference)},
             {"flagged", number(flagged ? 1.0 : 0.0)},
-            {"confidence", number(confidence)}};
+            {"confidence", number(confidence)},
+            {"auto_restart", number(auto_restart ? 1.0 : 0.0)},
+            {"keypoint_error", number(keypoint_error(sk, state, targets, opts.keypoint_sigma))},
+            {"figure_size", number(size)}};
   }
 
  private:
+  // Median distance of the targets to their points at `state`, in sigma (-1 without targets).
+  static double keypoint_error(const fig::Skeleton& sk, const std::vector<double>& state,
+                               const std::vector<fig::Keypoint>& targets, double sigma) {
+    if (targets.empty()) return -1;
+    const fig::Posed posed = sk.forward(state);
+    std::vector<double> d;
+    for (const auto& k : targets) {
+      const cv::Vec2d x = posed.joint[size_t(k.link)] + posed.direction[size_t(k.link)] * (k.f * posed.length[size_t(k.link)]);
+      d.push_back(cv::norm(x - k.at) / sigma);
+    }
+    std::nth_element(d.begin(), d.begin() + long(d.size() / 2), d.end());
+    return d[d.size() / 2];
+  }
+
+  // size: auto where the tracker (re)starts: a given pose's lengths of the links that do not foreshorten
+  // in the model, else the keypoints' (the link lengths that foreshorten least), else the init mask's area
+  // against the skeleton's capsules at rest. Kept to 3 significant digits: a key that does not move with rounding.
+  static double estimate_size(const ComputeContext& ctx, const fig::Skeleton& unit, const fig::KeypointMap* map,
+                              const std::vector<double>& detection, double min_conf, const Image& image, int t) {
+    const Params& p = ctx.params();
+    double size = 0;
+    const auto& pose = p.floats("pose");
+    if (!pose.empty()) {
+      if (pose.size() != 4 * unit.links.size())
+        throw GraphError("a pose of skeleton '" + unit.name + "' has " + std::to_string(4 * unit.links.size()) +
+                         " numbers, got " + std::to_string(pose.size()), "", "pose", t);
+      std::vector<double> r;
+      for (size_t i = 0; i < unit.links.size(); ++i)
+        if (unit.links[i].scale_index < 0 && unit.links[i].length > 0)
+          r.push_back(std::hypot(pose[4 * i + 2] - pose[4 * i], pose[4 * i + 3] - pose[4 * i + 1]) / unit.links[i].length);
+      if (r.empty()) return 1.0;  // every link scales: the pose says nothing of the size
+      std::sort(r.begin(), r.end());
+      size = r[r.size() / 2];
+    }
+    if (!(size > 0) && map) size = fig::size_from_keypoints(unit, *map, detection, min_conf);
+    if (!(size > 0) && ctx.input("init_mask")) {
+      const cv::Mat mask = pixels::binary_mask(ctx.image("init_mask"), 0.5, "init_mask", t);
+      const double area = cv::countNonZero(mask);
+      if (area == 0) throw GraphError("the mask is empty: nothing to fit the figure to", "", "init_mask", t);
+      cv::Rect box;
+      const cv::Mat rest = fig::render_matte(unit, unit.rest_state(4096, 4096), cv::Size(8192, 8192), &box);
+      const double rest_area = cv::sum(rest)[0];
+      if (area > 0 && rest_area > 0) size = std::sqrt(area / rest_area);
+    }
+    if (!(size > 0))
+      throw GraphError("size: auto needs a pose, keypoints or an init_mask where the tracker starts", "", "size", t);
+    const double e = std::pow(10.0, std::floor(std::log10(size)) - 2);
+    return std::round(size / e) * e;
+  }
+
   mutable FrameMemo memo_;
 };
 

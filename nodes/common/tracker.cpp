@@ -130,9 +130,10 @@ class TemplateFit {
  public:
   TemplateFit(const Skeleton& sk, const TemplateGrid& grid, const Templates& t, int level, const Plane& image,
               const Plane* evidence, double inv_sigma, double evidence_weight, const ceres::LossFunction& loss,
-              const std::vector<double>& prior_mean, const std::vector<double>& prior_inv_sigma)
+              const std::vector<double>& prior_mean, const std::vector<double>& prior_inv_sigma,
+              const KeypointTerm* keypoints = nullptr)
       : sk_(sk), image_(image), evidence_(evidence), inv_sigma_(inv_sigma), evidence_weight_(evidence_weight),
-        loss_(loss), prior_mean_(prior_mean), prior_inv_sigma_(prior_inv_sigma) {
+        loss_(loss), prior_mean_(prior_mean), prior_inv_sigma_(prior_inv_sigma), keypoints_(keypoints) {
     for (size_t k = 0; k < grid.samples.size(); ++k)
       if (t.weight[k] > 0) used_.push_back({grid.samples[k], t.colour[size_t(level)][k]});
   }
@@ -196,6 +197,7 @@ class TemplateFit {
         }
       }
     }
+    if (keypoints_) robust += add_keypoint_term(sk_, p, *keypoints_, out);
     double prior = 0;
     for (int k = 0; k < d; ++k) {
       const double s = prior_inv_sigma_[size_t(k)], r = (state[size_t(k)] - prior_mean_[size_t(k)]) * s;
@@ -219,6 +221,7 @@ class TemplateFit {
   const ceres::LossFunction& loss_;
   const std::vector<double>& prior_mean_;
   const std::vector<double>& prior_inv_sigma_;
+  const KeypointTerm* keypoints_;
   std::vector<Used> used_;
 };
 
@@ -542,7 +545,7 @@ std::shared_ptr<FramePlanes> make_frame_planes() { return std::make_shared<Frame
 
 TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates& templates, const cv::Mat& image,
                   const cv::Mat& background, const std::vector<double>& predicted, const TrackOptions& opts,
-                  FramePlanes* planes) {
+                  FramePlanes* planes, const std::vector<Keypoint>* keypoints) {
   FramePlanes own;
   FramePlanes& frame_planes = planes ? *planes : own;
   const int d = sk.dof();
@@ -554,7 +557,10 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
       double& s = res.state[2 + n + size_t(l.scale_index)];
       s = std::clamp(s, opts.min_scale, opts.max_scale);
     }
-  const std::vector<double> start = res.state;
+  const bool placed = keypoints && keypoints->size() >= kKeypointsToPlace && opts.keypoint_weight > 0;
+  if (placed)
+    res.state = fit_to_keypoints(sk, *keypoints, res.state, opts.keypoint_sigma, opts.min_scale, opts.max_scale);
+  const std::vector<double> start = res.state;  // (and the weak prior's mean)
   const cv::Rect roi = figure_box(sk, sk.forward(start), opts.margin + 3 * blur_sigma(opts.levels - 1), image.size());
   if (roi.empty()) return res;  // the figure left the frame: nothing to fit
 
@@ -565,7 +571,9 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
   inv_prior[0] = inv_prior[1] = 1.0 / opts.prior_position;
   for (size_t k = 2 + n; k < size_t(d); ++k) inv_prior[k] = 1.0 / opts.prior_scale;
 
-  if (opts.search > 0 || opts.angle_search > 0) {
+  if (placed) {
+    // The detected keypoints put the descent in its basin: no search.
+  } else if (opts.search > 0 || opts.angle_search > 0) {
     const int l = opts.levels - 1;
     const double sigma = std::max(2.0, blur_sigma(l));
     const Plane& plane = frame_planes.get(image, roi, sigma);
@@ -587,8 +595,12 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
         opts.loss == "cauchy"  ? static_cast<ceres::LossFunction*>(new ceres::CauchyLoss(opts.huber))
         : opts.loss == "tukey" ? static_cast<ceres::LossFunction*>(new ceres::TukeyLoss(3.5 * opts.huber))
                                : new ceres::HuberLoss(opts.huber));
-    const TemplateFit fit(sk, grid, templates, l, plane, evidence_plane, 1.0 / sigma,
-                          opts.background_weight, *loss, predicted, inv_prior);
+    KeypointTerm term;
+    term.targets = keypoints;
+    term.sigma = opts.keypoint_sigma;
+    term.weight = opts.keypoint_weight;
+    const TemplateFit fit(sk, grid, templates, l, plane, evidence_plane, 1.0 / sigma, opts.background_weight, *loss,
+                          placed ? start : predicted, inv_prior, keypoints && !keypoints->empty() ? &term : nullptr);
     if (fit.empty()) break;
     // The scales' bounds are applied to each level's result, not inside the solver: the prior holds the
     // scales near the prediction while it runs (bounds made Ceres run a projected line search, a second

@@ -15,6 +15,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "nodes/common/keypoints.h"
 #include "nodes/common/skeleton.h"
 
 namespace swg::figure {
@@ -32,6 +33,8 @@ struct TrackOptions {
   double margin = 60.0;        // px around the predicted figure the fit may reach
   double search = 32.0;        // px of root translation searched exhaustively before the descent (large motion)
   double angle_search = 0.0;   // radians each link's angle is searched, parents first (fast limbs)
+  double keypoint_sigma = 8.0;   // px: one unit of a detected keypoint's error
+  double keypoint_weight = 20.0; // each detected keypoint counts as this many template samples
 };
 
 // Where a link's template samples sit: f along the link (0..1 of its scaled
@@ -78,7 +81,8 @@ std::shared_ptr<FramePlanes> make_frame_planes();
 // earlier call on this same image, or a fresh one (or null: none kept).
 TrackResult track(const Skeleton& skeleton, const TemplateGrid& grid, const Templates& templates,
                   const cv::Mat& image, const cv::Mat& background, const std::vector<double>& predicted,
-                  const TrackOptions& opts, FramePlanes* planes = nullptr);
+                  const TrackOptions& opts, FramePlanes* planes = nullptr,
+                  const std::vector<Keypoint>* keypoints = nullptr);
 
 // Initialisation from a mask (the DAVIS protocol: the first frame's mask is
 // given): the skeleton fitted so that its capsules lie inside the mask and

@@ -167,7 +167,8 @@ def test_fitted_to_a_mask_the_skeleton_covers_it():
     f = g.node("TestFigure", "fig", shift=[2.0, 0.0])
     g.node("TestFigureMask", "mask", image=f.image)
     g.node("FrameHold", "first", image="mask.matte", frame=0)
-    g.node("Track", "track", image=f.image, skeleton="upper_body", init_mask="first.image")
+    # The figure's size given: size auto from a mask alone is coarser (test_track_keypoints.py).
+    g.node("Track", "track", image=f.image, skeleton="upper_body", init_mask="first.image", size=1.0)
     truth = g.value("mask.matte", 0).pixels[..., 0] > 0.5
     from swgraph.effort import full_alpha
     from swgraph import metrics
