@@ -17,15 +17,23 @@ class MattePrior final : public DeclaredNode {
     spec_.type = "MattePrior";
     spec_.doc = "The probability that each pixel is the figure (paper equation 1): the coarse matte blurred by the "
                 "tracker's uncertainty, times how unlike the reconstructed background the pixel looks.";
-    spec_.version = 4;
+    spec_.version = 5;  // 5: the segmentation prior
     spec_.inputs = {
         {"image", ValueType::Image, "the frame (linear RGB)"},
         {"coarse", ValueType::Image, "the figure's shape: Track.matte (A or its only channel), or any matte or trimap"},
         {"background", ValueType::Image,
          "the background without the figure, RGBA, A = 1 where seen (RegisterBG.prior_background)", true},
-        {"confidence", ValueType::Number, "the tracker's confidence 0..1 (Track.confidence): widens the blur", true}};
+        {"confidence", ValueType::Number, "the tracker's confidence 0..1 (Track.confidence): widens the blur", true},
+        {"segmentation", ValueType::Image,
+         "a soft segmentation of the figure (PoseDetect.segmentation, A or its only channel): the prior is the "
+         "figure where the shape or the segmentation says so, so it covers what the capsules miss (a dress, "
+         "hair, a held object)", true},
+        {"segmentation_confidence", ValueType::Number,
+         "how far to trust the segmentation at this frame, 0..1 (PoseDetect.confidence; 1 without it)", true}};
     spec_.outputs = {{"matte", ValueType::Image, "p(figure | X, I'): the probabilistic matte (A)"},
-                     {"prior", ValueType::Image, "p(figure | X): the blurred shape (A)"},
+                     {"prior", ValueType::Image,
+                      "p(figure | X): the blurred shape; with a segmentation, either: 1 - (1 - a shape)(1 - b seg), b the "
+                      "segmentation's confidence, a = 1 - b (1 - the tracker's) (A)"},
                      {"likelihood", ValueType::Image,
                       "log p(I' | figure) - log p(I' | background) (L; 0 where the frame has no say)"},
                      {"noise", ValueType::Number, "the background noise sigma used"}};
@@ -83,7 +91,20 @@ class MattePrior final : public DeclaredNode {
     // outside it the prior, and so the matte, is 0.
     const int grow = int(std::ceil(3 * blur)) + 8;
     const Box frame{0, 0, image.width, image.height};
-    const Box d = coarse.data.intersected(frame);
+    Box d = coarse.data.intersected(frame);
+    const ValuePtr seg_value = ctx.input("segmentation");
+    double seg_confidence = 1;
+    if (ValuePtr c = ctx.input("segmentation_confidence")) seg_confidence = std::clamp(std::get<double>(*c), 0.0, 1.0);
+    if (seg_value) {
+      const Image& seg = std::get<Image>(*seg_value);
+      if (seg.width != image.width || seg.height != image.height)
+        throw GraphError("the segmentation's format differs from the image's", "", "segmentation", t);
+      const Box s = seg.data.intersected(frame);
+      if (seg_confidence > 0 && s.width() > 0 && s.height() > 0)
+        d = d.width() > 0 && d.height() > 0 ? Box{std::min(d.x0, s.x0), std::min(d.y0, s.y0), std::max(d.x1, s.x1),
+                                                 std::max(d.y1, s.y1)}
+                                           : s;
+    }
     cv::Rect window;
     if (d.width() > 0 && d.height() > 0)
       window = cv::Rect(d.x0 - grow, d.y0 - grow, d.width() + 2 * grow, d.height() + 2 * grow) &
@@ -97,6 +118,10 @@ class MattePrior final : public DeclaredNode {
     matting::PriorSummary summary;
     if (!window.empty()) {
       prior = matting::shape_prior(shape, blur);
+      if (seg_value && seg_confidence > 0)
+        prior = matting::union_prior(prior, confidence,
+                                     pixels::matte_mat(std::get<Image>(*seg_value), window, "segmentation", t),
+                                     seg_confidence);
       llr = matting::log_likelihood_ratio(rgb, background, prior, o, &summary);
       alpha = matting::posterior(prior, llr);
     } else {

@@ -89,6 +89,24 @@ cv::Mat shape_prior(const cv::Mat& shape, double blur) {
   return p;
 }
 
+cv::Mat union_prior(const cv::Mat& prior, double prior_confidence, const cv::Mat& segmentation,
+                    double segmentation_confidence) {
+  CV_Assert(prior.type() == CV_32F && segmentation.type() == CV_32F && prior.size() == segmentation.size());
+  cv::Mat out(prior.size(), CV_32F);
+  const float c = float(std::clamp(segmentation_confidence, 0.0, 1.0));
+  const float a = 1 - c * (1 - float(std::clamp(prior_confidence, 0.0, 1.0)));
+  for (int y = 0; y < prior.rows; ++y) {
+    const float* p = prior.ptr<float>(y);
+    const float* s = segmentation.ptr<float>(y);
+    float* o = out.ptr<float>(y);
+    for (int x = 0; x < prior.cols; ++x) {
+      const float v = s[x] > 0 ? std::min(s[x], 1.0f) : 0.0f;  // (NaN fails the test: 0)
+      o[x] = 1 - (1 - a * p[x]) * (1 - c * v);
+    }
+  }
+  return out;
+}
+
 cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, const cv::Mat& prior,
                              const PriorOptions& o, PriorSummary* summary) {
   CV_Assert(image.type() == CV_32FC3 && prior.type() == CV_32F && prior.size() == image.size());

@@ -36,6 +36,12 @@ double blur_for_confidence(const PriorOptions& o, double confidence);
 
 // The figure prior p(figure | X): `shape` (CV_32F, the template matte, 0..1) blurred by `blur` px.
 cv::Mat shape_prior(const cv::Mat& shape, double blur);
+// Two independent sayings that a pixel is the figure, either enough: 1 - (1 - a prior)(1 - b segmentation),
+// the segmentation clipped to 0..1 (NaN: 0), each weighed by its confidence: b = the segmentation's, a = 1 -
+// b (1 - the shape's), so a confident segmentation lets a doubtful shape count for less and an absent one
+// leaves the shape as it is. Both CV_32F of one size.
+cv::Mat union_prior(const cv::Mat& prior, double prior_confidence, const cv::Mat& segmentation,
+                    double segmentation_confidence);
 
 // Per-pixel log p(I' | figure) - log p(I' | background) (CV_32F). `image` CV_32FC3 linear RGB;
 // `background` CV_32FC4 premultiplied RGBA (A = 1 where ever seen) or empty (then only the colour
