@@ -40,6 +40,9 @@ def cmd_run(args):
         if node not in graph.nodes:
             raise GraphError(f"--set names no node '{node}'", port="--set")
         graph.nodes[node].set(param, value, frame)
+    if args.frames and graph.widen(args.frames) and not args.quiet:
+        print(f"swgraph: --frames {args.frames} reaches beyond {args.graph}'s range: running with frames {graph.frames}",
+              file=sys.stderr)
     cache = open_cache(args.cache or graph.default_cache_dir(), _size(args.memory), args.cache_compression)
     progress = None if args.quiet else ProgressPrinter()
     report = graph.run(frames=args.frames, jobs=args.jobs, cache=cache, explain=args.explain, progress=progress)

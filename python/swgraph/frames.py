@@ -1,4 +1,6 @@
 """Frame specs as compositors write them: ``1-20,30,40-60x2``."""
+import glob
+import os
 import re
 
 from .errors import GraphError
@@ -40,3 +42,19 @@ def parse_range(spec):
 
 def format_range(first, last):
     return str(first) if first == last else f"{first}-{last}"
+
+
+def sequence_frames(pattern):
+    """The frame numbers of the files on disk that match an image sequence's path (#### or %04d for the frame)."""
+    m = re.search(r"#+|%0?(\d*)d", pattern)
+    if not m:
+        return []
+    head, tail = pattern[:m.start()], pattern[m.end():]
+    width = len(m.group(0)) if m.group(0).startswith("#") else int(m.group(1) or 1)
+    number = re.compile(re.escape(head) + r"(-?\d+)" + re.escape(tail) + "$")
+    frames = []
+    for f in glob.glob(glob.escape(head) + "*" + glob.escape(tail)):
+        found = number.match(f)
+        if found and len(found.group(1).lstrip("-")) >= width:
+            frames.append(int(found.group(1)))
+    return sorted(set(frames))

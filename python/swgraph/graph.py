@@ -12,7 +12,7 @@ import yaml
 
 from . import _core
 from .errors import GraphError
-from .frames import format_range, parse_frames, parse_range
+from .frames import format_range, parse_frames, parse_range, sequence_frames
 from .preview import make_previews
 
 DEFAULT_MEMORY_LIMIT = 2 << 30  # bytes of values kept in memory in front of the disk cache
@@ -115,6 +115,7 @@ class Node:
 class Graph:
     def __init__(self, frames="1-1", base_dir=None, path=None):
         self.range = parse_range(frames)
+        self.auto_range = False  # frames: auto (range_from_disk): saved as such
         self.nodes = {}  # name -> Node, in insertion order
         self.groups = []  # {"members": [...], "iterations": n, "tolerance": x}
         self.outputs = {}  # output name -> node name
@@ -127,6 +128,32 @@ class Graph:
     @property
     def frames(self):
         return format_range(*self.range)
+
+    def range_from_disk(self):
+        """frames: auto: the range becomes the frames of the first Read node's sequence on disk (from its first
+        file to its last; a gap is that Read's error at the missing frame, as with any range)."""
+        reads = [n for n in self.nodes.values() if n.type == "Read"]
+        if not reads:
+            raise GraphError("frames: auto takes the range from a Read node's files, and the graph has none",
+                             port="frames")
+        read = reads[0]
+        pattern = read.params.get("path", "")
+        if isinstance(pattern, Keyed):
+            pattern = pattern.default
+        found = sequence_frames(os.path.join(self.base_dir, str(pattern)))
+        if not found:
+            raise GraphError(f"frames: auto: no files of node '{read.name}''s sequence {pattern}", read.name, "path")
+        self.range = (min(found), max(found))
+        self.auto_range = True
+        return self.range
+
+    def widen(self, frames):
+        """Grow the range to take in `frames` (a spec or list): the command line's --frames beyond a graph's range."""
+        listed = parse_frames(frames) if isinstance(frames, (str, int)) else [int(f) for f in frames]
+        first, last = min(self.range[0], min(listed)), max(self.range[1], max(listed))
+        changed = (first, last) != tuple(self.range)
+        self.range = (first, last)
+        return changed
 
     def node(self, type_name, name=None, **settings):
         """Add a node; keyword arguments set parameters or connect inputs."""
@@ -272,7 +299,7 @@ class Graph:
             for k, c in n.inputs.items():
                 entry[k] = str(c)
             nodes[n.name] = entry
-        d = {"frames": self.frames, "nodes": nodes}
+        d = {"frames": "auto" if self.auto_range else self.frames, "nodes": nodes}
         if self.groups:
             d["coupled"] = [dict(g) for g in self.groups]
         if self.outputs:

@@ -48,8 +48,9 @@ def load(path):
             fail(f"unknown top-level key '{key}'" + (f" (did you mean '{near[0]}'?)" if near else ""), key=str(key))
     if "frames" not in data:
         fail("the graph file names no frame range (frames: 1-170)")
+    auto_range = str(data["frames"]).strip() == "auto"
     try:
-        graph = Graph(frames=str(data["frames"]), path=path)
+        graph = Graph(frames="0" if auto_range else str(data["frames"]), path=path)
     except GraphError as e:
         fail(e.message, key="frames")
     graph._lines = lines
@@ -120,6 +121,11 @@ def load(path):
             fail(f"output '{out_name}' names no node '{node_name}'" + (f" (did you mean '{near[0]}'?)" if near else ""),
                  key="outputs")
         graph.outputs[str(out_name)] = node_name
+    if auto_range:
+        try:
+            graph.range_from_disk()
+        except GraphError as e:
+            fail(e.message, key="frames")
     graph.engine()  # validates types, parameters, connections and cycles, with lines
     return graph
 

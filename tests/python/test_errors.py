@@ -90,8 +90,34 @@ def test_frame_spec_that_does_not_parse(tmp_path):
     check_error(tmp_path, GOOD, "--frames", "1-x", expect=["frame spec '1-x' does not parse"])
 
 
-def test_frame_outside_the_range(tmp_path):
-    check_error(tmp_path, GOOD, "--frames", "2-9", expect=["frame 5 is outside the graph's range 1-4"])
+def test_frames_beyond_the_range_widen_it_on_the_command_line(tmp_path):
+    # Not an error: a user runs a graph on more of a clip than the file declares without editing it.
+    g = tmp_path / "g.yaml"
+    g.write_text(GOOD)
+    r = run_cli("run", g, "--frames", "2-9")
+    assert r.returncode == 0, r.stderr
+    assert "running with frames 1-9" in r.stderr
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [f"c.{t:04d}.png" for t in range(2, 10)]
+    assert g.read_text() == GOOD  # the file is left as it was
+
+
+def test_frames_auto_is_the_first_read_nodes_sequence(tmp_path):
+    g = tmp_path / "g.yaml"
+    g.write_text(GOOD)
+    assert run_cli("run", g, "--quiet", "--frames", "3-7").returncode == 0
+    auto = tmp_path / "auto.yaml"
+    auto.write_text("frames: auto\nnodes:\n  plate: {type: Read, path: out/c.####.png}\n"
+                    "  out: {type: Write, image: plate.image, path: copy/c.####.png}\noutputs: [out]\n")
+    r = run_cli("run", auto, "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in (tmp_path / "copy").iterdir()) == [f"c.{t:04d}.png" for t in range(3, 8)]
+    import swgraph
+    assert swgraph.load(str(auto)).range == (3, 7)
+    (tmp_path / "empty").mkdir()
+    auto.write_text(auto.read_text().replace("out/c.####.png", "empty/c.####.png"))
+    r = run_cli("run", auto, "--quiet")
+    assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1
+    assert "frames: auto: no files of node 'plate'" in r.stderr and "auto.yaml:1" in r.stderr, r.stderr
 
 
 def test_bad_connection_text(tmp_path):
