@@ -12,6 +12,7 @@ import tempfile
 import time
 
 import numpy as np
+import yaml
 
 from . import _core
 from .graph import Graph
@@ -365,6 +366,102 @@ def _davis_track(graph, args):
     print(f"simulated user (a correction wherever J < 0.6, the skeleton re-fitted to that frame's true mask): "
           f"{n} corrections in {len(frames)} frames = {100 * n / len(frames):.1f} per 100; then J mean "
           f"{np.mean(res['j'][1:]):.3f}; at frames {res['corrections']}")
+
+
+def bench_person(args):
+    """graphs/person.yaml (or another person graph) on DAVIS clips, scored against the annotations: every
+    matte along the way beside PoseDetect's segmentation alone, Track's automatic restarts, the end-to-end
+    time of its compute, and with --effort the simulated user judging the written matte."""
+    import datetime
+    import subprocess
+    from . import metrics
+    from .effort import full_alpha, simulate_user
+    from .skeleton import SKELETON_DIR
+    root = args.data or os.path.join(os.path.dirname(os.path.abspath(args.graph)), "..", "..", "shared", "data", "davis2016")
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                cwd=os.path.dirname(os.path.abspath(args.graph))).stdout.strip()
+    except OSError:
+        commit = "?"
+    out = []
+
+    def emit(line=""):
+        print(line)
+        out.append(line)
+
+    emit(f"`python -m swgraph.bench person {args.graph} --clips {args.clips}{' --effort' if args.effort else ''}` "
+          f"({datetime.date.today()}, {platform.machine()}, {os.cpu_count()} cores, commit {commit}, one run per clip, "
+          f"--jobs {args.jobs}; J and F over every frame but the first, each matte > 0.5)")
+    emit()
+    rows = [("PoseDetect's segmentation alone", "pose.segmentation"), ("coarse (Track's capsules)", "track.matte"),
+            ("MattePrior", "matte_prior.matte"), ("SplineRefine soft", "refine.matte"),
+            ("SplineRefine binary (written: write_matte)", "refine.binary")]
+    results = {}
+    for clip in args.clips.split(","):
+        graph = load(args.graph)
+        graph.nodes["plate"].set("path", os.path.join(root, "JPEGImages", "480p", clip, "#####.jpg"))
+        graph.nodes["masks"].set("path", os.path.join(root, "Annotations", "480p", clip, "#####.png"))
+        for s in args.set or []:
+            key, value = s.split("=", 1)
+            node, param = key.split(".", 1)
+            graph.nodes[node].set(param, yaml.safe_load(value))
+        graph.range_from_disk()
+        first, last = graph.range
+        frames = list(range(first, last + 1))
+        cache = _core.Cache("", 8 << 30)
+        t0 = time.perf_counter()
+        report = graph.run(nodes=[r[1].split(".")[0] for r in rows], cache=cache, jobs=args.jobs)
+        seconds = time.perf_counter() - t0
+        gts = [graph.value("masks.image", t, cache=cache).pixels[..., 0] > 0.5 for t in frames]
+        res = {"frames": len(frames), "seconds": seconds, "rows": {}}
+        for label, port in rows:
+            jf = metrics.j_and_f([full_alpha(graph.value(port, t, cache=cache)) > 0.5 for t in frames][1:], gts[1:])
+            res["rows"][label] = (jf["J_mean"], jf["F_mean"])
+        res["restarts"] = int(sum(graph.value("track.auto_restart", t, cache=cache) > 0 for t in frames))
+        res["flagged"] = int(sum(graph.value("track.flagged", t, cache=cache) > 0 for t in frames))
+        res["detected"] = int(sum(graph.value("pose.confidence", t, cache=cache) > 0 for t in frames))
+        res["size"] = graph.value("track.figure_size", first, cache=cache)
+        res["ms"] = {n: 1000 * v["seconds"] / len(frames) for n, v in report["nodes"].items() if v["computed"]}
+        if args.effort:
+            node = graph.nodes["track"]
+            name = node.params.get("skeleton", "full19")
+            skeleton = name if os.path.exists(name) else os.path.join(SKELETON_DIR, name + ".yaml")
+
+            def correct_pose(t):
+                current = [float(v) for v in graph.value("track.pose", t, cache=cache)]
+                size = graph.value("track.figure_size", t, cache=cache)
+                return _core.fit_pose_to_mask(skeleton, size, gts[t - first].astype(np.uint8), current)
+
+            sim = simulate_user(graph, "track", frames, correct_pose, lambda t: gts[t - first], cache, matte="refine.binary")
+            res["corrections"] = len(sim["corrections"])
+            res["effort_j"] = float(np.mean(sim["j"][1:]))
+            res["restarts_effort"] = int(sum(graph.value("track.auto_restart", t, cache=cache) > 0 for t in frames))
+        results[clip] = res
+    clips = list(results)
+    emit("| matte | " + " | ".join(f"{c} J / F" for c in clips) + " |")
+    emit("|---|" + "---:|" * len(clips))
+    for label, _ in rows:
+        emit(f"| {label} | " + " | ".join("%.3f / %.3f" % results[c]["rows"][label] for c in clips) + " |")
+    emit("| frames PoseDetect found the figure on | " + " | ".join(f"{results[c]['detected']} of {results[c]['frames']}" for c in clips) + " |")
+    emit("| Track: automatic restarts / flagged frames | " + " | ".join(f"{results[c]['restarts']} / {results[c]['flagged']}" for c in clips) + " |")
+    emit("| Track: size (auto) | " + " | ".join(f"{results[c]['size']:.3g}" for c in clips) + " |")
+    if args.effort:
+        emit("| simulated user (a correction wherever the written matte's J < 0.6): corrections per 100 frames, then J; "
+              "automatic restarts (not corrections) | " + " | ".join(
+                  f"{100 * results[c]['corrections'] / results[c]['frames']:.1f}, then {results[c]['effort_j']:.3f}; "
+                  f"{results[c]['restarts_effort']}" for c in clips) + " |")
+    emit("| compute, every node (frames/s) | " + " | ".join(
+        f"{results[c]['frames'] / results[c]['seconds']:.1f}" for c in clips) + " |")
+    emit()
+    for c in clips:
+        emit(f"{c}: ms per frame by node: " + ", ".join(f"{n} {v:.0f}" for n, v in sorted(results[c]["ms"].items(), key=lambda kv: -kv[1])))
+    if args.markdown:
+        with open(args.markdown, "w") as f:
+            f.write("\n".join(out) + "\n")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2)
+    return 0
 
 
 # How far (px, standard deviation per coordinate) `bench track --starts` moves each joint of the start
@@ -821,6 +918,16 @@ def main(argv=None):
     dv.add_argument("graph")
     dv.add_argument("--effort", action="store_true", help="also run the simulated user on the Track node")
     dv.set_defaults(fn=bench_davis)
+    pe = sub.add_parser("person", help="a person graph (graphs/person.yaml) on DAVIS clips, every matte scored")
+    pe.add_argument("graph", nargs="?", default=os.path.join("graphs", "person.yaml"))
+    pe.add_argument("--clips", default="dance-twirl,breakdance")
+    pe.add_argument("--data", help="the DAVIS 2016 folder (default: ../shared/data/davis2016 beside the project)")
+    pe.add_argument("--set", action="append", help="node.param=value for every clip")
+    pe.add_argument("--jobs", type=int, default=2)
+    pe.add_argument("--effort", action="store_true", help="also run the simulated user on the written matte")
+    pe.add_argument("--json")
+    pe.add_argument("--markdown", help="also write the table to this file (docs/person-bench.md)")
+    pe.set_defaults(fn=bench_person)
     tr = sub.add_parser("track", help="Track (alone and coupled with RegisterBG) on synthetic scenes, and the "
                         "simulated user's corrections")
     tr.add_argument("--presets", default="astaire,fast,occlusion")
