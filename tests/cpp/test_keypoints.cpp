@@ -35,6 +35,16 @@ std::vector<double> detection_at(const Skeleton& sk, const KeypointMap& map, con
   return det;
 }
 
+// The term's cost at x, and its normal equations there (in `out`, if given).
+double term_cost(const Skeleton& sk, const KeypointTerm& term, const std::vector<double>& x,
+                 swg::lm::NormalEquations* out = nullptr) {
+  swg::lm::NormalEquations ne;
+  ne.reset(sk.dof());
+  const double c = add_keypoint_term(sk, sk.forward(x), term, ne);
+  if (out) *out = ne;
+  return c;
+}
+
 std::vector<double> posed_state(const Skeleton& sk, cv::RNG& rng) {
   std::vector<double> s = sk.rest_state(400, 300);
   for (size_t i = 0; i < sk.links.size(); ++i) s[2 + i] += rng.uniform(-0.6, 0.6);
@@ -61,15 +71,10 @@ TEST(Keypoints, TermGradientAndHessianMatchFiniteDifferences) {
     term.targets = &targets;
     term.sigma = 7;
     term.weight = 3;
-    auto cost = [&](const std::vector<double>& x) {
-      swg::lm::NormalEquations ne;
-      ne.reset(d);
-      return add_keypoint_term(sk, sk.forward(x), term, ne);
-    };
+    auto cost = [&](const std::vector<double>& x) { return term_cost(sk, term, x); };
     swg::lm::NormalEquations ne;
-    ne.reset(d);
-    const double c0 = add_keypoint_term(sk, sk.forward(s), term, ne);
-    EXPECT_NEAR(c0, cost(s), 1e-12);
+    const double c0 = term_cost(sk, term, s, &ne);
+    EXPECT_GT(c0, 0);
     for (int k = 0; k < d; ++k) {
       const double h = 1e-6 * std::max(1.0, std::abs(s[size_t(k)]));
       std::vector<double> a = s, b = s;
@@ -95,14 +100,9 @@ TEST(Keypoints, HessianIsJacobianTransposeJacobianAtTargetsOnThePoints) {
   KeypointTerm term;
   term.targets = &targets;
   term.sigma = 5;
-  auto cost = [&](const std::vector<double>& x) {
-    swg::lm::NormalEquations ne;
-    ne.reset(d);
-    return add_keypoint_term(sk, sk.forward(x), term, ne);
-  };
+  auto cost = [&](const std::vector<double>& x) { return term_cost(sk, term, x); };
   swg::lm::NormalEquations ne;
-  ne.reset(d);
-  add_keypoint_term(sk, sk.forward(s), term, ne);
+  EXPECT_NEAR(term_cost(sk, term, s, &ne), 0.0, 1e-18);
   for (int k = 0; k < d; ++k)
     for (int j = k; j < d; ++j) {
       const double h = 1e-4;
