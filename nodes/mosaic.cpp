@@ -22,15 +22,20 @@ class Mosaic final : public DeclaredNode {
     spec_.type = "Mosaic";
     spec_.doc = "Accumulates each frame's background into frame 0's coordinates through the motion to "
                 "frame 0, an exponentially weighted average favouring frames near frame 0.";
-    spec_.version = 1;
+    spec_.version = 2;  // 2: a frame that cannot be placed is skipped (the skipped output), not an error
     spec_.sequential = true;
     spec_.inputs = {{"background", ValueType::Image, "premultiplied RGBA: A = where the background was seen"},
                     {"to_frame0", ValueType::Transform, "this frame's pixels -> frame 0's"}};
     spec_.outputs = {{"mosaic", ValueType::Image,
                       "R G B (the weighted mean), A (1 where seen) and log_weight (-inf where never seen), in "
-                      "frame 0's pixels; its data window grows to hold every frame seen so far"}};
+                      "frame 0's pixels; its data window grows to hold every frame seen so far"},
+                     {"skipped", ValueType::Number,
+                      "1 where this frame was left out, the mosaic the previous frame's unchanged (empty at the first "
+                      "frame): its to_frame0 folds it behind the camera, is not finite, or would grow the mosaic past "
+                      "max_size (a motion run away); 0 where it was added"}};
     spec_.params = {{"decay", ParamType::Float, 30.0, "frames over which a frame's weight falls by e"},
-                    {"max_size", ParamType::Int, int64_t(16384), "largest mosaic side in pixels (a guard)"}};
+                    {"max_size", ParamType::Int, int64_t(16384),
+                     "largest mosaic side in pixels: a frame that would grow it further is skipped"}};
   }
   Outputs compute(const ComputeContext& ctx) const override {
     const Params& p = ctx.params();
@@ -43,24 +48,39 @@ class Mosaic final : public DeclaredNode {
       throw GraphError("needs an RGBA image (RegisterBG's background)", "", "background", t);
     pixels::require_full_frame(bg, "background", t);
     const cv::Matx33d to0 = geometry::matrix_of(std::get<Transform>(*ctx.input("to_frame0")));
-    // This frame's footprint in frame 0, united with what the mosaic already covers.
-    double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
-    for (cv::Vec3d c : {cv::Vec3d(0, 0, 1), cv::Vec3d(bg.width, 0, 1), cv::Vec3d(0, bg.height, 1),
-                        cv::Vec3d(bg.width, bg.height, 1)}) {
-      cv::Vec3d q = to0 * c;
-      if (!(q[2] > 0)) throw GraphError("the motion to frame 0 folds the frame behind the camera", "", "to_frame0", t);
-      x0 = std::min(x0, q[0] / q[2]); x1 = std::max(x1, q[0] / q[2]);
-      y0 = std::min(y0, q[1] / q[2]); y1 = std::max(y1, q[1] / q[2]);
-    }
-    Box window{int(std::floor(x0)), int(std::floor(y0)), int(std::ceil(x1)), int(std::ceil(y1))};
     ValuePtr prev_value = ctx.previous("mosaic");
     const Image* prev = prev_value ? &std::get<Image>(*prev_value) : nullptr;
-    if (prev) window = window.united(prev->data);
-    const int max_size = int(p.integer("max_size"));
-    if (window.width() > max_size || window.height() > max_size)
-      throw GraphError("the mosaic would be " + std::to_string(window.width()) + "x" + std::to_string(window.height()) +
-                           " px (the motion has run away? raise max_size if not)",
-                       "", "to_frame0", t);
+    // A frame that cannot be placed (its motion folds it behind the camera, is not finite, or would grow
+    // the mosaic past max_size: a motion run away) is left out, and said so; the run goes on.
+    auto skip = [&]() -> Outputs {
+      ValuePtr mosaic = prev_value ? prev_value
+                                   : std::make_shared<const Value>(Image(bg.width, bg.height, Box{0, 0, 0, 0},
+                                                                         {"R", "G", "B", "A", "log_weight"}));
+      return {{"mosaic", std::move(mosaic)}, {"skipped", std::make_shared<const Value>(1.0)}};
+    };
+    // This frame's footprint in frame 0 (its corners in order round the frame), united with what the
+    // mosaic already covers; in doubles, as a runaway corner does not fit an int (and NaN fails every test).
+    const double max_size = double(p.integer("max_size"));
+    double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300, area = 0;
+    cv::Point2d q[4];
+    const cv::Vec3d corners[4] = {{0, 0, 1}, {double(bg.width), 0, 1}, {double(bg.width), double(bg.height), 1},
+                                  {0, double(bg.height), 1}};
+    for (int i = 0; i < 4; ++i) {
+      const cv::Vec3d c = to0 * corners[i];
+      if (!(c[2] > 0)) return skip();  // folded behind the camera (or not finite)
+      q[i] = {c[0] / c[2], c[1] / c[2]};
+      x0 = std::min(x0, q[i].x); x1 = std::max(x1, q[i].x);
+      y0 = std::min(y0, q[i].y); y1 = std::max(y1, q[i].y);
+    }
+    for (int i = 0; i < 4; ++i) area += (q[i].x * q[(i + 1) % 4].y - q[(i + 1) % 4].x * q[i].y) / 2;
+    if (!(std::fabs(area) > 1e-3 * bg.width * bg.height)) return skip();  // singular: collapsed onto a line
+    double wx0 = std::floor(x0), wy0 = std::floor(y0), wx1 = std::ceil(x1), wy1 = std::ceil(y1);
+    if (prev && !prev->data.empty()) {
+      wx0 = std::min(wx0, double(prev->data.x0)), wy0 = std::min(wy0, double(prev->data.y0));
+      wx1 = std::max(wx1, double(prev->data.x1)), wy1 = std::max(wy1, double(prev->data.y1));
+    }
+    if (!(wx1 - wx0 <= max_size && wy1 - wy0 <= max_size)) return skip();  // run away
+    const Box window{int(wx0), int(wy0), int(wx1), int(wy1)};
     // Frame t's background resampled onto the mosaic's pixels: mosaic pixel -> frame 0 -> frame t.
     cv::Matx33d shift(1, 0, window.x0, 0, 1, window.y0, 0, 0, 1);
     cv::Mat src(bg.height, bg.width, CV_32FC4, const_cast<float*>(bg.pixels.data())), warped;
@@ -91,7 +111,7 @@ class Mosaic final : public DeclaredNode {
         o[0] = r; o[1] = g; o[2] = b; o[3] = lw == kUnseen ? 0.0f : 1.0f; o[4] = lw;
       }
     }
-    return {{"mosaic", std::make_shared<const Value>(std::move(out))}};
+    return {{"mosaic", std::make_shared<const Value>(std::move(out))}, {"skipped", std::make_shared<const Value>(0.0)}};
   }
 };
 
