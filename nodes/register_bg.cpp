@@ -217,6 +217,53 @@ Image counts_image(const cv::Mat& counts, const std::vector<int>& first, const s
   return out;
 }
 
+// The fallback output's codes: what the frame's motion is (README).
+enum Fallback { kFitAsChosen = 0, kLowerModel = 1, kPreviousMotion = 2, kIdentity = 3 };
+
+// What consecutive video frames do not do, whatever the clip: why a motion (this frame's pixels -> the
+// previous frame's) cannot be the camera's, or null; `previous_motion`: the previous frame's.
+constexpr double kMaxJump = 0.25;   // of the frame's diagonal: a corner's distance from where the previous
+                                    // motion puts it (a frame that moves further is more likely a cut)
+constexpr double kMaxScale = 1.25;  // the local scale along either axis at the centre, and the perspective
+                                    // divisor at the corners, within [1 / 1.25, 1.25]
+const char* implausible(const cv::Matx33d& motion, const cv::Matx33d& previous_motion, int w, int h) {
+  for (double v : motion.val)
+    if (!std::isfinite(v)) return "not finite";
+  if (!(motion(2, 2) != 0 && previous_motion(2, 2) != 0)) return "singular";
+  const cv::Matx33d H = motion * (1 / motion(2, 2)), previous = previous_motion * (1 / previous_motion(2, 2));
+  const cv::Vec3d corners[4] = {{0, 0, 1}, {double(w), 0, 1}, {double(w), double(h), 1}, {0, double(h), 1}};
+  cv::Point2d q[4];
+  const double diagonal = std::hypot(w, h);
+  for (int i = 0; i < 4; ++i) {
+    const cv::Vec3d a = H * corners[i], b = previous * corners[i];
+    if (!(a[2] > 0 && b[2] > 0)) return "folds the frame behind the camera";
+    if (!(a[2] >= 1 / kMaxScale && a[2] <= kMaxScale)) return "perspective";
+    q[i] = {a[0] / a[2], a[1] / a[2]};
+    if (!(std::hypot(q[i].x - b[0] / b[2], q[i].y - b[1] / b[2]) <= kMaxJump * diagonal)) return "jump";
+  }
+  for (int i = 0; i < 4; ++i) {  // the corners' quadrilateral keeps its orientation, convex: no fold
+    const cv::Point2d u = q[(i + 1) % 4] - q[i], v = q[(i + 2) % 4] - q[(i + 1) % 4];
+    if (!(u.x * v.y - u.y * v.x > 0)) return "folds the frame";
+  }
+  // The Jacobian at the centre: its singular values are the local scales (zoom, shear, aspect).
+  const double cx = w / 2.0, cy = h / 2.0;
+  const double z = H(2, 0) * cx + H(2, 1) * cy + H(2, 2);
+  const double u = (H(0, 0) * cx + H(0, 1) * cy + H(0, 2)) / z, v = (H(1, 0) * cx + H(1, 1) * cy + H(1, 2)) / z;
+  const double a = (H(0, 0) - u * H(2, 0)) / z, b = (H(0, 1) - u * H(2, 1)) / z;
+  const double c = (H(1, 0) - v * H(2, 0)) / z, d = (H(1, 1) - v * H(2, 1)) / z;
+  // A 2 x 2 matrix's singular values in closed form: q + r and |q - r|.
+  const double q_ = std::hypot((a + d) / 2, (c - b) / 2), r_ = std::hypot((a - d) / 2, (c + b) / 2);
+  const double s[2] = {q_ + r_, std::fabs(q_ - r_)};
+  if (!(s[0] <= kMaxScale && s[1] >= 1 / kMaxScale)) return "scale or shear";
+  return nullptr;
+}
+
+// A motion explains the frame when it leaves unexplained at most this much of the frame's own spread
+// (robust standard deviations: the residuals' against the frame's), and no more than the motion the fit
+// started from (by 10%, the robust scale's own wobble): a fit that ends worse than it began has diverged.
+constexpr double kMaxUnexplained = 0.7;
+constexpr double kWorseThanStart = 1.1;
+
 // The motion's outputs; the images and the confidence are added where they are made.
 Outputs motion_outputs(const cv::Matx33d& H, const cv::Matx33d& to0_prev, const std::string& model) {
   return {{"transform", transform_value(H, model)}, {"to_frame0", transform_value(to0_prev * H, model)}};
@@ -228,7 +275,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 10;  // 10: a coupled group's pass that another follows stops above full resolution and leaves out background and unsettled; unsettled in the data window of its nonzero counts; 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
+    spec_.version = 11;  // 11: each frame's motion gated by its evidence and plausibility, with a fallback and its output; 10: a coupled group's pass that another follows stops above full resolution and leaves out background and unsettled; unsettled in the data window of its nonzero counts; 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};
@@ -236,7 +283,13 @@ class RegisterBG final : public DeclaredNode {
         {"transform", ValueType::Transform, "this frame's pixels -> the previous frame's (model = the one chosen)"},
         {"to_frame0", ValueType::Transform, "this frame's pixels -> frame 0's (composed)"},
         {"background", ValueType::Image, "reconstructed background, RGBA: A = 1 where ever seen"},
-        {"confidence", ValueType::Number, "fraction of the frame that fits the motion (0..1)"},
+        {"confidence", ValueType::Number, "fraction of the frame that fits the motion (0..1; 0 where it fell back "
+                                          "to the previous frame's motion or identity)"},
+        {"fallback", ValueType::Number,
+         "what the motion is: 0 the fit as chosen, 1 a lower model's fit (the fit's was implausible or did not "
+         "explain the frame; transform's model says which), 2 the previous frame's motion (no fit could be "
+         "trusted, or nothing explains the frame: a blank or unrelated one), 3 identity (the previous frame's "
+         "motion did not explain the frame, identity did)"},
         {"prior_background", ValueType::Image,
          "the previous frame's reconstructed background registered into this frame, RGBA (A = 0 where "
          "never seen): what the background looked like before this frame, for Track to difference against"},
@@ -283,6 +336,7 @@ class RegisterBG final : public DeclaredNode {
     cv::Matx33d H = cv::Matx33d::eye(), to0_prev = cv::Matx33d::eye();
     std::string model = p.string("model") == "auto" ? "translation" : p.string("model");
     double confidence = 1.0;
+    int fallback = kFitAsChosen;
     // With a previous background every pixel of the three outputs is written below; the first frame's
     // start from zero (unseen, nothing carried, no counts).
     const Box full{0, 0, image.width, image.height};
@@ -322,21 +376,60 @@ class RegisterBG final : public DeclaredNode {
         opts.finest_level = std::min(opts.levels, kRefineLevels) - 1;
         opts.score = ctx.wanted("confidence");  // (its only reader, but for the model auto chooses by)
       }
-      reg::Result res;
-      reg::Model m;
-      if (p.string("model") == "auto") res = reg::register_auto(*prepared, cur_mask, predicted, opts);
-      else if (reg::parse_model(p.string("model"), m))
-        res = reg::register_images(*prepared, cur_mask, m, predicted, opts);
-      bool ok = res.usable > 0;
-      for (double v : res.H.val) ok = ok && std::isfinite(v);
-      if (ok) {
-        H = res.H;
-        model = reg::model_name(res.model);
-        confidence = std::clamp(res.inliers * std::min(1.0, res.usable_fraction), 0.0, 1.0);
-      } else {
-        H = predicted;  // nothing to register on: keep moving as before, and say so
+      // The fit, then what it falls back to where its answer cannot be trusted (README): a lower model,
+      // the previous frame's motion, identity. A motion is used only where it is one a camera makes
+      // between frames (implausible()) and it explains the frame (Evidence); where nothing explains the
+      // frame (a blank or unrelated one) the previous frame's motion carries on.
+      const cv::Matx33d previous_motion = matrix_of(std::get<Transform>(*ctx.previous("transform")));
+      const std::string previous_model = std::get<Transform>(*ctx.previous("transform")).model;
+      std::vector<reg::Result> fits;  // the candidates, the fit as chosen first, then lower models
+      reg::Model m = reg::Model::Translation;
+      if (p.string("model") == "auto") {
+        std::vector<reg::Result> all;
+        fits.push_back(reg::register_auto(*prepared, cur_mask, predicted, opts, &all));
+        for (auto it = all.rbegin(); it != all.rend(); ++it)
+          if (int(it->model) < int(fits[0].model)) fits.push_back(*it);
+      } else if (reg::parse_model(p.string("model"), m)) {
+        fits.push_back(reg::register_images(*prepared, cur_mask, m, predicted, opts));
+      }
+      // Judged on the full-resolution grid, as the fit is scored; a lower model only once the one above
+      // it has failed (a frame that fails is rare: the evidence of the start and the fit, about 1 ms).
+      auto evidence_of = [&](const cv::Matx33d& motion) { return reg::evidence(*prepared, cur_mask, motion); };
+      const double at_start = evidence_of(predicted).unexplained();
+      auto explains = [&](const reg::Evidence& e) {
+        const double u = e.unexplained();
+        return u <= kMaxUnexplained && u <= kWorseThanStart * at_start;
+      };
+      int chosen = -1;
+      for (size_t i = 0; i < fits.size() && chosen < 0; ++i) {
+        if (!(fits[i].usable > 0 && !implausible(fits[i].H, previous_motion, image.width, image.height) &&
+              explains(evidence_of(fits[i].H)))) {
+          // A fixed model's lower models are fitted only once it has failed.
+          if (i + 1 == fits.size() && p.string("model") != "auto" && int(fits[i].model) > 0)
+            fits.push_back(reg::register_images(*prepared, cur_mask, reg::Model(int(fits[i].model) - 1), predicted, opts));
+          continue;
+        }
+        chosen = i == 0 ? kFitAsChosen : kLowerModel;
+        H = fits[i].H;
+        model = reg::model_name(fits[i].model);
+        confidence = std::clamp(fits[i].inliers * std::min(1.0, fits[i].usable_fraction), 0.0, 1.0);
+      }
+      if (chosen < 0) {
+        if (!explains(evidence_of(previous_motion)) && explains(evidence_of(cv::Matx33d::eye()))) {
+          chosen = kIdentity;
+          H = cv::Matx33d::eye();
+          model = "translation";
+        } else {
+          // The camera keeps moving as it moved (a static camera stays put): one frame that cannot be
+          // registered does not stop a pan, and stopping it would shift every later frame by a frame's
+          // motion in the mosaic.
+          chosen = kPreviousMotion;
+          H = previous_motion;
+          model = previous_model;
+        }
         confidence = 0.0;
       }
+      fallback = chosen;
       // The previous background carried forward through the motion: it fills the holes under
       // the figure, and Track differences the frame against it.
       cv::Mat prev_mat(prev.height, prev.width, CV_32FC4, const_cast<float*>(prev.pixels.data()));
@@ -346,6 +439,7 @@ class RegisterBG final : public DeclaredNode {
         Outputs out = motion_outputs(H, to0_prev, model);                // reads only the prior
         out["prior_background"] = std::make_shared<const Value>(std::move(prior));
         if (ctx.wanted("confidence")) out["confidence"] = std::make_shared<const Value>(confidence);
+        if (ctx.wanted("fallback")) out["fallback"] = std::make_shared<const Value>(double(fallback));
         return out;
       }
       const Image* counts = nullptr;  // the previous frame's, read where a pixel is contradicted again
@@ -412,6 +506,7 @@ class RegisterBG final : public DeclaredNode {
     }
     Outputs out = motion_outputs(H, to0_prev, model);
     out["confidence"] = std::make_shared<const Value>(confidence);
+    out["fallback"] = std::make_shared<const Value>(double(fallback));
     out["background"] = std::move(background);
     out["prior_background"] = std::make_shared<const Value>(std::move(prior));
     out["unsettled"] = std::make_shared<const Value>(std::move(unsettled));

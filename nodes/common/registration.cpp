@@ -657,4 +657,26 @@ Result register_auto(const PreparedImages& prepared, const cv::Mat& current_mask
   return fits[best];
 }
 
+double Evidence::unexplained() const {
+  if (usable < 4 * kMaxParams) return std::numeric_limits<double>::infinity();
+  return sigma / std::max(spread, 1e-4);
+}
+
+Evidence evidence(const PreparedImages& prepared, const cv::Mat& current_mask, const cv::Matx33d& H) {
+  Evidence e;
+  for (double v : H.val)
+    if (!std::isfinite(v)) return e;
+  Level L = prepared.levels[0];  // (its images shared, not copied)
+  L.cur_mask = mask_or_all(current_mask, L.cur.size());
+  const Residuals R = residuals(L, grid_samples(L, prepared.stride), H);
+  e.usable = int(R.r.size());
+  if (R.r.empty()) return e;
+  e.sigma = robust_sigma(R);
+  std::vector<float> t(R.templ);
+  std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
+  const float median = t[t.size() / 2];
+  e.spread = 1.4826 * median_abs_of(R.templ.size(), [&](size_t i) { return R.templ[i] - median; });
+  return e;
+}
+
 }  // namespace swg::registration

@@ -67,4 +67,17 @@ Result register_images(const PreparedImages& prepared, const cv::Mat& current_ma
 Result register_auto(const PreparedImages& prepared, const cv::Mat& current_mask, const cv::Matx33d& initial,
                      const Options& opts, std::vector<Result>* all = nullptr);
 
+// How well a motion explains the frame, measured as the final score measures it (the full-resolution
+// grid, the exposure fitted): what a fit's answer is judged by before it is used.
+struct Evidence {
+  int usable = 0;     // grid samples that land on seen reference pixels
+  double sigma = 0;   // the residuals' robust standard deviation
+  double spread = 0;  // the frame's own intensities' robust standard deviation at those samples
+  // sigma / spread: about 1 where the motion explains nothing of the frame (an unrelated image, or a
+  // blank one), small where it explains most of it; infinite with too few samples to say.
+  double unexplained() const;
+};
+// The evidence for motion H on the prepared images, with the current frame's mask.
+Evidence evidence(const PreparedImages& prepared, const cv::Mat& current_mask, const cv::Matx33d& H);
+
 }  // namespace swg::registration

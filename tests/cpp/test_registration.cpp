@@ -127,4 +127,27 @@ TEST(Registration, PreparedImagesGiveTheSameResultsForEachMaskAndLevels) {
   EXPECT_NE(ra.usable, rb.usable);
 }
 
+// The evidence a motion is judged by: small where it explains the frame, about 1 where the frame is
+// unrelated to the reference, large for a blank frame, infinite without samples to judge on.
+TEST(Registration, EvidenceTellsAMotionThatExplainsTheFrameFromOneThatDoesNot) {
+  const int w = 320, h = 240;
+  cv::Mat ref = texture(w, h, 8);
+  const cv::Matx33d motion(1, 0, 3.0, 0, 1, -2.0, 0, 0, 1);
+  cv::Mat cur = seen_through(ref, motion);
+  cv::Mat unrelated = texture(w, h, 9), blank(h, w, CV_32F, cv::Scalar(0.5));
+  const auto prepared = prepare_images(ref, cv::Mat(), cur, Options());
+  const Evidence e[2] = {evidence(*prepared, cv::Mat(), motion), evidence(*prepared, cv::Mat(), cv::Matx33d::eye())};
+  EXPECT_LT(e[0].unexplained(), 0.1);
+  EXPECT_GT(e[1].unexplained(), 3 * e[0].unexplained());  // 3 px off on a texture of 2 px grain
+  EXPECT_GT(e[0].usable, 1000);
+  const double other = evidence(*prepare_images(ref, cv::Mat(), unrelated, Options()), cv::Mat(), motion).unexplained();
+  EXPECT_GT(other, 0.8);
+  EXPECT_LT(other, 1.5);
+  EXPECT_GT(evidence(*prepare_images(ref, cv::Mat(), blank, Options()), cv::Mat(), motion).unexplained(), 10);
+  const cv::Mat none(h, w, CV_8U, cv::Scalar(0));
+  EXPECT_TRUE(std::isinf(evidence(*prepared, none, motion).unexplained()));
+  const cv::Matx33d nan(1, 0, std::nan(""), 0, 1, 0, 0, 0, 1);
+  EXPECT_TRUE(std::isinf(evidence(*prepared, cv::Mat(), nan).unexplained()));
+}
+
 }  // namespace

@@ -156,3 +156,64 @@ def test_a_figure_the_mask_misses_stays_out_of_the_background_unless_it_stays_pu
         errors[persistence] = (np.abs(bg - truth)[now].max(), np.abs(bg - truth)[first].max())
     assert errors[1][0] > 0.3  # taken as it is: the square is in the background where it is now
     assert errors[8][0] < 1e-6 and errors[8][1] < 1e-6, errors
+
+
+@swgraph.register_node
+class TestPannedPlate:
+    doc = ("A smooth random texture panned 3 px a frame (this frame's pixel x shows the previous frame's x + 3); "
+           "frame `bad` replaced by `kind`: noise, blank, or the previous frame shifted by half the width")
+    outputs = [("image", "Image", "RGBA")]
+    params = [("bad", "int", -1, "the frame replaced"), ("kind", "string", "noise", "what replaces it")]
+    W, H, STEP = 256, 160, 3
+
+    def compute(self, ctx):
+        t = ctx.frame
+        rng = np.random.default_rng(7)
+        plate = cv2.GaussianBlur(rng.random((self.H, self.W * 3), dtype=np.float32), (0, 0), 2.0)
+        plate = (plate - plate.min()) / (plate.max() - plate.min())
+        x = self.STEP * t
+        if t == ctx.param("bad"):
+            kind = ctx.param("kind")
+            if kind == "noise":
+                grey = np.random.default_rng(t).random((self.H, self.W), dtype=np.float32)
+            elif kind == "blank":
+                grey = np.full((self.H, self.W), 0.5, np.float32)
+            else:  # the previous frame shifted by half the width
+                x = self.STEP * (t - 1) + self.W // 2
+                grey = plate[:, x:x + self.W]
+        else:
+            grey = plate[:, x:x + self.W]
+        rgba = np.ones((self.H, self.W, 4), np.float32)
+        rgba[..., :3] = grey[..., None]
+        return {"image": swgraph.Image(np.ascontiguousarray(rgba), ["R", "G", "B", "A"])}
+
+
+@pytest.mark.parametrize("model", ["auto", "homography"])
+@pytest.mark.parametrize("kind", ["noise", "blank", "half_width_shift"])
+def test_a_frame_that_cannot_be_registered_falls_back_to_the_previous_motion(kind, model):
+    n, bad = 8, 4
+    g = swgraph.Graph(frames=f"0-{n - 1}")
+    g.node("TestPannedPlate", "plate", bad=bad, kind=kind)
+    g.node("RegisterBG", "rb", image="plate.image", model=model)
+    g.node("Mosaic", "m", background="rb.background", to_frame0="rb.to_frame0")
+    g.run(nodes=["m"])
+    fallback = [g.value("rb.fallback", t) for t in range(n)]
+    assert fallback[bad] == 2, fallback  # the previous frame's motion
+    assert all(f == 0 for t, f in enumerate(fallback) if t != bad), fallback  # the rest fitted as they are
+    assert g.value("rb.confidence", bad) == 0.0
+    step = TestPannedPlate.STEP
+    for t in range(1, n):
+        H = np.asarray(g.value("rb.transform", t)["matrix"])
+        # The pan carried through the bad frame (its true motion, where there is one, is not believable:
+        # half the frame in one step); every other frame's fitted to a fraction of a pixel.
+        assert metrics.corner_error(H, np.array([[1, 0, step], [0, 1, 0], [0, 0, 1.0]]), 256, 160) < 0.25, (t, H)
+    to0 = np.asarray(g.value("rb.to_frame0", n - 1)["matrix"])
+    truth = np.array([[1, 0, step * (n - 1)], [0, 1, 0], [0, 0, 1.0]])
+    assert metrics.corner_error(to0, truth, 256, 160) < 1.0, to0
+    assert g.value("rb.transform", bad)["model"] == g.value("rb.transform", bad - 1)["model"]
+    assert all(g.value("m.skipped", t) == 0 for t in range(n))
+
+
+def test_good_frames_are_the_fit_as_chosen():
+    g, _ = run_register("rotation_zoom", 8, model="auto")
+    assert [g.value("rb.fallback", t) for t in range(8)] == [0] * 8
