@@ -325,6 +325,11 @@ def bench_davis(args):
     print(f"final mosaic carried into each frame vs the frame, over ground-truth background it covers: "
           f"PSNR mean {np.mean(mos_psnr):.2f} dB, worst {np.min(mos_psnr):.2f} dB, coverage {np.mean(coverage):.3f}")
     print("models chosen:", {m: models.count(m) for m in sorted(set(models))})
+    fallbacks = [int(graph.value("register.fallback", t)) for t in range(first, last + 1)]
+    skipped = [t for t in range(first, last + 1) if graph.value("mosaic.skipped", t)]
+    print("RegisterBG fallbacks (frames):", {c: [t for t, f in zip(range(first, last + 1), fallbacks) if f == c]
+                                            for c in sorted(set(fallbacks) - {0})} or "none",
+          "; Mosaic skipped frames:", skipped or "none")
     if "track" in graph.nodes:
         _davis_track(graph, args)
     return 0

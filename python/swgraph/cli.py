@@ -43,8 +43,9 @@ def cmd_run(args):
     cache = open_cache(args.cache or graph.default_cache_dir(), _size(args.memory), args.cache_compression)
     progress = None if args.quiet else ProgressPrinter()
     report = graph.run(frames=args.frames, jobs=args.jobs, cache=cache, explain=args.explain, progress=progress)
+    flags = graph.frame_flags(report, args.frames, cache) if args.stats or not args.quiet else []
     if args.stats:
-        stats = {"seconds": report["seconds"], "nodes": report["nodes"]}
+        stats = {"seconds": report["seconds"], "nodes": report["nodes"], "flags": flags}
         with open(args.stats, "w") as f:
             json.dump(stats, f, indent=2)
     if args.explain:
@@ -53,6 +54,8 @@ def cmd_run(args):
     if not args.quiet:
         computed = sum(n["computed"] for n in report["nodes"].values())
         cached = sum(n["cached"] for n in report["nodes"].values())
+        for f in flags:
+            print(f"{f['node']} @{f['frame']}: {f['message']}", file=sys.stderr)
         print(f"swgraph: {computed} computed, {cached} cached in {report['seconds']:.2f} s", file=sys.stderr)
         written = _written(graph)
         if written:
@@ -212,8 +215,8 @@ def build_parser():
                         "to write of the lossless codecs that compress; zip: about 2/3 of its size, 3-4x slower)")
     r.add_argument("--jobs", type=int, default=0, help="frames computed in parallel (default: all cores)")
     r.add_argument("--explain", action="store_true", help="say why each recomputed (node, frame) was recomputed")
-    r.add_argument("--stats", metavar="FILE", help="write per-node computed/cached counts and seconds as JSON")
-    r.add_argument("--quiet", action="store_true", help="no progress and no summary")
+    r.add_argument("--stats", metavar="FILE", help="write per-node computed/cached counts and seconds, and the flagged frames, as JSON")
+    r.add_argument("--quiet", action="store_true", help="no progress, no flagged frames and no summary")
     r.set_defaults(fn=cmd_run)
     n = sub.add_parser("nodes", help="list node types with their ports and parameters")
     n.add_argument("type", nargs="?")

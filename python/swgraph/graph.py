@@ -19,6 +19,14 @@ DEFAULT_MEMORY_LIMIT = 2 << 30  # bytes of values kept in memory in front of the
 CACHE_DIR_NAME = ".swgraph-cache"
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _CONNECTION = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\.([A-Za-z_][A-Za-z0-9_]*)(?:@([+-]?\d+))?$")
+# Per-frame flags that node types report as a Number output (0: nothing to report), with what each other
+# value means: Graph.frame_flags reads them after a run, and `swgraph run` prints a line per flagged frame.
+FRAME_FLAGS = {
+    "RegisterBG": ("fallback", {1: "the fit was not trusted: a lower model's used ({model})",
+                                2: "no fit could be trusted: the previous frame's motion used",
+                                3: "no fit could be trusted: identity used"}),
+    "Mosaic": ("skipped", {1: "the frame cannot be placed (to_frame0 folds it or runs away): left out"}),
+}
 
 
 def node_types():
@@ -236,6 +244,26 @@ class Graph:
             raise self._located(e) from None
         report["previews"] = make_previews(self, targets, frame_list, report)
         return report
+
+    def frame_flags(self, report, frames=None, cache=None):
+        """The frames flagged (FRAME_FLAGS) by the nodes a run evaluated, from the values it left in
+        `cache`: [{"node", "frame", "output", "value", "message"}], by node and frame."""
+        flagging = sorted(n for n in report["nodes"] if n in self.nodes and self.nodes[n].type in FRAME_FLAGS)
+        if not flagging:
+            return []
+        cache_obj = cache if isinstance(cache, _core.Cache) else open_cache(cache or self.default_cache_dir())
+        engine = self.engine(cache_obj)
+        flags = []
+        for name in flagging:
+            output, meanings = FRAME_FLAGS[self.nodes[name].type]
+            for t in self._frames(frames):
+                value = engine.value(name, output, t, 0)
+                if value:
+                    message = meanings.get(int(value), f"{output} = {value}")
+                    if "{model}" in message:
+                        message = message.format(model=engine.value(name, "transform", t, 0)["model"])
+                    flags.append({"node": name, "frame": t, "output": output, "value": value, "message": message})
+        return flags
 
     def value(self, port, frame, cache=None, jobs=0):
         """The value of 'node.output' at a frame: an Image (its .pixels is a numpy array), a float, ..."""
