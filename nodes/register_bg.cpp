@@ -220,44 +220,6 @@ Image counts_image(const cv::Mat& counts, const std::vector<int>& first, const s
 // The fallback output's codes: what the frame's motion is (README).
 enum Fallback { kFitAsChosen = 0, kLowerModel = 1, kPreviousMotion = 2, kIdentity = 3 };
 
-// What consecutive video frames do not do, whatever the clip: why a motion (this frame's pixels -> the
-// previous frame's) cannot be the camera's, or null; `previous_motion`: the previous frame's.
-constexpr double kMaxJump = 0.25;   // of the frame's diagonal: a corner's distance from where the previous
-                                    // motion puts it (a frame that moves further is more likely a cut)
-constexpr double kMaxScale = 1.25;  // the local scale along either axis at the centre, and the perspective
-                                    // divisor at the corners, within [1 / 1.25, 1.25]
-const char* implausible(const cv::Matx33d& motion, const cv::Matx33d& previous_motion, int w, int h) {
-  for (double v : motion.val)
-    if (!std::isfinite(v)) return "not finite";
-  if (!(motion(2, 2) != 0 && previous_motion(2, 2) != 0)) return "singular";
-  const cv::Matx33d H = motion * (1 / motion(2, 2)), previous = previous_motion * (1 / previous_motion(2, 2));
-  const cv::Vec3d corners[4] = {{0, 0, 1}, {double(w), 0, 1}, {double(w), double(h), 1}, {0, double(h), 1}};
-  cv::Point2d q[4];
-  const double diagonal = std::hypot(w, h);
-  for (int i = 0; i < 4; ++i) {
-    const cv::Vec3d a = H * corners[i], b = previous * corners[i];
-    if (!(a[2] > 0 && b[2] > 0)) return "folds the frame behind the camera";
-    if (!(a[2] >= 1 / kMaxScale && a[2] <= kMaxScale)) return "perspective";
-    q[i] = {a[0] / a[2], a[1] / a[2]};
-    if (!(std::hypot(q[i].x - b[0] / b[2], q[i].y - b[1] / b[2]) <= kMaxJump * diagonal)) return "jump";
-  }
-  for (int i = 0; i < 4; ++i) {  // the corners' quadrilateral keeps its orientation, convex: no fold
-    const cv::Point2d u = q[(i + 1) % 4] - q[i], v = q[(i + 2) % 4] - q[(i + 1) % 4];
-    if (!(u.x * v.y - u.y * v.x > 0)) return "folds the frame";
-  }
-  // The Jacobian at the centre: its singular values are the local scales (zoom, shear, aspect).
-  const double cx = w / 2.0, cy = h / 2.0;
-  const double z = H(2, 0) * cx + H(2, 1) * cy + H(2, 2);
-  const double u = (H(0, 0) * cx + H(0, 1) * cy + H(0, 2)) / z, v = (H(1, 0) * cx + H(1, 1) * cy + H(1, 2)) / z;
-  const double a = (H(0, 0) - u * H(2, 0)) / z, b = (H(0, 1) - u * H(2, 1)) / z;
-  const double c = (H(1, 0) - v * H(2, 0)) / z, d = (H(1, 1) - v * H(2, 1)) / z;
-  // A 2 x 2 matrix's singular values in closed form: q + r and |q - r|.
-  const double q_ = std::hypot((a + d) / 2, (c - b) / 2), r_ = std::hypot((a - d) / 2, (c + b) / 2);
-  const double s[2] = {q_ + r_, std::fabs(q_ - r_)};
-  if (!(s[0] <= kMaxScale && s[1] >= 1 / kMaxScale)) return "scale or shear";
-  return nullptr;
-}
-
 // A motion explains the frame when it leaves unexplained at most this much of the frame's own spread
 // (robust standard deviations: the residuals' against the frame's), and no more than the motion the fit
 // started from (by 10%, the robust scale's own wobble): a fit that ends worse than it began has diverged.
@@ -378,8 +340,8 @@ class RegisterBG final : public DeclaredNode {
       }
       // The fit, then what it falls back to where its answer cannot be trusted (README): a lower model,
       // the previous frame's motion, identity. A motion is used only where it is one a camera makes
-      // between frames (implausible()) and it explains the frame (Evidence); where nothing explains the
-      // frame (a blank or unrelated one) the previous frame's motion carries on.
+      // between frames (reg::implausible) and it explains the frame (reg::Evidence); where nothing
+      // explains the frame (a blank or unrelated one) the previous frame's motion carries on.
       const cv::Matx33d previous_motion = matrix_of(std::get<Transform>(*ctx.previous("transform")));
       const std::string previous_model = std::get<Transform>(*ctx.previous("transform")).model;
       std::vector<reg::Result> fits;  // the candidates, the fit as chosen first, then lower models
@@ -402,7 +364,7 @@ class RegisterBG final : public DeclaredNode {
       };
       int chosen = -1;
       for (size_t i = 0; i < fits.size() && chosen < 0; ++i) {
-        if (!(fits[i].usable > 0 && !implausible(fits[i].H, previous_motion, image.width, image.height) &&
+        if (!(fits[i].usable > 0 && !reg::implausible(fits[i].H, previous_motion, image.width, image.height) &&
               explains(evidence_of(fits[i].H)))) {
           // A fixed model's lower models are fitted only once it has failed.
           if (i + 1 == fits.size() && p.string("model") != "auto" && int(fits[i].model) > 0)

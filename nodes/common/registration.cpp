@@ -657,6 +657,46 @@ Result register_auto(const PreparedImages& prepared, const cv::Mat& current_mask
   return fits[best];
 }
 
+namespace {
+// What consecutive video frames do not do, whatever the clip (implausible()):
+constexpr double kMaxJump = 0.25;   // of the frame's diagonal: a corner's distance from where the previous
+                                    // motion puts it (a frame that moves further is more likely a cut)
+constexpr double kMaxScale = 1.25;  // the local scale along either axis at the centre, and the perspective
+                                    // divisor at the corners, within [1 / 1.25, 1.25]
+}  // namespace
+
+const char* implausible(const cv::Matx33d& motion, const cv::Matx33d& previous_motion, int w, int h) {
+  for (double v : motion.val)
+    if (!std::isfinite(v)) return "not finite";
+  if (!(motion(2, 2) != 0 && previous_motion(2, 2) != 0)) return "singular";
+  const cv::Matx33d H = motion * (1 / motion(2, 2)), previous = previous_motion * (1 / previous_motion(2, 2));
+  const cv::Vec3d corners[4] = {{0, 0, 1}, {double(w), 0, 1}, {double(w), double(h), 1}, {0, double(h), 1}};
+  cv::Point2d q[4];
+  const double diagonal = std::hypot(w, h);
+  for (int i = 0; i < 4; ++i) {
+    const cv::Vec3d a = H * corners[i], b = previous * corners[i];
+    if (!(a[2] > 0 && b[2] > 0)) return "folds the frame behind the camera";
+    if (!(a[2] >= 1 / kMaxScale && a[2] <= kMaxScale)) return "perspective";
+    q[i] = {a[0] / a[2], a[1] / a[2]};
+    if (!(std::hypot(q[i].x - b[0] / b[2], q[i].y - b[1] / b[2]) <= kMaxJump * diagonal)) return "jump";
+  }
+  for (int i = 0; i < 4; ++i) {  // the corners' quadrilateral keeps its orientation, convex: no fold
+    const cv::Point2d u = q[(i + 1) % 4] - q[i], v = q[(i + 2) % 4] - q[(i + 1) % 4];
+    if (!(u.x * v.y - u.y * v.x > 0)) return "folds the frame";
+  }
+  // The Jacobian at the centre: its singular values are the local scales (zoom, shear, aspect).
+  const double cx = w / 2.0, cy = h / 2.0;
+  const double z = H(2, 0) * cx + H(2, 1) * cy + H(2, 2);
+  const double u = (H(0, 0) * cx + H(0, 1) * cy + H(0, 2)) / z, v = (H(1, 0) * cx + H(1, 1) * cy + H(1, 2)) / z;
+  const double a = (H(0, 0) - u * H(2, 0)) / z, b = (H(0, 1) - u * H(2, 1)) / z;
+  const double c = (H(1, 0) - v * H(2, 0)) / z, d = (H(1, 1) - v * H(2, 1)) / z;
+  // A 2 x 2 matrix's singular values in closed form: q + r and |q - r|.
+  const double q_ = std::hypot((a + d) / 2, (c - b) / 2), r_ = std::hypot((a - d) / 2, (c + b) / 2);
+  const double s[2] = {q_ + r_, std::fabs(q_ - r_)};
+  if (!(s[0] <= kMaxScale && s[1] >= 1 / kMaxScale)) return "scale or shear";
+  return nullptr;
+}
+
 double Evidence::unexplained() const {
   if (usable < 4 * kMaxParams) return std::numeric_limits<double>::infinity();
   return sigma / std::max(spread, 1e-4);

@@ -67,6 +67,13 @@ Result register_images(const PreparedImages& prepared, const cv::Mat& current_ma
 Result register_auto(const PreparedImages& prepared, const cv::Mat& current_mask, const cv::Matx33d& initial,
                      const Options& opts, std::vector<Result>* all = nullptr);
 
+// Why a motion between consecutive video frames (this frame's pixels -> the previous frame's, w x h) cannot
+// be a camera's, whatever the clip, or null: not finite; folding the frame (behind the camera, or its
+// corners' quadrilateral turned over); a corner more than a quarter of the diagonal from where
+// `previous_motion` (the previous frame's) puts it; a local scale at the centre, or the perspective
+// divisor at a corner, outside [0.8, 1.25].
+const char* implausible(const cv::Matx33d& motion, const cv::Matx33d& previous_motion, int w, int h);
+
 // How well a motion explains the frame, measured as the final score measures it (the full-resolution
 // grid, the exposure fitted): what a fit's answer is judged by before it is used.
 struct Evidence {

@@ -150,4 +150,31 @@ TEST(Registration, EvidenceTellsAMotionThatExplainsTheFrameFromOneThatDoesNot) {
   EXPECT_TRUE(std::isinf(evidence(*prepared, cv::Mat(), nan).unexplained()));
 }
 
+// What consecutive frames do: plausible; what they do not: a reason.
+TEST(Registration, ImplausibleMotionsBetweenFramesAreTold) {
+  const int w = 854, h = 480;  // diagonal 980 px: a quarter is 245
+  const cv::Matx33d I = cv::Matx33d::eye(), pan(1, 0, 11, 0, 1, -1, 0, 0, 1);
+  const double a = 0.02, s = 1.02;
+  const cv::Matx33d ok[] = {I, pan, {s * std::cos(a), -s * std::sin(a), 4, s * std::sin(a), s * std::cos(a), -3, 0, 0, 1},
+                            {1.01, 0.02, 2, -0.015, 0.99, 1, 0, 0, 1}, {1.0, 0.01, 2, -0.01, 1.0, 1, 2e-5, -1e-5, 1},
+                            {2.0, 0, 22, 0, 2.0, -2, 0, 0, 2.0}};  // (a multiple of the pan: the same motion)
+  for (const cv::Matx33d& H : ok) {
+    const char* why = implausible(H, pan, w, h);
+    EXPECT_EQ(why, nullptr) << why;
+  }
+  EXPECT_EQ(implausible({1, 0, 240, 0, 1, 0, 0, 0, 1}, I, w, h), nullptr);  // under a quarter of the diagonal
+  const cv::Matx33d bad[] = {
+      {1, 0, 250, 0, 1, 0, 0, 0, 1},                          // a jump of 250 px from the previous motion
+      {1.3, 0, 0, 0, 1.3, 0, 0, 0, 1},                        // a zoom of 30% in one frame
+      {1, 0.5, 0, 0, 1, 0, 0, 0, 1},                          // shear
+      {-1, 0, double(w), 0, 1, 0, 0, 0, 1},                   // mirrored: the frame turned over
+      {1, 0, 0, 0, 1, 0, -2e-3, 0, 1},                        // z < 0 at the right edge: behind the camera
+      {1, 0, 0, 0, 1, 0, 5e-4, 0, 1},                         // z 1.43 at the right edge: perspective
+      {1, 0, std::nan(""), 0, 1, 0, 0, 0, 1},
+      {1, 0, 0, 1, 0, 0, 0, 0, 1}};                           // singular: the frame onto a line
+  for (const cv::Matx33d& H : bad) EXPECT_NE(implausible(H, I, w, h), nullptr) << cv::Mat(H);
+  // Measured from the previous motion: the same 250 px is no jump after a pan of 240.
+  EXPECT_EQ(implausible({1, 0, 250, 0, 1, 0, 0, 0, 1}, {1, 0, 240, 0, 1, 0, 0, 0, 1}, w, h), nullptr);
+}
+
 }  // namespace
