@@ -221,10 +221,11 @@ Image counts_image(const cv::Mat& counts, const std::vector<int>& first, const s
 enum Fallback { kFitAsChosen = 0, kLowerModel = 1, kPreviousMotion = 2, kIdentity = 3 };
 
 // A motion explains the frame when it leaves unexplained at most this much of the frame's own spread
-// (robust standard deviations: the residuals' against the frame's), and no more than the motion the fit
-// started from (by 10%, the robust scale's own wobble): a fit that ends worse than it began has diverged.
+// (robust standard deviations: the residuals' against the frame's), and not clearly more than the motion
+// the fit started from (10% more, the robust scale's own wobble, and 0.05 of the spread more: a start of
+// 0.001 on clean pixels and a fit of 0.02 are both right): a fit that ends worse than it began has diverged.
 constexpr double kMaxUnexplained = 0.7;
-constexpr double kWorseThanStart = 1.1;
+constexpr double kWorseThanStart = 1.1, kWorseSlack = 0.05;
 
 // The motion's outputs; the images and the confidence are added where they are made.
 Outputs motion_outputs(const cv::Matx33d& H, const cv::Matx33d& to0_prev, const std::string& model) {
@@ -354,18 +355,19 @@ class RegisterBG final : public DeclaredNode {
       } else if (reg::parse_model(p.string("model"), m)) {
         fits.push_back(reg::register_images(*prepared, cur_mask, m, predicted, opts));
       }
-      // Judged on the full-resolution grid, as the fit is scored; a lower model only once the one above
-      // it has failed (a frame that fails is rare: the evidence of the start and the fit, about 1 ms).
-      auto evidence_of = [&](const cv::Matx33d& motion) { return reg::evidence(*prepared, cur_mask, motion); };
-      const double at_start = evidence_of(predicted).unexplained();
-      auto explains = [&](const reg::Evidence& e) {
-        const double u = e.unexplained();
-        return u <= kMaxUnexplained && u <= kWorseThanStart * at_start;
+      // Judged on the full-resolution grid, as the fit is scored, against the start on the samples both
+      // can use (alone where they share too few); a lower model only once the one above it has failed (a
+      // frame that fails is rare: this is about 1 ms a frame).
+      auto explains = [&](const cv::Matx33d& motion) {
+        const std::vector<reg::Evidence> e = reg::evidence(*prepared, cur_mask, {predicted, motion});
+        const double u = e[1].unexplained();
+        if (!std::isfinite(u)) return reg::evidence(*prepared, cur_mask, {motion})[0].unexplained() <= kMaxUnexplained;
+        return u <= kMaxUnexplained && u <= kWorseThanStart * e[0].unexplained() + kWorseSlack;
       };
       int chosen = -1;
       for (size_t i = 0; i < fits.size() && chosen < 0; ++i) {
         if (!(fits[i].usable > 0 && !reg::implausible(fits[i].H, previous_motion, image.width, image.height) &&
-              explains(evidence_of(fits[i].H)))) {
+              explains(fits[i].H))) {
           // A fixed model's lower models are fitted only once it has failed.
           if (i + 1 == fits.size() && p.string("model") != "auto" && int(fits[i].model) > 0)
             fits.push_back(reg::register_images(*prepared, cur_mask, reg::Model(int(fits[i].model) - 1), predicted, opts));
@@ -377,7 +379,7 @@ class RegisterBG final : public DeclaredNode {
         confidence = std::clamp(fits[i].inliers * std::min(1.0, fits[i].usable_fraction), 0.0, 1.0);
       }
       if (chosen < 0) {
-        if (!explains(evidence_of(previous_motion)) && explains(evidence_of(cv::Matx33d::eye()))) {
+        if (!explains(previous_motion) && explains(cv::Matx33d::eye())) {
           chosen = kIdentity;
           H = cv::Matx33d::eye();
           model = "translation";

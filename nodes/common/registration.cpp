@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <functional>
+#include <iterator>
 #include <array>
 #include <cmath>
 #include <limits>
@@ -702,21 +703,61 @@ double Evidence::unexplained() const {
   return sigma / std::max(spread, 1e-4);
 }
 
-Evidence evidence(const PreparedImages& prepared, const cv::Mat& current_mask, const cv::Matx33d& H) {
+namespace {
+
+// The evidence of gathered samples (exposure not yet fitted).
+Evidence score_evidence(Residuals& R) {
   Evidence e;
-  for (double v : H.val)
-    if (!std::isfinite(v)) return e;
-  Level L = prepared.levels[0];  // (its images shared, not copied)
-  L.cur_mask = mask_or_all(current_mask, L.cur.size());
-  const Residuals R = residuals(L, grid_samples(L, prepared.stride), H);
-  e.usable = int(R.r.size());
-  if (R.r.empty()) return e;
+  e.usable = int(R.warped.size());
+  if (R.warped.empty()) return e;
+  fit_exposure(R);
   e.sigma = robust_sigma(R);
   std::vector<float> t(R.templ);
   std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
   const float median = t[t.size() / 2];
   e.spread = 1.4826 * median_abs_of(R.templ.size(), [&](size_t i) { return R.templ[i] - median; });
   return e;
+}
+
+// R's samples at the positions `keep` lists (both in the grid's order), in order.
+void keep_only(Residuals& R, const std::vector<cv::Point>& keep) {
+  auto before = [](const cv::Point& a, const cv::Point& b) { return a.y < b.y || (a.y == b.y && a.x < b.x); };
+  size_t n = 0, k = 0;
+  for (size_t i = 0; i < R.at.size() && k < keep.size(); ++i) {
+    while (k < keep.size() && before(keep[k], R.at[i])) ++k;
+    if (k < keep.size() && keep[k] == R.at[i]) {
+      R.warped[n] = R.warped[i], R.templ[n] = R.templ[i], R.at[n] = R.at[i];
+      ++n;
+    }
+  }
+  R.warped.resize(n), R.templ.resize(n), R.at.resize(n);
+}
+
+}  // namespace
+
+std::vector<Evidence> evidence(const PreparedImages& prepared, const cv::Mat& current_mask,
+                               const std::vector<cv::Matx33d>& Hs) {
+  std::vector<Evidence> out(Hs.size());
+  for (const cv::Matx33d& H : Hs)
+    for (double v : H.val)
+      if (!std::isfinite(v)) return out;
+  Level L = prepared.levels[0];  // (its images shared, not copied)
+  L.cur_mask = mask_or_all(current_mask, L.cur.size());
+  const std::vector<cv::Point> grid = grid_samples(L, prepared.stride);
+  std::vector<Residuals> R;
+  for (const cv::Matx33d& H : Hs) R.push_back(gather(L, grid, H));
+  if (R.size() > 1) {  // the positions every motion can use, then only those
+    auto before = [](const cv::Point& a, const cv::Point& b) { return a.y < b.y || (a.y == b.y && a.x < b.x); };
+    std::vector<cv::Point> common = R[0].at;
+    for (size_t m = 1; m < R.size(); ++m) {
+      std::vector<cv::Point> both;
+      std::set_intersection(common.begin(), common.end(), R[m].at.begin(), R[m].at.end(), std::back_inserter(both), before);
+      common.swap(both);
+    }
+    for (Residuals& r : R) keep_only(r, common);
+  }
+  for (size_t m = 0; m < R.size(); ++m) out[m] = score_evidence(R[m]);
+  return out;
 }
 
 }  // namespace swg::registration

@@ -84,7 +84,10 @@ struct Evidence {
   // blank one), small where it explains most of it; infinite with too few samples to say.
   double unexplained() const;
 };
-// The evidence for motion H on the prepared images, with the current frame's mask.
-Evidence evidence(const PreparedImages& prepared, const cv::Mat& current_mask, const cv::Matx33d& H);
+// The evidence for each motion in Hs on the prepared images with the current frame's mask, on the grid
+// samples that every one of them can use (so that they are compared on the same pixels: a motion that
+// reaches a few more, worse, pixels at the edge of what was seen is not judged worse for it).
+std::vector<Evidence> evidence(const PreparedImages& prepared, const cv::Mat& current_mask,
+                               const std::vector<cv::Matx33d>& Hs);
 
 }  // namespace swg::registration

@@ -136,18 +136,21 @@ TEST(Registration, EvidenceTellsAMotionThatExplainsTheFrameFromOneThatDoesNot) {
   cv::Mat cur = seen_through(ref, motion);
   cv::Mat unrelated = texture(w, h, 9), blank(h, w, CV_32F, cv::Scalar(0.5));
   const auto prepared = prepare_images(ref, cv::Mat(), cur, Options());
-  const Evidence e[2] = {evidence(*prepared, cv::Mat(), motion), evidence(*prepared, cv::Mat(), cv::Matx33d::eye())};
+  const std::vector<Evidence> e = evidence(*prepared, cv::Mat(), {motion, cv::Matx33d::eye()});
+  ASSERT_EQ(e.size(), 2u);
+  EXPECT_EQ(e[0].usable, e[1].usable);  // on the samples both can use
+  EXPECT_GT(evidence(*prepared, cv::Mat(), {cv::Matx33d::eye()})[0].usable, e[1].usable);  // (alone: more)
   EXPECT_LT(e[0].unexplained(), 0.1);
   EXPECT_GT(e[1].unexplained(), 3 * e[0].unexplained());  // 3 px off on a texture of 2 px grain
   EXPECT_GT(e[0].usable, 1000);
-  const double other = evidence(*prepare_images(ref, cv::Mat(), unrelated, Options()), cv::Mat(), motion).unexplained();
+  const double other = evidence(*prepare_images(ref, cv::Mat(), unrelated, Options()), cv::Mat(), {motion})[0].unexplained();
   EXPECT_GT(other, 0.8);
   EXPECT_LT(other, 1.5);
-  EXPECT_GT(evidence(*prepare_images(ref, cv::Mat(), blank, Options()), cv::Mat(), motion).unexplained(), 10);
+  EXPECT_GT(evidence(*prepare_images(ref, cv::Mat(), blank, Options()), cv::Mat(), {motion})[0].unexplained(), 10);
   const cv::Mat none(h, w, CV_8U, cv::Scalar(0));
-  EXPECT_TRUE(std::isinf(evidence(*prepared, none, motion).unexplained()));
+  EXPECT_TRUE(std::isinf(evidence(*prepared, none, {motion})[0].unexplained()));
   const cv::Matx33d nan(1, 0, std::nan(""), 0, 1, 0, 0, 0, 1);
-  EXPECT_TRUE(std::isinf(evidence(*prepared, cv::Mat(), nan).unexplained()));
+  EXPECT_TRUE(std::isinf(evidence(*prepared, cv::Mat(), {nan})[0].unexplained()));
 }
 
 // What consecutive frames do: plausible; what they do not: a reason.

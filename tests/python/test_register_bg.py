@@ -217,3 +217,44 @@ def test_a_frame_that_cannot_be_registered_falls_back_to_the_previous_motion(kin
 def test_good_frames_are_the_fit_as_chosen():
     g, _ = run_register("rotation_zoom", 8, model="auto")
     assert [g.value("rb.fallback", t) for t in range(8)] == [0] * 8
+
+
+@swgraph.register_node
+class TestPatchOfBackground:
+    doc = "A matte that is figure (1) everywhere but a size x size patch at (x, y) of a 256 x 160 frame"
+    outputs = [("image", "Image", "A")]
+    params = [("x", "int", 10, "left"), ("y", "int", 10, "top"), ("size", "int", 24, "side")]
+
+    def compute(self, ctx):
+        m = np.ones((160, 256, 1), np.float32)
+        x, y, s = ctx.param("x"), ctx.param("y"), ctx.param("size")
+        m[y:y + s, x:x + s] = 0
+        return {"image": swgraph.Image(m, ["A"])}
+
+
+def test_a_homography_that_runs_away_on_little_background_falls_back_to_a_lower_model():
+    """The figure covers all but a 24 px patch: a homography fitted there is not constrained and goes far
+    outside what a camera does between frames; a lower model's fit on the same patch is used (not exact
+    either, extrapolated from 24 px, but within a tenth of the frame's diagonal: 30 px)."""
+    n = 6
+    g = swgraph.Graph(frames=f"0-{n - 1}")
+    g.node("TestPannedPlate", "plate")
+    g.node("TestPatchOfBackground", "mask")
+    g.node("RegisterBG", "rb", image="plate.image", mask="mask.image", model="homography")
+    g.run(nodes=["rb"])
+    fallback = [g.value("rb.fallback", t) for t in range(n)]
+    assert fallback.count(1) >= 4, fallback
+    step = np.array([[1, 0, TestPannedPlate.STEP], [0, 1, 0], [0, 0, 1.0]])
+    for t in range(1, n):
+        transform = g.value("rb.transform", t)
+        if fallback[t] == 1:
+            assert transform["model"] != "homography"
+        assert metrics.corner_error(np.asarray(transform["matrix"]), step, 256, 160) < 30, (t, transform)
+    to0 = np.asarray(g.value("rb.to_frame0", n - 1)["matrix"])
+    assert metrics.corner_error(to0, np.linalg.matrix_power(step, n - 1), 256, 160) < 30, to0
+    # Translation alone on the same patch is right, and trusted on every frame.
+    g.nodes["rb"].set("model", "translation")
+    g.run(nodes=["rb"])
+    assert [g.value("rb.fallback", t) for t in range(n)] == [0] * n
+    to0 = np.asarray(g.value("rb.to_frame0", n - 1)["matrix"])
+    assert metrics.corner_error(to0, np.linalg.matrix_power(step, n - 1), 256, 160) < 0.5, to0
