@@ -743,7 +743,14 @@ std::vector<Evidence> evidence(const PreparedImages& prepared, const cv::Mat& cu
       if (!std::isfinite(v)) return out;
   Level L = prepared.levels[0];  // (its images shared, not copied)
   L.cur_mask = mask_or_all(current_mask, L.cur.size());
-  const std::vector<cv::Point> grid = grid_samples(L, prepared.stride);
+  // The score's grid, thinned to at most about 8192 samples (every k-th, in order): a robust scale needs
+  // no more (a full 854 x 480 grid is 25,000, three times the time).
+  std::vector<cv::Point> grid = grid_samples(L, prepared.stride);
+  if (const size_t k = (grid.size() + 8191) / 8192; k > 1) {
+    size_t n = 0;
+    for (size_t i = 0; i < grid.size(); i += k) grid[n++] = grid[i];
+    grid.resize(n);
+  }
   std::vector<Residuals> R;
   for (const cv::Matx33d& H : Hs) R.push_back(gather(L, grid, H));
   if (R.size() > 1) {  // the positions every motion can use, then only those

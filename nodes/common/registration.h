@@ -74,8 +74,8 @@ Result register_auto(const PreparedImages& prepared, const cv::Mat& current_mask
 // divisor at a corner, outside [0.8, 1.25].
 const char* implausible(const cv::Matx33d& motion, const cv::Matx33d& previous_motion, int w, int h);
 
-// How well a motion explains the frame, measured as the final score measures it (the full-resolution
-// grid, the exposure fitted): what a fit's answer is judged by before it is used.
+// How well a motion explains the frame, measured as the final score measures it (on the full-resolution
+// grid, thinned to about 8192 samples; the exposure fitted): what a fit's answer is judged by before use.
 struct Evidence {
   int usable = 0;     // grid samples that land on seen reference pixels
   double sigma = 0;   // the residuals' robust standard deviation
