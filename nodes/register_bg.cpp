@@ -217,6 +217,16 @@ Image counts_image(const cv::Mat& counts, const std::vector<int>& first, const s
   return out;
 }
 
+// The fallback output's codes: what the frame's motion is (README).
+enum Fallback { kFitAsChosen = 0, kLowerModel = 1, kPreviousMotion = 2, kIdentity = 3 };
+
+// A motion explains the frame when it leaves unexplained at most this much of the frame's own spread
+// (robust standard deviations: the residuals' against the frame's), and not clearly more than the motion
+// the fit started from (10% more, the robust scale's own wobble, and 0.05 of the spread more: a start of
+// 0.001 on clean pixels and a fit of 0.02 are both right): a fit that ends worse than it began has diverged.
+constexpr double kMaxUnexplained = 0.7;
+constexpr double kWorseThanStart = 1.1, kWorseSlack = 0.05;
+
 // The motion's outputs; the images and the confidence are added where they are made.
 Outputs motion_outputs(const cv::Matx33d& H, const cv::Matx33d& to0_prev, const std::string& model) {
   return {{"transform", transform_value(H, model)}, {"to_frame0", transform_value(to0_prev * H, model)}};
@@ -228,7 +238,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 10;  // 10: a coupled group's pass that another follows stops above full resolution and leaves out background and unsettled; unsettled in the data window of its nonzero counts; 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
+    spec_.version = 11;  // 11: each frame's motion gated by its evidence and plausibility, with a fallback and its output; 10: a coupled group's pass that another follows stops above full resolution and leaves out background and unsettled; unsettled in the data window of its nonzero counts; 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};
@@ -236,7 +246,13 @@ class RegisterBG final : public DeclaredNode {
         {"transform", ValueType::Transform, "this frame's pixels -> the previous frame's (model = the one chosen)"},
         {"to_frame0", ValueType::Transform, "this frame's pixels -> frame 0's (composed)"},
         {"background", ValueType::Image, "reconstructed background, RGBA: A = 1 where ever seen"},
-        {"confidence", ValueType::Number, "fraction of the frame that fits the motion (0..1)"},
+        {"confidence", ValueType::Number, "fraction of the frame that fits the motion (0..1; 0 where it fell back "
+                                          "to the previous frame's motion or identity)"},
+        {"fallback", ValueType::Number,
+         "what the motion is: 0 the fit as chosen, 1 a lower model's fit (the fit's was implausible or did not "
+         "explain the frame; transform's model says which), 2 the previous frame's motion (no fit could be "
+         "trusted, or nothing explains the frame: a blank or unrelated one), 3 identity (the previous frame's "
+         "motion did not explain the frame, identity did)"},
         {"prior_background", ValueType::Image,
          "the previous frame's reconstructed background registered into this frame, RGBA (A = 0 where "
          "never seen): what the background looked like before this frame, for Track to difference against"},
@@ -283,6 +299,7 @@ class RegisterBG final : public DeclaredNode {
     cv::Matx33d H = cv::Matx33d::eye(), to0_prev = cv::Matx33d::eye();
     std::string model = p.string("model") == "auto" ? "translation" : p.string("model");
     double confidence = 1.0;
+    int fallback = kFitAsChosen;
     // With a previous background every pixel of the three outputs is written below; the first frame's
     // start from zero (unseen, nothing carried, no counts).
     const Box full{0, 0, image.width, image.height};
@@ -322,21 +339,61 @@ class RegisterBG final : public DeclaredNode {
         opts.finest_level = std::min(opts.levels, kRefineLevels) - 1;
         opts.score = ctx.wanted("confidence");  // (its only reader, but for the model auto chooses by)
       }
-      reg::Result res;
-      reg::Model m;
-      if (p.string("model") == "auto") res = reg::register_auto(*prepared, cur_mask, predicted, opts);
-      else if (reg::parse_model(p.string("model"), m))
-        res = reg::register_images(*prepared, cur_mask, m, predicted, opts);
-      bool ok = res.usable > 0;
-      for (double v : res.H.val) ok = ok && std::isfinite(v);
-      if (ok) {
-        H = res.H;
-        model = reg::model_name(res.model);
-        confidence = std::clamp(res.inliers * std::min(1.0, res.usable_fraction), 0.0, 1.0);
-      } else {
-        H = predicted;  // nothing to register on: keep moving as before, and say so
+      // The fit, then what it falls back to where its answer cannot be trusted (README): a lower model,
+      // the previous frame's motion, identity. A motion is used only where it is one a camera makes
+      // between frames (reg::implausible) and it explains the frame (reg::Evidence); where nothing
+      // explains the frame (a blank or unrelated one) the previous frame's motion carries on.
+      const cv::Matx33d previous_motion = matrix_of(std::get<Transform>(*ctx.previous("transform")));
+      const std::string previous_model = std::get<Transform>(*ctx.previous("transform")).model;
+      std::vector<reg::Result> fits;  // the candidates, the fit as chosen first, then lower models
+      reg::Model m = reg::Model::Translation;
+      if (p.string("model") == "auto") {
+        std::vector<reg::Result> all;
+        fits.push_back(reg::register_auto(*prepared, cur_mask, predicted, opts, &all));
+        for (auto it = all.rbegin(); it != all.rend(); ++it)
+          if (int(it->model) < int(fits[0].model)) fits.push_back(*it);
+      } else if (reg::parse_model(p.string("model"), m)) {
+        fits.push_back(reg::register_images(*prepared, cur_mask, m, predicted, opts));
+      }
+      // Judged on the full-resolution grid, as the fit is scored, against the start on the samples both
+      // can use (alone where they share too few); a lower model only once the one above it has failed (a
+      // frame that fails is rare: this is about 1 ms a frame).
+      auto explains = [&](const cv::Matx33d& motion) {
+        const std::vector<reg::Evidence> e = reg::evidence(*prepared, cur_mask, {predicted, motion});
+        const double u = e[1].unexplained();
+        if (!std::isfinite(u)) return reg::evidence(*prepared, cur_mask, {motion})[0].unexplained() <= kMaxUnexplained;
+        return u <= kMaxUnexplained && u <= kWorseThanStart * e[0].unexplained() + kWorseSlack;
+      };
+      int chosen = -1;
+      for (size_t i = 0; i < fits.size() && chosen < 0; ++i) {
+        if (!(fits[i].usable > 0 && !reg::implausible(fits[i].H, previous_motion, image.width, image.height) &&
+              explains(fits[i].H))) {
+          // A fixed model's lower models are fitted only once it has failed.
+          if (i + 1 == fits.size() && p.string("model") != "auto" && int(fits[i].model) > 0)
+            fits.push_back(reg::register_images(*prepared, cur_mask, reg::Model(int(fits[i].model) - 1), predicted, opts));
+          continue;
+        }
+        chosen = i == 0 ? kFitAsChosen : kLowerModel;
+        H = fits[i].H;
+        model = reg::model_name(fits[i].model);
+        confidence = std::clamp(fits[i].inliers * std::min(1.0, fits[i].usable_fraction), 0.0, 1.0);
+      }
+      if (chosen < 0) {
+        if (!explains(previous_motion) && explains(cv::Matx33d::eye())) {
+          chosen = kIdentity;
+          H = cv::Matx33d::eye();
+          model = "translation";
+        } else {
+          // The camera keeps moving as it moved (a static camera stays put): one frame that cannot be
+          // registered does not stop a pan, and stopping it would shift every later frame by a frame's
+          // motion in the mosaic.
+          chosen = kPreviousMotion;
+          H = previous_motion;
+          model = previous_model;
+        }
         confidence = 0.0;
       }
+      fallback = chosen;
       // The previous background carried forward through the motion: it fills the holes under
       // the figure, and Track differences the frame against it.
       cv::Mat prev_mat(prev.height, prev.width, CV_32FC4, const_cast<float*>(prev.pixels.data()));
@@ -346,6 +403,7 @@ class RegisterBG final : public DeclaredNode {
         Outputs out = motion_outputs(H, to0_prev, model);                // reads only the prior
         out["prior_background"] = std::make_shared<const Value>(std::move(prior));
         if (ctx.wanted("confidence")) out["confidence"] = std::make_shared<const Value>(confidence);
+        if (ctx.wanted("fallback")) out["fallback"] = std::make_shared<const Value>(double(fallback));
         return out;
       }
       const Image* counts = nullptr;  // the previous frame's, read where a pixel is contradicted again
@@ -412,6 +470,7 @@ class RegisterBG final : public DeclaredNode {
     }
     Outputs out = motion_outputs(H, to0_prev, model);
     out["confidence"] = std::make_shared<const Value>(confidence);
+    out["fallback"] = std::make_shared<const Value>(double(fallback));
     out["background"] = std::move(background);
     out["prior_background"] = std::make_shared<const Value>(std::move(prior));
     out["unsettled"] = std::make_shared<const Value>(std::move(unsettled));

@@ -67,4 +67,27 @@ Result register_images(const PreparedImages& prepared, const cv::Mat& current_ma
 Result register_auto(const PreparedImages& prepared, const cv::Mat& current_mask, const cv::Matx33d& initial,
                      const Options& opts, std::vector<Result>* all = nullptr);
 
+// Why a motion between consecutive video frames (this frame's pixels -> the previous frame's, w x h) cannot
+// be a camera's, whatever the clip, or null: not finite; folding the frame (behind the camera, or its
+// corners' quadrilateral turned over); a corner more than a quarter of the diagonal from where
+// `previous_motion` (the previous frame's) puts it; a local scale at the centre, or the perspective
+// divisor at a corner, outside [0.8, 1.25].
+const char* implausible(const cv::Matx33d& motion, const cv::Matx33d& previous_motion, int w, int h);
+
+// How well a motion explains the frame, measured as the final score measures it (on the full-resolution
+// grid, thinned to about 8192 samples; the exposure fitted): what a fit's answer is judged by before use.
+struct Evidence {
+  int usable = 0;     // grid samples that land on seen reference pixels
+  double sigma = 0;   // the residuals' robust standard deviation
+  double spread = 0;  // the frame's own intensities' robust standard deviation at those samples
+  // sigma / spread: about 1 where the motion explains nothing of the frame (an unrelated image, or a
+  // blank one), small where it explains most of it; infinite with too few samples to say.
+  double unexplained() const;
+};
+// The evidence for each motion in Hs on the prepared images with the current frame's mask, on the grid
+// samples that every one of them can use (so that they are compared on the same pixels: a motion that
+// reaches a few more, worse, pixels at the edge of what was seen is not judged worse for it).
+std::vector<Evidence> evidence(const PreparedImages& prepared, const cv::Mat& current_mask,
+                               const std::vector<cv::Matx33d>& Hs);
+
 }  // namespace swg::registration
