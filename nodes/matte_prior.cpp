@@ -17,7 +17,7 @@ class MattePrior final : public DeclaredNode {
     spec_.type = "MattePrior";
     spec_.doc = "The probability that each pixel is the figure (paper equation 1): the coarse matte blurred by the "
                 "tracker's uncertainty, times how unlike the reconstructed background the pixel looks.";
-    spec_.version = 5;  // 5: the segmentation prior
+    spec_.version = 5;
     spec_.inputs = {
         {"image", ValueType::Image, "the frame (linear RGB)"},
         {"coarse", ValueType::Image, "the figure's shape: Track.matte (A or its only channel), or any matte or trimap"},

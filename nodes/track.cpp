@@ -91,7 +91,7 @@ class Track final : public DeclaredNode {
     spec_.type = "Track";
     spec_.doc = "Tracks a 2-D scaled-prismatic figure: templates from the frame where its pose is given, the "
                 "pose predicted at constant velocity and fitted to each frame (Levenberg-Marquardt, robust loss), helped by the background.";
-    spec_.version = 7;  // 7: keypoints, size auto, automatic restarts
+    spec_.version = 7;
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"background", ValueType::Image,
@@ -223,7 +223,7 @@ class Track final : public DeclaredNode {
     } else if (!restart) {
       size = std::get<double>(*ctx.previous("figure_size"));
     } else {
-      size = estimate_size(ctx, unit, map.get(), detection, min_conf, image, t);
+      size = estimate_size(ctx, unit, map.get(), detection, min_conf, t);
     }
     fig::Skeleton sk;
     try {
@@ -237,20 +237,13 @@ class Track final : public DeclaredNode {
     auto targets_at = [&](const std::vector<double>& state) {
       return map ? fig::keypoint_targets(sk, *map, detection, state, min_conf) : std::vector<fig::Keypoint>{};
     };
-    auto clamp_scales = [&](std::vector<double>& state) {
-      for (const auto& l : sk.links)
-        if (l.scale_index >= 0) {
-          double& sc = state[2 + n + size_t(l.scale_index)];
-          sc = std::clamp(sc, opts.min_scale, opts.max_scale);
-        }
-    };
 
     std::vector<double> state, velocity(size_t(sk.dof()), 0.0);
     fig::Templates templates;
     double residual = 0, reference = 0;
     bool flagged = false, auto_restart = false;
     double confidence = 1;
-    std::vector<fig::Keypoint> targets;
+    double kp_error = -1;
     if (restart) {
       // (Re)start: the user's pose is taken as given and the templates are cut from this frame.
       const auto& pose = p.floats("pose");
@@ -269,7 +262,7 @@ class Track final : public DeclaredNode {
           // Confident keypoints give one more start, in the figure's pose (upside down included).
           std::vector<double> start;
           const cv::Rect b = cv::boundingRect(mask);
-          if (map && detected >= min_conf && b.area() > 0 && targets_at(sk.rest_state(0, 0)).size() >= fig::kKeypointsToPlace)
+          if (map && detected >= min_conf && b.area() > 0)
             start = fig::place_on_keypoints(sk, *map, detection, sk.rest_state(b.x + b.width / 2.0, b.y + b.height / 2.0),
                                             opts.keypoint_sigma, opts.min_scale, opts.max_scale, min_conf);
           double cost = 0;
@@ -287,9 +280,9 @@ class Track final : public DeclaredNode {
         throw GraphError("Track needs the figure's pose where it starts (pose: x0 y0 x1 y1 per link, a key from "
                          "`swgraph correct`, or an init_mask)", "", "pose", t);
       }
-      clamp_scales(state);
+      sk.clamp_scales(state, opts.min_scale, opts.max_scale);
       templates = fig::capture(sk, grid, state, rgb, opts);
-      targets = targets_at(state);
+      kp_error = fig::keypoint_error(sk, state, targets_at(state), opts.keypoint_sigma);
     } else {
       const std::vector<double> previous = sk.state_from_endpoints(std::get<Floats>(*prev_pose));
       const Floats& v = std::get<Floats>(*ctx.previous("velocity"));
@@ -300,7 +293,7 @@ class Track final : public DeclaredNode {
       cv::Mat background;
       const ValuePtr bg = ctx.input("background");  // (held: the matrix may share its pixels)
       if (bg) background = pixels::rgba_view(std::get<Image>(*bg), image.width, image.height, "background", t);
-      targets = targets_at(predicted);
+      const std::vector<fig::Keypoint> targets = targets_at(predicted);
       const fig::TrackResult res = fig::track(sk, grid, templates, rgb, background, predicted, opts, frame.planes.get(),
                                               targets.empty() ? nullptr : &targets);
       state = res.state;
@@ -308,23 +301,23 @@ class Track final : public DeclaredNode {
       const double previous_reference = std::get<double>(*ctx.previous("reference_residual"));
       // At least 1% of white: below that, differences are sensor noise, not a slipping fit.
       reference = previous_reference > 0 ? previous_reference : std::max(residual, 0.01);
-      const double kp_error = keypoint_error(sk, state, targets, opts.keypoint_sigma);
+      kp_error = fig::keypoint_error(sk, state, targets, opts.keypoint_sigma);
       flagged = !res.solved || res.usable < 0.5 || res.structure < 1e-3 || residual > p.number("flag_ratio") * reference ||
                 (res.evidence >= 0 && res.evidence < p.number("flag_evidence")) || kp_error > p.number("flag_keypoints");
       confidence = flagged ? 0.0 : std::min(1.0, reference / std::max(residual, 1e-9));
       if (flagged && map && detected >= p.number("restart_confidence")) {
         // The fit degraded where the detector is sure: restart from the detected pose with new templates.
         std::vector<fig::Keypoint> kp;
-        if (targets_at(state).size() >= fig::kKeypointsToPlace) {
-          state = fig::place_on_keypoints(sk, *map, detection, predicted, opts.keypoint_sigma, opts.min_scale,
-                                          opts.max_scale, min_conf, &kp);
-          clamp_scales(state);
+        const std::vector<double> placed = fig::place_on_keypoints(sk, *map, detection, predicted, opts.keypoint_sigma,
+                                                                   opts.min_scale, opts.max_scale, min_conf, &kp);
+        if (!placed.empty()) {
+          state = placed;
           templates = fig::capture(sk, grid, state, rgb, opts);
           residual = reference = 0;  // the next frame's residual is the new reference
           flagged = false;
           auto_restart = true;
           confidence = detected;
-          targets = kp;
+          kp_error = fig::keypoint_error(sk, state, kp, opts.keypoint_sigma);
         }
       }
       for (size_t k = 0; k < state.size(); ++k) velocity[k] = state[k] - previous[k];
@@ -344,30 +337,16 @@ class Track final : public DeclaredNode {
             {"flagged", number(flagged ? 1.0 : 0.0)},
             {"confidence", number(confidence)},
             {"auto_restart", number(auto_restart ? 1.0 : 0.0)},
-            {"keypoint_error", number(keypoint_error(sk, state, targets, opts.keypoint_sigma))},
+            {"keypoint_error", number(kp_error)},
             {"figure_size", number(size)}};
   }
 
  private:
-  // Median distance of the targets to their points at `state`, in sigma (-1 without targets).
-  static double keypoint_error(const fig::Skeleton& sk, const std::vector<double>& state,
-                               const std::vector<fig::Keypoint>& targets, double sigma) {
-    if (targets.empty()) return -1;
-    const fig::Posed posed = sk.forward(state);
-    std::vector<double> d;
-    for (const auto& k : targets) {
-      const cv::Vec2d x = posed.joint[size_t(k.link)] + posed.direction[size_t(k.link)] * (k.f * posed.length[size_t(k.link)]);
-      d.push_back(cv::norm(x - k.at) / sigma);
-    }
-    std::nth_element(d.begin(), d.begin() + long(d.size() / 2), d.end());
-    return d[d.size() / 2];
-  }
-
   // size: auto where the tracker (re)starts: a given pose's lengths of the links that do not foreshorten
   // in the model, else the keypoints' (the link lengths that foreshorten least), else the init mask's area
   // against the skeleton's capsules at rest. Kept to 3 significant digits: a key that does not move with rounding.
   static double estimate_size(const ComputeContext& ctx, const fig::Skeleton& unit, const fig::KeypointMap* map,
-                              const std::vector<double>& detection, double min_conf, const Image& image, int t) {
+                              const std::vector<double>& detection, double min_conf, int t) {
     const Params& p = ctx.params();
     double size = 0;
     const auto& pose = p.floats("pose");
@@ -385,13 +364,13 @@ class Track final : public DeclaredNode {
     }
     if (!(size > 0) && map) size = fig::size_from_keypoints(unit, *map, detection, min_conf);
     if (!(size > 0) && ctx.input("init_mask")) {
-      const cv::Mat mask = pixels::binary_mask(ctx.image("init_mask"), 0.5, "init_mask", t);
-      const double area = cv::countNonZero(mask);
+      const double area = cv::countNonZero(pixels::binary_mask(ctx.image("init_mask"), 0.5, "init_mask", t));
       if (area == 0) throw GraphError("the mask is empty: nothing to fit the figure to", "", "init_mask", t);
+      // The capsules at rest, rendered only over their own window (the frame is large enough to hold them).
       cv::Rect box;
-      const cv::Mat rest = fig::render_matte(unit, unit.rest_state(4096, 4096), cv::Size(8192, 8192), &box);
-      const double rest_area = cv::sum(rest)[0];
-      if (area > 0 && rest_area > 0) size = std::sqrt(area / rest_area);
+      const double rest_area =
+          cv::sum(fig::render_matte_window(unit, unit.rest_state(4096, 4096), cv::Size(8192, 8192), &box))[0];
+      if (rest_area > 0) size = std::sqrt(area / rest_area);
     }
     if (!(size > 0))
       throw GraphError("size: auto needs a pose, keypoints or an init_mask where the tracker starts", "", "size", t);

@@ -24,6 +24,19 @@ double huber_rho(double sq, double t, double* derivative) {
 
 cv::Vec2d point_at(const Posed& p, int link, double f) { return p.joint[size_t(link)] + p.direction[size_t(link)] * (f * p.length[size_t(link)]); }
 
+// A map point in a detection: its landmarks' mean, and their least confidence (0 where not finite).
+cv::Vec2d detected_point(const KeypointMap::Point& p, const std::vector<double>& det, double* confidence) {
+  cv::Vec2d sum(0, 0);
+  double c = 1;
+  for (int k : p.landmarks) {
+    sum += cv::Vec2d(det[size_t(3 * k)], det[size_t(3 * k + 1)]);
+    c = std::min(c, det[size_t(3 * k + 2)]);
+  }
+  const cv::Vec2d at = sum / double(p.landmarks.size());
+  *confidence = std::isfinite(c) && std::isfinite(at[0]) && std::isfinite(at[1]) ? std::clamp(c, 0.0, 1.0) : 0.0;
+  return at;
+}
+
 }  // namespace
 
 KeypointMap KeypointMap::load(const std::string& path, const Skeleton& sk) {
@@ -92,16 +105,7 @@ std::vector<Keypoint> keypoint_targets(const Skeleton& sk, const KeypointMap& ma
   const size_t n = map.points.size();
   std::vector<cv::Vec2d> at(n);
   std::vector<double> conf(n, 0.0);
-  for (size_t i = 0; i < n; ++i) {
-    cv::Vec2d sum(0, 0);
-    double c = 1;
-    for (int k : map.points[i].landmarks) {
-      sum += cv::Vec2d(det[size_t(3 * k)], det[size_t(3 * k + 1)]);
-      c = std::min(c, det[size_t(3 * k + 2)]);
-    }
-    at[i] = sum / double(map.points[i].landmarks.size());
-    conf[i] = std::isfinite(c) && std::isfinite(at[i][0]) && std::isfinite(at[i][1]) ? std::clamp(c, 0.0, 1.0) : 0.0;
-  }
+  for (size_t i = 0; i < n; ++i) at[i] = detected_point(map.points[i], det, &conf[i]);
   // Swap each group's left and right where that fits the skeleton better.
   const Posed posed = sk.forward(state);
   std::map<std::string, std::pair<double, double>> cost;  // group -> (as is, swapped)
@@ -128,14 +132,20 @@ std::vector<Keypoint> keypoint_targets(const Skeleton& sk, const KeypointMap& ma
 
 double keypoint_confidence(const KeypointMap& map, const std::vector<double>& det) {
   if (det.size() != size_t(3 * map.landmarks) || map.points.empty()) return 0.0;
-  std::vector<double> c;
-  for (const auto& p : map.points) {
-    double v = 1;
-    for (int k : p.landmarks) v = std::min(v, det[size_t(3 * k + 2)]);
-    c.push_back(std::isfinite(v) ? std::clamp(v, 0.0, 1.0) : 0.0);
-  }
+  std::vector<double> c(map.points.size());
+  for (size_t i = 0; i < c.size(); ++i) detected_point(map.points[i], det, &c[i]);
   std::nth_element(c.begin(), c.begin() + long(c.size() / 2), c.end());
   return c[c.size() / 2];
+}
+
+double keypoint_error(const Skeleton& sk, const std::vector<double>& state, const std::vector<Keypoint>& targets,
+                      double sigma) {
+  if (targets.empty()) return -1;
+  const Posed posed = sk.forward(state);
+  std::vector<double> d;
+  for (const Keypoint& k : targets) d.push_back(cv::norm(point_at(posed, k.link, k.f) - k.at) / sigma);
+  std::nth_element(d.begin(), d.begin() + long(d.size() / 2), d.end());
+  return d[d.size() / 2];
 }
 
 double add_keypoint_term(const Skeleton& sk, const Posed& posed, const KeypointTerm& term, lm::NormalEquations& out) {
@@ -200,11 +210,7 @@ std::vector<double> fit_to_keypoints(const Skeleton& sk, const std::vector<Keypo
     if (cost_out) *cost_out = 1e300;
     return start;
   }
-  for (const Link& l : sk.links)
-    if (l.scale_index >= 0) {
-      double& v = x[2 + n + size_t(l.scale_index)];
-      v = std::clamp(v, min_scale, max_scale);
-    }
+  sk.clamp_scales(x, min_scale, max_scale);
   if (cost_out) *cost_out = summary.final_cost;
   return x;
 }
@@ -213,13 +219,13 @@ std::vector<double> place_on_keypoints(const Skeleton& sk, const KeypointMap& ma
                                        const std::vector<double>& start, double sigma, double min_scale,
                                        double max_scale, double min_confidence, std::vector<Keypoint>* targets_out) {
   const double kPi = 3.14159265358979323846;
-  std::vector<double> best = start;
+  std::vector<double> best;
   double best_cost = 1e300;
   for (double turn : {0.0, kPi / 2, kPi, -kPi / 2}) {
     std::vector<double> s = start;
     s[2] += turn;
     const std::vector<Keypoint> targets = keypoint_targets(sk, map, det, s, min_confidence);
-    if (targets.empty()) continue;
+    if (targets.size() < kKeypointsToPlace) continue;
     double cost = 0;
     std::vector<double> fitted = fit_to_keypoints(sk, targets, s, sigma, min_scale, max_scale, &cost);
     if (cost < best_cost) {
@@ -234,15 +240,6 @@ std::vector<double> place_on_keypoints(const Skeleton& sk, const KeypointMap& ma
 double size_from_keypoints(const Skeleton& sk, const KeypointMap& map, const std::vector<double>& det,
                            double min_confidence) {
   if (det.size() != size_t(3 * map.landmarks)) return 0.0;
-  auto position = [&](const KeypointMap::Point& p, double* c) {
-    cv::Vec2d sum(0, 0);
-    *c = 1;
-    for (int k : p.landmarks) {
-      sum += cv::Vec2d(det[size_t(3 * k)], det[size_t(3 * k + 1)]);
-      *c = std::min(*c, det[size_t(3 * k + 2)]);
-    }
-    return sum / double(p.landmarks.size());
-  };
   // Pairs whose rest distance does not depend on any angle: a link's joint and a point on that link.
   std::vector<double> ratios;
   for (const auto& a : map.points)
@@ -253,7 +250,7 @@ double size_from_keypoints(const Skeleton& sk, const KeypointMap& map, const std
                             (a.link == l.parent && std::abs(a.f - l.along) < 1e-9 && l.across == 0);
       if (!at_joint) continue;
       double ca, cb;
-      const cv::Vec2d pa = position(a, &ca), pb = position(b, &cb);
+      const cv::Vec2d pa = detected_point(a, det, &ca), pb = detected_point(b, det, &cb);
       if (!(ca >= min_confidence && cb >= min_confidence)) continue;
       const double rest = b.f * l.length;
       if (rest > 0) ratios.push_back(cv::norm(pb - pa) / rest);

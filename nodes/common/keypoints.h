@@ -51,6 +51,10 @@ std::vector<Keypoint> keypoint_targets(const Skeleton& skeleton, const KeypointM
 // How far the detection can be trusted for this skeleton: the median confidence of the map's points (0..1).
 double keypoint_confidence(const KeypointMap& map, const std::vector<double>& detection);
 
+// The median distance of the targets to their skeleton points at `state`, in units of sigma (-1: no targets).
+double keypoint_error(const Skeleton& skeleton, const std::vector<double>& state, const std::vector<Keypoint>& targets,
+                      double sigma);
+
 // The targets' pull in a fit: each one's distance to its skeleton point, in units of sigma px, under a Huber
 // loss, weighed by its confidence times `weight`.
 struct KeypointTerm {
@@ -64,6 +68,9 @@ struct KeypointTerm {
 double add_keypoint_term(const Skeleton& skeleton, const Posed& posed, const KeypointTerm& term,
                          lm::NormalEquations& out);
 
+// How many targets a frame needs for them to place the figure on their own (start the fit there).
+constexpr size_t kKeypointsToPlace = 6;
+
 // The state that best puts the skeleton's points on the targets, from `start` (a weak prior towards it holds
 // what the targets do not see); scales kept within [min_scale, max_scale]. `cost`: the fit's, if asked.
 std::vector<double> fit_to_keypoints(const Skeleton& skeleton, const std::vector<Keypoint>& targets,
@@ -71,13 +78,12 @@ std::vector<double> fit_to_keypoints(const Skeleton& skeleton, const std::vector
                                      double max_scale, double* cost = nullptr);
 // The figure placed on a detection from nothing but a rough start (where the tracker (re)starts): the best
 // fit from the start turned by 0, 90, 180 and 270 degrees (a dancer on his head), each turn deciding the
-// left-right swap anew. `targets`: those of the best fit, if asked.
+// left-right swap anew; empty where no turn has kKeypointsToPlace confident targets. `targets`: those of the
+// best fit, if asked.
 std::vector<double> place_on_keypoints(const Skeleton& skeleton, const KeypointMap& map,
                                        const std::vector<double>& detection, const std::vector<double>& start,
                                        double sigma, double min_scale, double max_scale, double min_confidence,
                                        std::vector<Keypoint>* targets = nullptr);
-// How many targets a frame needs for them to place the figure on their own (start the fit there).
-constexpr size_t kKeypointsToPlace = 6;
 
 // The skeleton's size relative to its file from keypoints (the lengths that foreshorten least): 0 where the
 // detection cannot tell (too few confident points).

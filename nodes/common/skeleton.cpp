@@ -1,5 +1,6 @@
 #include "nodes/common/skeleton.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -226,6 +227,15 @@ void Skeleton::point_jacobian(const Posed& posed, int link, double f, double b, 
     out[column[size_t(k)]] = derivative[size_t(k)][0];
     out[d + column[size_t(k)]] = derivative[size_t(k)][1];
   }
+}
+
+void Skeleton::clamp_scales(std::vector<double>& state, double lo, double hi) const {
+  const size_t n = links.size();
+  for (const Link& l : links)
+    if (l.scale_index >= 0) {
+      double& s = state[2 + n + size_t(l.scale_index)];
+      s = std::clamp(s, lo, hi);
+    }
 }
 
 }  // namespace swg::figure

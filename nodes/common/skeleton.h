@@ -64,6 +64,8 @@ class Skeleton {
   // link's chain, each column once): writes at most dof() of them and returns how many.
   int point_jacobian_columns(const Posed& posed, int link, double f, double b, int* column,
                              cv::Vec2d* derivative) const;
+  // Every length scale of `state` clamped into [lo, hi].
+  void clamp_scales(std::vector<double>& state, double lo, double hi) const;
 };
 
 }  // namespace swg::figure

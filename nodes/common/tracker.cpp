@@ -552,11 +552,7 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
   const size_t n = sk.links.size();
   TrackResult res;
   res.state = predicted;
-  for (const Link& l : sk.links)
-    if (l.scale_index >= 0) {
-      double& s = res.state[2 + n + size_t(l.scale_index)];
-      s = std::clamp(s, opts.min_scale, opts.max_scale);
-    }
+  sk.clamp_scales(res.state, opts.min_scale, opts.max_scale);
   const bool placed = keypoints && keypoints->size() >= kKeypointsToPlace && opts.keypoint_weight > 0;
   if (placed)
     res.state = fit_to_keypoints(sk, *keypoints, res.state, opts.keypoint_sigma, opts.min_scale, opts.max_scale);
@@ -616,11 +612,7 @@ TrackResult track(const Skeleton& sk, const TemplateGrid& grid, const Templates&
       res.state = before;
       res.solved = false;
     }
-    for (const Link& lk : sk.links)
-      if (lk.scale_index >= 0) {
-        double& scale = res.state[2 + n + size_t(lk.scale_index)];
-        scale = std::clamp(scale, opts.min_scale, opts.max_scale);
-      }
+    sk.clamp_scales(res.state, opts.min_scale, opts.max_scale);
     res.iterations += summary.iterations;
     if (l == 0) finest = plane;
   }
@@ -792,11 +784,7 @@ std::vector<double> fit_to_mask(const Skeleton& sk, const cv::Mat& mask, const s
   std::vector<double> best_state;
   double best_cost = 1e300;
   for (std::vector<double> state : starts) {
-    for (const Link& l : sk.links)
-      if (l.scale_index >= 0) {
-        double& s = state[2 + n + size_t(l.scale_index)];
-        s = std::clamp(s, opts.min_scale, opts.max_scale);
-      }
+    sk.clamp_scales(state, opts.min_scale, opts.max_scale);
     PoseCache cache{sk, {}, {}};
     ceres::Problem problem;
     ceres::LossFunction* loss = new ceres::HuberLoss(1.0);

@@ -110,7 +110,7 @@ def grow(mask, px):
     return cv2.dilate(mask.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_RECT, (2 * r + 1, 2 * r + 1))) > 0
 
 
-def detect(rgb, region, margin, min_confidence, min_overlap, turns=3):
+def detect(rgb, region, margin, min_confidence, min_overlap):
     """The person on `region` (a bool mask of where the figure is expected, or None: anywhere) in a linear
     RGB frame. Returns (keypoints 33 x 3 in px with confidences, segmentation H x W, confidence) or None."""
     height, width = rgb.shape[:2]
@@ -122,8 +122,7 @@ def detect(rgb, region, margin, min_confidence, min_overlap, turns=3):
     # The crop as it is; then with everything beyond the figure's reach (its region grown by a fifth of its size)
     # greyed out, so that the detector's most prominent person has to be on it; then that turned upside down
     # and on either side (the detector finds upright people best; a dancer on his head is one too).
-    attempts = [(0, False)] + ([(0, True), (180, True), (90, True), (270, True)][:max(0, turns + 1)]
-                               if region is not None else [])
+    attempts = [(0, False)] + ([(0, True), (180, True), (90, True), (270, True)] if region is not None else [])
     hidden = None
     for rotation, grey in attempts:
         im = crop
