@@ -3,7 +3,8 @@ region of each frame gives 33 keypoints with a confidence each and a soft segmen
 
 The person kept is the one on the figure: the detector runs on a crop around where the figure was (the
 init mask at the first frame, the person found at the frame before after it), and a detection counts only
-if most of it lies on that region, so a crowd's most prominent person is never taken for the dancer. A
+if it overlaps that region and its colours are nearer the figure's than the background's (both as the init
+mask saw them), so a crowd's most prominent person is not taken for the dancer. A
 frame without such a detection has confidence 0 and an empty segmentation; the region carries on."""
 import os
 import threading
@@ -110,9 +111,42 @@ def grow(mask, px):
     return cv2.dilate(mask.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_RECT, (2 * r + 1, 2 * r + 1))) > 0
 
 
-def detect(rgb, region, margin, min_confidence, min_overlap):
+HISTOGRAM_BINS = 8  # per sRGB channel: 512 bins, coarse enough for a figure's few hundred pixels per bin
+
+
+def histogram(rgb8, mask):
+    """The normalised joint colour histogram of the 8-bit pixels under a bool mask."""
+    import cv2
+    h = cv2.calcHist([rgb8], [0, 1, 2], mask.astype(np.uint8), [HISTOGRAM_BINS] * 3, [0, 256] * 3).ravel()
+    return h / max(float(h.sum()), 1.0)
+
+
+def appearance_of(rgb, mask, margin):
+    """The figure's colours and those of the background around it (the rest of the crop PoseDetect would
+    search), as one list: what a detection is judged by at later frames."""
+    box = box_of(mask)
+    height, width = mask.shape
+    X0, Y0, X1, Y1 = crop_around(box, margin, width, height)
+    crop = to_srgb8(rgb[Y0:Y1, X0:X1, :3])
+    m = mask[Y0:Y1, X0:X1]
+    ring = ~grow(m, 0.05 * max(box[2] - box[0], box[3] - box[1]))
+    return np.concatenate([histogram(crop, m), histogram(crop, ring)])
+
+
+def looks_like_the_figure(crop, person, appearance):
+    """Whether a detected person's colours are nearer the figure's than the background's (Bhattacharyya
+    distance): a bystander the figure passes is made of the background's colours."""
+    import cv2
+    n = HISTOGRAM_BINS ** 3
+    h = histogram(crop, person).astype(np.float32)
+    figure, background = appearance[:n].astype(np.float32), appearance[n:].astype(np.float32)
+    return cv2.compareHist(h, figure, cv2.HISTCMP_BHATTACHARYYA) < cv2.compareHist(h, background, cv2.HISTCMP_BHATTACHARYYA)
+
+
+def detect(rgb, region, margin, min_confidence, min_overlap, appearance=None):
     """The person on `region` (a bool mask of where the figure is expected, or None: anywhere) in a linear
-    RGB frame. Returns (keypoints 33 x 3 in px with confidences, segmentation H x W, confidence) or None."""
+    RGB frame, and if `appearance` (appearance_of) is given, one whose colours are the figure's. Returns
+    (keypoints 33 x 3 in px with confidences, segmentation H x W, confidence) or None."""
     height, width = rgb.shape[:2]
     box = [0, 0, width, height] if region is None else box_of(region)
     if box is None:
@@ -150,26 +184,30 @@ def detect(rgb, region, margin, min_confidence, min_overlap):
             inter = int((person & region[Y0:Y1, X0:X1]).sum())
             if inter < min_overlap * (area + int(region.sum()) - inter):
                 continue  # somebody else
-        # The person's segmentation only: the model's faint values over the rest of the crop are no figure
-        # (a likelihood downstream would lift them), so it is cut to the person's mask grown by a twentieth
-        # of its size.
-        pbox = box_of(person)
-        seg = seg * grow(person, 0.05 * max(pbox[2] - pbox[0], pbox[3] - pbox[1]))
-        full = np.zeros((height, width), np.float32)
-        full[Y0:Y1, X0:X1] = seg
-        pts = np.empty((33, 3))
-        pts[:, 0] = X0 + kp[:, 0] * (X1 - X0)
-        pts[:, 1] = Y0 + kp[:, 1] * (Y1 - Y0)
-        pts[:, 2] = np.clip(kp[:, 2], 0, 1)
-        return pts, full, float(np.median(pts[BODY, 2]))
-    return None
+        if appearance is not None and not looks_like_the_figure(crop, person, appearance):
+            continue  # somebody else, where the figure was
+        break
+    else:
+        return None
+    # The person's segmentation only: the model's faint values over the rest of the crop are no figure (a
+    # likelihood downstream would lift them), so it is cut to the person's mask grown by a twentieth of its size.
+    pbox = box_of(person)
+    seg = seg * grow(person, 0.05 * max(pbox[2] - pbox[0], pbox[3] - pbox[1]))
+    full = np.zeros((height, width), np.float32)
+    full[Y0:Y1, X0:X1] = seg
+    pts = np.empty((33, 3))
+    pts[:, 0] = X0 + kp[:, 0] * (X1 - X0)
+    pts[:, 1] = Y0 + kp[:, 1] * (Y1 - Y0)
+    pts[:, 2] = np.clip(kp[:, 2], 0, 1)
+    return pts, full, float(np.median(pts[BODY, 2]))
 
 
 @register_node
 class PoseDetect:
     doc = ("A learned figure prior: BlazePose (MediaPipe) on the figure's region of each frame, 33 keypoints "
-           "with a confidence each and a soft segmentation of the person on the figure (never a bystander)")
-    version = 1
+           "with a confidence each and a soft segmentation of the person on the figure, not the crowd's most "
+           "prominent")
+    version = 2
     sequential = True  # the region searched follows the figure from frame to frame
     inputs = [("image", "Image", "the frame (linear RGB)"),
               ("init_mask", "Image", "the figure where the detector starts (A or its only channel; FrameHold of the "
@@ -180,13 +218,16 @@ class PoseDetect:
                ("confidence", "Number", "how far to trust the detection, 0..1: the median confidence of the "
                 "limbs' and torso's keypoints; 0 where no person was found on the figure"),
                ("region", "Image", "where the figure is expected at the next frame: this frame's person, or the "
-                "region carried from the frame before where none was found (A)")]
+                "region carried from the frame before where none was found (A)"),
+               ("appearance", "Floats", "the figure's colour histogram and its surroundings', from init_mask where "
+                "the detector starts: a detection must look more like the first than the second (empty without "
+                "init_mask)")]
     params = [("margin", "float", 0.5, "the crop searched: the region's box grown by this fraction of its larger "
                "side on each side"),
               ("min_confidence", "float", 0.5, "the person detector's score below which nobody is found"),
               ("min_overlap", "float", 0.3, "the least intersection over union of a detected person with the "
                "figure's region (where it was at the frame before) for it to be the figure (true person masks "
-               "overlap the frame before's by 0.5 and more on the DAVIS clips, docs/posedetect.md)")]
+               "overlap the frame before's by 0.5 and more on the DAVIS clips, docs/person.md)")]
 
     def compute(self, ctx):
         t = ctx.frame
@@ -213,18 +254,23 @@ class PoseDetect:
         rgb = np.stack([px[..., image.channels.index(c)] for c in "RGB"], axis=-1)
         height, width = rgb.shape[:2]
         previous = ctx.previous("region")
+        appearance = []
         if previous is not None:
             region = alpha_of(previous, "region", t) > 0.5
+            appearance = ctx.previous("appearance")
         elif ctx.input("init_mask") is not None:
             m = ctx.input("init_mask")
             if (m.width, m.height) != (width, height):
                 raise GraphError("the mask's format differs from the image's", port="init_mask", frame=t)
             region = alpha_of(m, "init_mask", t) > 0.5
+            if region.any():
+                appearance = appearance_of(rgb, region, margin).tolist()
         else:
             region = None
         if region is not None and not region.any():
             region = None  # an empty mask says nothing of where the figure is
-        found = detect(rgb, region, margin, min_confidence, min_overlap)
+        found = detect(rgb, region, margin, min_confidence, min_overlap,
+                       np.asarray(appearance) if len(appearance) else None)
         if found is None:
             keypoints, seg, confidence = np.zeros((33, 3)), None, 0.0
             carried = region
@@ -235,7 +281,8 @@ class PoseDetect:
         return {"keypoints": [float(v) for v in keypoints.ravel()],
                 "segmentation": _window(seg, width, height, Image),
                 "confidence": confidence,
-                "region": _window(None if carried is None else carried.astype(np.float32), width, height, Image)}
+                "region": _window(None if carried is None else carried.astype(np.float32), width, height, Image),
+                "appearance": [float(v) for v in appearance]}
 
 
 def _window(alpha, width, height, Image):

@@ -80,3 +80,16 @@ def test_a_missing_model_file_is_one_line_naming_the_node(monkeypatch):
         g.run(nodes=["detector"])
     assert e.value.node == "detector"
     assert "\n" not in str(e.value)
+
+
+def test_a_person_where_the_figure_was_but_in_other_colours_is_not_the_figure():
+    frame, left, right = two_people()
+    recoloured = frame.copy()
+    recoloured[:, 320:] *= np.array([0.3, 1.0, 0.3], np.float32)  # the person on the right dressed in green
+    # The figure first seen on the left, with the green person among its surroundings (a crop wide enough to
+    # hold them: margin 1); later the region lies over the green person, as when a dancer passes a bystander.
+    as_left = posedetect.appearance_of(recoloured, left, 1.0)
+    assert posedetect.detect(recoloured, right, 1.0, 0.5, 0.3, as_left) is None
+    # The same person is found when the figure was first seen in green.
+    found = posedetect.detect(recoloured, right, 1.0, 0.5, 0.3, posedetect.appearance_of(recoloured, right, 1.0))
+    assert found is not None and posedetect.box_of(found[1] > 0.5)[0] > 320
