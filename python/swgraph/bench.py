@@ -394,7 +394,7 @@ def bench_person(args):
         print(line)
         out.append(line)
 
-    emit(f"`python -m swgraph.bench person {args.graph} --clips {args.clips}{' --effort' if args.effort else ''}` "
+    emit(f"`python -m swgraph.bench person {args.graph} --clips {args.clips}{' --effort' if args.effort else ''}{' --sizes' if args.sizes else ''}` "
           f"({datetime.date.today()}, {platform.machine()}, {os.cpu_count()} cores, commit {commit}, one run per clip, "
           f"--jobs {args.jobs}; J and F over every frame but the first, each matte > 0.5)")
     emit()
@@ -402,7 +402,9 @@ def bench_person(args):
             ("MattePrior", "matte_prior.matte"), ("SplineRefine soft", "refine.matte"),
             ("SplineRefine binary (written: write_matte)", "refine.binary")]
     results = {}
-    for clip in args.clips.split(","):
+    written = "SplineRefine binary (written: write_matte)"
+
+    def clip_graph(clip):
         graph = load(args.graph)
         graph.nodes["plate"].set("path", os.path.join(root, "JPEGImages", "480p", clip, "#####.jpg"))
         graph.nodes["masks"].set("path", os.path.join(root, "Annotations", "480p", clip, "#####.png"))
@@ -411,6 +413,14 @@ def bench_person(args):
             node, param = key.split(".", 1)
             graph.nodes[node].set(param, yaml.safe_load(value))
         graph.range_from_disk()
+        return graph
+
+    def written_j(graph, cache, frames, gts):
+        return metrics.j_and_f([full_alpha(graph.value("refine.binary", t, cache=cache)) > 0.5 for t in frames][1:],
+                               gts[1:])["J_mean"]
+
+    for clip in args.clips.split(","):
+        graph = clip_graph(clip)
         first, last = graph.range
         frames = list(range(first, last + 1))
         cache = _core.Cache("", 8 << 30)
@@ -427,6 +437,16 @@ def bench_person(args):
         res["detected"] = int(sum(graph.value("pose.confidence", t, cache=cache) > 0 for t in frames))
         res["size"] = graph.value("track.figure_size", first, cache=cache)
         res["ms"] = {n: 1000 * v["seconds"] / len(frames) for n, v in report["nodes"].items() if v["computed"]}
+        if args.sizes:
+            # The written matte with Track's size set to 0.9 and 1.1 of the auto estimate.
+            res["sizes"] = {}
+            for factor in (0.9, 1.1):
+                g = clip_graph(clip)
+                g.nodes["track"].set("size", round(factor * res["size"], 3))
+                c = _core.Cache("", 8 << 30)
+                g.run(nodes=["refine"], cache=c, jobs=args.jobs)
+                res["sizes"][factor] = written_j(g, c, frames, gts)
+            res["sizes"][1.0] = res["rows"][written][0]
         if args.effort:
             node = graph.nodes["track"]
             name = node.params.get("skeleton", "full19")
@@ -450,6 +470,11 @@ def bench_person(args):
     emit("| frames PoseDetect found the figure on | " + " | ".join(f"{results[c]['detected']} of {results[c]['frames']}" for c in clips) + " |")
     emit("| Track: automatic restarts / flagged frames | " + " | ".join(f"{results[c]['restarts']} / {results[c]['flagged']}" for c in clips) + " |")
     emit("| Track: size (auto) | " + " | ".join(f"{results[c]['size']:.3g}" for c in clips) + " |")
+    if args.sizes:
+        emit("| written matte's J with size 0.9 / 1.0 / 1.1 x auto (spread) | " + " | ".join(
+            "%.3f / %.3f / %.3f (%.3f)" % (*(results[c]["sizes"][f] for f in (0.9, 1.0, 1.1)),
+                                          max(results[c]["sizes"].values()) - min(results[c]["sizes"].values()))
+            for c in clips) + " |")
     if args.effort:
         emit("| simulated user (a correction wherever the written matte's J < 0.6): corrections per 100 frames, then J; "
               "automatic restarts (not corrections) | " + " | ".join(
@@ -930,6 +955,7 @@ def main(argv=None):
     pe.add_argument("--set", action="append", help="node.param=value for every clip")
     pe.add_argument("--jobs", type=int, default=2)
     pe.add_argument("--effort", action="store_true", help="also run the simulated user on the written matte")
+    pe.add_argument("--sizes", action="store_true", help="also the written matte with size 0.9 and 1.1 x auto")
     pe.add_argument("--json")
     pe.add_argument("--markdown", help="also write the table to this file (docs/person-bench.md)")
     pe.set_defaults(fn=bench_person)
