@@ -16,7 +16,7 @@ namespace swg {
 
 namespace {
 
-constexpr const char* kActionMagic = "swgraph-action 1";
+constexpr const char* kActionMagic = "swgraph-action 2";  // 2: the key inside the checksummed body
 
 bool write_exr(const std::string& path, const Image& im, const std::string& compression) {
   std::string tmp = temporary_name(path);
@@ -105,14 +105,38 @@ std::string Cache::action_path(const Digest& key) const {
   return (fs::path(dir_) / "actions" / h.substr(0, 2) / (h + ".act")).string();
 }
 
-static std::string encode_action(const ActionRecord& r) {
-  std::string body = std::string(kActionMagic) + "\n";
+// The files of the cache's own layout, values/<2 hex>/... and actions/<2 hex>/...: nothing else in its folder
+// (a user's renders beside it) is looked at, counted or removed.
+static std::vector<fs::path> layout_files(const std::string& dir) {
+  std::vector<fs::path> files;
+  for (const char* sub : {"values", "actions"}) {
+    std::error_code ec;
+    const fs::path root = fs::path(dir) / sub;
+    if (!fs::is_directory(root, ec)) continue;
+    for (fs::recursive_directory_iterator it(root, ec), end; !ec && it != end; it.increment(ec))
+      if (it->is_regular_file(ec) && it.depth() == 1) files.push_back(it->path());
+  }
+  return files;
+}
+
+// A name the cache gives: <32 hex>.exr or .val under values/<its first 2 hex>, <32 hex>.act under actions/.
+static bool layout_name(const fs::path& p, Digest& d) {
+  const std::string stem = p.stem().string(), ext = p.extension().string();
+  const std::string kind = p.parent_path().parent_path().filename().string();
+  if (!Digest::from_hex(stem, d) || d.hex() != stem || p.parent_path().filename().string() != stem.substr(0, 2))
+    return false;
+  return kind == "values" ? ext == ".exr" || ext == ".val" : kind == "actions" && ext == ".act";
+}
+
+// The key is inside the checksummed body: a valid record stored under another key's name is not believed.
+static std::string encode_action(const Digest& key, const ActionRecord& r) {
+  std::string body = std::string(kActionMagic) + "\nkey\t" + key.hex() + "\n";
   for (const auto& [name, d] : r.outputs) body += name + "\t" + d.hex() + "\n";
   Digest sum = hash_bytes(body.data(), body.size());
   return body + "sum\t" + sum.hex() + "\n";
 }
 
-static bool decode_action(const std::string& text, ActionRecord& r) {
+static bool decode_action(const std::string& text, const Digest& key, ActionRecord& r) {
   size_t cut = text.rfind("sum\t");
   if (cut == std::string::npos || cut + 4 + 32 + 1 != text.size()) return false;
   Digest sum;
@@ -121,6 +145,7 @@ static bool decode_action(const std::string& text, ActionRecord& r) {
   std::istringstream in(text.substr(0, cut));
   std::string line;
   if (!std::getline(in, line) || line != kActionMagic) return false;
+  if (!std::getline(in, line) || line != "key\t" + key.hex()) return false;
   r.outputs.clear();
   while (std::getline(in, line)) {
     size_t tab = line.find('\t');
@@ -143,7 +168,7 @@ bool Cache::get_action(const Digest& key, ActionRecord& out) {
   if (dir_.empty()) return false;
   std::string text, path = action_path(key);
   if (!read_file(path, text)) return false;
-  if (!decode_action(text, out)) {
+  if (!decode_action(text, key, out)) {
     std::error_code ec;
     fs::remove(path, ec);
     return false;
@@ -161,7 +186,7 @@ void Cache::put_action(const Digest& key, const ActionRecord& record) {
   if (dir_.empty()) return;
   Write w;
   w.path = action_path(key);
-  w.bytes = encode_action(record);
+  w.bytes = encode_action(key, record);
   w.size = w.bytes.size();
   enqueue(std::move(w));  // after the values it names: a killed run leaves no record ahead of them
 }
@@ -333,11 +358,13 @@ CacheStats Cache::stats() {
     s.memory_limit = memory_limit_;
   }
   if (dir_.empty()) return s;
-  for (const auto& e : fs::recursive_directory_iterator(dir_)) {
-    if (!e.is_regular_file()) continue;
-    if (is_temporary_name(e.path().filename().string())) { ++s.temporaries; continue; }
-    auto ext = e.path().extension();
-    if (ext == ".exr" || ext == ".val") { ++s.values; s.value_bytes += int64_t(e.file_size()); }
+  for (const auto& p : layout_files(dir_)) {
+    std::error_code ec;
+    if (is_temporary_name(p.filename().string())) { ++s.temporaries; continue; }
+    Digest d;
+    if (!layout_name(p, d)) continue;
+    auto ext = p.extension();
+    if (ext == ".exr" || ext == ".val") { ++s.values; s.value_bytes += int64_t(fs::file_size(p, ec)); }
     else if (ext == ".act") ++s.actions;
   }
   return s;
@@ -347,24 +374,22 @@ VerifyReport Cache::verify() {
   drain();
   VerifyReport r;
   if (dir_.empty()) return r;
-  std::vector<fs::path> files;
-  for (const auto& e : fs::recursive_directory_iterator(dir_))
-    if (e.is_regular_file()) files.push_back(e.path());
-  for (const auto& p : files) {
+  for (const auto& p : layout_files(dir_)) {
     std::error_code ec;
     if (is_temporary_name(p.filename().string())) {  // left by a killed run: never valid
       fs::remove(p, ec);
+      r.temporaries.push_back(p.string());
       continue;
     }
+    Digest d;
+    if (!layout_name(p, d)) continue;  // not the cache's: never touched
     auto ext = p.extension();
     bool ok = true;
     if (ext == ".act") {
       std::string text;
       ActionRecord rec;
-      ok = read_file(p.string(), text) && decode_action(text, rec);
-    } else if (ext == ".exr" || ext == ".val") {
-      Digest d;
-      ok = Digest::from_hex(p.stem().string(), d);
+      ok = read_file(p.string(), text) && decode_action(text, d, rec);
+    } else {
       Value v;
       if (ok && ext == ".exr") {
         Image im;
@@ -375,8 +400,6 @@ VerifyReport Cache::verify() {
         ok = read_file(p.string(), bytes) && deserialize(bytes, v);
       }
       ok = ok && digest_of(v) == d;
-    } else {
-      continue;
     }
     ++r.checked;
     if (!ok) {

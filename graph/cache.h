@@ -35,7 +35,8 @@ struct CacheStats {
 
 struct VerifyReport {
   int64_t checked = 0;
-  std::vector<std::string> damaged;  // paths removed because they failed verification
+  std::vector<std::string> damaged;      // paths removed because they failed verification
+  std::vector<std::string> temporaries;  // a killed run's temporary files, removed
 };
 
 // How the disk store compresses images (OpenEXR's lossless codecs). The writer's zlib ("zip") was most of a

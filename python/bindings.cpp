@@ -835,6 +835,7 @@ PYBIND11_MODULE(_core, m) {
         py::dict d;
         d["checked"] = r.checked;
         d["damaged"] = r.damaged;
+        d["temporaries"] = r.temporaries;
         return d;
       })
       .def("clean", &Cache::clean, py::call_guard<py::gil_scoped_release>());

@@ -151,6 +151,8 @@ def cmd_cache(args):
         r = cache.verify()
         for path in r["damaged"]:
             print(f"removed damaged entry {path}")
+        for path in r["temporaries"]:
+            print(f"removed a killed run's temporary file {path}")
         print(f"cache {directory}: {r['checked']} entries checked, {len(r['damaged'])} damaged and removed")
         return 1 if r["damaged"] else 0
     else:

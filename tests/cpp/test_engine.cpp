@@ -1,3 +1,5 @@
+#include <algorithm>
+#include <iterator>
 #include <filesystem>
 #include <fstream>
 
@@ -133,6 +135,65 @@ TEST_F(EngineTest, LeftoverTemporaryFilesAreNeverRead) {
   VerifyReport v = cache()->verify();
   EXPECT_TRUE(v.damaged.empty());
   EXPECT_EQ(cache()->stats().temporaries, 0);
+}
+
+// An action record is bound to its key: a valid record copied under another key's name is not believed (the
+// value is recomputed, right), and verify calls it damaged.
+TEST_F(EngineTest, AnActionRecordUnderAnotherKeysNameIsNotBelieved) {
+  {
+    Engine e(chain(), cache());
+    e.run({"add"}, frames(0, 9), {});
+  }
+  cache()->flush();
+  std::vector<fs::path> acts;
+  for (const auto& f : fs::recursive_directory_iterator(dir / "actions"))
+    if (f.is_regular_file()) acts.push_back(f.path());
+  ASSERT_GE(acts.size(), 2u);
+  std::sort(acts.begin(), acts.end());
+  // Every record says what it is the record of; overwrite each with its neighbour's (valid, checksummed) body.
+  std::vector<std::string> bodies;
+  for (const auto& a : acts) {
+    std::ifstream in(a, std::ios::binary);
+    bodies.emplace_back(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  for (size_t i = 0; i < acts.size(); ++i) std::ofstream(acts[i], std::ios::binary) << bodies[(i + 1) % acts.size()];
+  auto fresh = std::make_shared<Cache>(dir.string(), 1 << 20);  // nothing remembered in memory
+  Engine e(chain(), fresh);
+  for (int t = 0; t <= 9; ++t) EXPECT_EQ(number(e.value("add", "sum", t, {})), t * (t + 1) / 2.0 + t);
+  auto again = std::make_shared<Cache>(dir.string(), 1 << 20);
+  // The run above rewrote the records it recomputed; swap two again and verify finds both.
+  std::vector<std::string> now;
+  for (size_t i = 0; i < 2; ++i) {
+    std::ifstream in(acts[i], std::ios::binary);
+    now.emplace_back(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  std::ofstream(acts[0], std::ios::binary) << now[1];
+  std::ofstream(acts[1], std::ios::binary) << now[0];
+  VerifyReport v = again->verify();
+  EXPECT_EQ(v.damaged.size(), 2u);
+}
+
+// verify and stats look at the cache's own layout only: a user's files in or beside the folder stay.
+TEST_F(EngineTest, VerifyNeverTouchesFilesThatAreNotTheCaches) {
+  {
+    Engine e(chain(), cache());
+    e.run({"add"}, frames(0, 3), {});
+  }
+  cache()->flush();
+  const std::vector<fs::path> mine = {dir / "renders" / "shot.0001.exr", dir / "notes.val", dir / "take.act",
+                                      dir / "values" / "shot.exr", dir / "values" / "ab" / "shot.0001.exr",
+                                      dir / "actions" / "zz" / "0123.act", dir / "renders" / ".shot.tmp-1-1.exr"};
+  for (const auto& p : mine) {
+    fs::create_directories(p.parent_path());
+    std::ofstream(p) << "a user's file";
+  }
+  const CacheStats before = cache()->stats();
+  VerifyReport v = cache()->verify();
+  EXPECT_TRUE(v.damaged.empty());
+  EXPECT_TRUE(v.temporaries.empty());
+  for (const auto& p : mine) EXPECT_TRUE(fs::exists(p)) << p;
+  EXPECT_EQ(cache()->stats().values, before.values);
+  EXPECT_EQ(before.temporaries, 0);
 }
 
 // The disk writes run behind the computation: a value is found the moment it was put, even with no
