@@ -204,6 +204,18 @@ def cmd_correct(args):
     return 0
 
 
+def job_count(text):
+    """--jobs: 0 (every core) up to 4 per core; more only queues work and memory."""
+    limit = 4 * (os.cpu_count() or 1)
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if not 0 <= n <= limit:
+        raise argparse.ArgumentTypeError(f"{n} is not 0 (every core) to {limit} (4 per core on this machine)")
+    return n
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="swgraph", description="Layered video editing as a node graph.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -218,7 +230,7 @@ def build_parser():
     r.add_argument("--cache-compression", choices=list(_core.CACHE_COMPRESSIONS),
                    help=f"how the disk cache stores images (default: {_core.DEFAULT_CACHE_COMPRESSION}, the fastest "
                         "to write of the lossless codecs that compress; zip: about 2/3 of its size, 3-4x slower)")
-    r.add_argument("--jobs", type=int, default=0, help="frames computed in parallel (default: all cores)")
+    r.add_argument("--jobs", type=job_count, default=0, help="frames computed in parallel (default: all cores)")
     r.add_argument("--explain", action="store_true", help="say why each recomputed (node, frame) was recomputed")
     r.add_argument("--stats", metavar="FILE", help="write per-node computed/cached counts and seconds, and the flagged frames, as JSON")
     r.add_argument("--quiet", action="store_true", help="no progress, no flagged frames and no summary")
@@ -237,7 +249,7 @@ def build_parser():
     sy.add_argument("--frames", type=int, help="number of frames (default: the preset's)")
     sy.add_argument("--views", default="all",
                     help="virtual views to render as well: all (default), none, or names: left,up,dolly")
-    sy.add_argument("--jobs", type=int, default=0)
+    sy.add_argument("--jobs", type=job_count, default=0)
     sy.add_argument("--quiet", action="store_true")
     sy.set_defaults(fn=cmd_synth)
     ev = sub.add_parser("eval", help="score a run's outputs against ground truth")

@@ -102,7 +102,10 @@ def load(path):
                 node.params[key] = keyed
             else:
                 node.params[key] = value
-    for i, group in enumerate(data.get("coupled") or []):
+    coupled = data.get("coupled") or []
+    if not isinstance(coupled, list):
+        fail("coupled is a list of groups, each {nodes: [a, b], iterations: 3, tolerance: 0}", key="coupled")
+    for i, group in enumerate(coupled):
         if not isinstance(group, dict) or not isinstance(group.get("nodes"), list):
             fail("each coupled group is {nodes: [a, b], iterations: 3, tolerance: 0}", key="coupled")
         try:

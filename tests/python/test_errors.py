@@ -156,3 +156,16 @@ def test_nodes_and_dot_commands(tmp_path):
     g.write_text(GOOD)
     r = run_cli("dot", g)
     assert r.returncode == 0 and r.stdout.startswith("digraph") and '"bg" -> "comp" [label="image -> B"]' in r.stdout
+
+
+def test_coupled_that_is_not_a_list(tmp_path):
+    check_error(tmp_path, GOOD + "coupled: 5\n", expect=["coupled is a list of groups"])
+
+
+@pytest.mark.parametrize("jobs", ["-3", "100000", "two"])
+def test_jobs_out_of_range_is_refused(tmp_path, jobs):
+    (tmp_path / "g.yaml").write_text(GOOD)
+    r = run_cli("run", tmp_path / "g.yaml", "--quiet", "--jobs", jobs)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "argument --jobs" in r.stderr.splitlines()[-1], r.stderr
+    assert not (tmp_path / "out").exists()
