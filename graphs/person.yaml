@@ -4,7 +4,8 @@
 # PoseDetect finds the person on the figure (BlazePose, never a bystander); Track fits the paper's skeleton
 # to the first mask and tracks it with the detected keypoints as one more term, coupled with RegisterBG
 # (paper 2.1); MattePrior and SplineRefine make the final matte from the capsules, the person's
-# segmentation and the registered background (paper 2.2). Method and numbers: docs/person.md.
+# segmentation, the previous frame's matte carried by optical flow and the registered background (paper
+# 2.2). Method and numbers: docs/person.md.
 frames: auto
 nodes:
   plate:
@@ -14,6 +15,10 @@ nodes:
     type: Read
     path: ../../shared/data/davis2016/Annotations/480p/dance-twirl/#####.png
     colorspace: raw              # 0 / 255 labels, not colour
+  first_frame:                   # the frame the mask belongs to: the figure's colours there
+    type: FrameHold
+    image: plate.image
+    frame: 0
   first_mask:
     type: FrameHold              # the protocol gives frame 0's mask only
     image: masks.image
@@ -38,7 +43,14 @@ nodes:
     type: Mosaic
     background: register.background
     to_frame0: register.to_frame0
-  matte_prior:                   # paper 2.2, equation 1, with the person's segmentation as a second prior
+  carry:                         # the previous frame's final matte carried into this frame by optical flow
+    type: Propagate
+    image: plate.image
+    previous_image: {from: plate.image, offset: -1}
+    matte: {from: refine.region, offset: -1}
+    init: first_mask.image
+    preset: fast                 # medium: 0.007 J better on breakdance, 60 ms a frame slower (docs/person.md)
+  matte_prior:                   # paper 2.2, equation 1, with the segmentation and the carried matte as priors
     type: MattePrior
     image: plate.image
     coarse: track.matte
@@ -46,14 +58,22 @@ nodes:
     confidence: track.confidence
     segmentation: pose.segmentation
     segmentation_confidence: pose.confidence
+    carried: carry.matte
+    reference: first_frame.image
+    reference_matte: first_mask.image
     figure_model: colour
+    space: encoded
+    noise_model: length
   refine:                        # the B-spline boundary and the final matte
     type: SplineRefine
     matte: matte_prior.matte
     likelihood: matte_prior.likelihood
-  write_matte:                   # the inside of the boundary (measured ahead of the soft matte: docs/person.md)
+    carried: carry.matte
+    open: 2                      # px: specks and slivers of the pixel-wise matte removed
+    close: 4                     # px: its cracks filled
+  write_matte:                   # the cleaned matte: ahead of the spline's inside in J and F (docs/person-bench.md)
     type: Write
-    image: refine.binary
+    image: refine.region
     path: out/person/matte.####.png
   write_coarse_matte:
     type: Write

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include <opencv2/imgproc.hpp>
+
 #include "graph/error.h"
 #include "graph/node.h"
 #include "nodes/common/matting.h"
@@ -17,7 +19,7 @@ class MattePrior final : public DeclaredNode {
     spec_.type = "MattePrior";
     spec_.doc = "The probability that each pixel is the figure (paper equation 1): the coarse matte blurred by the "
                 "tracker's uncertainty, times how unlike the reconstructed background the pixel looks.";
-    spec_.version = 5;
+    spec_.version = 6;
     spec_.inputs = {
         {"image", ValueType::Image, "the frame (linear RGB)"},
         {"coarse", ValueType::Image, "the figure's shape: Track.matte (A or its only channel), or any matte or trimap"},
@@ -29,11 +31,19 @@ class MattePrior final : public DeclaredNode {
          "figure where the shape or the segmentation says so, so it covers what the capsules miss (a dress, "
          "hair, a held object)", true},
         {"segmentation_confidence", ValueType::Number,
-         "how far to trust the segmentation at this frame, 0..1 (PoseDetect.confidence; 1 without it)", true}};
+         "how far to trust the segmentation at this frame, 0..1 (PoseDetect.confidence; 1 without it)", true},
+        {"reference", ValueType::Image,
+         "a frame where the figure's matte is known (the key frame's image, FrameHold of the Read): its figure "
+         "colours are mixed into the figure's colour model, so that model does not drift with the matte", true},
+        {"reference_matte", ValueType::Image, "the figure's matte at that frame (the user's mask)", true},
+        {"carried", ValueType::Image,
+         "the previous frame's matte carried into this one (Propagate.matte): a third prior, spread by how far "
+         "the figure may have moved", true}};
     spec_.outputs = {{"matte", ValueType::Image, "p(figure | X, I'): the probabilistic matte (A)"},
                      {"prior", ValueType::Image,
                       "p(figure | X): the blurred shape; with a segmentation, either: 1 - (1 - a shape)(1 - b seg), b the "
-                      "segmentation's confidence, a = 1 - b (1 - the tracker's) (A)"},
+                      "segmentation's confidence, a = 1 - b (1 - the tracker's); with a carried matte, that too: "
+                      "1 - (1 - the above)(1 - carried_weight x the spread carried matte) (A)"},
                      {"likelihood", ValueType::Image,
                       "log p(I' | figure) - log p(I' | background) (L; 0 where the frame has no say)"},
                      {"noise", ValueType::Number, "the background noise sigma used"}};
@@ -43,6 +53,14 @@ class MattePrior final : public DeclaredNode {
         {"difference", ParamType::Choice, std::string("rgb"), "differences in linear RGB or in luminance",
          {"rgb", "luminance"}},
         {"noise", ParamType::Float, 0.0, "background noise sigma; 0: estimated from the frame (1.4826 x MAD)"},
+        {"space", ParamType::Choice, std::string("linear"),
+         "where differences and colours are measured: linear light, or the sRGB encoding (a camera's and a "
+         "JPEG's noise about even from shadow to highlight)",
+         {"linear", "encoded"}},
+        {"noise_model", ParamType::Choice, std::string("channel"),
+         "the estimated sigma: each channel's MAD, or one from the difference's length (1.4826 x its median: "
+         "wider, for a textured or moving background)",
+         {"channel", "length"}},
         {"min_noise", ParamType::Float, 0.002, "the least sigma used (a noise-free frame has a MAD of 0)"},
         {"figure_model", ParamType::Choice, std::string("constant"),
          "the figure's likelihood: constant (the paper), or a histogram of the colours the prior is sure of",
@@ -50,7 +68,19 @@ class MattePrior final : public DeclaredNode {
         {"figure_spread", ParamType::Float, 1.0,
          "constant model: figure-background differences are uniform over +-spread per channel"},
         {"saturation", ParamType::Float, 0.995, "a channel at or above this is clipped: no evidence there"},
-        {"sure", ParamType::Float, 0.9, "the colour models and the noise estimate learn where the prior is this sure"},
+        {"sure", ParamType::Float, 0.9,
+         "the not-figure colour models and the noise estimate learn where the prior is at most 1 - sure"},
+        {"figure_sure", ParamType::Float, 0.8,
+         "the figure's colour model (beside a reference) learns where the prior is at least this, 2 px in from "
+         "that region's edge"},
+        {"carried_spread", ParamType::Float, 0.2,
+         "the carried matte's Gaussian spread, as a fraction of the square root of its area (how far the figure "
+         "may move where the flow is wrong; J flat from 0.2 to 0.3 on the DAVIS person clips, docs/person.md)"},
+        {"carried_weight", ParamType::Float, 0.9, "how far the carried matte alone makes a pixel the figure, 0..1"},
+        {"reference_weight", ParamType::Float, 1.0,
+         "the reference's share of the figure's colour model, 0..1 (1: the key frame's colours only, so a leak "
+         "into the matte never teaches the model its colours; ahead of 0.5 and 0.8 on both DAVIS person clips, "
+         "docs/person.md)"},
         {"shift", ParamType::Int, int64_t(0),
          "px: each pixel is compared with the best-matching background pixel this near (registration error at "
          "the background's edges; 1 measured no better in J and 50% slower: README)"},
@@ -66,10 +96,13 @@ class MattePrior final : public DeclaredNode {
     o.colour = p.string("difference") == "rgb";
     o.noise = p.number("noise");
     o.min_noise = p.number("min_noise");
+    o.isotropic_noise = p.string("noise_model") == "length";
+    o.encoded = p.string("space") == "encoded";
     o.figure_model = p.string("figure_model");
     o.figure_spread = p.number("figure_spread");
     o.saturation = p.number("saturation");
     o.sure = p.number("sure");
+    o.figure_sure = p.number("figure_sure");
     o.shift = int(std::clamp<int64_t>(p.integer("shift"), 0, 3));
     if (!(o.blur >= 0 && o.blur <= 200)) throw GraphError("blur must be 0 to 200 px", "", "blur", t);
     if (!(o.max_blur >= 0 && o.max_blur <= 200)) throw GraphError("max_blur must be 0 to 200 px", "", "max_blur", t);
@@ -77,6 +110,8 @@ class MattePrior final : public DeclaredNode {
     if (!(o.noise >= 0)) throw GraphError("noise must be 0 (estimate) or positive", "", "noise", t);
     if (!(o.figure_spread > 0)) throw GraphError("figure_spread must be positive", "", "figure_spread", t);
     if (!(o.sure > 0.5 && o.sure < 1)) throw GraphError("sure must be between 0.5 and 1", "", "sure", t);
+    if (!(o.figure_sure > 0.5 && o.figure_sure <= 1))
+      throw GraphError("figure_sure must be above 0.5 and at most 1", "", "figure_sure", t);
 
     const Image& image = ctx.image("image");
     pixels::require_full_frame(image, "image", t);
@@ -105,6 +140,41 @@ class MattePrior final : public DeclaredNode {
                                                  std::max(d.y1, s.y1)}
                                            : s;
     }
+    if (bool(ctx.input("reference")) != bool(ctx.input("reference_matte")))
+      throw GraphError("reference and reference_matte go together", "",
+                       ctx.input("reference") ? "reference_matte" : "reference", t);
+    if (ctx.input("reference")) {
+      const Image& ri = ctx.image("reference");
+      const Image& rm = ctx.image("reference_matte");
+      if (ri.width != image.width || ri.height != image.height || rm.width != image.width || rm.height != image.height)
+        throw GraphError("the reference's format differs from the image's", "", "reference", t);
+      const cv::Rect whole(0, 0, image.width, image.height);
+      o.reference_matte = pixels::matte_mat(rm, whole, "reference_matte", t);
+      o.reference_image = pixels::rgb_mat(ri, whole, "reference", t);
+      o.reference_weight = p.number("reference_weight");
+      if (!(o.reference_weight >= 0 && o.reference_weight <= 1))
+        throw GraphError("reference_weight must be 0 to 1", "", "reference_weight", t);
+    }
+    const ValuePtr carried_value = ctx.input("carried");
+    const double carried_spread = p.number("carried_spread"), carried_weight = p.number("carried_weight");
+    if (!(carried_spread >= 0 && carried_spread <= 2))
+      throw GraphError("carried_spread must be 0 to 2", "", "carried_spread", t);
+    if (!(carried_weight >= 0 && carried_weight <= 1))
+      throw GraphError("carried_weight must be 0 to 1", "", "carried_weight", t);
+    if (carried_value) {
+      const Image& c = std::get<Image>(*carried_value);
+      if (c.width != image.width || c.height != image.height)
+        throw GraphError("the carried matte's format differs from the image's", "", "carried", t);
+      Box s = c.data.intersected(frame);
+      if (s.width() > 0 && s.height() > 0) {
+        // The spread's reach: 3 sigma of a spread over the whole box (the area is at most the box's).
+        const int reach = int(std::ceil(3 * carried_spread * std::sqrt(double(s.width()) * s.height())));
+        s = Box{s.x0 - reach, s.y0 - reach, s.x1 + reach, s.y1 + reach};
+        d = d.width() > 0 && d.height() > 0 ? Box{std::min(d.x0, s.x0), std::min(d.y0, s.y0), std::max(d.x1, s.x1),
+                                                 std::max(d.y1, s.y1)}
+                                           : s;
+      }
+    }
     cv::Rect window;
     if (d.width() > 0 && d.height() > 0)
       window = cv::Rect(d.x0 - grow, d.y0 - grow, d.width() + 2 * grow, d.height() + 2 * grow) &
@@ -122,6 +192,10 @@ class MattePrior final : public DeclaredNode {
         prior = matting::union_prior(prior, confidence,
                                      pixels::matte_mat(std::get<Image>(*seg_value), window, "segmentation", t),
                                      seg_confidence);
+      if (carried_value)
+        matting::unite(prior, matting::carried_prior(pixels::matte_mat(std::get<Image>(*carried_value), window,
+                                                                        "carried", t),
+                                                     carried_spread, carried_weight));
       llr = matting::log_likelihood_ratio(rgb, background, prior, o, &summary);
       alpha = matting::posterior(prior, llr);
     } else {

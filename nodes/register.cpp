@@ -4,6 +4,7 @@
 #include "nodes/depth_paint.h"
 #include "nodes/trifocal_transfer.h"
 #include "nodes/framehold.h"
+#include "nodes/propagate.h"
 #include "nodes/hole_fill.h"
 #include "nodes/layer_merge.h"
 #include "nodes/matte_prior.h"
@@ -31,6 +32,7 @@ void register_builtin() {
     register_mosaic();
     register_track();
     register_framehold();
+    register_propagate();
     register_matte_prior();
     register_spline_refine();
     register_warp();

@@ -40,15 +40,20 @@ class SplineRefine final : public DeclaredNode {
     spec_.doc = "Fits a closed boundary of cubic B-splines to a probabilistic matte (paper equation 2: polygon from "
                 "the template outline, vertices moved, edges fitted with control points added where needed) and "
                 "renders the final matte from it.";
-    spec_.version = 4;
+    spec_.version = 5;
     spec_.inputs = {
         {"matte", ValueType::Image, "p(figure | X, I'): MattePrior.matte (A or its only channel)"},
         {"coarse", ValueType::Image, "the template matte whose outline starts the boundary (Track.matte); "
                                      "without it, the matte above 0.5", true},
         {"likelihood", ValueType::Image,
-         "MattePrior.likelihood: with it the soft matte is p(figure | B, I'), without it p(figure | B)", true}};
+         "MattePrior.likelihood: with it the soft matte is p(figure | B, I'), without it p(figure | B)", true},
+        {"carried", ValueType::Image,
+         "the previous frame's matte carried into this one (Propagate.matte): without a coarse input, a region of "
+         "the matte that neither overlaps it nor is large beside it is dropped (a patch of a bystander)", true}};
     spec_.outputs = {{"matte", ValueType::Image, "the final soft matte (A)"},
                      {"binary", ValueType::Image, "inside the boundary: 1, else 0 (A)"},
+                     {"region", ValueType::Image, "the region the boundary started from: the coarse matte, or the "
+                                                  "matte above 0.5 opened, closed and filtered (A)"},
                      {"contour", ValueType::Floats,
                       "the boundary: curves; per curve hole, edges; per edge n, n + 4 knots, n control points x y"},
                      {"controls", ValueType::Number, "control points in the boundary (its complexity)"}};
@@ -62,6 +67,10 @@ class SplineRefine final : public DeclaredNode {
         {"max_controls", ParamType::Int, int64_t(8), "control points per edge at most (end points included)"},
         {"levels", ParamType::Int, int64_t(1), "pyramid levels the vertices are moved over (coarse to fine)"},
         {"min_area", ParamType::Float, 64.0, "px^2: smaller regions of the initial outline are dropped"},
+        {"open", ParamType::Int, int64_t(0),
+         "px: without a coarse input, the matte's region is first opened by a disc this wide (slivers and specks "
+         "of a pixel-wise matte removed)"},
+        {"close", ParamType::Int, int64_t(0), "px: then closed by a disc this wide (its pinholes and cracks filled)"},
         {"mdl", ParamType::Float, 1.0, "weight of a control point's description length (higher: smoother)"},
     };
   }
@@ -80,6 +89,8 @@ class SplineRefine final : public DeclaredNode {
     o.levels = int(std::clamp<int64_t>(p.integer("levels"), 1, 5));
     o.min_area = p.number("min_area");
     o.mdl = p.number("mdl");
+    const int open = int(std::clamp<int64_t>(p.integer("open"), 0, 64));
+    const int close = int(std::clamp<int64_t>(p.integer("close"), 0, 64));
     if (!(o.sharpness >= 0 && o.sharpness <= 100)) throw GraphError("sharpness must be 0 to 100 px", "", "sharpness", t);
     if (!(o.tolerance >= 0)) throw GraphError("tolerance must be at least 0", "", "tolerance", t);
     if (!(o.mdl >= 0)) throw GraphError("mdl must be at least 0", "", "mdl", t);
@@ -104,10 +115,42 @@ class SplineRefine final : public DeclaredNode {
     const cv::Mat alpha = pixels::matte_mat(matte, work, "matte", t);  // (also checks its channel)
     std::vector<contour::Curve> curves;
     contour::RefineSummary summary;
+    cv::Mat region(0, 0, CV_32F);
     if (!work.empty()) {
-      const cv::Mat initial = ctx.input("coarse")
-                                  ? cv::Mat(pixels::binary_mask(ctx.image("coarse"), 0.5, "coarse", t)(work).clone())
-                                  : cv::Mat(alpha > 0.5f);
+      cv::Mat initial = ctx.input("coarse")
+                            ? cv::Mat(pixels::binary_mask(ctx.image("coarse"), 0.5, "coarse", t)(work).clone())
+                            : cv::Mat(alpha > 0.5f);
+      if (!ctx.input("coarse")) {
+        auto disc = [](int r) { return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1)); };
+        if (open > 0) cv::morphologyEx(initial, initial, cv::MORPH_OPEN, disc(open));
+        if (close > 0) cv::morphologyEx(initial, initial, cv::MORPH_CLOSE, disc(close), cv::Point(-1, -1), 1,
+                                        cv::BORDER_CONSTANT, cv::Scalar(0));
+        if (ctx.input("carried")) {
+          const Image& c = ctx.image("carried");
+          if (c.width != width || c.height != height)
+            throw GraphError("the carried matte's format differs from the matte's", "", "carried", t);
+          const cv::Mat carried = pixels::matte_mat(c, work, "carried", t) > 0.5f;
+          const double area = std::max(100.0, double(cv::countNonZero(carried)));
+          cv::Mat labels, stats, centroids;
+          const int n = cv::connectedComponentsWithStats(initial, labels, stats, centroids, 8, CV_32S);
+          std::vector<int> overlap(size_t(n), 0);
+          for (int y = 0; y < labels.rows; ++y) {
+            const int* l = labels.ptr<int>(y);
+            const uint8_t* k = carried.ptr<uint8_t>(y);
+            for (int x = 0; x < labels.cols; ++x)
+              if (k[x]) ++overlap[size_t(l[x])];
+          }
+          std::vector<uint8_t> keep(size_t(n), 0);
+          for (int k = 1; k < n; ++k)
+            keep[size_t(k)] = overlap[size_t(k)] > 0.02 * area || stats.at<int>(k, cv::CC_STAT_AREA) > 0.2 * area;
+          for (int y = 0; y < labels.rows; ++y) {
+            const int* l = labels.ptr<int>(y);
+            uint8_t* m = initial.ptr<uint8_t>(y);
+            for (int x = 0; x < labels.cols; ++x) m[x] = keep[size_t(l[x])] ? 255 : 0;
+          }
+        }
+      }
+      initial.convertTo(region, CV_32F, 1.0 / 255);
       curves = contour::refine(alpha, initial, o, &summary);
       for (auto& c : curves)
         for (auto& e : c.edges)
@@ -151,6 +194,7 @@ class SplineRefine final : public DeclaredNode {
     }
     return {{"matte", std::make_shared<const Value>(pixels::image_of_window(soft, window, width, height, "A"))},
             {"binary", std::make_shared<const Value>(pixels::image_of_window(binary, window, width, height, "A"))},
+            {"region", std::make_shared<const Value>(pixels::image_of_window(region, work, width, height, "A"))},
             {"contour", std::make_shared<const Value>(encode(curves))},
             {"controls", std::make_shared<const Value>(double(summary.controls))}};
   }

@@ -37,10 +37,18 @@ double median_abs_deviation(std::vector<float>& v) {
 // density over linear RGB (or luminance), so that it compares with the Gaussian background model.
 class ColourDensity {
  public:
-  explicit ColourDensity(bool colour) : colour_(colour), bins_(colour ? 16 : 64),
+  // `even`: the values are already in a perceptual encoding, so the bins are even in the value itself.
+  ColourDensity(bool colour, bool even) : colour_(colour), even_(even), bins_(colour ? 16 : 64),
       counts_(size_t(colour ? 16 * 16 * 16 : 64), 0.0) {}
   void add(const cv::Vec3f& c) { counts_[index(c)] += 1; total_ += 1; }
   double samples() const { return total_; }
+  // Before finish: this density becomes (1 - w) itself + w `other`, in this one's number of samples.
+  void mix(const ColourDensity& other, double w) {
+    if (other.total_ <= 0) return;
+    if (total_ <= 0) total_ = other.total_;
+    for (size_t i = 0; i < counts_.size(); ++i)
+      counts_[i] = (1 - w) * counts_[i] + w * other.counts_[i] * (total_ / other.total_);
+  }
   // After the last add: every bin's log density, so that a lookup costs no log.
   void finish() {
     log_density_.resize(counts_.size());
@@ -49,7 +57,10 @@ class ColourDensity {
   double log_density(const cv::Vec3f& c) const { return log_density_[index(c)]; }
 
  private:
-  int bin(float v) const { return std::min(bins_ - 1, int(bins_ * std::sqrt(std::clamp(v, 0.0f, 1.0f)))); }
+  int bin(float v) const {
+    const float u = std::clamp(v, 0.0f, 1.0f);
+    return std::min(bins_ - 1, int(bins_ * (even_ ? u : std::sqrt(u))));
+  }
   double bin_log_density(size_t i) const {
     const double pseudo = 0.1;  // per bin: a colour never seen is unlikely, not impossible
     const double p = (counts_[i] + pseudo) / (total_ + pseudo * double(counts_.size()));
@@ -58,7 +69,8 @@ class ColourDensity {
     for (int d = 0; d < dims; ++d) {
       const int k = int(i % size_t(bins_));
       i /= size_t(bins_);
-      log_volume += std::log((2.0 * k + 1) / (double(bins_) * bins_));  // ((k+1)^2 - k^2) / bins^2
+      // even: 1 / bins; else ((k+1)^2 - k^2) / bins^2
+      log_volume += even_ ? -std::log(double(bins_)) : std::log((2.0 * k + 1) / (double(bins_) * bins_));
     }
     return std::log(p) - log_volume;
   }
@@ -66,11 +78,53 @@ class ColourDensity {
     if (!colour_) return size_t(bin(luminance(c)));
     return size_t(bin(c[0])) + size_t(bins_) * (size_t(bin(c[1])) + size_t(bins_) * size_t(bin(c[2])));
   }
-  bool colour_;
+  bool colour_, even_;
   int bins_;
   std::vector<double> counts_, log_density_;
   double total_ = 0;
 };
+
+// The sRGB curve, used as an encoding in which a camera's (and a JPEG's) noise is about even from shadow to
+// highlight, so that one noise level and one histogram bin width fit every brightness.
+float encode(float v) {
+  if (!(v > 0)) return 0;
+  return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1 / 2.4f) - 0.055f;
+}
+
+// encode() of every channel of a CV_32FC3 image, or of the colour of a premultiplied CV_32FC4 one (alpha kept),
+// through a table with linear interpolation (within 3e-4 of the curve; the noise it measures is 1e-2).
+cv::Mat encoded(const cv::Mat& linear) {
+  static const std::vector<float> table = [] {
+    std::vector<float> t(4097);
+    for (size_t i = 0; i < t.size(); ++i) t[i] = encode(float(i) / 4096);
+    return t;
+  }();
+  auto lookup = [](float v) {
+    if (!(v > 0)) return 0.0f;
+    if (v >= 1) return encode(v);
+    const float f = v * 4096;
+    const int i = int(f);
+    return table[size_t(i)] + (f - float(i)) * (table[size_t(i) + 1] - table[size_t(i)]);
+  };
+  cv::Mat out(linear.size(), linear.type());
+  const int n = linear.channels();
+  pixels::parallel_rows(0, linear.rows, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      const float* in = linear.ptr<float>(y);
+      float* o = out.ptr<float>(y);
+      for (int x = 0; x < linear.cols; ++x, in += n, o += n) {
+        if (n == 4) {
+          const float a = in[3];
+          for (int k = 0; k < 3; ++k) o[k] = a > 0 ? a * lookup(in[k] / a) : 0.0f;
+          o[3] = a;
+        } else {
+          for (int k = 0; k < n; ++k) o[k] = lookup(in[k]);
+        }
+      }
+    }
+  });
+  return out;
+}
 
 }  // namespace
 
@@ -107,13 +161,52 @@ cv::Mat union_prior(const cv::Mat& prior, double prior_confidence, const cv::Mat
   return out;
 }
 
-cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, const cv::Mat& prior,
+cv::Mat carried_prior(const cv::Mat& carried, double spread, double weight) {
+  cv::Mat c;
+  carried.convertTo(c, CV_32F);
+  cv::patchNaNs(c, 0);
+  cv::min(cv::max(c, 0.0), 1.0, c);
+  const double sigma = spread * std::sqrt(cv::sum(c)[0]);
+  cv::Mat p = c.clone();
+  if (sigma > 0.05) {
+    // A wide blur is as good at a fraction of the size (it keeps nothing finer than sigma), and far faster.
+    const int f = std::clamp(int(sigma / 3), 1, 8);
+    if (f > 1) {
+      cv::Mat small;
+      cv::resize(c, small, cv::Size((c.cols + f - 1) / f, (c.rows + f - 1) / f), 0, 0, cv::INTER_AREA);
+      cv::GaussianBlur(small, small, cv::Size(0, 0), sigma / f, sigma / f, cv::BORDER_CONSTANT);
+      cv::resize(small, p, c.size(), 0, 0, cv::INTER_LINEAR);
+    } else {
+      cv::GaussianBlur(c, p, cv::Size(0, 0), sigma, sigma, cv::BORDER_CONSTANT);
+    }
+    p = cv::max(p, c);
+  }
+  return p * std::clamp(weight, 0.0, 1.0);
+}
+
+void unite(cv::Mat& a, const cv::Mat& b) {
+  CV_Assert(a.type() == CV_32F && b.type() == CV_32F && a.size() == b.size());
+  for (int y = 0; y < a.rows; ++y) {
+    float* p = a.ptr<float>(y);
+    const float* q = b.ptr<float>(y);
+    for (int x = 0; x < a.cols; ++x) p[x] = 1 - (1 - p[x]) * (1 - q[x]);
+  }
+}
+
+cv::Mat log_likelihood_ratio(const cv::Mat& linear_image, const cv::Mat& linear_background, const cv::Mat& prior,
                              const PriorOptions& o, PriorSummary* summary) {
-  CV_Assert(image.type() == CV_32FC3 && prior.type() == CV_32F && prior.size() == image.size());
-  CV_Assert(background.empty() || (background.type() == CV_32FC4 && background.size() == image.size()));
+  CV_Assert(linear_image.type() == CV_32FC3 && prior.type() == CV_32F && prior.size() == linear_image.size());
+  CV_Assert(linear_background.empty() ||
+            (linear_background.type() == CV_32FC4 && linear_background.size() == linear_image.size()));
+  // Clipping is judged in linear light; differences and colours are measured in `image` and `background`.
+  cv::Mat image = linear_image, background = linear_background;
+  if (o.encoded) {
+    image = encoded(linear_image);
+    if (!background.empty()) background = encoded(linear_background);
+  }
   const int rows = image.rows, cols = image.cols, channels = o.colour ? 3 : 1;
   const bool have_background = !background.empty();
-  const double figure_sure = o.sure, background_sure = 1 - o.sure;
+  const double background_sure = 1 - o.sure;
 
   // Evidence: the pixel is not clipped and (with a background) that background was seen.
   cv::Mat evidence(image.size(), CV_8U, cv::Scalar(0));
@@ -124,12 +217,18 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
       uint8_t* e = evidence.ptr<uint8_t>(y);
       cv::Vec3f* d = difference.ptr<cv::Vec3f>(y);
       for (int x = 0; x < cols; ++x) {
-        if (clipped(im[x], o.saturation)) continue;
+        if (clipped(linear_image.ptr<cv::Vec3f>(y)[x], o.saturation)) continue;
         if (have_background) {
           const cv::Vec4f b = background.ptr<cv::Vec4f>(y)[x];
-          if (!(b[3] > 0.999f)) continue;
+          if (!(b[3] > 0.999f)) {
+            e[x] = 2;  // the colours alone may speak here
+            continue;
+          }
           cv::Vec3f bg(b[0] / b[3], b[1] / b[3], b[2] / b[3]);
-          if (clipped(bg, o.saturation)) continue;
+          {
+            const cv::Vec4f l = linear_background.ptr<cv::Vec4f>(y)[x];
+            if (clipped(cv::Vec3f(l[0] / l[3], l[1] / l[3], l[2] / l[3]), o.saturation)) continue;
+          }
           // Registration is good to a fraction of a pixel, not exact: at the background's own edges the
           // nearest match within `shift` px is the difference (else every edge would look like the figure).
           float best = cv::norm(im[x] - bg, cv::NORM_L2SQR);
@@ -166,41 +265,92 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
         const uint8_t* e = evidence.ptr<uint8_t>(y);
         const cv::Vec3f* d = difference.ptr<cv::Vec3f>(y);
         for (int x = 0; x < cols; x += stride)
-          if (e[x] && (pass == 1 || p[x] <= background_sure))
+          if (e[x] == 1 && (pass == 1 || p[x] <= background_sure))
             for (int c = 0; c < channels; ++c) v[size_t(c)].push_back(d[x][c]);
       }
       noise_samples = int(v[0].size());
-      for (int c = 0; c < channels; ++c) {
-        const double mad = 1.4826 * median_abs_deviation(v[size_t(c)]);
-        sigma[size_t(c)] = std::max(o.noise > 0 ? o.noise : mad, o.min_noise);
+      if (o.isotropic_noise && channels > 1) {
+        // One sigma for every channel from the difference's length: heavier than each channel's own, it
+        // leaves a textured background's edges (sub-pixel misregistration, a swaying crowd) background.
+        std::vector<float> length(v[0].size());
+        for (size_t i = 0; i < length.size(); ++i)
+          length[i] = std::sqrt(v[0][i] * v[0][i] + v[1][i] * v[1][i] + v[2][i] * v[2][i]);
+        std::nth_element(length.begin(), length.begin() + length.size() / 2, length.end());
+        const double scale = length.empty() ? 0.0 : 1.4826 * length[length.size() / 2];
+        for (int c = 0; c < channels; ++c) sigma[size_t(c)] = std::max(o.noise > 0 ? o.noise : scale, o.min_noise);
+      } else {
+        for (int c = 0; c < channels; ++c) {
+          const double mad = 1.4826 * median_abs_deviation(v[size_t(c)]);
+          sigma[size_t(c)] = std::max(o.noise > 0 ? o.noise : mad, o.min_noise);
+        }
       }
     }
   }
-
-  // Colour models learn from the pixels the prior is sure of.
-  const bool colour_figure = o.figure_model == "colour";
-  ColourDensity figure(o.colour), rest(o.colour);
-  if (colour_figure) {
-    for (int y = 0; y < rows; ++y) {
-      const float* p = prior.ptr<float>(y);
-      const cv::Vec3f* im = image.ptr<cv::Vec3f>(y);
-      const uint8_t* e = evidence.ptr<uint8_t>(y);
-      for (int x = 0; x < cols; ++x) {
-        if (!e[x]) continue;
-        if (p[x] >= figure_sure) figure.add(im[x]);
-        else if (p[x] <= background_sure) rest.add(im[x]);
-      }
-    }
-  }
-  if (colour_figure) {
-    figure.finish();
-    rest.finish();
-  }
-  const bool use_figure_colours = colour_figure && figure.samples() >= 16;
-  const bool use_background_colours = !have_background && use_figure_colours && rest.samples() >= 16;
 
   double log_norm = 0;  // log of the background Gaussian's normalising constant
   for (int c = 0; c < channels; ++c) log_norm -= std::log(sigma[size_t(c)] * std::sqrt(2 * CV_PI));
+  auto squared = [&](const cv::Vec3f& d) {  // the difference in noise sigmas, squared
+    double q = 0;
+    for (int c = 0; c < channels; ++c) q += double(d[c]) * d[c] / (sigma[size_t(c)] * sigma[size_t(c)]);
+    return q;
+  };
+  // 3 sigma per channel: a difference the background's noise explains one time in a few hundred.
+  const double unexplained = 9.0 * channels;
+
+  // The rest's colours are learned near the figure only, where the prior's spread still reaches (its tail at
+  // 3.5 sigma): what is next to the figure, not the far side of the frame.
+  constexpr float kNear = 1e-3f;
+  // Colour models learn from the pixels the prior is sure of: the figure's, the rest's, and of the rest the
+  // pixels the background does not explain (others), with the share of the rest they are.
+  const bool colour_figure = o.figure_model == "colour";
+  ColourDensity figure(o.colour, o.encoded), rest(o.colour, o.encoded), others(o.colour, o.encoded);
+  double rest_seen = 0;
+  if (colour_figure) {
+    // The figure's colours from where the prior is sure, 2 px in from that region's edge (an edge pixel is
+    // part background).
+    cv::Mat core = prior >= float(o.figure_sure);
+    cv::erode(core, core, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
+    for (int y = 0; y < rows; ++y) {
+      const float* p = prior.ptr<float>(y);
+      const uint8_t* inside = core.ptr<uint8_t>(y);
+      const cv::Vec3f* im = image.ptr<cv::Vec3f>(y);
+      const uint8_t* e = evidence.ptr<uint8_t>(y);
+      const cv::Vec3f* d = difference.ptr<cv::Vec3f>(y);
+      for (int x = 0; x < cols; ++x) {
+        if (!e[x]) continue;
+        if (inside[x]) {
+          figure.add(im[x]);
+        } else if (p[x] <= background_sure && p[x] >= kNear) {
+          rest.add(im[x]);
+          if (e[x] == 1) {
+            rest_seen += 1;
+            if (squared(d[x]) > unexplained) others.add(im[x]);
+          }
+        }
+      }
+    }
+    if (!o.reference_image.empty() && o.reference_weight > 0) {
+      CV_Assert(o.reference_image.type() == CV_32FC3 && o.reference_matte.type() == CV_32F &&
+                o.reference_image.size() == o.reference_matte.size());
+      ColourDensity reference(o.colour, o.encoded);
+      for (int y = 0; y < o.reference_image.rows; ++y) {
+        const cv::Vec3f* im = o.reference_image.ptr<cv::Vec3f>(y);
+        const float* m = o.reference_matte.ptr<float>(y);
+        for (int x = 0; x < o.reference_image.cols; ++x) {
+          if (!(m[x] > 0.5f) || clipped(im[x], o.saturation)) continue;
+          reference.add(o.encoded ? cv::Vec3f(encode(im[x][0]), encode(im[x][1]), encode(im[x][2])) : im[x]);
+        }
+      }
+      figure.mix(reference, std::clamp(o.reference_weight, 0.0, 1.0));
+    }
+    figure.finish();
+    rest.finish();
+    others.finish();
+  }
+  const bool use_figure_colours = colour_figure && figure.samples() >= 16;
+  const bool use_background_colours = use_figure_colours && rest.samples() >= 16;
+  const double others_share = use_figure_colours && others.samples() >= 16 ? others.samples() / rest_seen : 0.0;
+  const double log_plate_share = std::log1p(-std::min(others_share, 0.999)), log_others_share = std::log(others_share);
   const double log_uniform = -channels * std::log(2 * std::max(o.figure_spread, 1e-6));
 
   cv::Mat llr(image.size(), CV_32F, cv::Scalar(0));
@@ -213,10 +363,12 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
       for (int x = 0; x < cols; ++x) {
         if (!e[x]) continue;
         double log_background;
-        if (have_background) {
-          double q = 0;
-          for (int c = 0; c < channels; ++c) q += double(d[x][c]) * d[x][c] / (sigma[size_t(c)] * sigma[size_t(c)]);
-          log_background = log_norm - 0.5 * q;
+        if (e[x] == 1 && have_background) {
+          log_background = log_norm - 0.5 * squared(d[x]);
+          if (others_share > 0) {  // log((1 - s) N + s others), stable
+            const double a = log_plate_share + log_background, b = log_others_share + others.log_density(im[x]);
+            log_background = std::max(a, b) + std::log1p(std::exp(-std::abs(a - b)));
+          }
         } else if (use_background_colours) {
           log_background = rest.log_density(im[x]);
         } else {
@@ -232,7 +384,7 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
     for (int c = 0; c < channels; ++c) s += sigma[size_t(c)];
     summary->sigma = s / channels;
     summary->noise_samples = noise_samples;
-    summary->evidence = cv::countNonZero(evidence);
+    summary->evidence = cv::countNonZero(evidence == 1);
   }
   return llr;
 }

@@ -15,12 +15,19 @@ struct PriorOptions {
   double max_blur = 12.0;       // px: its blur at zero confidence
   bool colour = true;           // differences in linear RGB (true) or in luminance
   double noise = 0.0;           // the background noise sigma; 0: estimated, 1.4826 x MAD
+  double figure_sure = 0.8;     // the figure's colour model learns where the prior is at least this
+  bool encoded = false;         // differences and colours in the sRGB encoding (true) or linear
+  bool isotropic_noise = false; // estimated: one sigma from the difference's length (not each channel's MAD)
   double min_noise = 0.002;     // floor on sigma (a noise-free synthetic clip has MAD 0)
   std::string figure_model = "constant";  // "constant" or "colour" (a histogram of the figure's colours)
   double figure_spread = 1.0;   // constant model: differences are uniform over [-spread, spread] per channel
   double saturation = 0.995;    // a channel at or above this (in the frame or the background) is clipped
   double sure = 0.9;            // the colour models learn from pixels whose prior is this sure
   int shift = 0;                // px: the background is matched within this (registration error at edges)
+  // The figure's colours at a frame where its matte is known (the user's key): linear RGB CV_32FC3 and its
+  // matte CV_32F, mixed into the figure's colour model with this weight (empty: not used).
+  cv::Mat reference_image, reference_matte;
+  double reference_weight = 1.0;
 };
 
 // What the estimate found, for the node's outputs and the benchmark.
@@ -43,10 +50,20 @@ cv::Mat shape_prior(const cv::Mat& shape, double blur);
 cv::Mat union_prior(const cv::Mat& prior, double prior_confidence, const cv::Mat& segmentation,
                     double segmentation_confidence);
 
+// The prior a matte carried from the previous frame gives (Propagate.matte, CV_32F 0..1): the carried matte
+// spread by a Gaussian of `spread` x the square root of its area (how far the figure may have moved where the
+// flow is wrong), never below the carried matte itself, times `weight`.
+cv::Mat carried_prior(const cv::Mat& carried, double spread, double weight);
+// Either says figure: 1 - (1 - a)(1 - b), in place into `a` (both CV_32F of one size).
+void unite(cv::Mat& a, const cv::Mat& b);
+
 // Per-pixel log p(I' | figure) - log p(I' | background) (CV_32F). `image` CV_32FC3 linear RGB;
 // `background` CV_32FC4 premultiplied RGBA (A = 1 where ever seen) or empty (then only the colour
 // models speak, or nothing). Pixels with no evidence get 0. `prior` picks the pixels the noise level
-// and the colour models learn from.
+// and the colour models learn from. With the colour model, "not the figure" is the background or, in the
+// proportion the background fails to explain the pixels the prior calls background, the colours of those
+// pixels (a bystander, a moving crowd); where the background was never seen it is the colours the prior
+// calls background.
 cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, const cv::Mat& prior,
                              const PriorOptions& o, PriorSummary* summary = nullptr);
 

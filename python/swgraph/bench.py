@@ -399,10 +399,19 @@ def bench_person(args):
           f"--jobs {args.jobs}; J and F over every frame but the first, each matte > 0.5)")
     emit()
     rows = [("PoseDetect's segmentation alone", "pose.segmentation"), ("coarse (Track's capsules)", "track.matte"),
+            ("Propagate: the previous frame's matte carried by the flow", "carry.matte"),
             ("MattePrior", "matte_prior.matte"), ("SplineRefine soft", "refine.matte"),
-            ("SplineRefine binary (written: write_matte)", "refine.binary")]
+            ("SplineRefine binary (the spline's inside)", "refine.binary"),
+            ("SplineRefine region (the matte opened, closed, filtered)", "refine.region")]
+    shape = load(args.graph)
+    rows = [r for r in rows if r[1].split(".")[0] in shape.nodes]
+    written_port = str(shape.nodes["write_matte"].inputs["image"])  # the matte the graph writes
+    rows = [(label + " (written: write_matte)" if port == written_port else label, port) for label, port in rows]
+    written = next((label for label, port in rows if port == written_port), None)
+    if written is None:
+        rows.append((f"{written_port} (written: write_matte)", written_port))
+        written = rows[-1][0]
     results = {}
-    written = "SplineRefine binary (written: write_matte)"
 
     def clip_graph(clip):
         graph = load(args.graph)
@@ -416,7 +425,7 @@ def bench_person(args):
         return graph
 
     def written_j(graph, cache, frames, gts):
-        return metrics.j_and_f([full_alpha(graph.value("refine.binary", t, cache=cache)) > 0.5 for t in frames][1:],
+        return metrics.j_and_f([full_alpha(graph.value(written_port, t, cache=cache)) > 0.5 for t in frames][1:],
                                gts[1:])["J_mean"]
 
     for clip in args.clips.split(","):
@@ -444,7 +453,7 @@ def bench_person(args):
                 g = clip_graph(clip)
                 g.nodes["track"].set("size", round(factor * res["size"], 3))
                 c = _core.Cache("", 8 << 30)
-                g.run(nodes=["refine"], cache=c, jobs=args.jobs)
+                g.run(nodes=[written_port.split(".")[0]], cache=c, jobs=args.jobs)
                 res["sizes"][factor] = written_j(g, c, frames, gts)
             res["sizes"][1.0] = res["rows"][written][0]
         if args.effort:
@@ -457,7 +466,7 @@ def bench_person(args):
                 size = graph.value("track.figure_size", t, cache=cache)
                 return _core.fit_pose_to_mask(skeleton, size, gts[t - first].astype(np.uint8), current)
 
-            sim = simulate_user(graph, "track", frames, correct_pose, lambda t: gts[t - first], cache, matte="refine.binary")
+            sim = simulate_user(graph, "track", frames, correct_pose, lambda t: gts[t - first], cache, matte=written_port)
             res["corrections"] = len(sim["corrections"])
             res["effort_j"] = float(np.mean(sim["j"][1:]))
             res["restarts_effort"] = int(sum(graph.value("track.auto_restart", t, cache=cache) > 0 for t in frames))

@@ -1,0 +1,136 @@
+#include "nodes/propagate.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include "graph/error.h"
+#include "graph/node.h"
+#include "nodes/common/pixels.h"
+
+namespace swg::nodes {
+
+namespace {
+
+// 8-bit grey for the flow, gamma-encoded (sqrt of linear luminance) so that shadows keep their texture.
+cv::Mat flow_grey(const cv::Mat& rgb) {
+  cv::Mat grey(rgb.size(), CV_8U);
+  for (int y = 0; y < rgb.rows; ++y) {
+    const cv::Vec3f* p = rgb.ptr<cv::Vec3f>(y);
+    uint8_t* g = grey.ptr<uint8_t>(y);
+    for (int x = 0; x < rgb.cols; ++x) {
+      const float l = 0.2126f * p[x][0] + 0.7152f * p[x][1] + 0.0722f * p[x][2];
+      g[x] = cv::saturate_cast<uint8_t>(255.0f * std::sqrt(std::clamp(l, 0.0f, 1.0f)));
+    }
+  }
+  return grey;
+}
+
+class Propagate final : public DeclaredNode {
+ public:
+  Propagate() {
+    spec_.type = "Propagate";
+    spec_.doc = "Carries the previous frame's matte into this frame along the dense optical flow between the two "
+                "frames (DIS), the way a roto tool carries a mask forward: a prior for where the figure is now.";
+    spec_.version = 1;
+    spec_.inputs = {
+        {"image", ValueType::Image, "this frame (linear RGB)"},
+        {"previous_image", ValueType::Image, "the previous frame (the same Read, offset -1)", true},
+        {"matte", ValueType::Image,
+         "the previous frame's final matte (A or its only channel; SplineRefine.binary, offset -1)", true},
+        {"init", ValueType::Image,
+         "the user's matte at frame `init_frame` (the first frame's mask): it is the matte there, and what is "
+         "carried into the next frame (the user's mask, not the one computed from it)", true}};
+    spec_.outputs = {{"matte", ValueType::Image, "the previous matte carried into this frame (A); init where "
+                                                 "there is no previous frame"},
+                     {"motion", ValueType::Number, "median flow length over the carried matte, px"}};
+    spec_.params = {
+        {"preset", ParamType::Choice, std::string("medium"), "DIS's speed / quality preset",
+         {"ultrafast", "fast", "medium"}},
+        {"init_frame", ParamType::Int, int64_t(0), "the frame the init matte belongs to"},
+        {"margin", ParamType::Float, 0.5,
+         "the flow is computed over the matte's box grown by this much of its size each way (the furthest "
+         "the figure is expected to move in a frame)"},
+    };
+  }
+
+  Outputs compute(const ComputeContext& ctx) const override {
+    const Params& p = ctx.params();
+    const int t = ctx.frame();
+    const Image& image = ctx.image("image");
+    pixels::require_full_frame(image, "image", t);
+    const int W = image.width, H = image.height;
+    const double margin = p.number("margin");
+    if (!(margin >= 0 && margin <= 10)) throw GraphError("margin must be 0 to 10", "", "margin", t);
+    ValuePtr previous = ctx.input("matte"), previous_image = ctx.input("previous_image");
+    auto number = [](double v) { return std::make_shared<const Value>(v); };
+    const int64_t init_frame = p.integer("init_frame");
+    if (ctx.input("init") && t == init_frame + 1) previous = ctx.input("init");
+    if (!previous || !previous_image || (ctx.input("init") && t == init_frame)) {
+      // The first frame of the range: nothing to carry; the init matte (or nothing) stands.
+      ValuePtr init = ctx.input("init");
+      if (init) {
+        const Image& m = std::get<Image>(*init);
+        if (m.width != W || m.height != H) throw GraphError("the init matte's format differs from the image's", "", "init", t);
+        return {{"matte", std::make_shared<const Value>(pixels::image_of_window(
+                              pixels::matte_mat(m, cv::Rect(0, 0, W, H), "init", t), cv::Rect(0, 0, W, H), W, H, "A"))},
+                {"motion", number(0.0)}};
+      }
+      return {{"matte", std::make_shared<const Value>(Image(W, H, Box{0, 0, 0, 0}, {"A"}))}, {"motion", number(0.0)}};
+    }
+    const Image& prev_matte = std::get<Image>(*previous);
+    const Image& prev_image = std::get<Image>(*previous_image);
+    if (prev_matte.width != W || prev_matte.height != H)
+      throw GraphError("the previous matte's format differs from the image's", "", "matte", t);
+    if (prev_image.width != W || prev_image.height != H)
+      throw GraphError("the previous image's format differs from this one's", "", "previous_image", t);
+    pixels::require_full_frame(prev_image, "previous_image", t);
+
+    const cv::Mat whole = pixels::matte_mat(prev_matte, cv::Rect(0, 0, W, H), "matte", t);
+    cv::Mat nonzero;
+    cv::findNonZero(whole > 0.01f, nonzero);
+    if (nonzero.empty())
+      return {{"matte", std::make_shared<const Value>(Image(W, H, Box{0, 0, 0, 0}, {"A"}))}, {"motion", number(0.0)}};
+    const cv::Rect box = cv::boundingRect(nonzero);
+    const int grow = int(std::ceil(margin * std::max(box.width, box.height))) + 16;
+    const cv::Rect window = cv::Rect(box.x - grow, box.y - grow, box.width + 2 * grow, box.height + 2 * grow) &
+                            cv::Rect(0, 0, W, H);
+    const cv::Mat now = flow_grey(pixels::rgb_mat(image, window, "image", t));
+    const cv::Mat before = flow_grey(pixels::rgb_mat(prev_image, window, "previous_image", t));
+    const std::string preset = p.string("preset");
+    auto dis = cv::DISOpticalFlow::create(preset == "ultrafast" ? cv::DISOpticalFlow::PRESET_ULTRAFAST
+                                          : preset == "fast"    ? cv::DISOpticalFlow::PRESET_FAST
+                                                                : cv::DISOpticalFlow::PRESET_MEDIUM);
+    cv::Mat flow;  // this frame -> the previous one: where each pixel here was
+    dis->calc(now, before, flow);
+    cv::Mat map(flow.size(), CV_32FC2);
+    std::vector<float> lengths;
+    const cv::Mat inside = whole(window);
+    for (int y = 0; y < flow.rows; ++y) {
+      const cv::Vec2f* f = flow.ptr<cv::Vec2f>(y);
+      cv::Vec2f* m = map.ptr<cv::Vec2f>(y);
+      const float* a = inside.ptr<float>(y);
+      for (int x = 0; x < flow.cols; ++x) {
+        m[x] = cv::Vec2f(float(x) + f[x][0], float(y) + f[x][1]);
+        if (a[x] > 0.5f) lengths.push_back(std::hypot(f[x][0], f[x][1]));
+      }
+    }
+    cv::Mat carried;
+    cv::remap(inside, carried, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+    double motion = 0;
+    if (!lengths.empty()) {
+      std::nth_element(lengths.begin(), lengths.begin() + lengths.size() / 2, lengths.end());
+      motion = lengths[lengths.size() / 2];
+    }
+    return {{"matte", std::make_shared<const Value>(pixels::image_of_window(carried, window, W, H, "A"))},
+            {"motion", number(motion)}};
+  }
+};
+
+}  // namespace
+
+void register_propagate() { Registry::instance().add(std::make_shared<Propagate>()); }
+
+}  // namespace swg::nodes

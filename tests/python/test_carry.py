@@ -1,0 +1,168 @@
+"""Propagate (a matte carried by optical flow), and what MattePrior and SplineRefine do with a carried matte,
+a reference frame's colours and the sRGB-encoded space, on synthetic frames with exact ground truth."""
+import itertools
+
+import numpy as np
+import pytest
+
+import swgraph
+import testnodes
+from swgraph import metrics
+from swgraph.effort import full_alpha
+from swgraph.errors import GraphError
+
+H, W = 120, 160
+_keys = itertools.count()
+
+
+def texture(seed=0, shift=(0, 0)):
+    """Smooth random texture (a flow can lock onto it), moved by shift = (dx, dy) px."""
+    rng = np.random.default_rng(seed)
+    base = rng.random((H // 4 + 8, W // 4 + 8, 3)).astype(np.float32)
+    big = np.kron(base, np.ones((4, 4, 1), np.float32))
+    import cv2
+    big = cv2.GaussianBlur(big, (0, 0), 2.0)
+    dx, dy = shift
+    return np.ascontiguousarray(big[16 - dy:16 - dy + H, 16 - dx:16 - dx + W]) * 0.8 + 0.1
+
+
+def disc(radius, cx=80, cy=60):
+    y, x = np.mgrid[0:H, 0:W]
+    return (np.hypot(x - cx, y - cy) <= radius).astype(np.float32)
+
+
+def planes(**arrays):
+    key = f"carry-{next(_keys)}"
+    channels = {"image": ["R", "G", "B"], "background": list("RGBA"), "matte": ["A"], "truth": ["A"]}
+    blank = {k: np.zeros((H, W, len(c)), np.float32) for k, c in channels.items()}
+    blank.update({k: v if v.ndim == 3 else v[..., None] for k, v in arrays.items()})
+    testnodes.PLANES[key] = {k: (v, channels[k]) for k, v in blank.items()}
+    return key
+
+
+def alpha(g, port):
+    a = full_alpha(g.value(port, 0))
+    assert np.isfinite(a).all() and a.min() >= 0 and a.max() <= 1, port
+    return a
+
+
+def carry_graph(now, before, matte, init=None, **params):
+    g = swgraph.Graph(frames="0")
+    g.node("TestPlanes", "now", key=planes(image=now))
+    g.node("TestPlanes", "before", key=planes(image=before, matte=matte))
+    inputs = {"image": "now.image", "previous_image": "before.image", "matte": "before.matte"}
+    if init is not None:
+        g.node("TestPlanes", "key", key=planes(matte=init))
+        inputs["init"] = "key.matte"
+    g.node("Propagate", "carry", **inputs, **params)
+    return g
+
+
+def test_a_matte_is_carried_along_the_motion():
+    before, now = texture(), texture(shift=(6, 4))
+    g = carry_graph(now, before, disc(20))
+    carried = alpha(g, "carry.matte") > 0.5
+    moved = disc(20, cx=86, cy=64) > 0.5
+    assert metrics.jaccard(carried, moved) > 0.9, metrics.jaccard(carried, moved)
+    assert metrics.jaccard(carried, disc(20) > 0.5) < 0.75  # it did move
+    assert g.value("carry.motion", 0) == pytest.approx(np.hypot(6, 4), abs=1.0)
+
+
+def test_the_users_mask_is_the_matte_at_its_frame_and_is_what_is_carried_next():
+    before, now = texture(), texture(shift=(6, 4))
+    wrong = disc(10, cx=30, cy=30)  # the matte computed at the key frame: not the user's
+    at_key = carry_graph(now, before, wrong, init=disc(20), init_frame=0)
+    np.testing.assert_array_equal(alpha(at_key, "carry.matte"), disc(20))
+    after_key = carry_graph(now, before, wrong, init=disc(20), init_frame=-1)
+    carried = alpha(after_key, "carry.matte") > 0.5
+    assert metrics.jaccard(carried, disc(20, cx=86, cy=64) > 0.5) > 0.9
+    later = carry_graph(now, before, wrong, init=disc(20), init_frame=-5)
+    assert metrics.jaccard(alpha(later, "carry.matte") > 0.5, disc(10, cx=36, cy=34) > 0.5) > 0.8
+
+
+def test_an_empty_previous_matte_carries_nothing():
+    g = carry_graph(texture(shift=(2, 0)), texture(), np.zeros((H, W), np.float32))
+    assert alpha(g, "carry.matte").max() == 0
+
+
+def two_colour_scene(noise=0.01, seed=1):
+    """A disc, red above and blue below, on a grey-green textured background."""
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:H, 0:W].astype(np.float32)
+    bg = np.stack([0.25 + 0.05 * np.sin(x / 7), 0.4 + 0.05 * np.cos(y / 5), 0.3 + 0.0 * x], -1)
+    figure = disc(30)
+    colour = np.where((y < 60)[..., None], np.float32([0.7, 0.1, 0.1]), np.float32([0.1, 0.15, 0.7]))
+    image = figure[..., None] * colour + (1 - figure[..., None]) * bg
+    return (image + rng.normal(0, noise, image.shape)).astype(np.float32), figure
+
+
+def test_a_reference_frame_teaches_the_figure_colours_the_prior_misses():
+    """Only the red half is sure figure this frame; the key frame's mask shows the blue half is figure too."""
+    image, truth = two_colour_scene()
+    top = truth * (np.mgrid[0:H, 0:W][0] < 60)
+    key = planes(image=image, matte=top, truth=truth)
+    g = swgraph.Graph(frames="0")
+    g.node("TestPlanes", "src", key=key)
+    g.node("TestPlanes", "unsure", key=planes(matte=0.5 * truth))  # a segmentation of 0.5 over the figure
+    common = dict(image="src.image", coarse="src.matte", segmentation="unsure.matte", figure_model="colour", blur=2.0)
+    g.node("MattePrior", "alone", **common)
+    g.node("MattePrior", "keyed", **common, reference="src.image", reference_matte="src.truth")
+    bottom = (truth > 0.5) & (np.mgrid[0:H, 0:W][0] >= 62)
+    alone, keyed = alpha(g, "alone.matte"), alpha(g, "keyed.matte")
+    assert (keyed[bottom] > 0.5).mean() > 0.9 > (alone[bottom] > 0.5).mean() + 0.3, \
+        ((keyed[bottom] > 0.5).mean(), (alone[bottom] > 0.5).mean())
+    assert metrics.jaccard(keyed > 0.5, truth > 0.5) > 0.9
+
+
+def srgb_encode(v):
+    return np.where(v <= 0.0031308, 12.92 * v, 1.055 * np.power(np.maximum(v, 0), 1 / 2.4) - 0.055)
+
+
+def srgb_decode(v):
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+def test_noise_is_measured_even_in_the_encoded_space():
+    """A camera's noise, even in the encoding: in linear light it would be small in the shadows, large in
+    the highlights, and one linear sigma fits neither."""
+    rng = np.random.default_rng(2)
+    y, x = np.mgrid[0:H, 0:W].astype(np.float32)
+    encoded_bg = np.stack([0.1 + 0.8 * x / W] * 3, -1).astype(np.float32)  # shadow to highlight
+    encoded_frame = encoded_bg + rng.normal(0, 0.02, encoded_bg.shape)
+    bg, image = srgb_decode(encoded_bg).astype(np.float32), srgb_decode(encoded_frame).astype(np.float32)
+    key = planes(image=image, background=np.dstack([bg, np.ones((H, W), np.float32)]),
+                 matte=disc(10), truth=disc(10))
+    g = swgraph.Graph(frames="0")
+    g.node("TestPlanes", "src", key=key)
+    g.node("MattePrior", "enc", image="src.image", coarse="src.matte", background="src.background",
+           space="encoded", noise_model="length")
+    # The length of a 3-channel Gaussian difference has median about 1.538 sigma.
+    assert g.value("enc.noise", 0) == pytest.approx(0.02 * 1.4826 * 1.538, rel=0.1)
+    # In that space the background is background from shadow to highlight: no false figure.
+    assert (alpha(g, "enc.matte") > 0.5)[disc(30) == 0].mean() < 0.01
+
+
+def test_a_region_away_from_the_carried_matte_is_dropped():
+    truth = disc(25)
+    speck = disc(7, cx=140, cy=20)  # a patch of a bystander the matte took
+    m = np.clip(truth + speck, 0, 1)
+    key = planes(matte=m, truth=disc(24, cx=82))  # truth: here the carried matte, a little off
+    g = swgraph.Graph(frames="0")
+    g.node("TestPlanes", "src", key=key)
+    g.node("SplineRefine", "filtered", matte="src.matte", carried="src.truth", open=2, close=4)
+    g.node("SplineRefine", "plain", matte="src.matte", open=2, close=4)
+    assert metrics.jaccard(alpha(g, "filtered.region") > 0.5, truth > 0.5) > 0.97
+    assert metrics.jaccard(alpha(g, "filtered.binary") > 0.5, truth > 0.5) > 0.95
+    assert (alpha(g, "plain.region")[speck > 0] > 0.5).mean() > 0.9  # without it the speck stays
+
+
+def test_a_reference_without_its_matte_names_the_port():
+    image, truth = two_colour_scene()
+    g = swgraph.Graph(frames="0")
+    g.node("TestPlanes", "src", key=planes(image=image, matte=truth))
+    g.node("MattePrior", "prior", image="src.image", coarse="src.matte", reference="src.image")
+    with pytest.raises(GraphError, match="reference_matte"):
+        g.value("prior.matte", 0)
+    g = carry_graph(texture(), texture(), disc(10), init=disc(10)[:50, :50])
+    with pytest.raises(GraphError, match="init"):
+        g.value("carry.matte", 0)
