@@ -1,5 +1,7 @@
 #include "cache.h"
 
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -18,20 +20,21 @@ namespace {
 
 constexpr const char* kActionMagic = "swgraph-action 2";  // 2: the key inside the checksummed body
 
-bool write_exr(const std::string& path, const Image& im, const std::string& compression) {
+// "" or why not (the disk full, a size limit, the codec's own error).
+std::string write_exr(const std::string& path, const Image& im, const std::string& compression) {
   std::string tmp = temporary_name(path);
-  auto out = OIIO::ImageOutput::create(tmp);
-  if (!out) return false;
   OIIO::ImageSpec spec = image_spec(im, OIIO::TypeDesc::FLOAT);
   spec.attribute("compression", compression);
-  bool ok = out->open(tmp, spec) && out->write_image(OIIO::TypeDesc::FLOAT, im.pixels.data()) && out->close();
-  if (!ok) {
+  std::string why = write_image_file(tmp, spec, OIIO::TypeDesc::FLOAT, im.pixels.data());
+  if (why.empty()) {
     std::error_code ec;
-    fs::remove(tmp, ec);
-    return false;
+    fs::rename(tmp, path, ec);
+    if (ec) {
+      fs::remove(tmp, ec);
+      why = "cannot rename into place";
+    }
   }
-  fs::rename(tmp, path);
-  return true;
+  return why;
 }
 
 bool read_exr(const std::string& path, Image& im) {
@@ -63,9 +66,10 @@ void write_file_atomic(const std::string& path, const std::string& bytes) {
     f.write(bytes.data(), std::streamsize(bytes.size()));
     f.close();
     if (!f) {
+      const int error = errno;
       std::error_code ec;
       fs::remove(tmp, ec);
-      throw GraphError("cannot write cache file " + path);
+      throw GraphError("cannot write cache file " + path + ": " + std::strerror(error));
     }
   }
   fs::rename(tmp, path);
@@ -246,7 +250,8 @@ void Cache::writer_loop() {
       if (!w.value) {
         write_file_atomic(w.path, w.bytes);
       } else if (use_exr(*w.value)) {
-        if (!write_exr(w.path, std::get<Image>(*w.value), compression_)) failed = "cannot write cache image " + w.path;
+        const std::string why = write_exr(w.path, std::get<Image>(*w.value), compression_);
+        if (!why.empty()) failed = "cannot write cache image " + w.path + ": " + why;
       } else {
         write_file_atomic(w.path, serialize(*w.value));
       }

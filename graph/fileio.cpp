@@ -1,17 +1,22 @@
 #include "fileio.h"
 
 #include <atomic>
+#include <cerrno>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <mutex>
 #include <tuple>
 #include <vector>
 
+#include <fcntl.h>
 #include <sys/stat.h>
 
 #include <unistd.h>
+
+#include <OpenImageIO/filesystem.h>
 
 namespace fs = std::filesystem;
 
@@ -51,6 +56,52 @@ OIIO::ImageSpec image_spec(const Image& im, OIIO::TypeDesc type) {
   spec.z_channel = im.channel("Z");
   spec.attribute("DateTime", "");  // OpenEXR would stamp the time otherwise
   return spec;
+}
+
+namespace {
+
+// The bytes to `path`, every call checked; "" or the reason.
+std::string write_bytes(const std::string& path, const std::vector<unsigned char>& bytes) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
+  if (fd < 0) return std::strerror(errno);
+  int error = 0;
+  size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t k = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (k < 0) {
+      if (errno == EINTR) continue;
+      error = errno;
+      break;
+    }
+    done += size_t(k);
+  }
+  if (::close(fd) != 0 && !error) error = errno;  // (NFS and some filesystems report a full disk only here)
+  if (error) {
+    ::unlink(path.c_str());
+    return std::strerror(error);
+  }
+  return "";
+}
+
+}  // namespace
+
+std::string write_image_file(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc data_type,
+                             const void* data) {
+  std::vector<unsigned char> bytes;
+  OIIO::Filesystem::IOVecOutput memory(bytes);
+  auto output = OIIO::ImageOutput::create(path);
+  if (!output) return OIIO::geterror();
+  const bool in_memory = output->supports("ioproxy") && output->set_ioproxy(&memory);
+  bool ok = output->open(path, spec) && output->write_image(data_type, data);
+  ok = output->close() && ok;
+  std::string why = ok ? "" : output->geterror();
+  if (ok && in_memory) why = write_bytes(path, bytes);
+  if (ok && !in_memory) {
+    struct stat st;
+    if (::stat(path.c_str(), &st) != 0 || st.st_size <= 0) why = "the file was not written whole";
+  }
+  if (!why.empty()) ::unlink(path.c_str());
+  return why;
 }
 
 Digest file_digest(const std::string& path) {

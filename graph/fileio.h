@@ -20,6 +20,14 @@ long temporary_owner(const std::string& filename);
 // names, alpha and Z channels, and no timestamp (the same image, the same bytes).
 OIIO::ImageSpec image_spec(const Image& im, OIIO::TypeDesc type);
 
+// Writes `im` (its pixels `data`, of `data_type`, as `spec` says) to `path` in the format its extension names:
+// the file is encoded in memory and written with checked calls, so a full disk or a file-size limit is an
+// error ("" on success, else the reason: strerror, or the codec's own), never a short file reported as
+// written. A format that cannot encode to memory is written by its codec and its size checked. On error
+// nothing is left at `path`.
+std::string write_image_file(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc data_type,
+                             const void* data);
+
 // Content digest of a file (null if it cannot be read), remembered per
 // (path, size, mtime) so a movie is hashed once per process, not once per frame.
 Digest file_digest(const std::string& path);

@@ -34,6 +34,14 @@ bool stat_file(const std::string& path, FileRecord& rec) {
   return true;
 }
 
+// A codec's message can span lines; an error is one.
+std::string one_line(std::string s) {
+  for (char& c : s)
+    if (c == '\n' || c == '\r') c = ' ';
+  while (!s.empty() && s.back() == ' ') s.pop_back();
+  return s;
+}
+
 std::string lower_ext(const std::string& path) {
   std::string ext = fs::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
@@ -164,8 +172,6 @@ class Write final : public DeclaredNode {
       throw GraphError("nothing to write: the image is empty", "", "image", ctx.frame());
     fs::create_directories(fs::path(path).parent_path());
     std::string tmp = temporary_name(path);
-    auto output = OIIO::ImageOutput::create(tmp);
-    if (!output) throw GraphError("cannot write " + path + ": " + OIIO::geterror(), "", "path", ctx.frame());
     OIIO::ImageSpec spec = image_spec(out, type);
     const std::string& compression = p.string("compression");
     if (exr) {
@@ -184,15 +190,14 @@ class Write final : public DeclaredNode {
       }
     }
     spec.attribute("oiio:ColorSpace", cs);
-    bool ok = output->open(tmp, spec) && output->write_image(OIIO::TypeDesc::FLOAT, out.pixels.data()) &&
-              output->close();
-    if (!ok) {
-      std::string why = output->geterror();
-      std::error_code ec;
-      fs::remove(tmp, ec);
-      throw GraphError("cannot write " + path + ": " + why, "", "path", ctx.frame());
+    const std::string why = write_image_file(tmp, spec, OIIO::TypeDesc::FLOAT, out.pixels.data());
+    if (!why.empty()) throw GraphError("cannot write " + path + ": " + one_line(why), "", "path", ctx.frame());
+    std::error_code renamed;
+    fs::rename(tmp, path, renamed);
+    if (renamed) {
+      fs::remove(tmp, renamed);
+      throw GraphError("cannot write " + path + ": " + renamed.message(), "", "path", ctx.frame());
     }
-    fs::rename(tmp, path);
     remove_stale_temporaries(fs::path(path).parent_path());
     FileRecord rec;
     stat_file(path, rec);
