@@ -1,5 +1,6 @@
 #include "nodes/read.h"
 
+#include <cmath>
 #include <filesystem>
 #include <map>
 #include <mutex>
@@ -27,7 +28,7 @@ class Read final : public DeclaredNode {
     spec_.type = "Read";
     spec_.doc = "Reads an image sequence (name.%04d.png or name.####.exr), a single image or a movie, "
                 "converting to scene-linear.";
-    spec_.version = 1;
+    spec_.version = 2;
     spec_.disk_cache = false;  // cheaper to recompute (or re-read) than to load from the cache
     spec_.outputs = {{"image", ValueType::Image, "the frame, scene-linear RGB(A), premultiplied"}};
     spec_.params = {
@@ -38,6 +39,10 @@ class Read final : public DeclaredNode {
          "file frame = graph frame + offset (for movies, the 0-based frame index)"},
         {"missing", ParamType::Choice, std::string("error"), "a missing frame is an error, or black",
          {"error", "black"}},
+        {"nonfinite", ParamType::Choice, std::string("error"),
+         "a NaN or infinite value in a file: an error naming the file and the count, read as 0, or kept (a node "
+         "that accumulates over frames would carry it on)",
+         {"error", "zero", "keep"}},
     };
   }
   struct Source { std::string path; int subimage = 0; };
@@ -98,6 +103,19 @@ class Read final : public DeclaredNode {
                "; OpenImageIO 2.4 cannot decode the last frames of movies encoded with B-frames:"
                " re-encode with ffmpeg -bf 0, or convert to an image sequence)";
       throw GraphError(why, "", "path", ctx.frame());
+    }
+    const std::string& nonfinite = p.string("nonfinite");
+    if (nonfinite != "keep") {
+      size_t bad = 0;
+      for (float& v : im.pixels)
+        if (!std::isfinite(v)) {
+          ++bad;
+          v = 0.0f;
+        }
+      if (bad > 0 && nonfinite == "error")
+        throw GraphError(s.path + " holds " + std::to_string(bad) +
+                             " values that are NaN or infinite (nonfinite: zero reads them as 0)",
+                         "", "path", ctx.frame());
     }
     bool associated = !spec.get_int_attribute("oiio:UnassociatedAlpha", 0);
     std::string from = space(p);
