@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <regex>
 
+#include "graph/error.h"
+
 namespace swg::filepattern {
 
 namespace {
@@ -20,9 +22,12 @@ std::string for_frame(const std::string& pattern, int frame) {
   std::smatch m;
   if (!std::regex_search(pattern, m, token())) return pattern;
   std::string tok = m.str(0);
-  int width = tok[0] == '#' ? int(tok.size()) : (m.str(1).empty() ? 0 : std::stoi(m.str(1)));
+  const std::string digits = m.str(1);
+  const size_t width_text = tok[0] == '#' ? tok.size() : digits.size() > 3 ? 1000 : digits.empty() ? 0 : std::stoul(digits);
+  if (width_text > 32)
+    throw GraphError("the frame number in '" + pattern + "' is padded to more than 32 digits", "", "path", frame);
+  const int width = int(width_text);
   char buf[64];
-  width = std::min(width, 32);
   if (frame < 0) std::snprintf(buf, sizeof buf, "-%0*d", std::max(0, width - 1), -frame);
   else std::snprintf(buf, sizeof buf, "%0*d", width, frame);
   return m.prefix().str() + buf + m.suffix().str();

@@ -7,6 +7,24 @@ from .errors import GraphError
 
 _PART = re.compile(r"^\s*(-?\d+)\s*(?:-\s*(-?\d+)\s*(?:x\s*(\d+))?)?\s*$")
 
+# The most frames one run takes (about 11 hours at 24 frames/s), and the frame numbers the C++ core holds:
+# a range is counted before it is listed, so a typo of a few digits is an error, not a hang.
+MAX_FRAMES = 1_000_000
+FRAME_LIMIT = 2**31 - 1
+
+
+def check_range(first, last, what, count=None):
+    """GraphError unless first..last holds frame numbers the core takes and count (default: all of them)
+    frames are few enough for one run."""
+    for f in (first, last):
+        if not -FRAME_LIMIT <= f <= FRAME_LIMIT:
+            raise GraphError(f"{what}: frame {f} is beyond the frame numbers swgraph holds (+-{FRAME_LIMIT})",
+                             port="frames")
+    count = last - first + 1 if count is None else count
+    if count > MAX_FRAMES:
+        raise GraphError(f"{what}: {count} frames; a run takes at most {MAX_FRAMES:,} (run the range in parts)",
+                         port="frames")
+
 
 def parse_frames(spec):
     """Frames in the order written, without repeats. Raises GraphError if it does not parse."""
@@ -24,6 +42,7 @@ def parse_frames(spec):
         step = int(m.group(3)) if m.group(3) else 1
         if step < 1 or last < first:
             raise GraphError(f"frame spec '{text}': '{part.strip()}' is an empty range", port="frames")
+        check_range(first, last, f"frame spec '{text}'", len(frames) + (last - first) // step + 1)
         for f in range(first, last + 1, step):
             if f not in seen:
                 seen.add(f)

@@ -12,7 +12,7 @@ import yaml
 
 from . import _core
 from .errors import GraphError
-from .frames import format_range, parse_frames, parse_range, sequence_frames
+from .frames import check_range, format_range, parse_frames, parse_range, sequence_frames
 from .preview import make_previews
 
 DEFAULT_MEMORY_LIMIT = 2 << 30  # bytes of values kept in memory in front of the disk cache
@@ -303,6 +303,11 @@ class Graph:
             raise self._located(e) from None
 
     def _frames(self, frames):
+        if frames is None:
+            try:
+                check_range(self.range[0], self.range[1], f"frames {self.frames}")
+            except GraphError as e:
+                raise self._located(e) from None
         frame_list = list(range(self.range[0], self.range[1] + 1)) if frames is None else (
             parse_frames(frames) if isinstance(frames, (str, int)) else [int(f) for f in frames])
         for f in frame_list:

@@ -1,5 +1,7 @@
 """Bad input: one line naming file, line, node, port and frame; non-zero exit; no
 traceback; the cache untouched."""
+import re
+
 import pytest
 
 from conftest import run_cli, tree_snapshot
@@ -169,3 +171,23 @@ def test_jobs_out_of_range_is_refused(tmp_path, jobs):
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "argument --jobs" in r.stderr.splitlines()[-1], r.stderr
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("frames, expect", [
+    ("0-200000000", "200000001 frames; a run takes at most 1,000,000"),
+    ("0-1,5-99999999999", "frame 99999999999 is beyond the frame numbers"),
+])
+def test_a_range_too_long_for_a_run_is_one_line_not_a_hang(tmp_path, frames, expect):
+    text = re.sub(r"^frames: .*$", f"frames: {frames}", GOOD, count=1, flags=re.M)
+    assert text != GOOD
+    check_error(tmp_path, text, expect=[expect], line=1)
+
+
+def test_a_frame_list_too_long_on_the_command_line_is_one_line(tmp_path):
+    check_error(tmp_path, GOOD, "--frames", "0-300000000", expect=["300000001 frames"])
+
+
+def test_a_frame_number_padded_past_32_digits_is_one_line(tmp_path):
+    text = re.sub(r"path: (\S*?)#+", r"path: \1%99999999999d", GOOD, count=1)
+    assert text != GOOD
+    check_error(tmp_path, text, expect=["padded to more than 32 digits", "parameter 'path'"])
