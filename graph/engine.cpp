@@ -125,11 +125,11 @@ Engine::Engine(Graph graph, std::shared_ptr<Cache> cache)
       kp.base = ps.default_value;
       if (it != inst.params.end()) kp = it->second;
       std::string why = coerce(ps, kp.base);
-      if (!why.empty()) throw GraphError("parameter '" + ps.name + "' " + why, inst.name, ps.name);
+      // (The error's location names the parameter.)
+      if (!why.empty()) throw GraphError(why, inst.name, ps.name);
       for (auto& [frame, v] : kp.keys) {
         why = coerce(ps, v);
-        if (!why.empty())
-          throw GraphError("parameter '" + ps.name + "' " + why, inst.name, ps.name, frame);
+        if (!why.empty()) throw GraphError(why, inst.name, ps.name, frame);
       }
       info.params.push_back(std::move(kp));
     }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "error.h"
@@ -39,8 +40,14 @@ std::string coerce(const ParamSpec& spec, ParamValue& v) {
   switch (spec.type) {
     case ParamType::Bool:
       return std::holds_alternative<bool>(v) ? "" : wrong();
-    case ParamType::Int:
-      return std::holds_alternative<int64_t>(v) ? "" : wrong();
+    case ParamType::Int: {
+      auto* i = std::get_if<int64_t>(&v);
+      if (!i) return wrong();
+      // Every Int parameter is used as a C++ int (a size, a count, a frame): wider is a typo, not a wrap.
+      if (*i > std::numeric_limits<int32_t>::max() || *i < std::numeric_limits<int32_t>::min())
+        return to_string(v) + " is beyond the integers a parameter takes (-2147483648 to 2147483647)";
+      return "";
+    }
     case ParamType::Float:
       if (auto* i = std::get_if<int64_t>(&v)) v = double(*i);
       if (auto* d = std::get_if<double>(&v)) return std::isfinite(*d) ? "" : "must be finite";

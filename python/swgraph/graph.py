@@ -208,6 +208,13 @@ class Graph:
                     spec = self._spec(n.type)
                     match = [p for p in spec["params"] if p["name"] == k] if spec else []
                     base = match[0]["default"] if match else 0
+                for value in [base, *keyed.keys.values()]:
+                    for x in value if isinstance(value, (list, tuple)) else [value]:
+                        # (the core holds 64 bits; a wider Python int would be a cast error, not this line)
+                        if isinstance(x, int) and not isinstance(x, bool) and not -2**63 <= x < 2**63:
+                            raise self._located(GraphError(
+                                f"{x} is beyond the integers a parameter takes (-2147483648 to 2147483647)",
+                                node=n.name, port=k))
                 params[k] = {"base": base, "keys": keyed.keys}
             inputs = {k: (c.node, c.output, c.offset) for k, c in n.inputs.items()}
             nodes.append({"name": n.name, "type": n.type, "params": params, "inputs": inputs})

@@ -191,3 +191,10 @@ def test_a_frame_number_padded_past_32_digits_is_one_line(tmp_path):
     text = re.sub(r"path: (\S*?)#+", r"path: \1%99999999999d", GOOD, count=1)
     assert text != GOOD
     check_error(tmp_path, text, expect=["padded to more than 32 digits", "parameter 'path'"])
+
+
+@pytest.mark.parametrize("width", ["4294967360", "99999999999999999999999"])
+def test_an_integer_parameter_too_wide_for_the_core_is_one_line_not_a_wrap(tmp_path, width):
+    err = check_error(tmp_path, GOOD.replace("    width: 32", f"    width: {width}"),
+                      expect=["node 'bg'", "parameter 'width'", f"{width} is beyond the integers"], line=5)
+    assert err.count("'width'") == 1, err
