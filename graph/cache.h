@@ -40,7 +40,7 @@ struct VerifyReport {
 };
 
 // How the disk store compresses images (OpenEXR's lossless codecs). The writer's zlib ("zip") was most of a
-// cached run's time on two cores: RLE writes the same images 3.7x faster at 1.5x the size (README).
+// cached run's time on two cores: RLE writes the same images 3.7x faster at 1.5x the size (docs/engine.md).
 inline constexpr const char* kCacheCompressions[] = {"rle", "zip", "zips", "piz", "none"};
 inline constexpr const char* kDefaultCacheCompression = "rle";
 

@@ -41,10 +41,10 @@ nodes:
     coarse: track.matte
     background: register.prior_background
     confidence: track.confidence
-    figure_model: colour       # measured better than the paper's constant (README)
+    figure_model: colour       # measured better than the paper's constant (docs/matte.md)
   refine:                      # the B-spline boundary and the final matte
     type: SplineRefine
-    matte: matte_prior.matte   # its outline starts the boundary (measured better than track.matte's: README)
+    matte: matte_prior.matte   # its outline starts the boundary (measured better than track.matte's on the DAVIS clips, a little worse on astaire: docs/matte.md)
     likelihood: matte_prior.likelihood
   figure:
     type: Premult

@@ -43,7 +43,7 @@ nodes:
     figure_model: colour
   refine:                      # the B-spline boundary and the final matte
     type: SplineRefine
-    matte: matte_prior.matte   # its outline starts the boundary (measured better than track.matte's: README)
+    matte: matte_prior.matte   # its outline starts the boundary (measured better than track.matte's: docs/matte.md)
     likelihood: matte_prior.likelihood
   write_matte:
     type: Write

@@ -83,7 +83,7 @@ class MattePrior final : public DeclaredNode {
          "docs/person.md)"},
         {"shift", ParamType::Int, int64_t(0),
          "px: each pixel is compared with the best-matching background pixel this near (registration error at "
-         "the background's edges; 1 measured no better in J and 50% slower: README)"},
+         "the background's edges; 1 measured no better in J and 50% slower: docs/matte.md)"},
     };
   }
 

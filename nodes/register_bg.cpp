@@ -67,7 +67,7 @@ cv::Mat background_mask(const Image& matte, int width, int height, double thresh
   return bg;
 }
 
-constexpr int kRefineLevels = 2;  // pyramid levels of a coupled group's later pass (README)
+constexpr int kRefineLevels = 2;  // pyramid levels of a coupled group's later pass (docs/register.md)
 
 // The registration's prepared images (both greys blurred and reduced, the reference mask's levels, the
 // frame's gradients) for the last (frame, previous background) pair registered: a coupled group's later
@@ -217,7 +217,7 @@ Image counts_image(const cv::Mat& counts, const std::vector<int>& first, const s
   return out;
 }
 
-// The fallback output's codes: what the frame's motion is (README).
+// The fallback output's codes: what the frame's motion is (docs/register.md#fallback).
 enum Fallback { kFitAsChosen = 0, kLowerModel = 1, kPreviousMotion = 2, kIdentity = 3 };
 
 // A motion explains the frame when it leaves unexplained at most this much of the frame's own spread
@@ -335,11 +335,11 @@ class RegisterBG final : public DeclaredNode {
         opts.levels = std::min(opts.levels, kRefineLevels);
       } else if (ctx.later_pass_follows()) {
         // A pass that the next refines on the two finest levels stops above full resolution: its motion
-        // only carries the prior that Track fits against next (README).
+        // only carries the prior that Track fits against next (docs/register.md).
         opts.finest_level = std::min(opts.levels, kRefineLevels) - 1;
         opts.score = ctx.wanted("confidence");  // (its only reader, but for the model auto chooses by)
       }
-      // The fit, then what it falls back to where its answer cannot be trusted (README): a lower model,
+      // The fit, then what it falls back to where its answer cannot be trusted (docs/register.md#fallback): a lower model,
       // the previous frame's motion, identity. A motion is used only where it is one a camera makes
       // between frames (reg::implausible) and it explains the frame (reg::Evidence); where nothing
       // explains the frame (a blank or unrelated one) the previous frame's motion carries on.

@@ -63,7 +63,7 @@ class SplineRefine final : public DeclaredNode {
         {"vertex_radius", ParamType::Int, int64_t(4), "px each polygon vertex is searched"},
         {"band", ParamType::Int, int64_t(6), "px either side of the boundary the fit looks at"},
         {"search", ParamType::Int, int64_t(4), "px each point of an edge looks along its normal per iteration"},
-        {"iterations", ParamType::Int, int64_t(3), "fit iterations per number of control points (3: as good as 12 on astaire, README)"},
+        {"iterations", ParamType::Int, int64_t(3), "fit iterations per number of control points (3: the sweep in docs/matte.md)"},
         {"max_controls", ParamType::Int, int64_t(8), "control points per edge at most (end points included)"},
         {"levels", ParamType::Int, int64_t(1), "pyramid levels the vertices are moved over (coarse to fine)"},
         {"min_area", ParamType::Float, 64.0, "px^2: smaller regions of the initial outline are dropped"},

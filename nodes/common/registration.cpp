@@ -548,7 +548,7 @@ Result fit(const Pyramid& pyramid, int levels, Model model, const cv::Matx33d& i
       ++res.steps;
       // A coarse level only has to hand the next one a start well inside its basin: 0.02 px there (at
       // least 0.04 px at full resolution) is plenty, and iterating on to the finest level's tolerance was
-      // a third of the time for the same answer (README).
+      // a third of the time for the same answer (docs/register.md).
       if (moved < (l > 0 ? std::max(opts.tolerance, kCoarseTolerance) : opts.tolerance) && (l > 0 || redescending)) {
         converged = true;
         break;
