@@ -15,6 +15,11 @@ nodes:
     type: Read
     path: ../../shared/data/davis2016/Annotations/480p/dance-twirl/#####.png
     colorspace: raw              # 0 / 255 labels, not colour
+  keys:                          # mattes the user painted (keys/person/00042.png: frame 42), where any
+    type: Read
+    path: keys/person/#####.png
+    colorspace: raw
+    missing: black               # a frame without a key file has none
   first_frame:                   # the frame the mask belongs to: the figure's colours there
     type: FrameHold
     image: plate.image
@@ -68,6 +73,7 @@ nodes:
     type: SplineRefine
     matte: matte_prior.matte
     likelihood: matte_prior.likelihood
+    key: keys.image              # a painted key is the matte at its frame, carried on from there
     carried: carry.matte
     open: 2                      # px: specks and slivers of the pixel-wise matte removed
     close: 4                     # px: its cracks filled

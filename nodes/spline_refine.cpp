@@ -40,13 +40,16 @@ class SplineRefine final : public DeclaredNode {
     spec_.doc = "Fits a closed boundary of cubic B-splines to a probabilistic matte (paper equation 2: polygon from "
                 "the template outline, vertices moved, edges fitted with control points added where needed) and "
                 "renders the final matte from it.";
-    spec_.version = 5;
+    spec_.version = 6;
     spec_.inputs = {
         {"matte", ValueType::Image, "p(figure | X, I'): MattePrior.matte (A or its only channel)"},
         {"coarse", ValueType::Image, "the template matte whose outline starts the boundary (Track.matte); "
                                      "without it, the matte above 0.5", true},
         {"likelihood", ValueType::Image,
          "MattePrior.likelihood: with it the soft matte is p(figure | B, I'), without it p(figure | B)", true},
+        {"key", ValueType::Image,
+         "the user's matte where they painted one (a Read of key files with missing: black): at a frame that has "
+         "one it is the region and the boundary's start and target, so it wins over the computed matte", true},
         {"carried", ValueType::Image,
          "the previous frame's matte carried into this one (Propagate.matte): without a coarse input, a region of "
          "the matte that neither overlaps it nor is large beside it is dropped (a patch of a bystander)", true}};
@@ -112,15 +115,27 @@ class SplineRefine final : public DeclaredNode {
       const int grow = (o.vertex_radius << (o.levels - 1)) * 4 + o.search * o.iterations * 2 + o.band + 16;
       work = cv::Rect(reach.x0 - grow, reach.y0 - grow, reach.width() + 2 * grow, reach.height() + 2 * grow) & frame;
     }
-    const cv::Mat alpha = pixels::matte_mat(matte, work, "matte", t);  // (also checks its channel)
+    // A key frame: the user's matte stands for the computed one (and is what the next frame carries).
+    bool keyed = false;
+    if (ValuePtr k = ctx.input("key")) {
+      const Image& key = std::get<Image>(*k);
+      if (key.width != 0 || key.height != 0) {  // (a missing key file reads as an empty image)
+        if (key.width != width || key.height != height)
+          throw GraphError("the key's format differs from the matte's", "", "key", t);
+        keyed = true;
+        work = frame;
+      }
+    }
+    const cv::Mat alpha = keyed ? pixels::matte_mat(ctx.image("key"), work, "key", t)
+                                : pixels::matte_mat(matte, work, "matte", t);  // (also checks its channel)
     std::vector<contour::Curve> curves;
     contour::RefineSummary summary;
     cv::Mat region(0, 0, CV_32F);
     if (!work.empty()) {
-      cv::Mat initial = ctx.input("coarse")
+      cv::Mat initial = ctx.input("coarse") && !keyed
                             ? cv::Mat(pixels::binary_mask(ctx.image("coarse"), 0.5, "coarse", t)(work).clone())
                             : cv::Mat(alpha > 0.5f);
-      if (!ctx.input("coarse")) {
+      if (!ctx.input("coarse") && !keyed) {
         auto disc = [](int r) { return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1)); };
         if (open > 0) cv::morphologyEx(initial, initial, cv::MORPH_OPEN, disc(open));
         if (close > 0) cv::morphologyEx(initial, initial, cv::MORPH_CLOSE, disc(close), cv::Point(-1, -1), 1,

@@ -470,6 +470,22 @@ def bench_person(args):
             res["corrections"] = len(sim["corrections"])
             res["effort_j"] = float(np.mean(sim["j"][1:]))
             res["restarts_effort"] = int(sum(graph.value("track.auto_restart", t, cache=cache) > 0 for t in frames))
+            if "keys" in graph.nodes:
+                # The roto artist's correction instead: the matte painted where it is wrong, on a fresh graph.
+                import cv2
+                import tempfile
+                from .effort import simulate_painter
+                with tempfile.TemporaryDirectory() as folder:
+                    g = clip_graph(clip)
+                    g.nodes["keys"].set("path", os.path.join(folder, "#####.png"))
+                    c = _core.Cache("", 8 << 30)
+
+                    def write_key(t, mask):
+                        cv2.imwrite(os.path.join(folder, "%05d.png" % t), mask.astype(np.uint8) * 255)
+
+                    painted = simulate_painter(g, frames, written_port, lambda t: gts[t - first], c, write_key)
+                res["keys"] = len(painted["corrections"])
+                res["keys_j"] = float(np.mean(painted["j"][1:]))
         results[clip] = res
     clips = list(results)
     emit("| matte | " + " | ".join(f"{c} J / F" for c in clips) + " |")
@@ -489,6 +505,11 @@ def bench_person(args):
               "automatic restarts (not corrections) | " + " | ".join(
                   f"{100 * results[c]['corrections'] / results[c]['frames']:.1f}, then {results[c]['effort_j']:.3f}; "
                   f"{results[c]['restarts_effort']}" for c in clips) + " |")
+        if all("keys" in results[c] for c in clips):
+            emit("| simulated roto artist (the matte painted as a key wherever the written matte's J < 0.6): keys per "
+                 "100 frames, then J | " + " | ".join(
+                     f"{100 * results[c]['keys'] / results[c]['frames']:.1f}, then {results[c]['keys_j']:.3f}"
+                     for c in clips) + " |")
     emit("| compute, every node (frames/s) | " + " | ".join(
         f"{results[c]['frames'] / results[c]['seconds']:.1f}" for c in clips) + " |")
     emit()

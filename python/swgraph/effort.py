@@ -35,3 +35,18 @@ def simulate_user(graph, track, frames, correct_pose, truth_mask, cache, thresho
         js.append(j)
         poses[t] = np.asarray(graph.value(f"{track}.pose", t, cache=cache))
     return {"corrections": corrections, "j": js, "pose": poses}
+
+
+def simulate_painter(graph, frames, port, truth_mask, cache, write_key, threshold=0.6):
+    """The roto artist's correction: frame by frame, where J(port > 0.5, truth) < threshold, paints the
+    figure's matte at that frame (write_key(t, mask): a key file the graph reads) and goes on from there.
+    Returns {"corrections": [frames], "j": [per frame, after any key]}."""
+    corrections, js = [], []
+    for t in frames:
+        j = metrics.jaccard(full_alpha(graph.value(port, t, cache=cache)) > 0.5, truth_mask(t))
+        if j < threshold and t != frames[0]:
+            write_key(t, truth_mask(t))
+            corrections.append(t)
+            j = metrics.jaccard(full_alpha(graph.value(port, t, cache=cache)) > 0.5, truth_mask(t))
+        js.append(j)
+    return {"corrections": corrections, "j": js}

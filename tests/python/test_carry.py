@@ -166,3 +166,18 @@ def test_a_reference_without_its_matte_names_the_port():
     g = carry_graph(texture(), texture(), disc(10), init=disc(10)[:50, :50])
     with pytest.raises(GraphError, match="init"):
         g.value("carry.matte", 0)
+
+
+def test_a_key_the_user_painted_is_the_region_and_what_the_boundary_fits(tmp_path):
+    computed = disc(25)
+    painted = disc(18, cx=70, cy=55)
+    g = swgraph.Graph(frames="0", base_dir=str(tmp_path))
+    g.node("TestPlanes", "src", key=planes(matte=computed, truth=painted))
+    g.node("SplineRefine", "keyed", matte="src.matte", key="src.truth", open=2, close=4)
+    g.node("Read", "no_key", path="keys/#####.png", colorspace="raw", missing="black")  # no file: no key here
+    g.node("SplineRefine", "unkeyed", matte="src.matte", key="no_key.image", open=2, close=4)
+    g.node("SplineRefine", "plain", matte="src.matte", open=2, close=4)
+    np.testing.assert_array_equal(alpha(g, "keyed.region"), painted)
+    assert metrics.jaccard(alpha(g, "keyed.binary") > 0.5, painted > 0.5) > 0.95
+    np.testing.assert_array_equal(alpha(g, "unkeyed.region"), alpha(g, "plain.region"))
+    np.testing.assert_array_equal(alpha(g, "unkeyed.binary"), alpha(g, "plain.binary"))
