@@ -12,6 +12,7 @@
 #include <vector>
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/stat.h>
 
 #include <unistd.h>
@@ -56,6 +57,17 @@ OIIO::ImageSpec image_spec(const Image& im, OIIO::TypeDesc type) {
   spec.z_channel = im.channel("Z");
   spec.attribute("DateTime", "");  // OpenEXR would stamp the time otherwise
   return spec;
+}
+
+int remove_stale_temporaries(const std::string& folder) {
+  int removed = 0;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(folder, ec)) {
+    const pid_t pid = pid_t(temporary_owner(e.path().filename().string()));
+    std::error_code gone;
+    if (pid > 0 && ::kill(pid, 0) != 0 && errno == ESRCH && fs::remove(e.path(), gone)) ++removed;
+  }
+  return removed;
 }
 
 namespace {

@@ -15,6 +15,8 @@ std::string temporary_name(const std::string& path);
 bool is_temporary_name(const std::string& filename);
 // The process that made a temporary file (0 if the name is not one).
 long temporary_owner(const std::string& filename);
+// Removes the temporary files in `folder` whose process is gone (a killed run's); returns how many.
+int remove_stale_temporaries(const std::string& folder);
 
 // An ImageSpec for writing `im` as `type`: data and display windows, channel
 // names, alpha and Z channels, and no timestamp (the same image, the same bytes).

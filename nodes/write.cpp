@@ -48,20 +48,16 @@ std::string lower_ext(const std::string& path) {
   return ext;
 }
 
-// Temporary files of runs that were killed mid-write (their process is gone):
-// removed once per folder per process, when something is next written there.
-void remove_stale_temporaries(const fs::path& folder) {
+// Temporary files of runs that were killed mid-write: removed once per folder per process, when something is
+// next written there (a run also removes them at its start: Graph.run).
+void remove_stale_temporaries_once(const fs::path& folder) {
   static std::mutex m;
   static std::set<std::string> done;
   {
     std::lock_guard<std::mutex> lock(m);
     if (!done.insert(folder.string()).second) return;
   }
-  std::error_code ec;
-  for (const auto& e : fs::directory_iterator(folder, ec)) {
-    pid_t pid = pid_t(temporary_owner(e.path().filename().string()));
-    if (pid > 0 && ::kill(pid, 0) != 0 && errno == ESRCH) fs::remove(e.path(), ec);
-  }
+  remove_stale_temporaries(folder.string());
 }
 
 // The channels a Write keeps: as named (space or comma separated; rgb and rgba shorthand), or by default
@@ -198,7 +194,7 @@ class Write final : public DeclaredNode {
       fs::remove(tmp, renamed);
       throw GraphError("cannot write " + path + ": " + renamed.message(), "", "path", ctx.frame());
     }
-    remove_stale_temporaries(fs::path(path).parent_path());
+    remove_stale_temporaries_once(fs::path(path).parent_path());
     FileRecord rec;
     stat_file(path, rec);
     return {{"file", std::make_shared<const Value>(rec)}};

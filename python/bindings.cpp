@@ -21,6 +21,7 @@
 #include "graph/cache.h"
 #include "graph/engine.h"
 #include "graph/error.h"
+#include "graph/fileio.h"
 #include "nodes/common/holes.h"
 #include "nodes/common/ibr.h"
 #include "nodes/common/pixels.h"
@@ -505,6 +506,8 @@ PYBIND11_MODULE(_core, m) {
            "whether anything can read this output of this compute: False only on a coupled group's first pass "
            "of two or more for an output no member of the group reads, which the node may then leave out");
 
+  m.def("remove_stale_temporaries", &remove_stale_temporaries, py::arg("folder"),
+        "Removes the temporary files a killed run left in folder (their process is gone); returns how many");
   m.def("set_skeleton_dir", &figure::set_skeleton_dir, "Where skeletons named without a path are found");
   m.def("skeleton_endpoints", [](const std::string& path, std::vector<double> state, double size) {
     return figure::Skeleton::load(path, size).endpoints(state);

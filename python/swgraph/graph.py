@@ -266,6 +266,7 @@ class Graph:
         targets = nodes or self.output_nodes()
         if not targets:
             raise GraphError("the graph has no outputs: name some under 'outputs'", port="outputs")
+        self._remove_stale_temporaries()
         cache_obj = cache if isinstance(cache, _core.Cache) else open_cache(cache or self.default_cache_dir())
         history = ""
         if cache_obj.directory:
@@ -308,6 +309,16 @@ class Graph:
             return self.engine(cache_obj).value(node, output, int(frame), jobs)
         except GraphError as e:
             raise self._located(e) from None
+
+    def _remove_stale_temporaries(self):
+        """A killed run's temporary outputs, removed from the Write nodes' folders before this run starts (a
+        run that writes nothing would otherwise leave them)."""
+        for n in self.nodes.values():
+            pattern = n.params.get("path") if n.type == "Write" else None
+            pattern = pattern.base if isinstance(pattern, Keyed) else pattern
+            folder = os.path.dirname(os.path.join(self.base_dir, pattern)) if isinstance(pattern, str) and pattern else None
+            if folder and "#" not in folder and "%" not in folder and os.path.isdir(folder):
+                _core.remove_stale_temporaries(folder)
 
     def _frames(self, frames):
         if frames is None:

@@ -178,6 +178,22 @@ def test_killed_runs_leave_nothing_a_later_run_reads_as_valid(tmp_path):
     assert not [p for p in (tmp_path / "out").iterdir() if ".tmp-" in p.name]
 
 
+def test_a_warm_run_removes_a_killed_runs_temporary_outputs(tmp_path):
+    """A run that writes nothing (everything cached) still clears what a killed run left half-written."""
+    (tmp_path / "g.yaml").write_text(GRAPH)
+    run(tmp_path / "g.yaml")
+    dead = subprocess.Popen(["true"])
+    dead.wait()  # a process id that is gone
+    stale = tmp_path / "out" / f".img.0003.tmp-{dead.pid}-0.png"
+    alive = tmp_path / "out" / f".img.0004.tmp-{os.getpid()}-0.png"  # a running process's: left alone
+    mine = tmp_path / "out" / "notes.txt"
+    for f in (stale, alive, mine):
+        f.write_bytes(b"partial")
+    r = run_cli("run", tmp_path / "g.yaml", "--stats", tmp_path / "stats.json")
+    assert r.returncode == 0, r.stderr
+    assert not stale.exists() and alive.exists() and mine.exists()
+
+
 def test_a_nodes_seconds_leave_out_the_inputs_it_waited_for(tmp_path):
     """An upstream value kept in memory only is computed again inside the fetch of a new process's run:
     that time is the upstream's (and the downstream's input_seconds), not the downstream's compute."""
