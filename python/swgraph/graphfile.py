@@ -15,20 +15,35 @@ def load(path):
     """Read a graph file; raises GraphError (with file and line) if anything is wrong with it."""
     shown = shown_path(os.path.abspath(path))
     try:
-        with open(path) as f:
-            text = f.read()
+        with open(path, "rb") as f:
+            raw = f.read()
     except OSError as e:
         raise GraphError(f"cannot read graph file: {e.strerror}", file=shown) from None
-    loader = yaml.SafeLoader(text)
     try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise GraphError(f"not UTF-8 text: byte 0x{raw[e.start]:02x} (save the file as UTF-8)", file=shown,
+                         line=raw.count(b"\n", 0, e.start) + 1) from None
+    loader = None
+    try:
+        loader = yaml.SafeLoader(text)
         root = loader.get_single_node()
+        _no_repeated_keys(root, shown)
         data = loader.construct_document(root) if root is not None else None
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         raise GraphError(f"YAML syntax error: {e.problem or e.context}", file=shown,
                          line=mark.line + 1 if mark else None) from None
+    except yaml.YAMLError as e:  # the reader's: a control character, say
+        mark = getattr(e, "position", None)
+        line = text.count("\n", 0, mark) + 1 if isinstance(mark, int) else None
+        reason = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise GraphError(f"YAML error: {reason}", file=shown, line=line) from None
+    except RecursionError:
+        raise GraphError("YAML nested too deeply to read", file=shown) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     lines = _lines(root)
 
     def fail(message, node=None, key=None, frame=None):
@@ -131,6 +146,26 @@ def load(path):
             fail(e.message, key="frames")
     graph.engine()  # validates types, parameters, connections and cycles, with lines
     return graph
+
+
+def _no_repeated_keys(root, shown):
+    """GraphError at the second of two equal keys in one mapping (YAML would keep the last silently)."""
+    stack = [root] if root is not None else []
+    while stack:
+        node = stack.pop()
+        if isinstance(node, yaml.MappingNode):
+            seen = {}
+            for k, v in node.value:
+                key = k.value if isinstance(k, yaml.ScalarNode) else None
+                if key is not None and key in seen:
+                    raise GraphError(f"'{key}' is given twice in one mapping (first at line {seen[key]}); "
+                                     "the second would silently replace the first", file=shown,
+                                     line=k.start_mark.line + 1)
+                if key is not None:
+                    seen[key] = k.start_mark.line + 1
+                stack.append(v)
+        elif isinstance(node, yaml.SequenceNode):
+            stack.extend(node.value)
 
 
 def _lines(root):

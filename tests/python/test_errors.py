@@ -198,3 +198,29 @@ def test_an_integer_parameter_too_wide_for_the_core_is_one_line_not_a_wrap(tmp_p
     err = check_error(tmp_path, GOOD.replace("    width: 32", f"    width: {width}"),
                       expect=["node 'bg'", "parameter 'width'", f"{width} is beyond the integers"], line=5)
     assert err.count("'width'") == 1, err
+
+
+def test_a_node_name_given_twice_is_one_line_at_the_second(tmp_path):
+    text = GOOD.replace("  comp:\n", "  bg:\n    type: CheckerBoard\n  comp:\n", 1)
+    check_error(tmp_path, text, expect=["'bg' is given twice", "first at line 3"], line=7)
+
+
+def test_a_parameter_given_twice_is_one_line(tmp_path):
+    check_error(tmp_path, GOOD.replace("    height: 24\n", "    height: 24\n    width: 64\n", 1),
+                expect=["'width' is given twice"], line=7)
+
+
+@pytest.mark.parametrize("damage, expect", [
+    (lambda t: t.replace("# ", "").encode() .replace(b"width: 32", b"width: 32 # caf\xe9"), "not UTF-8 text: byte 0xe9"),
+    (lambda t: t.replace("width: 32", "width: 32\x07").encode(), "YAML error"),
+    (lambda t: (t + "extra: " + "[" * 20000 + "]" * 20000 + "\n").encode(), "YAML"),
+])
+def test_bytes_yaml_cannot_read_are_one_line(tmp_path, damage, expect):
+    good = tmp_path / "g.yaml"
+    good.write_text(GOOD)
+    assert run_cli("run", good, "--quiet").returncode == 0
+    good.write_bytes(damage(GOOD))
+    r = run_cli("run", good, "--quiet")
+    err = r.stderr.strip()
+    assert r.returncode != 0 and len(err.splitlines()) == 1 and "Traceback" not in err, err[-3000:]
+    assert err.startswith("swgraph: error: ") and expect in err, err
