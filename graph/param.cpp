@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <sstream>
 
@@ -53,6 +54,13 @@ std::string coerce(const ParamSpec& spec, ParamValue& v) {
       if (auto* d = std::get_if<double>(&v)) return std::isfinite(*d) ? "" : "must be finite";
       if (auto* s = std::get_if<std::string>(&v)) {  // a float that also takes words (size: auto)
         if (std::find(spec.choices.begin(), spec.choices.end(), *s) != spec.choices.end()) return "";
+        // YAML 1.1 reads 5e-1 (no dot) as a string: a number written so is still a number.
+        char* end = nullptr;
+        const double d = std::strtod(s->c_str(), &end);
+        if (!s->empty() && end == s->c_str() + s->size() && std::isfinite(d)) {
+          v = d;
+          return "";
+        }
         if (!spec.choices.empty()) return "expects a number or " + spec.choices.front() + ", got '" + *s + "'";
       }
       return wrong();

@@ -39,6 +39,8 @@ class Read final : public DeclaredNode {
          "file frame = graph frame + offset (for movies, the 0-based frame index)"},
         {"missing", ParamType::Choice, std::string("error"), "a missing frame is an error, or black",
          {"error", "black"}},
+        {"max_pixels", ParamType::Int, int64_t(16384) * 8192,
+         "a file with more pixels is an error before anything is allocated (a damaged or foreign header)"},
         {"nonfinite", ParamType::Choice, std::string("error"),
          "a NaN or infinite value in a file: an error naming the file and the count, read as 0, or kept (a node "
          "that accumulates over frames would carry it on)",
@@ -92,6 +94,11 @@ class Read final : public DeclaredNode {
     if (s.subimage != 0 && !in->seek_subimage(s.subimage, 0))
       throw GraphError("movie " + s.path + " has no frame " + std::to_string(s.subimage), "", "path", ctx.frame());
     const OIIO::ImageSpec& spec = in->spec();
+    const double pixels = double(spec.width) * spec.height;
+    if (pixels > double(p.integer("max_pixels")))
+      throw GraphError(s.path + " is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
+                           " pixels, more than max_pixels (" + std::to_string(p.integer("max_pixels")) + ")",
+                       "", "path", ctx.frame());
     Image im(spec.full_width, spec.full_height, Box{spec.x, spec.y, spec.x + spec.width, spec.y + spec.height},
              spec.channelnames);
     // The subimage is already current: naming it again makes the movie reader seek twice,

@@ -171,6 +171,13 @@ class Write final : public DeclaredNode {
     OIIO::ImageSpec spec = image_spec(out, type);
     const std::string& compression = p.string("compression");
     if (exr) {
+      // OpenEXR's codecs (a level after a colon for zip, zips, dwaa, dwab); anything else would quietly be zip.
+      static const std::set<std::string> codecs = {"none", "rle",  "zip",   "zips", "piz",
+                                                   "pxr24", "b44", "b44a", "dwaa", "dwab"};
+      const std::string codec = compression.substr(0, compression.find(':'));
+      if (compression != "auto" && !codecs.count(codec))
+        throw GraphError("'" + compression + "' is not an OpenEXR compression (none, rle, zip, zips, piz, pxr24, "
+                         "b44, b44a, dwaa, dwab)", "", "compression", ctx.frame());
       spec.attribute("compression", compression == "auto" ? std::string("zip") : compression);
     } else {
       spec.attribute("oiio:UnassociatedAlpha", 1);

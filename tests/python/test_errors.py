@@ -224,3 +224,32 @@ def test_bytes_yaml_cannot_read_are_one_line(tmp_path, damage, expect):
     err = r.stderr.strip()
     assert r.returncode != 0 and len(err.splitlines()) == 1 and "Traceback" not in err, err[-3000:]
     assert err.startswith("swgraph: error: ") and expect in err, err
+
+
+def test_a_float_written_as_yaml_1_1_reads_it_is_a_float(tmp_path):
+    (tmp_path / "g.yaml").write_text(GOOD.replace("    B: bg.image\n", "    B: bg.image\n    mix: 5e-1\n", 1))
+    r = run_cli("run", tmp_path / "g.yaml", "--quiet")
+    assert r.returncode == 0, r.stderr
+
+
+def test_an_exr_compression_that_does_not_exist_is_one_line(tmp_path):
+    text = GOOD.replace("path: out/c.####.png", "path: out/c.####.exr\n    compression: bogus", 1)
+    assert text != GOOD
+    (tmp_path / "g.yaml").write_text(text)
+    r = run_cli("run", tmp_path / "g.yaml", "--quiet")
+    err = r.stderr.strip()
+    assert r.returncode != 0 and len(err.splitlines()) == 1, err
+    assert "'bogus' is not an OpenEXR compression" in err and "parameter 'compression'" in err, err
+    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
+
+
+def test_an_image_larger_than_max_pixels_is_refused_before_it_is_read(tmp_path):
+    (tmp_path / "g.yaml").write_text(GOOD)
+    assert run_cli("run", tmp_path / "g.yaml", "--quiet").returncode == 0
+    (tmp_path / "r.yaml").write_text(
+        "frames: 1-2\nnodes:\n  r: {type: Read, path: out/c.####.png, max_pixels: 500}\n"
+        "  w: {type: Write, image: r.image, path: again/c.####.png}\noutputs: [w]\n")
+    r = run_cli("run", tmp_path / "r.yaml", "--quiet")
+    err = r.stderr.strip()
+    assert r.returncode != 0 and len(err.splitlines()) == 1, err
+    assert "is 32x24 pixels, more than max_pixels (500)" in err and "node 'r'" in err and "frame 1" in err, err
