@@ -252,4 +252,5 @@ def test_an_image_larger_than_max_pixels_is_refused_before_it_is_read(tmp_path):
     r = run_cli("run", tmp_path / "r.yaml", "--quiet")
     err = r.stderr.strip()
     assert r.returncode != 0 and len(err.splitlines()) == 1, err
-    assert "is 32x24 pixels, more than max_pixels (500)" in err and "node 'r'" in err and "frame 1" in err, err
+    assert "is 32x24 pixels, more than max_pixels (500)" in err and "node 'r'" in err, err
+    assert re.search(r"frame ([12]): .*c\.000\1\.png", err), err  # whichever frame a job reached first
