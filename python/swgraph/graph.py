@@ -266,6 +266,7 @@ class Graph:
         targets = nodes or self.output_nodes()
         if not targets:
             raise GraphError("the graph has no outputs: name some under 'outputs'", port="outputs")
+        self._check_sequence_paths(targets, frame_list)
         self._remove_stale_temporaries()
         cache_obj = cache if isinstance(cache, _core.Cache) else open_cache(cache or self.default_cache_dir())
         history = ""
@@ -309,6 +310,19 @@ class Graph:
             return self.engine(cache_obj).value(node, output, int(frame), jobs)
         except GraphError as e:
             raise self._located(e) from None
+
+    def _check_sequence_paths(self, targets, frame_list):
+        """A Write of several frames to a path without a frame number would leave only the last."""
+        if len(frame_list) < 2:
+            return
+        for name in targets:
+            n = self.nodes.get(name)
+            pattern = n.params.get("path") if n is not None and n.type == "Write" else None
+            pattern = pattern.base if isinstance(pattern, Keyed) else pattern
+            if isinstance(pattern, str) and pattern and not re.search(r"#|%0?\d*d", pattern):
+                raise self._located(GraphError(
+                    f"'{pattern}' has no frame number (#### or %04d), and this run writes {len(frame_list)} frames: "
+                    "each would replace the one before", node=name, port="path"))
 
     def _remove_stale_temporaries(self):
         """A killed run's temporary outputs, removed from the Write nodes' folders before this run starts (a

@@ -254,3 +254,11 @@ def test_an_image_larger_than_max_pixels_is_refused_before_it_is_read(tmp_path):
     assert r.returncode != 0 and len(err.splitlines()) == 1, err
     assert "is 32x24 pixels, more than max_pixels (500)" in err and "node 'r'" in err, err
     assert re.search(r"frame ([12]): .*c\.000\1\.png", err), err  # whichever frame a job reached first
+
+
+def test_a_write_of_several_frames_to_one_file_is_refused(tmp_path):
+    err = check_error(tmp_path, GOOD.replace("path: out/c.####.png", "path: out/c.png", 1),
+                      expect=["'out/c.png' has no frame number", "4 frames", "node 'out'", "parameter 'path'"])
+    (tmp_path / "g.yaml").write_text(GOOD.replace("path: out/c.####.png", "path: out/c.png", 1))
+    r = run_cli("run", tmp_path / "g.yaml", "--quiet", "--frames", "2")  # one frame: one file, as asked
+    assert r.returncode == 0 and (tmp_path / "out" / "c.png").exists(), r.stderr
