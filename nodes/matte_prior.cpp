@@ -148,9 +148,11 @@ class MattePrior final : public DeclaredNode {
       const Image& rm = ctx.image("reference_matte");
       if (ri.width != image.width || ri.height != image.height || rm.width != image.width || rm.height != image.height)
         throw GraphError("the reference's format differs from the image's", "", "reference", t);
-      const cv::Rect whole(0, 0, image.width, image.height);
-      o.reference_matte = pixels::matte_mat(rm, whole, "reference_matte", t);
-      o.reference_image = pixels::rgb_mat(ri, whole, "reference", t);
+      // Only where the matte can be non-zero: its data window (a figure is a small part of the frame).
+      const Box inside = rm.data.intersected(Box{0, 0, image.width, image.height});
+      const cv::Rect where = inside.empty() ? cv::Rect() : cv::Rect(inside.x0, inside.y0, inside.width(), inside.height());
+      o.reference_matte = pixels::matte_mat(rm, where, "reference_matte", t);
+      o.reference_image = pixels::rgb_mat(ri, where, "reference", t);
       o.reference_weight = p.number("reference_weight");
       if (!(o.reference_weight >= 0 && o.reference_weight <= 1))
         throw GraphError("reference_weight must be 0 to 1", "", "reference_weight", t);

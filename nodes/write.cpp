@@ -34,14 +34,6 @@ bool stat_file(const std::string& path, FileRecord& rec) {
   return true;
 }
 
-// A codec's message can span lines; an error is one.
-std::string one_line(std::string s) {
-  for (char& c : s)
-    if (c == '\n' || c == '\r') c = ' ';
-  while (!s.empty() && s.back() == ' ') s.pop_back();
-  return s;
-}
-
 std::string lower_ext(const std::string& path) {
   std::string ext = fs::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
@@ -194,7 +186,7 @@ class Write final : public DeclaredNode {
     }
     spec.attribute("oiio:ColorSpace", cs);
     const std::string why = write_image_file(tmp, spec, OIIO::TypeDesc::FLOAT, out.pixels.data());
-    if (!why.empty()) throw GraphError("cannot write " + path + ": " + one_line(why), "", "path", ctx.frame());
+    if (!why.empty()) throw GraphError("cannot write " + path + ": " + why, "", "path", ctx.frame());
     std::error_code renamed;
     fs::rename(tmp, path, renamed);
     if (renamed) {

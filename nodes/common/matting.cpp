@@ -333,13 +333,13 @@ cv::Mat log_likelihood_ratio(const cv::Mat& linear_image, const cv::Mat& linear_
       CV_Assert(o.reference_image.type() == CV_32FC3 && o.reference_matte.type() == CV_32F &&
                 o.reference_image.size() == o.reference_matte.size());
       ColourDensity reference(o.colour, o.encoded);
+      const cv::Mat measured = o.encoded ? encoded(o.reference_image) : o.reference_image;
       for (int y = 0; y < o.reference_image.rows; ++y) {
-        const cv::Vec3f* im = o.reference_image.ptr<cv::Vec3f>(y);
+        const cv::Vec3f* linear = o.reference_image.ptr<cv::Vec3f>(y);
+        const cv::Vec3f* im = measured.ptr<cv::Vec3f>(y);
         const float* m = o.reference_matte.ptr<float>(y);
-        for (int x = 0; x < o.reference_image.cols; ++x) {
-          if (!(m[x] > 0.5f) || clipped(im[x], o.saturation)) continue;
-          reference.add(o.encoded ? cv::Vec3f(encode(im[x][0]), encode(im[x][1]), encode(im[x][2])) : im[x]);
-        }
+        for (int x = 0; x < o.reference_image.cols; ++x)
+          if (m[x] > 0.5f && !clipped(linear[x], o.saturation)) reference.add(im[x]);
       }
       figure.mix(reference, std::clamp(o.reference_weight, 0.0, 1.0));
     }

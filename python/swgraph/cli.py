@@ -79,12 +79,7 @@ def _size(text):
 
 
 def _written(graph):
-    out = []
-    for name in graph.output_nodes():
-        n = graph.nodes[name]
-        if n.type == "Write" and isinstance(n.params.get("path"), str):
-            out.append(os.path.relpath(os.path.join(graph.base_dir, n.params["path"])))
-    return out
+    return [os.path.relpath(os.path.join(graph.base_dir, p)) for _, p in graph.write_paths(graph.output_nodes())]
 
 
 def cmd_nodes(args):

@@ -311,15 +311,21 @@ class Graph:
         except GraphError as e:
             raise self._located(e) from None
 
+    def write_paths(self, names=None):
+        """(node name, path pattern as given) of each Write node among `names` (default: every node)."""
+        for name in (self.nodes if names is None else names):
+            n = self.nodes.get(name)
+            pattern = n.params.get("path") if n is not None and n.type == "Write" else None
+            pattern = pattern.base if isinstance(pattern, Keyed) else pattern
+            if isinstance(pattern, str) and pattern:
+                yield name, pattern
+
     def _check_sequence_paths(self, targets, frame_list):
         """A Write of several frames to a path without a frame number would leave only the last."""
         if len(frame_list) < 2:
             return
-        for name in targets:
-            n = self.nodes.get(name)
-            pattern = n.params.get("path") if n is not None and n.type == "Write" else None
-            pattern = pattern.base if isinstance(pattern, Keyed) else pattern
-            if isinstance(pattern, str) and pattern and not re.search(r"#|%0?\d*d", pattern):
+        for name, pattern in self.write_paths(targets):
+            if not re.search(r"#|%0?\d*d", pattern):
                 raise self._located(GraphError(
                     f"'{pattern}' has no frame number (#### or %04d), and this run writes {len(frame_list)} frames: "
                     "each would replace the one before", node=name, port="path"))
@@ -327,11 +333,9 @@ class Graph:
     def _remove_stale_temporaries(self):
         """A killed run's temporary outputs, removed from the Write nodes' folders before this run starts (a
         run that writes nothing would otherwise leave them)."""
-        for n in self.nodes.values():
-            pattern = n.params.get("path") if n.type == "Write" else None
-            pattern = pattern.base if isinstance(pattern, Keyed) else pattern
-            folder = os.path.dirname(os.path.join(self.base_dir, pattern)) if isinstance(pattern, str) and pattern else None
-            if folder and "#" not in folder and "%" not in folder and os.path.isdir(folder):
+        for _, pattern in self.write_paths():
+            folder = os.path.dirname(os.path.join(self.base_dir, pattern))
+            if "#" not in folder and "%" not in folder and os.path.isdir(folder):
                 _core.remove_stale_temporaries(folder)
 
     def _frames(self, frames):
