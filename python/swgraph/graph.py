@@ -284,7 +284,9 @@ class Graph:
     def frame_flags(self, report, frames=None, cache=None):
         """The frames flagged (FRAME_FLAGS) by the nodes a run evaluated, from the values it left in
         `cache`: [{"node", "frame", "output", "value", "message"}], by node and frame."""
-        flagging = sorted(n for n in report["nodes"] if n in self.nodes and self.nodes[n].type in FRAME_FLAGS)
+        # Only what the run evaluated: reading a left-out node's flag would compute it (a Mosaic, say).
+        flagging = sorted(n for n, s in report["nodes"].items() if (s["computed"] or s["cached"])
+                          and n in self.nodes and self.nodes[n].type in FRAME_FLAGS)
         if not flagging:
             return []
         cache_obj = cache if isinstance(cache, _core.Cache) else open_cache(cache or self.default_cache_dir())

@@ -75,3 +75,22 @@ def test_a_flagged_frame_is_one_line_on_stderr_and_in_the_stats(tmp_path):
     assert (tmp_path / "out" / "m.0005.exr").exists()  # the run went on past the frame
     r = run_cli("run", g, "--quiet", env=env)
     assert r.returncode == 0 and r.stderr == ""
+
+
+def test_the_flag_report_does_not_evaluate_a_node_the_run_left_out(tmp_path):
+    import json
+    (tmp_path / "plugin.py").write_text(PLUGIN)
+    g = tmp_path / "g.yaml"
+    # The mosaic is in the graph but not in its outputs: reporting flags must not compute it.
+    g.write_text(FLAGGED.replace("outputs: [out]", "  plate_out: {type: Write, image: plate.background, "
+                                 "path: out/p.####.exr}\noutputs: [plate_out]"))
+    env = {"SWGRAPH_PLUGINS": str(tmp_path / "plugin.py")}
+    r = run_cli("run", g, "--stats", tmp_path / "stats.json", "--cache", tmp_path / "c", env=env)
+    assert r.returncode == 0, r.stderr
+    assert "mosaic @" not in r.stderr
+    assert json.loads((tmp_path / "stats.json").read_text())["flags"] == []
+    g.write_text(FLAGGED)  # now it is asked for: nothing of it is in the cache yet
+    r = run_cli("run", g, "--stats", tmp_path / "stats.json", "--cache", tmp_path / "c", env=env)
+    assert r.returncode == 0, r.stderr
+    stats = json.loads((tmp_path / "stats.json").read_text())
+    assert stats["nodes"]["mosaic"]["computed"] > 0 and stats["nodes"]["mosaic"]["cached"] == 0
