@@ -238,7 +238,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 11;  // 11: each frame's motion gated by its evidence and plausibility, with a fallback and its output; 10: a coupled group's pass that another follows stops above full resolution and leaves out background and unsettled; unsettled in the data window of its nonzero counts; 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
+    spec_.version = 12;  // 12: auto keeps the model it chose for `rechoose` frames (refitting that one), model_age; 11: each frame's motion gated by its evidence and plausibility, with a fallback and its output; 10: a coupled group's pass that another follows stops above full resolution and leaves out background and unsettled; unsettled in the data window of its nonzero counts; 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};
@@ -258,11 +258,17 @@ class RegisterBG final : public DeclaredNode {
          "never seen): what the background looked like before this frame, for Track to difference against"},
         {"unsettled", ValueType::Image,
          "per pixel, the frames in a row it has differed from the background (n; its data window the box of the "
-         "nonzero counts): a change is taken into the background only once it persists"}};
+         "nonzero counts): a change is taken into the background only once it persists"},
+        {"model_age", ValueType::Number,
+         "auto: frames since GRIC chose the model in use (0: on this frame); -1 on the first frame and with a "
+         "fixed model"}};
     spec_.params = {
         {"model", ParamType::Choice, std::string("auto"),
          "motion model; auto picks the simplest the frame supports by Torr's GRIC",
          {"auto", "translation", "similarity", "affine", "homography"}},
+        {"rechoose", ParamType::Int, int64_t(10),
+         "auto: frames a chosen model is kept (refitted alone) before all four are fitted and compared again; "
+         "a kept model that fails is chosen again at once (1: choose every frame; docs/register.md)"},
         {"levels", ParamType::Int, int64_t(4), "pyramid levels, coarse to fine"},
         {"iterations", ParamType::Int, int64_t(12), "Gauss-Newton steps per level at most"},
         {"huber", ParamType::Float, 1.345, "robust loss threshold, in robust standard deviations"},
@@ -297,7 +303,9 @@ class RegisterBG final : public DeclaredNode {
 
     ValuePtr prev_bg = ctx.previous("background");
     cv::Matx33d H = cv::Matx33d::eye(), to0_prev = cv::Matx33d::eye();
-    std::string model = p.string("model") == "auto" ? "translation" : p.string("model");
+    const bool is_auto = p.string("model") == "auto";
+    std::string model = is_auto ? "translation" : p.string("model");
+    double age = -1;  // model_age: none chosen yet, or a fixed model
     double confidence = 1.0;
     int fallback = kFitAsChosen;
     // With a previous background every pixel of the three outputs is written below; the first frame's
@@ -347,12 +355,33 @@ class RegisterBG final : public DeclaredNode {
       const std::string previous_model = std::get<Transform>(*ctx.previous("transform")).model;
       std::vector<reg::Result> fits;  // the candidates, the fit as chosen first, then lower models
       reg::Model m = reg::Model::Translation;
-      if (p.string("model") == "auto") {
+      // auto between two choices: the model in use is refitted alone (the same frame's pass before chose it,
+      // or a frame less than `rechoose` ago did); a camera's kind of motion changes over many frames, and
+      // one fit instead of four is most of auto's cost (docs/register.md#choosing-the-model).
+      const int64_t rechoose = std::max<int64_t>(1, p.integer("rechoose"));
+      std::string kept;
+      if (is_auto) {
+        if (ValuePtr last = ctx.previous_pass("transform")) {
+          if (std::get<double>(*ctx.previous_pass("model_age")) >= 0) kept = std::get<Transform>(*last).model;
+          age = std::get<double>(*ctx.previous_pass("model_age"));
+        } else {
+          const double previous_age = std::get<double>(*ctx.previous("model_age"));
+          if (previous_age >= 0 && previous_age + 1 < double(rechoose)) {
+            kept = previous_model;
+            age = previous_age + 1;
+          }
+        }
+      }
+      auto choose = [&] {  // all four fitted, the lowest GRIC first, then the models below it
         std::vector<reg::Result> all;
         fits.push_back(reg::register_auto(*prepared, cur_mask, predicted, opts, &all));
         for (auto it = all.rbegin(); it != all.rend(); ++it)
-          if (int(it->model) < int(fits[0].model)) fits.push_back(*it);
-      } else if (reg::parse_model(p.string("model"), m)) {
+          if (int(it->model) < int(fits.back().model)) fits.push_back(*it);
+        age = 0;
+      };
+      if (is_auto && kept.empty()) {
+        choose();
+      } else if (reg::parse_model(is_auto ? kept : p.string("model"), m)) {
         fits.push_back(reg::register_images(*prepared, cur_mask, m, predicted, opts));
       }
       // Judged on the full-resolution grid, as the fit is scored, against the start on the samples both
@@ -368,12 +397,15 @@ class RegisterBG final : public DeclaredNode {
       for (size_t i = 0; i < fits.size() && chosen < 0; ++i) {
         if (!(fits[i].usable > 0 && !reg::implausible(fits[i].H, previous_motion, image.width, image.height) &&
               explains(fits[i].H))) {
-          // A fixed model's lower models are fitted only once it has failed.
-          if (i + 1 == fits.size() && p.string("model") != "auto" && int(fits[i].model) > 0)
+          if (i == 0 && !kept.empty()) {
+            choose();  // a kept model that fails: the choice is made again, on this frame
+          } else if (i + 1 == fits.size() && !is_auto && int(fits[i].model) > 0) {
+            // A fixed model's lower models are fitted only once it has failed.
             fits.push_back(reg::register_images(*prepared, cur_mask, reg::Model(int(fits[i].model) - 1), predicted, opts));
+          }
           continue;
         }
-        chosen = i == 0 ? kFitAsChosen : kLowerModel;
+        chosen = i == 0 || (!kept.empty() && i == 1) ? kFitAsChosen : kLowerModel;
         H = fits[i].H;
         model = reg::model_name(fits[i].model);
         confidence = std::clamp(fits[i].inliers * std::min(1.0, fits[i].usable_fraction), 0.0, 1.0);
@@ -404,6 +436,7 @@ class RegisterBG final : public DeclaredNode {
         out["prior_background"] = std::make_shared<const Value>(std::move(prior));
         if (ctx.wanted("confidence")) out["confidence"] = std::make_shared<const Value>(confidence);
         if (ctx.wanted("fallback")) out["fallback"] = std::make_shared<const Value>(double(fallback));
+        out["model_age"] = std::make_shared<const Value>(age);
         return out;
       }
       const Image* counts = nullptr;  // the previous frame's, read where a pixel is contradicted again
@@ -474,6 +507,7 @@ class RegisterBG final : public DeclaredNode {
     out["background"] = std::move(background);
     out["prior_background"] = std::make_shared<const Value>(std::move(prior));
     out["unsettled"] = std::make_shared<const Value>(std::move(unsettled));
+    out["model_age"] = std::make_shared<const Value>(age);
     return out;
   }
 

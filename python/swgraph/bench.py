@@ -183,9 +183,13 @@ def bench_registerbg(args):
     from . import metrics
     from .graph import Graph
     from .synth import Scene
+    # auto/1: auto choosing its model every frame (rechoose 1) beside auto's default, which keeps a choice
     cases = [("astaire", "translation", cv2.MOTION_TRANSLATION), ("astaire", "auto", None),
+             ("astaire", "auto/1", None),
              ("rotation_zoom", "affine", cv2.MOTION_AFFINE), ("rotation_zoom", "auto", None),
-             ("perspective", "homography", cv2.MOTION_HOMOGRAPHY)]
+             ("rotation_zoom", "auto/1", None),
+             ("perspective", "homography", cv2.MOTION_HOMOGRAPHY), ("perspective", "auto", None),
+             ("perspective", "auto/1", None)]
     n = args.frames
     print(f"RegisterBG benchmark: {n} frames at 854x480 per scene, medians of {args.repeats} runs, "
           f"{platform.machine()}, {os.cpu_count()} cores; corner error of the motion to frame 0 (px)")
@@ -201,7 +205,9 @@ def bench_registerbg(args):
         for rep in range(args.repeats):
             g = Graph(frames=f"0-{n - 1}")
             s = g.node("Synth", "s", preset=preset)
-            g.node("RegisterBG", "rb", image=s.image, mask=s.alpha, model=model)
+            name, _, every = model.partition("/")
+            g.node("RegisterBG", "rb", image=s.image, mask=s.alpha, model=name,
+                   **({"rechoose": int(every)} if every else {}))
             cache = _core.Cache("", 2 << 30)  # cold every time
             report = g.run(nodes=["rb"], jobs=1, cache=cache)
             ours_ms.append(1000 * report["nodes"]["rb"]["seconds"] / n)
@@ -248,7 +254,7 @@ def bench_registerbg(args):
             line += (f"   {row['ecc_ms']:7.1f} {row['ecc_err_mean']:9.3f} {row['ecc_err_max']:8.3f}"
                      f"   {row['alone_ms']:8.1f} {row['alone_err_mean']:9.3f} {row['alone_err_max']:8.3f}"
                      f" {row['ecc_ms'] / row['alone_ms']:6.2f}x")
-        if model == "auto":
+        if model.startswith("auto"):
             chosen = {m: row["models"].count(m) for m in sorted(set(row["models"]))}
             line += f"   chose {chosen}"
         print(line)

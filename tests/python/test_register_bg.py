@@ -41,6 +41,20 @@ def test_auto_picks_the_simplest_model_the_scene_supports():
     assert np.mean(corner_errors(g, scene, 16)) < 0.15
 
 
+def test_auto_keeps_its_choice_for_rechoose_frames_and_stays_as_accurate():
+    n = 16
+    every, _ = run_register("rotation_zoom", n, model="auto", rechoose=1)
+    g, scene = run_register("rotation_zoom", n, model="auto", rechoose=5)
+    ages = [g.value("rb.model_age", t) for t in range(n)]
+    assert ages == [-1] + [float((t - 1) % 5) for t in range(1, n)], ages
+    assert [every.value("rb.model_age", t) for t in range(1, n)] == [0.0] * (n - 1)
+    models = [g.value("rb.transform", t)["model"] for t in range(n)]
+    for t in range(1, n):  # between two choices, the model chosen last
+        assert models[t] == models[t - int(ages[t])], models
+    kept, each = np.mean(corner_errors(g, scene, n)), np.mean(corner_errors(every, scene, n))
+    assert kept < 0.15 and kept < each + 0.02, (kept, each)
+
+
 def test_holes_under_the_figure_are_filled_from_earlier_frames():
     g, scene = run_register("astaire", 25, model="translation")
     t = 24
@@ -212,6 +226,8 @@ def test_a_frame_that_cannot_be_registered_falls_back_to_the_previous_motion(kin
     assert metrics.corner_error(to0, truth, 256, 160) < 1.0, to0
     assert g.value("rb.transform", bad)["model"] == g.value("rb.transform", bad - 1)["model"]
     assert all(g.value("m.skipped", t) == 0 for t in range(n))
+    if model == "auto":  # the model kept from frame 1 failed there: the choice was made again
+        assert g.value("rb.model_age", bad) == 0.0 and g.value("rb.model_age", bad - 1) == bad - 2
 
 
 def test_good_frames_are_the_fit_as_chosen():
