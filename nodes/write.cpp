@@ -94,14 +94,15 @@ class Write final : public DeclaredNode {
   Write() {
     spec_.type = "Write";
     spec_.doc = "Writes the image to a file per frame (name.####.exr, .png, .jpg), converting from scene-linear.";
-    spec_.version = 2;  // 2: channels (a PNG or JPEG gets R G B [A] of a deeper image)
+    spec_.version = 3;  // 3: a matte (A alone) is written as it is, not colour-encoded; 2: channels (a PNG or JPEG gets R G B [A] of a deeper image)
     spec_.sink = true;
     spec_.inputs = {{"image", ValueType::Image, "what to write"}};
     spec_.outputs = {{"file", ValueType::File, "the file written"}};
     spec_.params = {
         {"path", ParamType::Path, std::string(), "output file or sequence pattern, relative to the graph file"},
         {"colorspace", ParamType::String, std::string("auto"),
-         "OCIO colour space to write; auto: linear for EXR, sRGB otherwise"},
+         "OCIO colour space to write R, G, B (or Y); auto: linear for EXR, sRGB otherwise. A and other data "
+         "channels are written as they are"},
         {"datatype", ParamType::Choice, std::string("auto"), "pixel type; auto: half for EXR, uint8 otherwise",
          {"auto", "uint8", "uint16", "half", "float"}},
         {"compression", ParamType::String, std::string("auto"),

@@ -104,9 +104,10 @@ void convert(Image& image, const std::string& from, const std::string& to) {
   if (from == to || image.pixels.empty()) return;
   int r = image.channel("R"), g = image.channel("G"), b = image.channel("B");
   if (r < 0 || g < 0 || b < 0) {
-    // Grey images: convert the one channel as if it were R = G = B.
-    if (image.nchannels() == 0) return;
-    r = g = b = (image.channel("Y") >= 0 ? image.channel("Y") : 0);
+    // Grey images: convert Y as if it were R = G = B. A matte (A), a count or a depth is data, not colour:
+    // written and read as it is, as a compositor's alpha is.
+    if (image.channel("Y") < 0) return;
+    r = g = b = image.channel("Y");
   }
   auto cpu = processor(from, to, nullptr);
   const long n = long(image.data.width()) * image.data.height();

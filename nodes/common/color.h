@@ -15,7 +15,8 @@ std::string default_space_for(const std::string& path);
 // Identity of the conversion (for cache keys); throws GraphError on an unknown space.
 Digest conversion_id(const std::string& from, const std::string& to);
 
-// Convert R, G, B in place. Alpha is left alone: callers pass unpremultiplied colour.
+// Convert R, G, B (or a grey image's Y) in place. Alpha and other data channels are left alone: callers
+// pass unpremultiplied colour.
 void convert(Image& image, const std::string& from, const std::string& to);
 
 constexpr const char* kLinear = "linear";

@@ -65,6 +65,30 @@ def test_png_is_written_in_srgb_and_read_back_to_linear(tmp_path):
     np.testing.assert_allclose(back, values[:3], atol=0.002)
 
 
+@swgraph.register_node
+class TestGreyAndMatte:
+    doc = "a 4 x 2 ramp 0, 0.25, 0.5, 0.75 as one channel, named by `channel`"
+    outputs = [("image", "Image", "the ramp")]
+    params = [("channel", "string", "A", "the channel's name")]
+
+    def compute(self, ctx):
+        ramp = np.tile(np.array([0.0, 0.25, 0.5, 0.75], np.float32), (2, 1))[..., None]
+        return {"image": swgraph.Image(ramp, [ctx.param("channel")])}
+
+
+def test_a_matte_is_written_as_it_is_and_a_grey_image_in_srgb(tmp_path):
+    ramp = np.array([0.0, 0.25, 0.5, 0.75])
+    for channel, expected in (("A", ramp), ("Y", srgb_encode(ramp))):
+        g = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
+        g.node("TestGreyAndMatte", "m", channel=channel)
+        g.node("Write", "w", image="m.image", path=f"{channel}.png")
+        g.run(cache=str(tmp_path / "cache"))
+        raw = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
+        raw.node("Read", "r", path=f"{channel}.png", colorspace="raw")
+        stored = raw.value("r.image", 1).pixels[0, :, 0] * 255
+        np.testing.assert_array_equal(np.round(stored), np.round(255 * expected), err_msg=channel)
+
+
 def test_exr_keeps_float_values_channels_and_data_window(tmp_path):
     g = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
     c = constant(g, "c", [0.123456789, -2.5, 1e6, 0.5], box=[3, 4, 9, 7], w=20, h=10)
