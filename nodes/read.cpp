@@ -49,6 +49,69 @@ class Read final : public DeclaredNode {
   }
   struct Source { std::string path; int subimage = 0; };
 
+  // A file type's codes as floats (as OpenImageIO reads them) and their conversion, per channel.
+  struct Tables {
+    std::vector<float> levels;
+    color::CodeTables colour;
+  };
+
+  static std::shared_ptr<const Tables> code_tables(OIIO::TypeDesc format, const std::string& from) {
+    static std::mutex mutex;
+    static std::map<std::pair<std::string, int>, std::shared_ptr<const Tables>> memo;
+    const int bits = format == OIIO::TypeDesc::UINT8 ? 8 : 16;
+    std::lock_guard<std::mutex> lock(mutex);
+    auto& slot = memo[{from, bits}];
+    if (!slot) {
+      auto t = std::make_shared<Tables>();
+      const size_t n = size_t(1) << bits;
+      std::vector<unsigned char> codes(n * size_t(bits / 8));
+      for (size_t i = 0; i < n; ++i) {
+        if (bits == 8) codes[i] = static_cast<unsigned char>(i);
+        else reinterpret_cast<uint16_t*>(codes.data())[i] = static_cast<uint16_t>(i);
+      }
+      t->levels.resize(n);
+      OIIO::convert_pixel_values(format, codes.data(), OIIO::TypeDesc::FLOAT, t->levels.data(), int(n));
+      t->colour = color::code_tables(t->levels, from, color::kLinear);
+      slot = t;
+    }
+    return slot->colour[0].empty() ? nullptr : slot;
+  }
+
+  template <class Code>
+  static void lookup(const std::vector<Code>& codes, const Tables& t, Image& im) {
+    const int nc = im.nchannels();
+    const std::vector<int> colour = color::colour_channels(im);
+    std::vector<const float*> table(size_t(nc), t.levels.data());
+    for (size_t k = 0; k < colour.size(); ++k) table[size_t(colour[k])] = t.colour[k].data();
+    const size_t n = im.pixels.size() / size_t(nc);
+    float* out = im.pixels.data();
+    for (size_t i = 0; i < n; ++i)
+      for (int c = 0; c < nc; ++c) out[i * nc + c] = table[size_t(c)][codes[i * nc + c]];
+  }
+
+  [[noreturn]] static void read_failed(OIIO::ImageInput& in, const Source& s, int frame) {
+    std::string why = "cannot read " + s.path + ": " + in.geterror();
+    if (filepattern::is_movie(s.path))
+      why += " (movie frame " + std::to_string(s.subimage) +
+             "; OpenImageIO 2.4 cannot decode the last frames of movies encoded with B-frames:"
+             " re-encode with ffmpeg -bf 0, or convert to an image sequence)";
+    throw GraphError(why, "", "path", frame);
+  }
+
+  static void read_coded(OIIO::ImageInput& in, const Source& s, int frame, OIIO::TypeDesc format, const Tables& t,
+                         Image& im) {
+    auto fail = [&] { read_failed(in, s, frame); };
+    if (format == OIIO::TypeDesc::UINT8) {
+      std::vector<uint8_t> codes(im.pixels.size());
+      if (!in.read_image(format, codes.data())) fail();
+      lookup(codes, t, im);
+    } else {
+      std::vector<uint16_t> codes(im.pixels.size());
+      if (!in.read_image(format, codes.data())) fail();
+      lookup(codes, t, im);
+    }
+  }
+
   static Source source(int t, const Params& p, const std::string& base) {
     const std::string& pattern = p.string("path");
     if (pattern.empty()) throw GraphError("no path given", "", "path", t);
@@ -101,16 +164,22 @@ class Read final : public DeclaredNode {
                        "", "path", ctx.frame());
     Image im(spec.full_width, spec.full_height, Box{spec.x, spec.y, spec.x + spec.width, spec.y + spec.height},
              spec.channelnames);
+    bool associated = !spec.get_int_attribute("oiio:UnassociatedAlpha", 0);
+    std::string from = space(p);
+    const bool converts = from != color::kLinear && from != "raw";
+    // An 8- or 16-bit file whose colour converts channel by channel: by a table of its codes, what the
+    // conversion makes of each pixel's float (a per-pixel OCIO pass was most of a JPEG's read time).
+    const bool coded = spec.format == OIIO::TypeDesc::UINT8 || spec.format == OIIO::TypeDesc::UINT16;
+    if (converts && coded && spec.channelformats.empty() && (!associated || spec.alpha_channel < 0)) {
+      if (auto tables = code_tables(spec.format, from)) {
+        read_coded(*in, s, ctx.frame(), spec.format, *tables, im);
+        pixels::premultiply(im);
+        return {{"image", std::make_shared<const Value>(std::move(im))}};
+      }
+    }
     // The subimage is already current: naming it again makes the movie reader seek twice,
     // which fails on a movie's last frame.
-    if (!in->read_image(OIIO::TypeDesc::FLOAT, im.pixels.data())) {
-      std::string why = "cannot read " + s.path + ": " + in->geterror();
-      if (filepattern::is_movie(s.path))
-        why += " (movie frame " + std::to_string(s.subimage) +
-               "; OpenImageIO 2.4 cannot decode the last frames of movies encoded with B-frames:"
-               " re-encode with ffmpeg -bf 0, or convert to an image sequence)";
-      throw GraphError(why, "", "path", ctx.frame());
-    }
+    if (!in->read_image(OIIO::TypeDesc::FLOAT, im.pixels.data())) read_failed(*in, s, ctx.frame());
     const std::string& nonfinite = p.string("nonfinite");
     if (nonfinite != "keep") {
       size_t bad = 0;
@@ -124,9 +193,7 @@ class Read final : public DeclaredNode {
                              " values that are NaN or infinite (nonfinite: zero reads them as 0)",
                          "", "path", ctx.frame());
     }
-    bool associated = !spec.get_int_attribute("oiio:UnassociatedAlpha", 0);
-    std::string from = space(p);
-    if (from != color::kLinear && from != "raw") {
+    if (converts) {
       if (associated) pixels::unpremultiply(im);
       color::convert(im, from, color::kLinear);
       pixels::premultiply(im);

@@ -147,3 +147,32 @@ void convert(Image& image, const std::string& from, const std::string& to) {
 }
 
 }  // namespace swg::color
+
+namespace swg::color {
+
+std::vector<int> colour_channels(const Image& image) {
+  const int r = image.channel("R"), g = image.channel("G"), b = image.channel("B");
+  if (r >= 0 && g >= 0 && b >= 0) return {r, g, b};
+  if (image.channel("Y") >= 0) return {image.channel("Y")};
+  return {};
+}
+
+CodeTables code_tables(const std::vector<float>& levels, const std::string& from, const std::string& to) {
+  CodeTables out;
+  if (from == to) return out;
+  OCIO::ConstCPUProcessorRcPtr cpu = processor(from, to, nullptr);
+  if (cpu->hasChannelCrosstalk()) return out;  // a channel's result depends on the others: no table
+  // Each level in all three channels at once (a grey ramp): with no crosstalk, channel c of the result
+  // is what that level becomes in channel c, whatever the other two hold.
+  std::vector<float> rgb(levels.size() * 3);
+  for (size_t i = 0; i < levels.size(); ++i) rgb[3 * i] = rgb[3 * i + 1] = rgb[3 * i + 2] = levels[i];
+  OCIO::PackedImageDesc desc(rgb.data(), long(levels.size()), 1, 3);
+  cpu->apply(desc);
+  for (int c = 0; c < 3; ++c) {
+    out[size_t(c)].resize(levels.size());
+    for (size_t i = 0; i < levels.size(); ++i) out[size_t(c)][i] = rgb[3 * i + size_t(c)];
+  }
+  return out;
+}
+
+}  // namespace swg::color
