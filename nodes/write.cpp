@@ -107,7 +107,7 @@ class Write final : public DeclaredNode {
          {"auto", "uint8", "uint16", "half", "float"}},
         {"compression", ParamType::String, std::string("auto"),
          "EXR: a codec (none, rle, zips, zip, piz, pxr24, b44, dwaa, ...; auto: zip); "
-         "PNG: a zlib level 0-9 (auto: 1, fastest, as OpenCV writes them)"},
+         "PNG: a zlib level 0-9 (auto: 1 with run-length deflate and the Sub filter, as OpenCV writes them)"},
         {"preview", ParamType::Path, std::string(),
          "optional mp4 made from the written frames after a run (needs ffmpeg)"},
         {"channels", ParamType::String, std::string(),
@@ -175,7 +175,11 @@ class Write final : public DeclaredNode {
     } else {
       spec.attribute("oiio:UnassociatedAlpha", 1);
       if (ext == ".png") {
+        // OpenCV's PNG default: the Sub filter and run-length deflate at level 1, twice as fast as libpng's
+        // adaptive filters for a photo (14% larger) and three times for a matte (half the size): docs/benchmarks.md.
         int level = 1;
+        spec.attribute("png:filter", 0x10);  // PNG_FILTER_SUB
+        if (compression == "auto") spec.attribute("compression", "rle");
         if (compression != "auto") {
           if (compression.size() != 1 || compression[0] < '0' || compression[0] > '9')
             throw GraphError("PNG compression is a zlib level 0-9, not '" + compression + "'", "", "compression",
@@ -186,7 +190,23 @@ class Write final : public DeclaredNode {
       }
     }
     spec.attribute("oiio:ColorSpace", cs);
-    const std::string why = write_image_file(tmp, spec, OIIO::TypeDesc::FLOAT, out.pixels.data());
+    // The pixels in the file's type first, over the whole buffer at once: OpenImageIO's conversion row by row
+    // as it writes was most of an 8-bit PNG's write time (the same conversion, so the same bytes).
+    std::vector<unsigned char> stored;
+    const void* data = out.pixels.data();
+    OIIO::TypeDesc given = OIIO::TypeDesc::FLOAT;
+    if (type != OIIO::TypeDesc::FLOAT) {
+      stored.resize(out.pixels.size() * type.size());
+      constexpr size_t kChunk = size_t(1) << 28;  // values per call (it counts in int)
+      for (size_t i = 0; i < out.pixels.size(); i += kChunk)
+        if (!OIIO::convert_pixel_values(OIIO::TypeDesc::FLOAT, out.pixels.data() + i, type,
+                                        stored.data() + i * type.size(),
+                                        int(std::min(kChunk, out.pixels.size() - i))))
+          throw GraphError("cannot convert the pixels to " + dt, "", "datatype", ctx.frame());
+      data = stored.data();
+      given = type;
+    }
+    const std::string why = write_image_file(tmp, spec, given, data);
     if (!why.empty()) throw GraphError("cannot write " + path + ": " + why, "", "path", ctx.frame());
     std::error_code renamed;
     fs::rename(tmp, path, renamed);

@@ -1041,6 +1041,11 @@ def main(argv=None):
     gr.add_argument("graph")
     gr.add_argument("--repeats", type=int, default=3)
     gr.set_defaults(fn=bench_graph)
+    io = sub.add_parser("io", help="Read and Write beside OpenCV on the same frames")
+    io.add_argument("--frames", type=int, default=30)
+    io.add_argument("--repeats", type=int, default=3)
+    io.add_argument("--markdown", help="also write the table to this file (docs/io-bench.md)")
+    io.set_defaults(fn=lambda args: __import__("swgraph.bench_io", fromlist=["bench_io"]).bench_io(args))
     args = p.parse_args(argv)
     return args.fn(args)
 

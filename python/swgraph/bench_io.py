@@ -1,0 +1,146 @@
+"""`python -m swgraph.bench io`: Read and Write beside OpenCV on the same frames, ms per frame.
+
+The frames are made here (the synthetic astaire scene, 854 x 480, as 8-bit sRGB JPEG and PNG and its matte as an
+8-bit PNG), so the table needs no data set. Each node is timed inside a graph run (its own compute, inputs
+excluded, one job, a fresh memory cache each run); OpenCV is timed doing the same job from the same files or
+values, as a user would write it with cv2 and numpy: the sRGB decode and encode by a table (cv2.LUT) or
+numpy's power where no table can be exact."""
+import datetime
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import tempfile
+import time
+
+import numpy as np
+
+from . import _core
+from .graph import Graph
+from .pynode import register_node
+
+
+def _srgb_encode(linear):
+    x = np.clip(linear, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+@register_node
+class BenchMatte:
+    doc = "bench io: an 8-bit PNG as a matte (A), for Write's matte case"
+    outputs = [("image", "Image", "the matte (A)")]
+    params = [("path", "string", "", "the PNG, #### for the frame")]
+    disk_cache = False
+
+    def compute(self, ctx):
+        import cv2
+        path = ctx.param("path").replace("####", f"{ctx.frame:04d}")
+        a = cv2.imread(path, cv2.IMREAD_UNCHANGED).astype(np.float32) / 255.0
+        return {"image": _core.Image(np.ascontiguousarray(a[..., None]), ["A"], a.shape[1], a.shape[0], 0, 0)}
+
+
+def _node_ms(build, node, frames, repeats):
+    """Median ms per frame of `node`'s own compute in a graph that `build(g)` makes, cold each run."""
+    runs = []
+    for _ in range(repeats):
+        g = Graph(frames=f"0-{frames - 1}")
+        build(g)
+        report = g.run(nodes=[node], jobs=1, cache=_core.Cache("", 4 << 30))
+        runs.append(1000 * report["nodes"][node]["seconds"] / frames)
+    return statistics.median(runs)
+
+
+def _cv_ms(job, frames, repeats):
+    runs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for t in range(frames):
+            job(t)
+        runs.append(1000 * (time.perf_counter() - t0) / frames)
+    return statistics.median(runs)
+
+
+def bench_io(args):
+    import cv2
+    from .synth import Scene
+    n, repeats = args.frames, args.repeats
+    root = tempfile.mkdtemp(prefix="swgraph-bench-io-")
+    try:
+        scene = Scene("astaire")
+        linear, mattes = [], []
+        for t in range(n):
+            r = scene.render(t)
+            linear.append(np.ascontiguousarray(r["image"]))
+            mattes.append(np.round(np.clip(r["alpha"], 0, 1) * 255).astype(np.uint8))
+            bgr8 = np.round(_srgb_encode(r["image"])[..., ::-1] * 255).astype(np.uint8)
+            cv2.imwrite(os.path.join(root, f"plate.{t:04d}.jpg"), bgr8, [cv2.IMWRITE_JPEG_QUALITY, 95])
+            cv2.imwrite(os.path.join(root, f"plate.{t:04d}.png"), bgr8)
+            cv2.imwrite(os.path.join(root, f"matte.{t:04d}.png"), mattes[-1])
+        out = os.path.join(root, "out")
+        os.makedirs(out)
+        p = lambda name: os.path.join(root, name)  # noqa: E731
+        # The decode table a cv2 user would make (sRGB is exact per 8-bit code) and the frames as 8-bit BGR.
+        codes = np.arange(256) / 255.0
+        decode = np.where(codes <= 0.04045, codes / 12.92, ((codes + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+        def cv_read_jpeg(t):
+            bgr = cv2.imread(p(f"plate.{t:04d}.jpg"), cv2.IMREAD_COLOR)
+            return decode[cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)]
+
+        def cv_write(ext, params):
+            def job(t):
+                bgr8 = np.round(_srgb_encode(linear[t])[..., ::-1] * 255).astype(np.uint8)
+                cv2.imwrite(os.path.join(out, f"cv.{t:04d}{ext}"), bgr8, params)
+            return job
+
+        def read(g, path, **kw):
+            return g.node("Read", "r", path=p(path), **kw)
+
+        def write(path, source="plate.####.png", **kw):
+            def build(g):
+                src = read(g, source)
+                g.node("Write", "w", image=src.image, path=os.path.join(out, path), **kw)
+            return build
+
+        def write_matte(g):
+            m = g.node("BenchMatte", "m", path=p("matte.####.png"))
+            g.node("Write", "w", image=m.image, path=os.path.join(out, "m.####.png"))
+
+        rows = [
+            ("Read a JPEG (sRGB) to linear float RGB",
+             _node_ms(lambda g: read(g, "plate.####.jpg"), "r", n, repeats),
+             _cv_ms(cv_read_jpeg, n, repeats), "cv2.imread, cvtColor, a 256-entry decode table"),
+            ("Read an 8-bit PNG matte as it is (colorspace raw)",
+             _node_ms(lambda g: read(g, "matte.####.png", colorspace="raw"), "r", n, repeats),
+             _cv_ms(lambda t: cv2.imread(p(f"matte.{t:04d}.png"), cv2.IMREAD_UNCHANGED).astype(np.float32) / 255,
+                    n, repeats), "cv2.imread, / 255"),
+            ("Write linear RGB as an 8-bit sRGB PNG", _node_ms(write("w.####.png"), "w", n, repeats),
+             _cv_ms(cv_write(".png", []), n, repeats), "numpy sRGB encode, cv2.imwrite (its defaults)"),
+            ("Write linear RGB as an sRGB JPEG", _node_ms(write("w.####.jpg"), "w", n, repeats),
+             _cv_ms(cv_write(".jpg", [cv2.IMWRITE_JPEG_QUALITY, 95]), n, repeats),
+             "numpy sRGB encode, cv2.imwrite quality 95"),
+            ("Write a matte (A) as an 8-bit PNG", _node_ms(write_matte, "w", n, repeats),
+             _cv_ms(lambda t: cv2.imwrite(os.path.join(out, f"cvm.{t:04d}.png"), mattes[t]), n, repeats),
+             "cv2.imwrite of the 8-bit matte"),
+            ("Write linear RGB as a half-float EXR (zip)", _node_ms(write("w.####.exr"), "w", n, repeats),
+             None, "(pip's OpenCV ships without its EXR codec)"),
+        ]
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip() or "?"
+    except OSError:
+        commit = "?"
+    lines = [f"`python -m swgraph.bench io --frames {n} --repeats {repeats}` ({datetime.date.today()}, "
+             f"{platform.machine()}, {os.cpu_count()} cores, commit {commit}; synthetic astaire frames, 854 x 480; "
+             f"ms per frame, median of {repeats} runs)", "",
+             "| job | swgraph node | OpenCV | OpenCV does |", "|---|---:|---:|---|"]
+    for job, ours, theirs, how in rows:
+        lines.append(f"| {job} | {ours:.1f} | {'' if theirs is None else f'{theirs:.1f}'} | {how} |")
+    print("\n".join(lines))
+    if args.markdown:
+        with open(args.markdown, "w") as f:
+            f.write("\n".join(lines) + "\n")
+    return 0
