@@ -89,6 +89,23 @@ Image select_channels(const Image& im, const std::string& spec, bool exr, int fr
   return out;
 }
 
+// The 8-bit encoders of an image's channels into colour space `cs` (its colour channels converted, the others
+// as data), or none where any would not be exact.
+std::vector<std::shared_ptr<const color::Code8>> encoders8(const Image& im, const std::string& cs) {
+  const color::Quantize8 quantize = [](const float* src, uint8_t* dst, size_t n) {
+    OIIO::convert_pixel_values(OIIO::TypeDesc::FLOAT, src, OIIO::TypeDesc::UINT8, dst, int(n));
+  };
+  std::vector<int> role(size_t(im.nchannels()), -1);  // the colour channel (0 R, 1 G, 2 B) of each, or -1
+  const std::vector<int> colour = color::colour_channels(im);
+  for (size_t k = 0; k < colour.size(); ++k) role[size_t(colour[k])] = int(k);
+  std::vector<std::shared_ptr<const color::Code8>> out;
+  for (int r : role) {
+    out.push_back(color::encoder8(color::kLinear, cs, r, quantize));
+    if (!out.back()) return {};
+  }
+  return out;
+}
+
 class Write final : public DeclaredNode {
  public:
   Write() {
@@ -106,7 +123,7 @@ class Write final : public DeclaredNode {
         {"datatype", ParamType::Choice, std::string("auto"), "pixel type; auto: half for EXR, uint8 otherwise",
          {"auto", "uint8", "uint16", "half", "float"}},
         {"compression", ParamType::String, std::string("auto"),
-         "EXR: a codec (none, rle, zips, zip, piz, pxr24, b44, dwaa, ...; auto: zip); "
+         "EXR: a codec (none, rle, zips, zip, piz, pxr24, b44, dwaa, ...; auto: piz); "
          "PNG: a zlib level 0-9 (auto: 1 with run-length deflate and the Sub filter, as OpenCV writes them)"},
         {"preview", ParamType::Path, std::string(),
          "optional mp4 made from the written frames after a run (needs ffmpeg)"},
@@ -139,14 +156,19 @@ class Write final : public DeclaredNode {
                           : dt == "uint16" ? OIIO::TypeDesc::UINT16
                           : dt == "half"   ? OIIO::TypeDesc::HALF
                                            : OIIO::TypeDesc::FLOAT;
+    // An 8-bit file in a colour space: each channel by an exact table of its codes, not the conversion per pixel
+    // (the conversion was a third of an sRGB PNG's write time).
+    std::vector<std::shared_ptr<const color::Code8>> encoders;
+    if (type == OIIO::TypeDesc::UINT8 && cs != color::kLinear && cs != "raw" && !exr) encoders = encoders8(im, cs);
     if (cs != color::kLinear && cs != "raw") {
       pixels::unpremultiply(im);
-      color::convert(im, color::kLinear, cs);
+      if (encoders.empty()) color::convert(im, color::kLinear, cs);
       if (exr) pixels::premultiply(im);  // EXR stores associated alpha; other formats do not
     } else if (!exr) {
       pixels::unpremultiply(im);
     }
     // Formats without data windows get the whole display window, black outside the data.
+    const Box data_window = im.data;
     Image out = std::move(im);
     if (!exr && !(out.data == Box{0, 0, out.width, out.height})) {
       Image full(out.width, out.height, Box{0, 0, out.width, out.height}, out.channels);
@@ -171,12 +193,13 @@ class Write final : public DeclaredNode {
       if (compression != "auto" && !codecs.count(codec))
         throw GraphError("'" + compression + "' is not an OpenEXR compression (none, rle, zip, zips, piz, pxr24, "
                          "b44, b44a, dwaa, dwab)", "", "compression", ctx.frame());
-      spec.attribute("compression", compression == "auto" ? std::string("zip") : compression);
+      // PIZ: lossless, and on footage and on renders both faster and smaller than zip (docs/io-bench.md).
+      spec.attribute("compression", compression == "auto" ? std::string("piz") : compression);
     } else {
       spec.attribute("oiio:UnassociatedAlpha", 1);
       if (ext == ".png") {
-        // OpenCV's PNG default: the Sub filter and run-length deflate at level 1, twice as fast as libpng's
-        // adaptive filters for a photo (14% larger) and three times for a matte (half the size): docs/benchmarks.md.
+        // OpenCV's PNG default: the Sub filter and run-length deflate at level 1, about twice as fast as
+        // libpng's adaptive filters for a photo (14% larger); the node beside OpenCV: docs/io-bench.md.
         int level = 1;
         spec.attribute("png:filter", 0x10);  // PNG_FILTER_SUB
         if (compression == "auto") spec.attribute("compression", "rle");
@@ -195,7 +218,20 @@ class Write final : public DeclaredNode {
     std::vector<unsigned char> stored;
     const void* data = out.pixels.data();
     OIIO::TypeDesc given = OIIO::TypeDesc::FLOAT;
-    if (type != OIIO::TypeDesc::FLOAT) {
+    if (!encoders.empty()) {
+      stored.assign(out.pixels.size(), 0);  // black outside the data window, as a converted 0 would be
+      const int nc = out.nchannels();
+      const Box inside = data_window.intersected(out.data);
+      for (int y = inside.y0; y < inside.y1; ++y) {
+        const size_t row = (size_t(y - out.data.y0) * out.data.width() + size_t(inside.x0 - out.data.x0)) * nc;
+        const float* src = out.pixels.data() + row;
+        uint8_t* dst = stored.data() + row;
+        for (int x = inside.x0; x < inside.x1; ++x, src += nc, dst += nc)
+          for (int c = 0; c < nc; ++c) dst[c] = encoders[size_t(c)]->encode(src[c]);
+      }
+      data = stored.data();
+      given = OIIO::TypeDesc::UINT8;
+    } else if (type != OIIO::TypeDesc::FLOAT) {
       stored.resize(out.pixels.size() * type.size());
       constexpr size_t kChunk = size_t(1) << 28;  // values per call (it counts in int)
       for (size_t i = 0; i < out.pixels.size(); i += kChunk)

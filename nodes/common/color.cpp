@@ -1,6 +1,8 @@
 #include "nodes/common/color.h"
 
 #include <algorithm>
+#include <cmath>
+#include <tuple>
 #include <cstdlib>
 #include <filesystem>
 #include <map>
@@ -173,6 +175,135 @@ CodeTables code_tables(const std::vector<float>& levels, const std::string& from
     for (size_t i = 0; i < levels.size(); ++i) out[size_t(c)][i] = rgb[3 * i + size_t(c)];
   }
   return out;
+}
+
+}  // namespace swg::color
+
+namespace swg::color {
+
+namespace {
+
+// Finite floats in order as integers: a < b exactly when ordered(a) < ordered(b).
+int64_t ordered(float x) {
+  uint32_t u;
+  std::memcpy(&u, &x, 4);
+  return (u & 0x80000000u) ? -int64_t(u & 0x7fffffffu) : int64_t(u);
+}
+
+float from_ordered(int64_t k) {
+  uint32_t u = k >= 0 ? uint32_t(k) : (uint32_t(-k) | 0x80000000u);
+  float x;
+  std::memcpy(&x, &u, 4);
+  return x;
+}
+
+}  // namespace
+
+std::shared_ptr<const Code8> Code8::make(const Scalar8& q) {
+  auto c = std::shared_ptr<Code8>(new Code8());
+  const float special[3] = {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(),
+                            -std::numeric_limits<float>::infinity()};
+  std::vector<float> xs(special, special + 3);
+  std::vector<uint8_t> codes;
+  q(xs, codes);
+  c->nan_ = codes[0], c->inf_ = codes[1], c->minus_inf_ = codes[2];
+  // Each code's threshold by bisection over the finite floats, all 255 at once.
+  const int64_t lowest = ordered(-std::numeric_limits<float>::max()), highest = ordered(std::numeric_limits<float>::max());
+  xs = {from_ordered(lowest), from_ordered(highest)};
+  q(xs, codes);
+  c->low_ = codes[0];
+  const int high = codes[1];
+  std::vector<int64_t> lo(256, lowest), hi(256, highest);  // q(lo) < k <= q(hi), where k is reachable
+  for (int k = 0; k < 256; ++k) {
+    if (k <= c->low_) hi[size_t(k)] = lowest;        // every finite float reaches it
+    else if (k > high) lo[size_t(k)] = highest;  // none does
+  }
+  for (;;) {
+    std::vector<int> which;
+    xs.clear();
+    for (int k = 0; k < 256; ++k)
+      if (hi[size_t(k)] - lo[size_t(k)] > 1) {
+        which.push_back(k);
+        xs.push_back(from_ordered(lo[size_t(k)] + (hi[size_t(k)] - lo[size_t(k)]) / 2));
+      }
+    if (which.empty()) break;
+    q(xs, codes);
+    for (size_t i = 0; i < which.size(); ++i) {
+      const size_t k = size_t(which[i]);
+      const int64_t mid = lo[k] + (hi[k] - lo[k]) / 2;
+      (codes[i] >= k ? hi[k] : lo[k]) = mid;
+    }
+  }
+  c->threshold_.assign(257, std::numeric_limits<float>::infinity());  // [k]: the least float coded >= k
+  for (int k = 1; k < 256; ++k)
+    if (k <= high) c->threshold_[size_t(k)] = from_ordered(hi[size_t(k)]);
+  c->threshold_[0] = -std::numeric_limits<float>::infinity();
+  // Buckets over the non-negative floats up to the last threshold: the code at a bucket's start and the
+  // thresholds inside it (a few at most), so a pixel costs one lookup and a comparison or two.
+  float top = 0;
+  for (int k = 1; k < 256; ++k)
+    if (std::isfinite(c->threshold_[size_t(k)])) top = std::max(top, c->threshold_[size_t(k)]);
+  const size_t buckets = size_t(ordered(std::max(top, 0.0f)) >> kShift) + 1;
+  c->buckets_.resize(buckets);
+  for (size_t b = 0; b < buckets; ++b) {
+    const float start = from_ordered(int64_t(b) << kShift), end = from_ordered(int64_t(b + 1) << kShift);
+    Bucket& B = c->buckets_[b];
+    B.base = uint8_t(c->slow(start));
+    const int first = B.base + 1;
+    int n = 0;
+    while (first + n < 256 && c->threshold_[size_t(first + n)] < end) ++n;
+    if (n > 255) return nullptr;
+    B.first = uint16_t(first), B.count = uint8_t(n);
+  }
+  // The table is exact only where q rises with x: checked on a dense sample and at every threshold.
+  xs.clear();
+  for (int64_t k = ordered(-4.0f); k <= ordered(4.0f); k += 1 << 14) xs.push_back(from_ordered(k));
+  for (int k = 1; k < 256; ++k)
+    if (std::isfinite(c->threshold_[size_t(k)])) {
+      const int64_t o = ordered(c->threshold_[size_t(k)]);
+      xs.push_back(from_ordered(o));
+      if (o > lowest) xs.push_back(from_ordered(o - 1));
+    }
+  q(xs, codes);
+  for (size_t i = 0; i < xs.size(); ++i)
+    if (c->encode(xs[i]) != codes[i]) return nullptr;
+  return c;
+}
+
+int Code8::slow(float x) const {
+  return int(std::upper_bound(threshold_.begin() + 1, threshold_.begin() + 256, x) - (threshold_.begin() + 1));
+}
+
+std::shared_ptr<const Code8> encoder8(const std::string& from, const std::string& to, int channel,
+                                      const Quantize8& quantize) {
+  static std::mutex memo_mutex;
+  static std::map<std::tuple<std::string, std::string, int>, std::shared_ptr<const Code8>> memo;
+  {
+    std::lock_guard<std::mutex> lock(memo_mutex);
+    auto it = memo.find({from, to, channel});
+    if (it != memo.end()) return it->second;
+  }
+  std::shared_ptr<const Code8> made;
+  if (from == to || channel < 0) {
+    made = Code8::make([&](const std::vector<float>& xs, std::vector<uint8_t>& codes) {
+      codes.resize(xs.size());
+      quantize(xs.data(), codes.data(), xs.size());
+    });
+  } else {
+    OCIO::ConstCPUProcessorRcPtr cpu = processor(from, to, nullptr);
+    if (!cpu->hasChannelCrosstalk())
+      made = Code8::make([&](const std::vector<float>& xs, std::vector<uint8_t>& codes) {
+        std::vector<float> rgb(xs.size() * 3, 0.0f), one(xs.size());
+        for (size_t i = 0; i < xs.size(); ++i) rgb[3 * i + size_t(channel)] = xs[i];
+        OCIO::PackedImageDesc desc(rgb.data(), long(xs.size()), 1, 3);
+        cpu->apply(desc);
+        for (size_t i = 0; i < xs.size(); ++i) one[i] = rgb[3 * i + size_t(channel)];
+        codes.resize(xs.size());
+        quantize(one.data(), codes.data(), xs.size());
+      });
+  }
+  std::lock_guard<std::mutex> lock(memo_mutex);
+  return memo[{from, to, channel}] = made;
 }
 
 }  // namespace swg::color

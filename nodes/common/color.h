@@ -3,6 +3,11 @@
 // (linear, sRGB, rec709, raw) is used.
 #pragma once
 #include <array>
+#include <cstdint>
+#include <cstring>
+#include <functional>
+#include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -29,6 +34,43 @@ std::vector<int> colour_channels(const Image& image);
 // in channel c, so an 8- or 16-bit file converts by lookup. Empty tables where channels mix (a matrix).
 using CodeTables = std::array<std::vector<float>, 3>;
 CodeTables code_tables(const std::vector<float>& levels, const std::string& from, const std::string& to);
+
+// An exact 8-bit encoder of one channel: the code a conversion and the file writer's quantisation make of a
+// float (`Scalar8` evaluates that on a batch), found by thresholds, one per code, so a pixel costs a table
+// lookup and a comparison instead of the conversion. Null where it would not be exact (the code does not
+// rise with the value).
+class Code8 {
+ public:
+  using Scalar8 = std::function<void(const std::vector<float>&, std::vector<uint8_t>&)>;
+  static std::shared_ptr<const Code8> make(const Scalar8& q);
+  uint8_t encode(float x) const {
+    if (!(x >= 0.0f)) return x != x ? nan_ : x == -std::numeric_limits<float>::infinity() ? minus_inf_ : uint8_t(slow(x));
+    uint32_t u;
+    std::memcpy(&u, &x, 4);
+    const size_t b = u >> kShift;
+    if (b >= buckets_.size()) return x == std::numeric_limits<float>::infinity() ? inf_ : uint8_t(slow(x));
+    const Bucket& B = buckets_[b];
+    int code = B.base;
+    for (int j = 0; j < B.count; ++j) code += x >= threshold_[size_t(B.first + j)];
+    return uint8_t(code);
+  }
+
+ private:
+  Code8() = default;
+  int slow(float x) const;
+  static constexpr int kShift = 13;
+  struct Bucket { uint8_t base = 0, count = 0; uint16_t first = 0; };
+  std::vector<float> threshold_;  // [k]: the least float coded k or more (inf: none)
+  std::vector<Bucket> buckets_;
+  uint8_t nan_ = 0, inf_ = 0, minus_inf_ = 0, low_ = 0;
+};
+
+// The encoder of channel `channel` (0, 1, 2: R, G, B) of the conversion from -> to followed by `quantize`
+// (the writer's float -> 8-bit; memoised by from, to and channel: every caller passes the same); channel -1 or from == to: `quantize` alone (a data channel).
+// Null where the conversion mixes channels or the table would not be exact.
+using Quantize8 = std::function<void(const float*, uint8_t*, size_t)>;
+std::shared_ptr<const Code8> encoder8(const std::string& from, const std::string& to, int channel,
+                                      const Quantize8& quantize);
 
 constexpr const char* kLinear = "linear";
 

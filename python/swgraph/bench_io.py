@@ -123,8 +123,10 @@ def bench_io(args):
             ("Write a matte (A) as an 8-bit PNG", _node_ms(write_matte, "w", n, repeats),
              _cv_ms(lambda t: cv2.imwrite(os.path.join(out, f"cvm.{t:04d}.png"), mattes[t]), n, repeats),
              "cv2.imwrite of the 8-bit matte"),
-            ("Write linear RGB as a half-float EXR (zip)", _node_ms(write("w.####.exr"), "w", n, repeats),
+            ("Write linear RGB as a half-float EXR (piz, the default)", _node_ms(write("w.####.exr"), "w", n, repeats),
              None, "(pip's OpenCV ships without its EXR codec)"),
+            ("Write linear RGB as a half-float EXR (zip)",
+             _node_ms(write("w.####.exr", compression="zip"), "w", n, repeats), None, ""),
         ]
     finally:
         shutil.rmtree(root, ignore_errors=True)

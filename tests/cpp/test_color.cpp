@@ -37,3 +37,42 @@ TEST(Color, AMatteIsNotColour) {
 }
 
 }  // namespace
+
+#include <OpenImageIO/imageio.h>
+
+namespace {
+
+TEST(Color, Code8IsTheConversionAndQuantisationBitForBit) {
+  const swg::color::Quantize8 quantize = [](const float* src, uint8_t* dst, size_t n) {
+    OIIO::convert_pixel_values(OIIO::TypeDesc::FLOAT, src, OIIO::TypeDesc::UINT8, dst, int(n));
+  };
+  // Values over the whole useful range and far beyond, the specials, and every code's neighbourhood.
+  std::mt19937 rng(3);
+  std::vector<float> xs;
+  std::uniform_real_distribution<float> unit(-0.1f, 1.2f), wide(-1e6f, 1e6f);
+  for (int i = 0; i < 300000; ++i) xs.push_back(unit(rng));
+  for (int i = 0; i < 20000; ++i) xs.push_back(wide(rng));
+  for (int i = 0; i < 4096; ++i) xs.push_back(std::ldexp(float(i % 64) / 64.0f + 1.0f, -(i / 64)));  // tiny values
+  xs.insert(xs.end(), {0.0f, -0.0f, 1.0f, std::numeric_limits<float>::quiet_NaN(),
+                       std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity(),
+                       std::numeric_limits<float>::max(), -std::numeric_limits<float>::max(),
+                       std::numeric_limits<float>::denorm_min()});
+  for (const char* space : {"sRGB", "rec709"}) {
+    for (int channel : {0, 1, 2, -1}) {
+      SCOPED_TRACE(std::string(space) + " channel " + std::to_string(channel));
+      auto code = swg::color::encoder8(swg::color::kLinear, space, channel, quantize);
+      ASSERT_TRUE(code);
+      swg::Image im(int(xs.size()), 1, swg::Box{0, 0, int(xs.size()), 1}, {"R", "G", "B"});
+      for (size_t i = 0; i < xs.size(); ++i) im.pixels[3 * i + size_t(std::max(channel, 0))] = xs[i];
+      if (channel >= 0) swg::color::convert(im, swg::color::kLinear, space);
+      std::vector<float> converted(xs.size());
+      for (size_t i = 0; i < xs.size(); ++i) converted[i] = im.pixels[3 * i + size_t(std::max(channel, 0))];
+      std::vector<uint8_t> expected(xs.size());
+      quantize(converted.data(), expected.data(), xs.size());
+      for (size_t i = 0; i < xs.size(); ++i)
+        ASSERT_EQ(int(code->encode(xs[i])), int(expected[i])) << "x = " << xs[i];
+    }
+  }
+}
+
+}  // namespace
