@@ -821,9 +821,20 @@ static std::vector<std::pair<int, int>> roots_for(Engine::Impl& I, const Graph& 
 }
 
 RunReport Engine::run(const std::vector<std::string>& nodes, const std::vector<int>& frames, const RunOptions& opts) {
+  std::vector<std::pair<std::string, std::vector<int>>> targets;
+  for (const auto& n : nodes) targets.emplace_back(n, frames);
+  return run(targets, opts);
+}
+
+RunReport Engine::run(const std::vector<std::pair<std::string, std::vector<int>>>& targets, const RunOptions& opts) {
   auto t0 = Clock::now();
   Run r(*impl_, graph_, *cache_, opts);
-  r.expand(roots_for(*impl_, graph_, nodes, frames));
+  std::vector<std::pair<int, int>> roots;
+  for (const auto& [node, frames] : targets) {
+    auto some = roots_for(*impl_, graph_, {node}, frames);
+    roots.insert(roots.end(), some.begin(), some.end());
+  }
+  r.expand(roots);
   r.execute();
   // Explanations in graph order, then frame order, whatever order the threads finished in.
   std::sort(r.explained.begin(), r.explained.end());

@@ -49,6 +49,8 @@ class Engine {
 
   // Evaluate every output of `nodes` at `frames`.
   RunReport run(const std::vector<std::string>& nodes, const std::vector<int>& frames, const RunOptions& opts);
+  // The same, each node at frames of its own (a Write of a growing mosaic at the range's last frame only).
+  RunReport run(const std::vector<std::pair<std::string, std::vector<int>>>& targets, const RunOptions& opts);
   // One output at one frame (computing what it needs).
   ValuePtr value(const std::string& node, const std::string& output, int frame, const RunOptions& opts);
 

@@ -93,7 +93,7 @@ nodes:
     type: Write
     image: register.background
     path: out/person/background.####.exr
-  write_mosaic:                  # not in outputs: a growing mosaic each frame is slow to write
+  write_mosaic:                  # not in outputs: add it to write the mosaic at the run's last frame
     type: Write
     image: mosaic.mosaic
     path: out/person/mosaic.####.exr

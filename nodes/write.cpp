@@ -122,6 +122,9 @@ class Write final : public DeclaredNode {
          "channels are written as they are"},
         {"datatype", ParamType::Choice, std::string("auto"), "pixel type; auto: half for EXR, uint8 otherwise",
          {"auto", "uint8", "uint16", "half", "float"}},
+        {"every", ParamType::Int, int64_t(-1),
+         "frames written: N every Nth frame of a run from its first, and its last; 0 the last only; -1 auto: 0 for "
+         "an image that grows every frame (a Mosaic's), else 1"},
         {"compression", ParamType::String, std::string("auto"),
          "EXR: a codec (none, rle, zips, zip, piz, pxr24, b44, dwaa, ...; auto: piz); "
          "PNG: a zlib level 0-9 (auto: 1 with run-length deflate and the Sub filter, as OpenCV writes them)"},

@@ -848,18 +848,18 @@ PYBIND11_MODULE(_core, m) {
         return std::make_unique<Engine>(graph_from_python(graph), std::move(cache));
       }))
       .def("run",
-           [](Engine& e, std::vector<std::string> nodes, std::vector<int> frames, int jobs, bool explain,
+           [](Engine& e, std::vector<std::pair<std::string, std::vector<int>>> targets, int jobs, bool explain,
               std::string history, py::object progress) {
              RunOptions o = options(jobs, explain, history, progress);
              RunReport r;
              {
                py::gil_scoped_release nogil;
-               r = e.run(nodes, frames, o);
+               r = e.run(targets, o);
              }
              return report_to_python(r);
            },
-           py::arg("nodes"), py::arg("frames"), py::arg("jobs") = 0, py::arg("explain") = false,
-           py::arg("history") = "", py::arg("progress") = py::none())
+           py::arg("targets"), py::arg("jobs") = 0, py::arg("explain") = false, py::arg("history") = "",
+           py::arg("progress") = py::none(), "run, each target node at frames of its own: [(node, frames)]")
       .def("value",
            [](Engine& e, std::string node, std::string output, int frame, int jobs) {
              RunOptions o = options(jobs, false, "", py::none());

@@ -21,6 +21,9 @@ _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _CONNECTION = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\.([A-Za-z_][A-Za-z0-9_]*)(?:@([+-]?\d+))?$")
 # Per-frame flags that node types report as a Number output (0: nothing to report), with what each other
 # value means: Graph.frame_flags reads them after a run, and `swgraph run` prints a line per flagged frame.
+# Outputs that grow with every frame (a mosaic): a Write of one writes, by default, the last frame only.
+GROWING = {("Mosaic", "mosaic")}
+
 FRAME_FLAGS = {
     "RegisterBG": ("fallback", {1: "the fit was not trusted: a lower model's used ({model})",
                                 2: "no fit could be trusted: the previous frame's motion used",
@@ -275,11 +278,34 @@ class Graph:
             history = os.path.join(cache_obj.directory, "history", ident + ".txt")
         engine = self.engine(cache_obj)
         try:
-            report = engine.run(targets, frame_list, jobs, explain, history, progress)
+            report = engine.run([(t, self.write_frames(t, frame_list)) for t in targets], jobs, explain, history,
+                                progress)
         except GraphError as e:
             raise self._located(e) from None
         report["previews"] = make_previews(self, targets, frame_list, report)
         return report
+
+    def write_frames(self, name, frames):
+        """The frames of `frames` node `name` runs at: a Write's `every` (N: every Nth frame from the first, and
+        the last; 0: the last only; -1, auto: 0 for an image that grows, a Mosaic's, else 1), else all of them."""
+        node = self.nodes.get(name)
+        if node is None or node.type != "Write" or not frames:
+            return list(frames)
+        every = node.params.get("every", -1)
+        if isinstance(every, Keyed):
+            every = every.base
+        if every == -1:
+            source = node.inputs.get("image")
+            grows = source is not None and self.nodes.get(source.node) is not None and \
+                (self.nodes[source.node].type, source.output) in GROWING
+            every = 0 if grows else 1
+        if not isinstance(every, int) or every < 0:
+            raise GraphError(f"every must be -1 (auto), 0 (the last frame only) or a number of frames, not {every!r}",
+                             name, "every")
+        frames = sorted(frames)
+        chosen = set(frames[::every]) if every else set()
+        chosen.add(frames[-1])
+        return sorted(chosen)
 
     def frame_flags(self, report, frames=None, cache=None):
         """The frames flagged (FRAME_FLAGS) by the nodes a run evaluated, from the values it left in
@@ -324,12 +350,14 @@ class Graph:
 
     def _check_sequence_paths(self, targets, frame_list):
         """A Write of several frames to a path without a frame number would leave only the last."""
-        if len(frame_list) < 2:
-            return
         for name, pattern in self.write_paths(targets):
-            if not re.search(r"#|%0?\d*d", pattern):
+            try:
+                written = len(self.write_frames(name, frame_list))
+            except GraphError as e:
+                raise self._located(e) from None
+            if written > 1 and not re.search(r"#|%0?\d*d", pattern):
                 raise self._located(GraphError(
-                    f"'{pattern}' has no frame number (#### or %04d), and this run writes {len(frame_list)} frames: "
+                    f"'{pattern}' has no frame number (#### or %04d), and this run writes {written} frames: "
                     "each would replace the one before", node=name, port="path"))
 
     def _remove_stale_temporaries(self):

@@ -233,3 +233,29 @@ def test_premult_with_a_matte_of_a_smaller_data_window_keeps_only_the_overlap():
     src = g.value("ramp.image", 1).pixels
     np.testing.assert_allclose(out.pixels[..., :3], src[1:3, 2:5, :3] * 0.5, rtol=1e-6)
     np.testing.assert_allclose(out.pixels[..., 3], 0.5)
+
+
+def mosaic_graph(tmp_path, **write):
+    g = swgraph.Graph(frames="1-8", base_dir=str(tmp_path))
+    c = g.node("CheckerBoard", "c", width=96, height=64, size=8.0, velocity=[2.0, 0.0])
+    r = g.node("RegisterBG", "r", image=c.image, model="translation")
+    m = g.node("Mosaic", "m", background=r.background, to_frame0=r.to_frame0)
+    g.node("Write", "w", image=m.mosaic, **write)
+    g.node("Write", "plate", image=c.image, path="plate.####.png")
+    return g
+
+
+def test_a_growing_mosaic_is_written_at_the_last_frame_unless_asked_for_more(tmp_path):
+    written = lambda pattern: sorted(p.name for p in tmp_path.glob(pattern))  # noqa: E731
+    mosaic_graph(tmp_path, path="a.####.exr").run(nodes=["w", "plate"], cache=str(tmp_path / "c"))
+    assert written("a.*.exr") == ["a.0008.exr"]
+    assert len(written("plate.*.png")) == 8  # an image that does not grow: every frame
+    mosaic_graph(tmp_path, path="b.####.exr", every=3).run(nodes=["w"], cache=str(tmp_path / "c"))
+    assert written("b.*.exr") == ["b.0001.exr", "b.0004.exr", "b.0007.exr", "b.0008.exr"]
+    mosaic_graph(tmp_path, path="c.####.exr", every=1).run(nodes=["w"], cache=str(tmp_path / "c"))
+    assert len(written("c.*.exr")) == 8
+    # One file, the last frame's: a path without a frame number is fine where one frame is written.
+    mosaic_graph(tmp_path, path="final.exr", every=0).run(nodes=["w"], cache=str(tmp_path / "c"))
+    assert written("final*") == ["final.exr"]
+    with pytest.raises(swgraph.GraphError, match="every must be"):
+        mosaic_graph(tmp_path, path="d.####.exr", every=-2).run(nodes=["w"], cache=str(tmp_path / "c"))
