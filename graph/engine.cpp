@@ -845,16 +845,22 @@ RunReport Engine::run(const std::vector<std::pair<std::string, std::vector<int>>
 }
 
 ValuePtr Engine::value(const std::string& node, const std::string& output, int frame, const RunOptions& opts) {
+  return values(node, output, {frame}, opts)[0];
+}
+
+std::vector<ValuePtr> Engine::values(const std::string& node, const std::string& output, const std::vector<int>& frames,
+                                     const RunOptions& opts) {
   auto it = impl_->node_index.find(node);
   if (it == impl_->node_index.end()) throw GraphError("no node named '" + node + "'", node);
   const NodeInfo& info = impl_->nodes[it->second];
   int o = info.type->spec().output_index(output);
   if (o < 0) throw GraphError("no output '" + output + "'", node, output);
   Run r(*impl_, graph_, *cache_, opts);
-  r.expand(roots_for(*impl_, graph_, {node}, {frame}));
+  r.expand(roots_for(*impl_, graph_, {node}, frames));
   r.execute();
-  Task* t = r.task(info.unit, frame);
-  return r.fetch(t, info.output_offset + o);
+  std::vector<ValuePtr> out;
+  for (int f : frames) out.push_back(r.fetch(r.task(info.unit, f), info.output_offset + o));
+  return out;
 }
 
 }  // namespace swg

@@ -53,6 +53,10 @@ class Engine {
   RunReport run(const std::vector<std::pair<std::string, std::vector<int>>>& targets, const RunOptions& opts);
   // One output at one frame (computing what it needs).
   ValuePtr value(const std::string& node, const std::string& output, int frame, const RunOptions& opts);
+  // One output at several frames in one run (a sequential node's frames each asked alone would walk its chain
+  // back to the first frame every time).
+  std::vector<ValuePtr> values(const std::string& node, const std::string& output, const std::vector<int>& frames,
+                               const RunOptions& opts);
 
   struct Impl;
 

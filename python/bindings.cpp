@@ -870,5 +870,18 @@ PYBIND11_MODULE(_core, m) {
              }
              return to_python(v);
            },
-           py::arg("node"), py::arg("output"), py::arg("frame"), py::arg("jobs") = 0);
+           py::arg("node"), py::arg("output"), py::arg("frame"), py::arg("jobs") = 0)
+      .def("values",
+           [](Engine& e, std::string node, std::string output, std::vector<int> frames, int jobs) {
+             RunOptions o = options(jobs, false, "", py::none());
+             std::vector<ValuePtr> v;
+             {
+               py::gil_scoped_release nogil;
+               v = e.values(node, output, frames, o);
+             }
+             py::list out;
+             for (const ValuePtr& x : v) out.append(to_python(x));
+             return out;
+           },
+           py::arg("node"), py::arg("output"), py::arg("frames"), py::arg("jobs") = 0);
 }

@@ -135,7 +135,8 @@ def bench_io(args):
                                 cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip() or "?"
     except OSError:
         commit = "?"
-    lines = [f"`python -m swgraph.bench io --frames {n} --repeats {repeats}` ({datetime.date.today()}, "
+    lines = ["# Read and Write beside OpenCV", "",
+             f"`python -m swgraph.bench io --frames {n} --repeats {repeats}` ({datetime.date.today()}, "
              f"{platform.machine()}, {os.cpu_count()} cores, commit {commit}; synthetic astaire frames, 854 x 480; "
              f"ms per frame, median of {repeats} runs)", "",
              "| job | swgraph node | OpenCV | OpenCV does |", "|---|---:|---:|---|"]

@@ -320,8 +320,8 @@ class Graph:
         flags = []
         for name in flagging:
             output, meanings = FRAME_FLAGS[self.nodes[name].type]
-            for t in self._frames(frames):
-                value = engine.value(name, output, t, 0)
+            frame_list = self._frames(frames)
+            for t, value in zip(frame_list, engine.values(name, output, frame_list, 0)):
                 if value:
                     message = meanings.get(int(value), f"{output} = {value}")
                     if "{model}" in message:
