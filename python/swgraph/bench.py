@@ -434,6 +434,25 @@ def bench_person(args):
         return metrics.j_and_f([full_alpha(graph.value(written_port, t, cache=cache)) > 0.5 for t in frames][1:],
                                gts[1:])["J_mean"]
 
+    def end_to_end(clip):
+        """Wall seconds of `swgraph run` of the graph file on the clip as a user runs it: a new process, its
+        outputs written, a fresh disk cache (copied beside a temporary folder's outputs, so the checkout is
+        left as it was)."""
+        work = tempfile.mkdtemp(prefix="swgraph-bench-person-")
+        try:
+            shutil.copy(args.graph, os.path.join(work, "graph.yaml"))
+            cmd = [os.path.join(os.path.dirname(sys.executable), "swgraph"), "run", os.path.join(work, "graph.yaml"),
+                   "--quiet", "--jobs", str(args.jobs), "--cache", os.path.join(work, "cache"),
+                   "--set", "plate.path=" + os.path.join(root, "JPEGImages", "480p", clip, "#####.jpg"),
+                   "--set", "masks.path=" + os.path.join(root, "Annotations", "480p", clip, "#####.png")]
+            for s in args.set or []:
+                cmd += ["--set", s]
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True)
+            return time.perf_counter() - t0
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+
     for clip in args.clips.split(","):
         graph = clip_graph(clip)
         first, last = graph.range
@@ -452,6 +471,7 @@ def bench_person(args):
         res["detected"] = int(sum(graph.value("pose.confidence", t, cache=cache) > 0 for t in frames))
         res["size"] = graph.value("track.figure_size", first, cache=cache)
         res["ms"] = {n: 1000 * v["seconds"] / len(frames) for n, v in report["nodes"].items() if v["computed"]}
+        res["end_to_end"] = end_to_end(clip)
         if args.sizes:
             # The written matte with Track's size set to 0.9 and 1.1 of the auto estimate.
             res["sizes"] = {}
@@ -479,7 +499,6 @@ def bench_person(args):
             if "keys" in graph.nodes:
                 # The roto artist's correction instead: the matte painted where it is wrong, on a fresh graph.
                 import cv2
-                import tempfile
                 from .effort import simulate_painter
                 with tempfile.TemporaryDirectory() as folder:
                     g = clip_graph(clip)
@@ -516,8 +535,10 @@ def bench_person(args):
                  "100 frames, then J | " + " | ".join(
                      f"{100 * results[c]['keys'] / results[c]['frames']:.1f}, then {results[c]['keys_j']:.3f}"
                      for c in clips) + " |")
-    emit("| compute, every node (frames/s) | " + " | ".join(
+    emit("| compute, every node, memory cache (frames/s) | " + " | ".join(
         f"{results[c]['frames'] / results[c]['seconds']:.1f}" for c in clips) + " |")
+    emit("| end to end: `swgraph run` in a new process, outputs written, a fresh disk cache (frames/s) | " +
+         " | ".join(f"{results[c]['frames'] / results[c]['end_to_end']:.1f}" for c in clips) + " |")
     emit()
     for c in clips:
         emit(f"{c}: ms per frame by node: " + ", ".join(f"{n} {v:.0f}" for n, v in sorted(results[c]["ms"].items(), key=lambda kv: -kv[1])))

@@ -40,6 +40,7 @@ def cmd_run(args):
         if node not in graph.nodes:
             raise GraphError(f"--set names no node '{node}'", port="--set")
         graph.nodes[node].set(param, value, frame)
+    graph.resolve_range()  # frames: auto, from the paths as set
     if args.frames and graph.widen(args.frames) and not args.quiet:
         print(f"swgraph: --frames {args.frames} reaches beyond {args.graph}'s range: running with frames {graph.frames}",
               file=sys.stderr)

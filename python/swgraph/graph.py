@@ -156,7 +156,24 @@ class Graph:
             raise GraphError(f"frames: auto: no files of node '{read.name}''s sequence {pattern}", read.name, "path")
         self.range = (min(found), max(found))
         self.auto_range = True
+        self._range_from = (read.name, str(pattern))
         return self.range
+
+    def resolve_range(self):
+        """frames: auto: the range taken again from the first Read node's files wherever its path has changed
+        since it was taken (or it could not be), so setting the path runs the new sequence's frames."""
+        if not self.auto_range:
+            return
+        reads = [n for n in self.nodes.values() if n.type == "Read"]
+        pattern = reads[0].params.get("path", "") if reads else ""
+        if isinstance(pattern, Keyed):
+            pattern = pattern.default
+        if reads and getattr(self, "_range_from", None) == (reads[0].name, str(pattern)):
+            return
+        try:
+            self.range_from_disk()
+        except GraphError as e:
+            raise self._located(GraphError(e.message, port="frames")) from None
 
     def widen(self, frames):
         """Grow the range to take in `frames` (a spec or list): the command line's --frames beyond a graph's range."""
@@ -265,6 +282,7 @@ class Graph:
         {"seconds", "nodes": {name: {"computed", "cached", "seconds", "input_seconds"}}, "explanations"}
         (a node's seconds are its own compute; input_seconds the time it waited for its inputs).
         """
+        self.resolve_range()
         frame_list = self._frames(frames)
         targets = nodes or self.output_nodes()
         if not targets:

@@ -140,10 +140,11 @@ def load(path):
                  key="outputs")
         graph.outputs[str(out_name)] = node_name
     if auto_range:
+        graph.auto_range = True
         try:
             graph.range_from_disk()
-        except GraphError as e:
-            fail(e.message, key="frames")
+        except GraphError:
+            pass  # taken again when it runs, from the paths then (a --set may name the user's own footage)
     graph.engine()  # validates types, parameters, connections and cycles, with lines
     return graph
 

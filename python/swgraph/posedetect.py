@@ -45,6 +45,12 @@ class _Detector:
         with cls._lock:
             g = cls._graphs.get(min_confidence)
             if g is None:
+                # MediaPipe's and TensorFlow Lite's start-up chatter (INFO and WARNING lines on stderr) is not a
+                # swgraph message: a run with --quiet prints nothing. Errors still show.
+                os.environ.setdefault("GLOG_minloglevel", "2")
+                os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
+                import warnings
+                warnings.filterwarnings("ignore", message="SymbolDatabase.GetPrototype", category=UserWarning)
                 import mediapipe as mp
                 # static_image_mode: every call stands alone, so a frame's result never depends on which frames
                 # this process saw before (the cache keys it by its inputs only). model_complexity 1 is the

@@ -1,5 +1,6 @@
 """Bad input: one line naming file, line, node, port and frame; non-zero exit; no
 traceback; the cache untouched."""
+import shutil
 import re
 
 import pytest
@@ -120,6 +121,14 @@ def test_frames_auto_is_the_first_read_nodes_sequence(tmp_path):
     r = run_cli("run", auto, "--quiet")
     assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1
     assert "frames: auto: no files of node 'plate'" in r.stderr and "auto.yaml:1" in r.stderr, r.stderr
+    # The path set on the command line is the sequence whose frames run, whatever the file names.
+    other = tmp_path / "other"
+    other.mkdir()
+    for t in (10, 11, 12):
+        shutil.copy(tmp_path / "out" / "c.0003.png", other / f"c.{t:04d}.png")
+    r = run_cli("run", auto, "--quiet", "--set", "plate.path=other/c.####.png")
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in (tmp_path / "copy").iterdir())[-3:] == ["c.0010.png", "c.0011.png", "c.0012.png"]
 
 
 def test_bad_connection_text(tmp_path):
