@@ -47,23 +47,49 @@ class _Detector:
             if g is None:
                 # MediaPipe's and TensorFlow Lite's start-up chatter (INFO and WARNING lines on stderr) is not a
                 # swgraph message: a run with --quiet prints nothing. Errors still show.
-                os.environ.setdefault("GLOG_minloglevel", "2")
-                os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
                 import warnings
                 warnings.filterwarnings("ignore", message="SymbolDatabase.GetPrototype", category=UserWarning)
-                import mediapipe as mp
-                # static_image_mode: every call stands alone, so a frame's result never depends on which frames
-                # this process saw before (the cache keys it by its inputs only). model_complexity 1 is the
-                # model the wheel ships; the others would be downloaded.
-                g = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=True,
-                                           min_detection_confidence=min_confidence)
+                with _start_up_chatter_held():
+                    import mediapipe as mp
+                    # static_image_mode: every call stands alone, so a frame's result never depends on which
+                    # frames this process saw before (the cache keys it by its inputs only). model_complexity 1
+                    # is the model the wheel ships; the others would be downloaded.
+                    g = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=True,
+                                               min_detection_confidence=min_confidence)
+                    r = g.process(rgb8)  # the first call logs too
                 cls._graphs[min_confidence] = g
-            r = g.process(rgb8)
+            else:
+                r = g.process(rgb8)
             kp = None
             if r.pose_landmarks is not None:
                 kp = np.array([[l.x, l.y, l.visibility] for l in r.pose_landmarks.landmark], np.float64)
             seg = None if r.segmentation_mask is None else np.array(r.segmentation_mask, np.float32)
             return kp, seg
+
+
+class _start_up_chatter_held:
+    """stderr (the file descriptor, where MediaPipe's C++ logs) held in a temporary file while MediaPipe starts:
+    its INFO and WARNING lines are dropped, and everything it said is shown if starting fails."""
+
+    def __enter__(self):
+        import sys
+        import tempfile
+        sys.stderr.flush()
+        self.held = tempfile.TemporaryFile()
+        self.saved = os.dup(2)
+        os.dup2(self.held.fileno(), 2)
+        return self
+
+    def __exit__(self, kind, value, tb):
+        import sys
+        sys.stderr.flush()
+        os.dup2(self.saved, 2)
+        os.close(self.saved)
+        if kind is not None:
+            self.held.seek(0)
+            sys.stderr.write(self.held.read().decode(errors="replace"))
+        self.held.close()
+        return False
 
 
 _SRGB = None
