@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <stdexcept>
 #include <filesystem>
 #include <mutex>
 
@@ -28,6 +29,15 @@ const ParamSpec* NodeSpec::param(const std::string& name) const {
     if (p.name == name) return &p;
   return nullptr;
 }
+void NodeSpec::range(const std::string& name, double min, double max) {
+  for (auto& p : params)
+    if (p.name == name) {
+      p.min = min, p.max = max;
+      return;
+    }
+  throw std::logic_error(type + ": no parameter '" + name + "' to give a range");
+}
+
 int NodeSpec::output_index(const std::string& name) const {
   for (size_t i = 0; i < outputs.size(); ++i)
     if (outputs[i].name == name) return int(i);

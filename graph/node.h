@@ -38,6 +38,8 @@ struct NodeSpec {
   const PortSpec* input(const std::string& name) const;
   const PortSpec* output(const std::string& name) const;
   const ParamSpec* param(const std::string& name) const;
+  // Declares the values an Int or Float parameter takes (the engine refuses others, with file and line).
+  void range(const std::string& name, double min, double max);
   int output_index(const std::string& name) const;
 };
 

@@ -33,6 +33,24 @@ static const char* held_name(const ParamValue& v) {
   }
 }
 
+namespace {
+
+std::string number_text(double x) {
+  std::ostringstream os;
+  os << x;
+  return os.str();
+}
+
+// "" where a number is in the spec's range, else why not.
+std::string in_range(const ParamSpec& spec, double x) {
+  if (x >= spec.min && x <= spec.max) return "";
+  if (std::isinf(spec.max)) return number_text(x) + " is below its least, " + number_text(spec.min);
+  if (std::isinf(spec.min)) return number_text(x) + " is above its most, " + number_text(spec.max);
+  return number_text(x) + " is outside " + number_text(spec.min) + " to " + number_text(spec.max);
+}
+
+}  // namespace
+
 std::string coerce(const ParamSpec& spec, ParamValue& v) {
   auto wrong = [&] {
     return std::string("expects ") + param_type_name(spec.type) + ", got " + held_name(v) + " (" +
@@ -47,11 +65,11 @@ std::string coerce(const ParamSpec& spec, ParamValue& v) {
       // Every Int parameter is used as a C++ int (a size, a count, a frame): wider is a typo, not a wrap.
       if (*i > std::numeric_limits<int32_t>::max() || *i < std::numeric_limits<int32_t>::min())
         return to_string(v) + " is beyond the integers a parameter takes (-2147483648 to 2147483647)";
-      return "";
+      return in_range(spec, double(*i));
     }
     case ParamType::Float:
       if (auto* i = std::get_if<int64_t>(&v)) v = double(*i);
-      if (auto* d = std::get_if<double>(&v)) return std::isfinite(*d) ? "" : "must be finite";
+      if (auto* d = std::get_if<double>(&v)) return std::isfinite(*d) ? in_range(spec, *d) : "must be finite";
       if (auto* s = std::get_if<std::string>(&v)) {  // a float that also takes words (size: auto)
         if (std::find(spec.choices.begin(), spec.choices.end(), *s) != spec.choices.end()) return "";
         // YAML 1.1 reads 5e-1 (no dot) as a string: a number written so is still a number.

@@ -3,6 +3,7 @@
 #pragma once
 #include <cstdint>
 #include <map>
+#include <limits>
 #include <string>
 #include <variant>
 #include <vector>
@@ -23,6 +24,8 @@ struct ParamSpec {
   std::string doc;
   std::vector<std::string> choices;  // Choice: the values; Float: words it takes besides numbers (auto)
   int size = 0;                      // Floats: required length (0 = any)
+  // Int and Float: the values it takes (a value outside is the graph's error, never clamped in compute()).
+  double min = -std::numeric_limits<double>::infinity(), max = std::numeric_limits<double>::infinity();
 };
 
 // Converts v to the spec's type where that is lossless (an int given for a

@@ -85,6 +85,7 @@ class MattePrior final : public DeclaredNode {
          "px: each pixel is compared with the best-matching background pixel this near (registration error at "
          "the background's edges; 1 measured no better in J and 50% slower: docs/matte.md)"},
     };
+    spec_.range("shift", 0, 3);
   }
 
   Outputs compute(const ComputeContext& ctx) const override {
@@ -103,7 +104,7 @@ class MattePrior final : public DeclaredNode {
     o.saturation = p.number("saturation");
     o.sure = p.number("sure");
     o.figure_sure = p.number("figure_sure");
-    o.shift = int(std::clamp<int64_t>(p.integer("shift"), 0, 3));
+    o.shift = int(p.integer("shift"));
     if (!(o.blur >= 0 && o.blur <= 200)) throw GraphError("blur must be 0 to 200 px", "", "blur", t);
     if (!(o.max_blur >= 0 && o.max_blur <= 200)) throw GraphError("max_blur must be 0 to 200 px", "", "max_blur", t);
     if (!(o.min_noise > 0)) throw GraphError("min_noise must be positive", "", "min_noise", t);

@@ -282,6 +282,11 @@ class RegisterBG final : public DeclaredNode {
          "of the figure the mask misses move on sooner; 1: take every frame as it is)"},
         {"change_threshold", ParamType::Float, 0.05, "a difference (any of R, G, B, linear) that counts as a change"},
     };
+    spec_.range("levels", 1, 8);
+    spec_.range("iterations", 1, 200);
+    spec_.range("stride", 1, 16);
+    spec_.range("persistence", 1, std::numeric_limits<double>::infinity());
+    spec_.range("rechoose", 1, std::numeric_limits<double>::infinity());
   }
   Outputs compute(const ComputeContext& ctx) const override {
     const Params& p = ctx.params();
@@ -295,10 +300,10 @@ class RegisterBG final : public DeclaredNode {
       cur_mask = background_mask(ctx.image("mask"), image.width, image.height, p.number("mask_threshold"),
                                  int(p.integer("mask_grow")), t);
     reg::Options opts;
-    opts.levels = int(std::clamp<int64_t>(p.integer("levels"), 1, 8));
-    opts.iterations = int(std::clamp<int64_t>(p.integer("iterations"), 1, 200));
+    opts.levels = int(p.integer("levels"));
+    opts.iterations = int(p.integer("iterations"));
     opts.huber = p.number("huber");
-    opts.finest_stride = int(std::clamp<int64_t>(p.integer("stride"), 1, 16));
+    opts.finest_stride = int(p.integer("stride"));
     if (!(opts.huber > 0)) throw GraphError("huber must be positive", "", "huber", t);
 
     ValuePtr prev_bg = ctx.previous("background");
@@ -316,7 +321,7 @@ class RegisterBG final : public DeclaredNode {
                      : Image(image.width, image.height, full, std::move(names));
     };
     Image prior = make({"R", "G", "B", "A"});
-    const float persistence = float(std::max<int64_t>(1, p.integer("persistence")));
+    const float persistence = float(p.integer("persistence"));
     const float threshold = float(p.number("change_threshold"));
     const int r = image.channel("R"), g = image.channel("G"), b = image.channel("B");
     const int nc = image.nchannels();
@@ -358,7 +363,7 @@ class RegisterBG final : public DeclaredNode {
       // auto between two choices: the model in use is refitted alone (the same frame's pass before chose it,
       // or a frame less than `rechoose` ago did); a camera's kind of motion changes over many frames, and
       // one fit instead of four is most of auto's cost (docs/register.md#choosing-the-model).
-      const int64_t rechoose = std::max<int64_t>(1, p.integer("rechoose"));
+      const int64_t rechoose = p.integer("rechoose");
       std::string kept;
       if (is_auto) {
         if (ValuePtr last = ctx.previous_pass("transform")) {

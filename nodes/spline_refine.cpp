@@ -76,6 +76,11 @@ class SplineRefine final : public DeclaredNode {
         {"close", ParamType::Int, int64_t(0), "px: then closed by a disc this wide (its pinholes and cracks filled)"},
         {"mdl", ParamType::Float, 1.0, "weight of a control point's description length (higher: smoother)"},
     };
+    for (const char* name : {"vertex_radius", "search", "open", "close"}) spec_.range(name, 0, 64);
+    spec_.range("band", 1, 64);
+    spec_.range("iterations", 0, 100);
+    spec_.range("max_controls", 4, 64);
+    spec_.range("levels", 1, 5);
   }
 
   Outputs compute(const ComputeContext& ctx) const override {
@@ -84,16 +89,16 @@ class SplineRefine final : public DeclaredNode {
     contour::RefineOptions o;
     o.sharpness = p.number("sharpness");
     o.tolerance = p.number("tolerance");
-    o.vertex_radius = int(std::clamp<int64_t>(p.integer("vertex_radius"), 0, 64));
-    o.band = int(std::clamp<int64_t>(p.integer("band"), 1, 64));
-    o.search = int(std::clamp<int64_t>(p.integer("search"), 0, 64));
-    o.iterations = int(std::clamp<int64_t>(p.integer("iterations"), 0, 100));
-    o.max_controls = int(std::clamp<int64_t>(p.integer("max_controls"), 4, 64));
-    o.levels = int(std::clamp<int64_t>(p.integer("levels"), 1, 5));
+    o.vertex_radius = int(p.integer("vertex_radius"));
+    o.band = int(p.integer("band"));
+    o.search = int(p.integer("search"));
+    o.iterations = int(p.integer("iterations"));
+    o.max_controls = int(p.integer("max_controls"));
+    o.levels = int(p.integer("levels"));
     o.min_area = p.number("min_area");
     o.mdl = p.number("mdl");
-    const int open = int(std::clamp<int64_t>(p.integer("open"), 0, 64));
-    const int close = int(std::clamp<int64_t>(p.integer("close"), 0, 64));
+    const int open = int(p.integer("open"));
+    const int close = int(p.integer("close"));
     if (!(o.sharpness >= 0 && o.sharpness <= 100)) throw GraphError("sharpness must be 0 to 100 px", "", "sharpness", t);
     if (!(o.tolerance >= 0)) throw GraphError("tolerance must be at least 0", "", "tolerance", t);
     if (!(o.mdl >= 0)) throw GraphError("mdl must be at least 0", "", "mdl", t);

@@ -152,6 +152,10 @@ class Track final : public DeclaredNode {
         {"restart_confidence", ParamType::Float, 0.7,
          "a flagged frame restarts from the keypoints where their median confidence is at least this (above 1: never)"},
     };
+    spec_.range("levels", 1, 6);
+    spec_.range("iterations", 1, 100);
+    spec_.range("search", 0, 512);
+    spec_.range("angle_search", 0, 3.2);
   }
 
   void fingerprint(int t, const Params& p, const std::string& base, Hasher& h) const override {
@@ -165,13 +169,13 @@ class Track final : public DeclaredNode {
     const int t = ctx.frame();
     const std::string path = fig::find_skeleton(ctx.base_dir(), p.string("skeleton"));
     fig::TrackOptions opts;
-    opts.levels = int(std::clamp<int64_t>(p.integer("levels"), 1, 6));
-    opts.iterations = int(std::clamp<int64_t>(p.integer("iterations"), 1, 100));
+    opts.levels = int(p.integer("levels"));
+    opts.iterations = int(p.integer("iterations"));
     opts.step = p.number("step");
     opts.huber = p.number("huber");
     opts.loss = p.string("loss");
-    opts.search = std::clamp(p.number("search"), 0.0, 512.0);
-    opts.angle_search = std::clamp(p.number("angle_search"), 0.0, 3.2);
+    opts.search = p.number("search");
+    opts.angle_search = p.number("angle_search");
     opts.background_weight = p.number("background_weight");
     opts.min_scale = p.number("min_scale");
     opts.max_scale = p.number("max_scale");

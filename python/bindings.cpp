@@ -2,6 +2,7 @@
 // node registry. The GIL is released while the engine runs; Python-defined
 // node types take it back only for their own calls.
 #include <chrono>
+#include <cmath>
 #ifdef __GLIBC__
 #include <malloc.h>
 #include <optional>
@@ -193,6 +194,8 @@ py::dict spec_to_python(const NodeSpec& s) {
     pd["doc"] = p.doc;
     pd["choices"] = p.choices;
     pd["size"] = p.size;
+    pd["min"] = std::isinf(p.min) ? py::object(py::none()) : py::object(py::float_(p.min));
+    pd["max"] = std::isinf(p.max) ? py::object(py::none()) : py::object(py::float_(p.max));
     params.append(pd);
   }
   d["params"] = params;

@@ -104,6 +104,8 @@ def cmd_nodes(args):
         for p in spec["params"]:
             kind = p["type"] + (f" of {p['size']}" if p["size"] else "") + (
                 f" {{{', '.join(p['choices'])}}}" if p["choices"] else "")
+            if p.get("min") is not None or p.get("max") is not None:
+                kind += " in [%s, %s]" % tuple("%g" % p[k] if p.get(k) is not None else "" for k in ("min", "max"))
             print(f"  param  {p['name']}: {kind} = {json.dumps(p['default'])}  {p['doc']}")
         if len(names) > 1:
             print()
@@ -275,6 +277,10 @@ def build_parser():
 
 
 def main(argv=None):
+    import signal
+    # Output piped into `head` and closed: end quietly, as every command-line tool does (no traceback).
+    if hasattr(signal, "SIGPIPE"):
+        signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     args = build_parser().parse_args(argv)
     try:
         return args.fn(args)

@@ -271,3 +271,17 @@ def test_a_write_of_several_frames_to_one_file_is_refused(tmp_path):
     (tmp_path / "g.yaml").write_text(GOOD.replace("path: out/c.####.png", "path: out/c.png", 1))
     r = run_cli("run", tmp_path / "g.yaml", "--quiet", "--frames", "2")  # one frame: one file, as asked
     assert r.returncode == 0 and (tmp_path / "out" / "c.png").exists(), r.stderr
+
+
+RANGED = GOOD.replace("  out:\n", "  reg:\n    type: RegisterBG\n    image: bg.image\n    levels: LEVELS\n  out:\n").replace(
+    "outputs: [out]", "outputs: [out, reg]")
+
+
+def test_a_parameter_outside_its_declared_range_is_the_graphs_error_not_clamped(tmp_path):
+    check_error(tmp_path, RANGED.replace("LEVELS", "10"),
+                expect=["node 'reg' (RegisterBG)", "parameter 'levels'", "10 is outside 1 to 8"], line=13)
+    check_error(tmp_path, RANGED.replace("LEVELS", "0"), expect=["0 is outside 1 to 8"], line=13)
+    err = check_error(tmp_path, RANGED.replace("LEVELS", "{default: 4, 3: 12}"), expect=["12 is outside 1 to 8"])
+    assert "frame 3" in err or "reg" in err
+    r = run_cli("nodes", "RegisterBG")
+    assert "levels: int in [1, 8] = 4" in r.stdout, r.stdout
