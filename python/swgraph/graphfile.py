@@ -150,10 +150,24 @@ def load(path):
 
 
 def _no_repeated_keys(root, shown):
-    """GraphError at the second of two equal keys in one mapping (YAML would keep the last silently)."""
-    stack = [root] if root is not None else []
+    """GraphError at the second of two equal keys in one mapping (YAML would keep the last silently), and at
+    an alias that holds itself (`&a [*a]`: a value without end)."""
+    stack = [(root, False)] if root is not None else []
+    open_nodes, done = set(), set()  # ids on the path from the root; walked already (an alias's second use)
     while stack:
-        node = stack.pop()
+        node, leaving = stack.pop()
+        if leaving:
+            open_nodes.discard(id(node))
+            done.add(id(node))
+            continue
+        if id(node) in open_nodes:
+            raise GraphError("a YAML alias holds itself (an anchor used inside its own value)", file=shown,
+                             line=node.start_mark.line + 1)
+        if id(node) in done:
+            continue
+        if isinstance(node, (yaml.MappingNode, yaml.SequenceNode)):
+            open_nodes.add(id(node))
+            stack.append((node, True))
         if isinstance(node, yaml.MappingNode):
             seen = {}
             for k, v in node.value:
@@ -164,9 +178,9 @@ def _no_repeated_keys(root, shown):
                                      line=k.start_mark.line + 1)
                 if key is not None:
                     seen[key] = k.start_mark.line + 1
-                stack.append(v)
+                stack.append((v, False))
         elif isinstance(node, yaml.SequenceNode):
-            stack.extend(node.value)
+            stack.extend((v, False) for v in node.value)
 
 
 def _lines(root):

@@ -285,3 +285,8 @@ def test_a_parameter_outside_its_declared_range_is_the_graphs_error_not_clamped(
     assert "frame 3" in err or "reg" in err
     r = run_cli("nodes", "RegisterBG")
     assert "levels: int in [1, 8] = 4" in r.stdout, r.stdout
+
+
+def test_an_alias_that_holds_itself_is_one_line_not_a_hang(tmp_path):
+    check_error(tmp_path, GOOD.replace("    width: 32", "    width: &a [*a]"), expect=["a YAML alias holds itself"],
+                line=5)
