@@ -55,6 +55,7 @@ struct UnitInfo {
   bool sequential = false;
   int noutputs = 0;
   std::vector<bool> read_in_group;  // per unit output: a member reads it at the same frame (a coupled group)
+  std::vector<bool> read;           // per unit output: some node's input is connected to it (any offset)
   std::string label;
 };
 
@@ -203,11 +204,17 @@ Engine::Engine(Graph graph, std::shared_ptr<Cache> cache)
       u.sequential = u.sequential || info.type->spec().sequential;
     }
     u.read_in_group.assign(size_t(u.noutputs), false);
+    u.read.assign(size_t(u.noutputs), false);
   }
   for (const auto& info : I.nodes) {  // what a pass of a group must hand on to the group's members
     const NodeSpec& spec = info.type->spec();
     for (size_t p = 0; p < spec.inputs.size(); ++p) {
       const int src = info.source[p];
+      if (src >= 0) {
+        const NodeInfo& from = I.nodes[src];
+        const std::string& output = info.inst->inputs.at(spec.inputs[p].name).output;
+        I.units[from.unit].read[size_t(from.output_offset + from.type->spec().output_index(output))] = true;
+      }
       if (src < 0 || I.nodes[src].unit != info.unit || info.inst->inputs.at(spec.inputs[p].name).offset != 0) continue;
       const NodeInfo& from = I.nodes[src];
       const std::string& output = info.inst->inputs.at(spec.inputs[p].name).output;
@@ -487,7 +494,11 @@ class Run {
       for (size_t o = 0; o < outs.size(); ++o) {
         size_t i = info.output_offset + o;
         digests[i] = digest_of(*values[i]);
-        cache.put_value(digests[i], values[i], info.type->spec().disk_cache);
+        // On disk where a later run may need it without computing this unit: a sequential unit's every output
+        // (its next frame's state), what a node reads, and a sink's record of its file. An output nothing
+        // reads stays in memory; asked for later (a viewer, Graph.value), it is computed again from its inputs.
+        const bool needed = u.sequential || u.group >= 0 || u.read[i] || info.type->spec().sink;
+        cache.put_value(digests[i], values[i], info.type->spec().disk_cache && needed);
       }
       for (size_t o = 0; o < outs.size(); ++o)
         rec.outputs.push_back({std::to_string(info.member) + "." + outs[o].name, digests[info.output_offset + o]});

@@ -5,6 +5,7 @@ import signal
 import subprocess
 import time
 
+import numpy as np
 import pytest
 
 import swgraph
@@ -254,3 +255,29 @@ def test_cache_compression_is_lossless_and_a_cache_of_any_reads_back(graph_file,
         assert all(_exr_compression(p) == codes[name] for p in _cached_images(d / ".swgraph-cache")), name
     with pytest.raises(swgraph.GraphError, match="unknown cache compression 'lzw'.*rle, zip"):
         _core.Cache(str(tmp_path / "bad"), 1 << 20, "lzw")
+
+
+@swgraph.register_node
+class TestTwoImages:
+    doc = "two constant images per frame: a (frame / 10) and b (1 - frame / 10)"
+    outputs = [("a", "Image", "frame / 10"), ("b", "Image", "1 - frame / 10")]
+
+    def compute(self, ctx):
+        a = np.full((4, 6, 1), ctx.frame / 10, np.float32)
+        return {"a": swgraph.Image(a, ["A"]), "b": swgraph.Image(1 - a, ["A"])}
+
+
+def test_an_output_nothing_reads_stays_in_memory_and_is_computed_again_when_asked_for(tmp_path):
+    def graph():
+        g = swgraph.Graph(frames="0-2", base_dir=str(tmp_path))
+        g.node("TestTwoImages", "two")
+        g.node("Write", "w", image="two.a", path="a.####.exr")
+        return g
+
+    graph().run(cache=_core.Cache(str(tmp_path / "c"), 1 << 30))
+    assert len(_cached_images(tmp_path / "c")) == 3  # a, read by the Write, at each frame; b not
+    fresh = _core.Cache(str(tmp_path / "c"), 1 << 30)  # a new process's memory
+    for t in range(3):
+        np.testing.assert_array_equal(graph().value("two.b", t, cache=fresh).pixels, 1 - np.float32(t / 10))
+    s = graph().run(cache=_core.Cache(str(tmp_path / "c"), 1 << 30))
+    assert s["nodes"]["w"]["cached"] == 3 and s["nodes"]["two"]["computed"] == 0  # a warm run stays warm
