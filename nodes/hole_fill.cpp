@@ -43,6 +43,9 @@ class HoleFill final : public DeclaredNode {
         {"depth_jump", ParamType::Float, 0.1,
          "relative depth step that marks a disocclusion inside one layer: filled from the farther side only"},
         {"rest", ParamType::Choice, std::string("inpaint"), "what neither pass fills", {"inpaint", "leave"}}};
+    spec_.range("max_radius", 0.5, 256);  // the kernel's own bounds: one contract (nodes/common/holes.cpp)
+    spec_.range("search", 1, 254);
+    spec_.range("depth_jump", 0, 100);    // and positive: 0 is the kernel's one-line error
   }
 
   Outputs compute(const ComputeContext& ctx) const override {
@@ -55,10 +58,6 @@ class HoleFill final : public DeclaredNode {
     o.search = int(p.integer("search"));
     o.depth_jump = p.number("depth_jump");
     o.inpaint_rest = p.string("rest") == "inpaint";
-    if (!(o.depth_jump > 0 && o.depth_jump < 100)) throw GraphError("depth_jump must be positive", "", "depth_jump", t);
-    if (!(o.max_radius >= 0.5 && o.max_radius <= 256))
-      throw GraphError("max_radius must be 0.5 to 256 px", "", "max_radius", t);
-    if (o.search < 1 || o.search > 254) throw GraphError("search must be 1 to 254 px", "", "search", t);
     const Image& view = ctx.image("image");
     const Image& reference = ctx.image("reference");
     const Image* exposed = ctx.input("exposed") ? &ctx.image("exposed") : nullptr;
@@ -68,12 +67,8 @@ class HoleFill final : public DeclaredNode {
     Image filled;
     try {
       filled = ibr::fill_holes(view, reference, exposed, o, &kinds, &s);
-    } catch (const std::invalid_argument& e) {
-      const std::string what = e.what();
-      const std::string port = what.find("reference") != std::string::npos ? "reference"
-                               : what.find("exposed") != std::string::npos ? "exposed"
-                                                                           : "image";
-      throw GraphError(what, "", port, t);
+    } catch (const ibr::BadHoleInput& e) {
+      throw GraphError(e.what(), "", e.port, t);
     }
     Image holes(view.width, view.height, Box{0, 0, view.width, view.height}, {"kind"});
     for (int y = 0; y < view.height; ++y)

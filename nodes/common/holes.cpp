@@ -27,11 +27,11 @@ struct ViewChannels {
   int r, g, b, a, z, l, sx, sy;
 };
 
-ViewChannels view_channels(const Image& v) {
+ViewChannels view_channels(const Image& v, const char* port) {
   ViewChannels c{v.channel("R"), v.channel("G"), v.channel("B"), v.channel("A"),
                  v.channel("Z"), v.channel("L"), v.channel("sx"), v.channel("sy")};
   if (c.r < 0 || c.g < 0 || c.b < 0 || c.a < 0 || c.z < 0 || c.l < 0 || c.sx < 0 || c.sy < 0)
-    throw std::invalid_argument("a view needs channels R G B A Z L sx sy (TrifocalTransfer's image)");
+    throw BadHoleInput(port, "a view needs channels R G B A Z L sx sy (TrifocalTransfer's image)");
   return c;
 }
 
@@ -869,23 +869,22 @@ constexpr int kCellWidth = 4;
 
 Image fill_holes(const Image& view, const Image& reference, const Image* exposed, const HoleFillOptions& o,
                  cv::Mat* kinds_out, HoleFillSummary* summary) {
-  const ViewChannels c = view_channels(view);
+  const ViewChannels c = view_channels(view, "image");
   if (!(view.data == Box{0, 0, view.width, view.height}))
-    throw std::invalid_argument("the view's data window must be its whole format");
+    throw BadHoleInput("image", "the view's data window must be its whole format");
   const int rr = reference.channel("R"), rg = reference.channel("G"), rb = reference.channel("B"),
             ra = reference.channel("A"), rl = reference.channel("L"), rz = reference.channel("Z");
-  if (rr < 0 || rg < 0 || rb < 0) throw std::invalid_argument("the reference has no R, G and B channels");
+  if (rr < 0 || rg < 0 || rb < 0) throw BadHoleInput("reference", "the reference has no R, G and B channels");
   ViewChannels e{};
   if (exposed) {
-    e = view_channels(*exposed);
+    e = view_channels(*exposed, "exposed");
     if (exposed->width != view.width || exposed->height != view.height)
-      throw std::invalid_argument("the exposed pixels' format differs from the view's");
+      throw BadHoleInput("exposed", "the exposed pixels' format differs from the view's");
   }
-  if (!(o.max_radius >= 0.5 && std::isfinite(o.max_radius)))
-    throw std::invalid_argument("max_radius must be at least 0.5 px");
-  if (!(o.depth_jump > 0)) throw std::invalid_argument("depth_jump must be positive");
-  if (!(o.inpaint_step > 1)) throw std::invalid_argument("inpaint_step must be above 1");
-  if (o.search < 0 || o.search > 254) throw std::invalid_argument("search must be 0 to 254 px");
+  if (!(o.max_radius >= 0.5 && o.max_radius <= 256)) throw BadHoleInput("max_radius", "max_radius must be 0.5 to 256 px");
+  if (!(o.depth_jump > 0)) throw BadHoleInput("depth_jump", "depth_jump must be positive");
+  if (!(o.inpaint_step > 1)) throw BadHoleInput("inpaint_step", "inpaint_step must be above 1");
+  if (o.search < 1 || o.search > 254) throw BadHoleInput("search", "search must be 1 to 254 px");
   const int w = view.width, h = view.height, nc = view.nchannels();
   static std::atomic<uint64_t> calls{0};
   const uint64_t call = ++calls;  // (from 1: a stamp of 0 is no fit's)

@@ -15,6 +15,8 @@
 // interpolated from what was filled by pull-push, and marked so; or left open (all zero).
 #pragma once
 #include <array>
+#include <stdexcept>
+#include <string>
 #include <opencv2/core.hpp>
 
 #include "graph/value.h"
@@ -49,6 +51,13 @@ struct HoleFillSummary {
 // rendered from (R G B, optional A, L and Z: with Z, depth jumps are respected); exposed: the hidden pixels
 // in the view (render_views), or null. Returns R G B A Z L; `kinds` (optional) receives a CV_8U map of
 // HoleKind per pixel (kIntralayer, kInterlayer: filled so; kInpainted; kOpen: left all zero).
+// An input or option fill_holes cannot use; `port` names it (image, reference, exposed, or the option).
+struct BadHoleInput : std::invalid_argument {
+  BadHoleInput(std::string port_name, const std::string& what)
+      : std::invalid_argument(what), port(std::move(port_name)) {}
+  std::string port;
+};
+
 Image fill_holes(const Image& view, const Image& reference, const Image* exposed, const HoleFillOptions& options,
                  cv::Mat* kinds = nullptr, HoleFillSummary* summary = nullptr);
 

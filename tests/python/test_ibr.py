@@ -128,11 +128,15 @@ def test_bad_inputs_name_the_port_or_parameter():
         g.value("bad_hidden.image", 0)
     g.node("TrifocalTransfer", "ok", layer="src.image")
     g.node("HoleFill", "bad_radius", image="ok.image", reference="src.image", max_radius=0.1)
-    with pytest.raises(GraphError, match="max_radius"):
-        g.value("bad_radius.image", 0)
+    with pytest.raises(GraphError, match="parameter 'max_radius': 0.1 is outside 0.5 to 256"):
+        g.value("bad_radius.image", 0)  # the graph's error, before anything runs
+    g.nodes["bad_radius"].set("max_radius", 8.0)
     g.node("HoleFill", "bad_view", image="src.image", reference="src.image")
     with pytest.raises(GraphError, match="image.*sx sy"):
         g.value("bad_view.image", 0)
+    g.node("HoleFill", "bad_exposed", image="ok.image", reference="src.image", exposed="src.image")
+    with pytest.raises(GraphError, match="exposed.*sx sy"):  # the port the kernel names, not the first it finds
+        g.value("bad_exposed.image", 0)
     g2 = swgraph.Graph(frames="0")
     g2.node("TestPlanes", "src", key=planes(image=(src, CH)))
     g2.node("TrifocalTransfer", "bad_camera", layer="src.image", camera=[1.0, 2.0])
