@@ -75,8 +75,9 @@ nodes:
     likelihood: matte_prior.likelihood
     key: keys.image              # a painted key is the matte at its frame, carried on from there
     carried: carry.matte
-    open: 2                      # px: specks and slivers of the pixel-wise matte removed
-    close: 4                     # px: its cracks filled
+    open: 2                      # px of a 480-line frame: specks and slivers of the pixel-wise matte removed
+    close: 4                     # px of a 480-line frame: its cracks filled
+    reference_height: 480        # open and close scale with the footage (docs/person.md)
   write_matte:                   # the cleaned matte: ahead of the spline's inside in J and F (docs/person-bench.md)
     type: Write
     image: refine.region

@@ -74,10 +74,14 @@ class SplineRefine final : public DeclaredNode {
          "px: without a coarse input, the matte's region is first opened by a disc this wide (slivers and specks "
          "of a pixel-wise matte removed)"},
         {"close", ParamType::Int, int64_t(0), "px: then closed by a disc this wide (its pinholes and cracks filled)"},
+        {"reference_height", ParamType::Int, int64_t(0),
+         "open and close are px of a frame this many lines tall, scaled to the matte's height (the same specks "
+         "and cracks at any resolution: docs/person.md); 0: px as given"},
         {"mdl", ParamType::Float, 1.0, "weight of a control point's description length (higher: smoother)"},
     };
     for (const char* name : {"vertex_radius", "search", "open", "close"}) spec_.range(name, 0, 64);
     spec_.range("band", 1, 64);
+    spec_.range("reference_height", 0, 1 << 16);
     spec_.range("iterations", 0, 100);
     spec_.range("max_controls", 4, 64);
     spec_.range("levels", 1, 5);
@@ -97,14 +101,16 @@ class SplineRefine final : public DeclaredNode {
     o.levels = int(p.integer("levels"));
     o.min_area = p.number("min_area");
     o.mdl = p.number("mdl");
-    const int open = int(p.integer("open"));
-    const int close = int(p.integer("close"));
     if (!(o.sharpness >= 0 && o.sharpness <= 100)) throw GraphError("sharpness must be 0 to 100 px", "", "sharpness", t);
     if (!(o.tolerance >= 0)) throw GraphError("tolerance must be at least 0", "", "tolerance", t);
     if (!(o.mdl >= 0)) throw GraphError("mdl must be at least 0", "", "mdl", t);
 
     const Image& matte = ctx.image("matte");
     const int width = matte.width, height = matte.height;
+    const int64_t lines = p.integer("reference_height");
+    const double scale = lines > 0 ? double(height) / double(lines) : 1.0;
+    const int open = int(std::lround(double(p.integer("open")) * scale));
+    const int close = int(std::lround(double(p.integer("close")) * scale));
     const cv::Rect frame(0, 0, width, height);
     if (ctx.input("coarse")) {
       const Image& coarse = ctx.image("coarse");

@@ -234,3 +234,30 @@ def test_shift_forgives_a_background_registered_a_pixel_off():
         g = graph(image, misregistered, disc(30), prior=dict(prior, shift=shift))
         false[shift] = (alpha(g, "prior.matte")[outside] > 0.5).mean()
     assert false[0] > 0.05 and false[1] < 0.01, false
+
+
+@swgraph.register_node
+class TestSpeckedMatte:
+    doc = "a 160-line frame scaled by `scale`: a disc figure and a 3 px square speck beside it (both x scale)"
+    outputs = [("image", "Image", "the matte (A)")]
+    params = [("scale", "int", 1, "the frame's size in multiples of 160 lines")]
+
+    def compute(self, ctx):
+        s = ctx.param("scale")
+        h, w = 160 * s, 240 * s
+        y, x = np.mgrid[0:h, 0:w]
+        m = (((x - 100 * s) ** 2 + (y - 80 * s) ** 2) <= (40 * s) ** 2).astype(np.float32)
+        m[20 * s:23 * s, 200 * s:203 * s] = 1.0  # the speck
+        return {"image": swgraph.Image(m[..., None], ["A"])}
+
+
+def test_open_and_close_scale_with_the_footage_given_a_reference_height():
+    def speck_left(scale, reference_height):
+        g = swgraph.Graph(frames="0")
+        g.node("TestSpeckedMatte", "m", scale=scale)
+        g.node("SplineRefine", "refine", matte="m.image", open=4, close=0, reference_height=reference_height)
+        region = full_alpha(g.value("refine.region", 0))
+        return region[20 * scale:23 * scale, 200 * scale:203 * scale].mean(), region[80 * scale, 100 * scale]
+    assert speck_left(1, 160) == (0.0, 1.0)  # a 3 px speck is opened away at 160 lines
+    assert speck_left(3, 0)[0] > 0.5         # 9 px at 480 lines: px as given keep it (corners rounded)
+    assert speck_left(3, 160) == (0.0, 1.0)  # scaled with the footage: the same matte
