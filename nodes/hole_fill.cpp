@@ -18,7 +18,7 @@ class HoleFill final : public DeclaredNode {
                 "Elliptical Weighted Average of that layer's texels in the reference view; holes between layers "
                 "(disocclusions) from the hidden pixels forward-mapped into the view, nearest first; what neither "
                 "reaches interpolated by pull-push and marked.";
-    spec_.version = 10;  // 3: pixel-wise kinds, cracks, see-through pixels, far-side extension, pull-push;
+    spec_.version = 10;
                          // 6: the local fit's Cauchy weight has scale r at every radius (was uniform past 1);
                          // 7: a local map per 2 x 2 cell and layer, shared; 8: pull-push's own area
                          // halving and sparse push (inpainted pixels move by up to 1e-5); 9: EWA and the

@@ -40,7 +40,7 @@ class LayerMerge final : public DeclaredNode {
     spec_.doc = "Composites two layers seen from the same reference camera by depth, pixel by pixel (the nearer "
                 "over the farther, premultiplied), once, as the reference view novel views are transferred from "
                 "(paper 3.2); keeps the nearest surface each pixel hides for filling disocclusions.";
-    spec_.version = 2;  // 2: hidden over its bounding box
+    spec_.version = 2;
     spec_.inputs = {{"back", ValueType::Image, "a layer: R G B, optional A and L, Z"},
                     {"front", ValueType::Image, "another layer in the same view (any depth: order is per pixel)"},
                     {"hidden", ValueType::Image, "what an earlier merge hid (its `hidden`), to chain merges", true}};

@@ -22,7 +22,7 @@ class Mosaic final : public DeclaredNode {
     spec_.type = "Mosaic";
     spec_.doc = "Accumulates each frame's background into frame 0's coordinates through the motion to "
                 "frame 0, an exponentially weighted average favouring frames near frame 0.";
-    spec_.version = 2;  // 2: a frame that cannot be placed is skipped (the skipped output), not an error
+    spec_.version = 2;
     spec_.sequential = true;
     spec_.inputs = {{"background", ValueType::Image, "premultiplied RGBA: A = where the background was seen"},
                     {"to_frame0", ValueType::Transform, "this frame's pixels -> frame 0's"}};

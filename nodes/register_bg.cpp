@@ -238,7 +238,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 12;  // 12: auto keeps the model it chose for `rechoose` frames (refitting that one), model_age; 11: each frame's motion gated by its evidence and plausibility, with a fallback and its output; 10: a coupled group's pass that another follows stops above full resolution and leaves out background and unsettled; unsettled in the data window of its nonzero counts; 9: a coupled group's later pass refines the pass before's motion on 2 levels; 8: coarse levels stop at 0.02 px; 7: stride 4 again (8 measured worse on breakdance), halved on small frames; 5: samples chosen by gradient; 4: parallel residuals and normal equations
+    spec_.version = 12;
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};
@@ -367,8 +367,8 @@ class RegisterBG final : public DeclaredNode {
       std::string kept;
       if (is_auto) {
         if (ValuePtr last = ctx.previous_pass("transform")) {
-          if (std::get<double>(*ctx.previous_pass("model_age")) >= 0) kept = std::get<Transform>(*last).model;
           age = std::get<double>(*ctx.previous_pass("model_age"));
+          if (age >= 0) kept = std::get<Transform>(*last).model;
         } else {
           const double previous_age = std::get<double>(*ctx.previous("model_age"));
           if (previous_age >= 0 && previous_age + 1 < double(rechoose)) {

@@ -81,7 +81,7 @@ class TrifocalTransfer final : public DeclaredNode {
                 "layer with depth (Z), or the layer and dense correspondences to a second view, from which F, the "
                 "focal length and the second camera are estimated (a homography where the scene is planar or the "
                 "camera only turned).";
-    spec_.version = 3;  // 3: disparity correspondences; 2: exposure only into holes, camera_path
+    spec_.version = 3;
     spec_.inputs = {
         {"layer", ValueType::Image, "the reference view: R G B, optional A, Z (depth) and L (layer id)"},
         {"correspondence", ValueType::Image,

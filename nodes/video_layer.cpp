@@ -19,7 +19,7 @@ class VideoLayer final : public DeclaredNode {
     spec_.doc = "Makes a layer of a matted sequence (the figure): moved and scaled in the reference view, placed at "
                 "a depth, with the paper's bump depth, nearer towards the middle as a smooth monotonic function of "
                 "the distance to the matte's boundary (paper 3.1).";
-    spec_.version = 2;  // 2: clip_alpha
+    spec_.version = 2;
     spec_.inputs = {{"image", ValueType::Image, "the figure, premultiplied R G B A (e.g. Premult of the plate by a matte)"}};
     spec_.outputs = {{"layer", ValueType::Image, "R G B A Z L over the image's format; Z 0 where A is 0"}};
     spec_.params = {

@@ -111,7 +111,7 @@ class Write final : public DeclaredNode {
   Write() {
     spec_.type = "Write";
     spec_.doc = "Writes the image to a file per frame (name.####.exr, .png, .jpg), converting from scene-linear.";
-    spec_.version = 3;  // 3: a matte (A alone) is written as it is, not colour-encoded; 2: channels (a PNG or JPEG gets R G B [A] of a deeper image)
+    spec_.version = 3;
     spec_.sink = true;
     spec_.inputs = {{"image", ValueType::Image, "what to write"}};
     spec_.outputs = {{"file", ValueType::File, "the file written"}};

@@ -17,6 +17,7 @@ import yaml
 from . import _core
 from .graph import Graph
 from .graphfile import load
+from .srgb import encode as srgb_encode
 
 # Luminance of linear RGB, Rec. 709 primaries (the C++ side: nodes/common/color.h).
 REC709_LUMINANCE = np.array([0.2126, 0.7152, 0.0722], np.float32)
@@ -55,7 +56,7 @@ def baseline_opencv(directory, frames, w, h):
         fg = checker(w, h, 12, [0.6, 0.1, 0.08, 1], [0.9, 0.7, 0.2, 1], 1.5 * t, 0, box=(300, 120, 420, 400))
         comp = fg + bg * (1 - fg[..., 3:4])
         rgb = np.clip(comp[..., :3] / np.maximum(comp[..., 3:4], 1e-12), 0, 1)
-        srgb = np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * np.power(rgb, 1 / 2.4) - 0.055)
+        srgb = srgb_encode(rgb)
         rgba = np.concatenate([srgb, comp[..., 3:4]], axis=-1)
         cv2.imwrite(os.path.join(directory, f"comp.{t:04d}.exr"), cv2.cvtColor(comp, cv2.COLOR_RGBA2BGRA),
                     [cv2.IMWRITE_EXR_TYPE, cv2.IMWRITE_EXR_TYPE_HALF])

@@ -3,8 +3,8 @@
 The frames are made here (the synthetic astaire scene, 854 x 480, as 8-bit sRGB JPEG and PNG and its matte as an
 8-bit PNG), so the table needs no data set. Each node is timed inside a graph run (its own compute, inputs
 excluded, one job, a fresh memory cache each run); OpenCV is timed doing the same job from the same files or
-values, as a user would write it with cv2 and numpy: the sRGB decode and encode by a table (cv2.LUT) or
-numpy's power where no table can be exact."""
+values, as a user would write it with cv2 and numpy: the sRGB decode by a 256-entry table, the encode by
+numpy's power (python/swgraph/srgb.py)."""
 import datetime
 import os
 import platform
@@ -18,12 +18,8 @@ import numpy as np
 
 from . import _core
 from .graph import Graph
+from . import srgb
 from .pynode import register_node
-
-
-def _srgb_encode(linear):
-    x = np.clip(linear, 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
 
 
 @register_node
@@ -62,6 +58,7 @@ def _cv_ms(job, frames, repeats):
 
 
 def bench_io(args):
+    os.environ["OPENCV_IO_ENABLE_OPENEXR"] = "1"  # pip's OpenCV writes EXR only when asked
     import cv2
     from .synth import Scene
     n, repeats = args.frames, args.repeats
@@ -73,7 +70,7 @@ def bench_io(args):
             r = scene.render(t)
             linear.append(np.ascontiguousarray(r["image"]))
             mattes.append(np.round(np.clip(r["alpha"], 0, 1) * 255).astype(np.uint8))
-            bgr8 = np.round(_srgb_encode(r["image"])[..., ::-1] * 255).astype(np.uint8)
+            bgr8 = np.round(srgb.encode(r["image"])[..., ::-1] * 255).astype(np.uint8)
             cv2.imwrite(os.path.join(root, f"plate.{t:04d}.jpg"), bgr8, [cv2.IMWRITE_JPEG_QUALITY, 95])
             cv2.imwrite(os.path.join(root, f"plate.{t:04d}.png"), bgr8)
             cv2.imwrite(os.path.join(root, f"matte.{t:04d}.png"), mattes[-1])
@@ -82,7 +79,7 @@ def bench_io(args):
         p = lambda name: os.path.join(root, name)  # noqa: E731
         # The decode table a cv2 user would make (sRGB is exact per 8-bit code) and the frames as 8-bit BGR.
         codes = np.arange(256) / 255.0
-        decode = np.where(codes <= 0.04045, codes / 12.92, ((codes + 0.055) / 1.055) ** 2.4).astype(np.float32)
+        decode = srgb.decode(codes).astype(np.float32)
 
         def cv_read_jpeg(t):
             bgr = cv2.imread(p(f"plate.{t:04d}.jpg"), cv2.IMREAD_COLOR)
@@ -90,8 +87,14 @@ def bench_io(args):
 
         def cv_write(ext, params):
             def job(t):
-                bgr8 = np.round(_srgb_encode(linear[t])[..., ::-1] * 255).astype(np.uint8)
+                bgr8 = np.round(srgb.encode(linear[t])[..., ::-1] * 255).astype(np.uint8)
                 cv2.imwrite(os.path.join(out, f"cv.{t:04d}{ext}"), bgr8, params)
+            return job
+
+        def cv_exr(compression):
+            def job(t):
+                cv2.imwrite(os.path.join(out, f"cv.{t:04d}.exr"), np.ascontiguousarray(linear[t][..., ::-1]),
+                            [cv2.IMWRITE_EXR_TYPE, cv2.IMWRITE_EXR_TYPE_HALF, cv2.IMWRITE_EXR_COMPRESSION, compression])
             return job
 
         def read(g, path, **kw):
@@ -124,9 +127,10 @@ def bench_io(args):
              _cv_ms(lambda t: cv2.imwrite(os.path.join(out, f"cvm.{t:04d}.png"), mattes[t]), n, repeats),
              "cv2.imwrite of the 8-bit matte"),
             ("Write linear RGB as a half-float EXR (piz, the default)", _node_ms(write("w.####.exr"), "w", n, repeats),
-             None, "(pip's OpenCV ships without its EXR codec)"),
+             _cv_ms(cv_exr(cv2.IMWRITE_EXR_COMPRESSION_PIZ), n, repeats), "cv2.imwrite, half, PIZ"),
             ("Write linear RGB as a half-float EXR (zip)",
-             _node_ms(write("w.####.exr", compression="zip"), "w", n, repeats), None, ""),
+             _node_ms(write("w.####.exr", compression="zip"), "w", n, repeats),
+             _cv_ms(cv_exr(cv2.IMWRITE_EXR_COMPRESSION_ZIP), n, repeats), "cv2.imwrite, half, ZIP"),
         ]
     finally:
         shutil.rmtree(root, ignore_errors=True)

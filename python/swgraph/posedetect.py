@@ -99,9 +99,8 @@ def to_srgb8(linear):
     """Scene-linear RGB -> 8-bit sRGB, what the model was trained on (a 4096-entry table)."""
     global _SRGB
     if _SRGB is None:
-        x = (np.arange(4096) + 0.5) / 4096
-        s = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-        _SRGB = np.clip(np.round(s * 255), 0, 255).astype(np.uint8)
+        from . import srgb
+        _SRGB = np.clip(np.round(srgb.encode((np.arange(4096) + 0.5) / 4096) * 255), 0, 255).astype(np.uint8)
     idx = np.clip(linear * 4096, 0, 4095).astype(np.int32)
     return np.ascontiguousarray(_SRGB[idx])
 
