@@ -168,7 +168,7 @@ class Read final : public DeclaredNode {
     std::string from = space(p);
     const bool converts = from != color::kLinear && from != "raw";
     // An 8- or 16-bit file whose colour converts channel by channel: by a table of its codes, what the
-    // conversion makes of each pixel's float (a per-pixel OCIO pass was most of a JPEG's read time).
+    // conversion makes of each pixel's float (a per-pixel OCIO pass costs more than decoding the JPEG).
     const bool coded = spec.format == OIIO::TypeDesc::UINT8 || spec.format == OIIO::TypeDesc::UINT16;
     if (converts && coded && spec.channelformats.empty() && (!associated || spec.alpha_channel < 0)) {
       if (auto tables = code_tables(spec.format, from)) {

@@ -160,7 +160,7 @@ class Write final : public DeclaredNode {
                           : dt == "half"   ? OIIO::TypeDesc::HALF
                                            : OIIO::TypeDesc::FLOAT;
     // An 8-bit file in a colour space: each channel by an exact table of its codes, not the conversion per pixel
-    // (the conversion was a third of an sRGB PNG's write time).
+    // (the conversion per pixel costs a third of an sRGB PNG's write).
     std::vector<std::shared_ptr<const color::Code8>> encoders;
     if (type == OIIO::TypeDesc::UINT8 && cs != color::kLinear && cs != "raw" && !exr) encoders = encoders8(im, cs);
     if (cs != color::kLinear && cs != "raw") {
@@ -217,7 +217,7 @@ class Write final : public DeclaredNode {
     }
     spec.attribute("oiio:ColorSpace", cs);
     // The pixels in the file's type first, over the whole buffer at once: OpenImageIO's conversion row by row
-    // as it writes was most of an 8-bit PNG's write time (the same conversion, so the same bytes).
+    // as it writes costs more (the same conversion, so the same bytes).
     std::vector<unsigned char> stored;
     const void* data = out.pixels.data();
     OIIO::TypeDesc given = OIIO::TypeDesc::FLOAT;

@@ -143,32 +143,33 @@ class Graph:
     def range_from_disk(self):
         """frames: auto: the range becomes the frames of the first Read node's sequence on disk (from its first
         file to its last; a gap is that Read's error at the missing frame, as with any range)."""
-        reads = [n for n in self.nodes.values() if n.type == "Read"]
-        if not reads:
+        read, pattern = self._first_read()
+        if read is None:
             raise GraphError("frames: auto takes the range from a Read node's files, and the graph has none",
                              port="frames")
-        read = reads[0]
-        pattern = read.params.get("path", "")
-        if isinstance(pattern, Keyed):
-            pattern = pattern.default
         found = sequence_frames(os.path.join(self.base_dir, str(pattern)))
         if not found:
             raise GraphError(f"frames: auto: no files of node '{read.name}''s sequence {pattern}", read.name, "path")
         self.range = (min(found), max(found))
         self.auto_range = True
-        self._range_from = (read.name, str(pattern))
+        self._range_from = (read.name, pattern)
         return self.range
+
+    def _first_read(self):
+        """The first Read node and its path pattern (its base value where keyed), or (None, "")."""
+        reads = [n for n in self.nodes.values() if n.type == "Read"]
+        if not reads:
+            return None, ""
+        pattern = reads[0].params.get("path", "")
+        return reads[0], str(pattern.base if isinstance(pattern, Keyed) else pattern)
 
     def resolve_range(self):
         """frames: auto: the range taken again from the first Read node's files wherever its path has changed
         since it was taken (or it could not be), so setting the path runs the new sequence's frames."""
         if not self.auto_range:
             return
-        reads = [n for n in self.nodes.values() if n.type == "Read"]
-        pattern = reads[0].params.get("path", "") if reads else ""
-        if isinstance(pattern, Keyed):
-            pattern = pattern.default
-        if reads and getattr(self, "_range_from", None) == (reads[0].name, str(pattern)):
+        read, pattern = self._first_read()
+        if read is not None and getattr(self, "_range_from", None) == (read.name, pattern):
             return
         try:
             self.range_from_disk()
