@@ -32,6 +32,7 @@ nodes:
     type: PoseDetect
     image: plate.image
     init_mask: first_mask.image  # the person on this mask is the one followed
+    figure: carry.matte          # searched where the final matte, carried by the flow, puts the figure
   track:
     type: Track
     image: plate.image

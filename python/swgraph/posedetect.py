@@ -1,8 +1,9 @@
 """PoseDetect: a learned figure prior. BlazePose (MediaPipe's wheel ships the model) run on the figure's
 region of each frame gives 33 keypoints with a confidence each and a soft segmentation of that person.
 
-The person kept is the one on the figure: the detector runs on a crop around where the figure was (the
-init mask at the first frame, the person found at the frame before after it), and a detection counts only
+The person kept is the one on the figure: the detector runs on a crop around where the figure is (the
+init mask at the first frame; after it the `figure` input, the graph's matte of the frame before carried
+into this one by the flow, or without it the person found at the frame before), and a detection counts only
 if it overlaps that region and its colours are nearer the figure's than the background's (both as the init
 mask saw them), so a crowd's most prominent person is not taken for the dancer. A
 frame without such a detection has confidence 0 and an empty segmentation; the region carries on."""
@@ -238,11 +239,14 @@ class PoseDetect:
     doc = ("A learned figure prior: BlazePose (MediaPipe) on the figure's region of each frame, 33 keypoints "
            "with a confidence each and a soft segmentation of the person on the figure, not the crowd's most "
            "prominent")
-    version = 2
+    version = 3
     sequential = True  # the region searched follows the figure from frame to frame
     inputs = [("image", "Image", "the frame (linear RGB)"),
               ("init_mask", "Image", "the figure where the detector starts (A or its only channel; FrameHold of the "
-               "first frame's mask): the person kept is the one on it. Without it, the most prominent person", True)]
+               "first frame's mask): the person kept is the one on it. Without it, the most prominent person", True),
+              ("figure", "Image", "where the figure is at this frame before the detection (A or its only channel: "
+               "the previous frame's final matte carried by the flow, Propagate.matte): searched instead of the "
+               "region carried from the frame before", True)]
     outputs = [("keypoints", "Floats", "x y confidence per BlazePose landmark (33, python/swgraph/posedetect.py: "
                 "LANDMARKS), px; all 0 where no person was found"),
                ("segmentation", "Image", "p(person) of the person kept (A); 0 where none was found"),
@@ -286,7 +290,12 @@ class PoseDetect:
         height, width = rgb.shape[:2]
         previous = ctx.previous("region")
         appearance = []
-        if previous is not None:
+        figure = ctx.input("figure")
+        if figure is not None and previous is not None and (figure.width, figure.height) == (width, height) \
+                and (alpha_of(figure, "figure", t) > 0.5).any():
+            region = alpha_of(figure, "figure", t) > 0.5
+            appearance = ctx.previous("appearance")
+        elif previous is not None:
             region = alpha_of(previous, "region", t) > 0.5
             appearance = ctx.previous("appearance")
         elif ctx.input("init_mask") is not None:

@@ -93,3 +93,33 @@ def test_a_person_where_the_figure_was_but_in_other_colours_is_not_the_figure():
     # The same person is found when the figure was first seen in green.
     found = posedetect.detect(recoloured, right, 1.0, 0.5, 0.3, posedetect.appearance_of(recoloured, right, 1.0))
     assert found is not None and posedetect.box_of(found[1] > 0.5)[0] > 320
+
+
+@swgraph.register_node
+class TestFigureMoves:
+    doc = "two_people()'s mask over the person on the left at frame 0 and over the one on the right after"
+    version = 1
+    disk_cache = False
+    outputs = [("mask", "Image", "A")]
+
+    def compute(self, ctx):
+        from swgraph.synthnode import swimage
+        frame, left, right = two_people()
+        m = left if ctx.frame == 0 else right
+        return {"mask": swimage(m[..., None].astype(np.float32), ["A"])}
+
+
+def test_the_figure_input_is_where_the_detector_searches():
+    # The same portrait twice: at frame 1 the figure (as the graph carried it) is on the right, so the person
+    # there is kept, though the person found at frame 0 is on the left.
+    for figure in (True, False):
+        g = swgraph.Graph(frames="0-1")
+        src = g.node("TestTwoPeople", "src", side="left")
+        g.node("FrameHold", "first", image=src.mask, frame=0)
+        g.node("TestFigureMoves", "moves")
+        pose = g.node("PoseDetect", "pose", image=src.image, init_mask="first.image")
+        if figure:
+            g.connect("pose.figure", "moves.mask")
+        cols = [np.nonzero((g.value("pose.segmentation", t).full()[..., 0] > 0.5).any(axis=0))[0] for t in range(2)]
+        assert cols[0].max() < 320
+        assert (cols[1].min() > 320) if figure else (cols[1].max() < 320), (figure, cols[1].min(), cols[1].max())
