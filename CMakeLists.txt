@@ -37,6 +37,7 @@ add_library(swgraph_core STATIC
   graph/hash.cpp graph/value.cpp graph/param.cpp graph/node.cpp graph/cache.cpp graph/fileio.cpp graph/engine.cpp
   nodes/common/color.cpp nodes/common/pixels.cpp nodes/common/filepattern.cpp nodes/common/registration.cpp
   nodes/common/skeleton.cpp nodes/common/keypoints.cpp nodes/common/least_squares.cpp nodes/common/tracker.cpp nodes/track.cpp nodes/framehold.cpp nodes/propagate.cpp
+  nodes/common/flow.cpp nodes/motion.cpp
   nodes/common/matting.cpp nodes/matte_prior.cpp nodes/common/contour.cpp nodes/spline_refine.cpp nodes/warp.cpp
   nodes/read.cpp nodes/write.cpp nodes/over.cpp nodes/premult.cpp nodes/checkerboard.cpp nodes/register_bg.cpp nodes/mosaic.cpp nodes/register.cpp)
 # Image-based rendering (paper section 3).

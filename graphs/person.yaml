@@ -4,8 +4,8 @@
 # PoseDetect finds the person on the figure (BlazePose, never a bystander); Track fits the paper's skeleton
 # to the first mask and tracks it with the detected keypoints as one more term, coupled with RegisterBG
 # (paper 2.1); MattePrior and SplineRefine make the final matte from the capsules, the person's
-# segmentation, the previous frame's matte carried by optical flow and the registered background (paper
-# 2.2). Method and numbers: docs/person.md.
+# segmentation, the previous frame's matte carried by optical flow, the registered background and each
+# pixel's motion unlike the background's (paper 2.2). Method and numbers: docs/person.md.
 frames: auto
 nodes:
   plate:
@@ -56,6 +56,12 @@ nodes:
     matte: {from: refine.region, offset: -1}
     init: first_mask.image
     preset: fast                 # medium: 0.007 J better on breakdance, 60 ms a frame slower (docs/person.md)
+  motion:                        # how far each pixel moved unlike the background
+    type: Motion
+    image: plate.image
+    previous_image: {from: plate.image, offset: -1}
+    background_motion: register.transform
+    region: carry.matte
   matte_prior:                   # paper 2.2, equation 1, with the segmentation and the carried matte as priors
     type: MattePrior
     image: plate.image
@@ -65,6 +71,7 @@ nodes:
     segmentation: pose.segmentation
     segmentation_confidence: pose.confidence
     carried: carry.matte
+    motion: motion.residual
     reference: first_frame.image
     reference_matte: first_mask.image
     figure_model: colour

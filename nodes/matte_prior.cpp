@@ -1,6 +1,7 @@
 #include "nodes/matte_prior.h"
 
 #include <cmath>
+#include <limits>
 
 #include <opencv2/imgproc.hpp>
 
@@ -19,7 +20,7 @@ class MattePrior final : public DeclaredNode {
     spec_.type = "MattePrior";
     spec_.doc = "The probability that each pixel is the figure (paper equation 1): the coarse matte blurred by the "
                 "tracker's uncertainty, times how unlike the reconstructed background the pixel looks.";
-    spec_.version = 6;
+    spec_.version = 7;
     spec_.inputs = {
         {"image", ValueType::Image, "the frame (linear RGB)"},
         {"coarse", ValueType::Image, "the figure's shape: Track.matte (A or its only channel), or any matte or trimap"},
@@ -38,7 +39,10 @@ class MattePrior final : public DeclaredNode {
         {"reference_matte", ValueType::Image, "the figure's matte at that frame (the user's mask)", true},
         {"carried", ValueType::Image,
          "the previous frame's matte carried into this one (Propagate.matte): a third prior, spread by how far "
-         "the figure may have moved", true}};
+         "the figure may have moved", true},
+        {"motion", ValueType::Image,
+         "each pixel's motion unlike the background's, px (Motion.residual): more evidence beside the colours, "
+         "its distributions on the figure and off it learned at each frame where the prior is sure", true}};
     spec_.outputs = {{"matte", ValueType::Image, "p(figure | X, I'): the probabilistic matte (A)"},
                      {"prior", ValueType::Image,
                       "p(figure | X): the blurred shape; with a segmentation, either: 1 - (1 - a shape)(1 - b seg), b the "
@@ -195,11 +199,27 @@ class MattePrior final : public DeclaredNode {
         prior = matting::union_prior(prior, confidence,
                                      pixels::matte_mat(std::get<Image>(*seg_value), window, "segmentation", t),
                                      seg_confidence);
+      // The shape's and the segmentation's say alone: where the figure's motion is learned (a carried matte
+      // that has taken in a bystander would teach it his).
+      const cv::Mat own = carried_value && ctx.input("motion") ? prior.clone() : prior;
       if (carried_value)
         matting::unite(prior, matting::carried_prior(pixels::matte_mat(std::get<Image>(*carried_value), window,
                                                                         "carried", t),
                                                      carried_spread, carried_weight));
       llr = matting::log_likelihood_ratio(rgb, background, prior, o, &summary);
+      if (const ValuePtr mv = ctx.input("motion")) {
+        const Image& m = std::get<Image>(*mv);
+        if (m.width != image.width || m.height != image.height)
+          throw GraphError("the motion's format differs from the image's", "", "motion", t);
+        cv::Mat motion = pixels::matte_mat(m, window, "motion", t);
+        // Unmeasured outside the motion's data window (not "still").
+        const Box in = m.data.intersected(Box{window.x, window.y, window.x + window.width, window.y + window.height});
+        cv::Mat known(motion.size(), CV_8U, cv::Scalar(0));
+        if (in.width() > 0 && in.height() > 0)
+          known(cv::Rect(in.x0 - window.x, in.y0 - window.y, in.width(), in.height())).setTo(255);
+        motion.setTo(std::numeric_limits<float>::quiet_NaN(), known == 0);
+        llr += matting::motion_log_likelihood_ratio(motion, own, prior, o);
+      }
       alpha = matting::posterior(prior, llr);
     } else {
       prior = llr = alpha = cv::Mat(0, 0, CV_32F);

@@ -4,29 +4,15 @@
 #include <cmath>
 
 #include <opencv2/imgproc.hpp>
-#include <opencv2/video/tracking.hpp>
 
 #include "graph/error.h"
 #include "graph/node.h"
+#include "nodes/common/flow.h"
 #include "nodes/common/pixels.h"
 
 namespace swg::nodes {
 
 namespace {
-
-// 8-bit grey for the flow, gamma-encoded (sqrt of linear luminance) so that shadows keep their texture.
-cv::Mat flow_grey(const cv::Mat& rgb) {
-  cv::Mat grey(rgb.size(), CV_8U);
-  for (int y = 0; y < rgb.rows; ++y) {
-    const cv::Vec3f* p = rgb.ptr<cv::Vec3f>(y);
-    uint8_t* g = grey.ptr<uint8_t>(y);
-    for (int x = 0; x < rgb.cols; ++x) {
-      const float l = 0.2126f * p[x][0] + 0.7152f * p[x][1] + 0.0722f * p[x][2];
-      g[x] = cv::saturate_cast<uint8_t>(255.0f * std::sqrt(std::clamp(l, 0.0f, 1.0f)));
-    }
-  }
-  return grey;
-}
 
 class Propagate final : public DeclaredNode {
  public:
@@ -97,14 +83,9 @@ class Propagate final : public DeclaredNode {
     const int grow = int(std::ceil(margin * std::max(box.width, box.height))) + 16;
     const cv::Rect window = cv::Rect(box.x - grow, box.y - grow, box.width + 2 * grow, box.height + 2 * grow) &
                             cv::Rect(0, 0, W, H);
-    const cv::Mat now = flow_grey(pixels::rgb_mat(image, window, "image", t));
-    const cv::Mat before = flow_grey(pixels::rgb_mat(prev_image, window, "previous_image", t));
-    const std::string preset = p.string("preset");
-    auto dis = cv::DISOpticalFlow::create(preset == "ultrafast" ? cv::DISOpticalFlow::PRESET_ULTRAFAST
-                                          : preset == "fast"    ? cv::DISOpticalFlow::PRESET_FAST
-                                                                : cv::DISOpticalFlow::PRESET_MEDIUM);
-    cv::Mat flow;  // this frame -> the previous one: where each pixel here was
-    dis->calc(now, before, flow);
+    const cv::Mat flow = flow::dis(flow::grey(pixels::rgb_mat(image, window, "image", t)),
+                                   flow::grey(pixels::rgb_mat(prev_image, window, "previous_image", t)),
+                                   p.string("preset"));  // this frame -> the previous one: where each pixel here was
     cv::Mat map(flow.size(), CV_32FC2);
     std::vector<float> lengths;
     const cv::Mat inside = whole(window);

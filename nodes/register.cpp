@@ -9,6 +9,7 @@
 #include "nodes/layer_merge.h"
 #include "nodes/matte_prior.h"
 #include "nodes/mosaic.h"
+#include "nodes/motion.h"
 #include "nodes/over.h"
 #include "nodes/premult.h"
 #include "nodes/read.h"
@@ -33,6 +34,7 @@ void register_builtin() {
     register_track();
     register_framehold();
     register_propagate();
+    register_motion();
     register_matte_prior();
     register_spline_refine();
     register_warp();

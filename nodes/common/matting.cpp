@@ -389,6 +389,70 @@ cv::Mat log_likelihood_ratio(const cv::Mat& linear_image, const cv::Mat& linear_
   return llr;
 }
 
+cv::Mat motion_log_likelihood_ratio(const cv::Mat& motion, const cv::Mat& figure_prior, const cv::Mat& prior,
+                                    const PriorOptions& o) {
+  CV_Assert(motion.type() == CV_32F && prior.type() == CV_32F && motion.size() == prior.size());
+  CV_Assert(figure_prior.type() == CV_32F && figure_prior.size() == prior.size());
+  // Bins of log2(m + 1/4 px), a quarter octave wide from 0 to 64 px: sub-pixel registration noise and a
+  // limb's tens of pixels a frame both resolved.
+  constexpr int kBins = 32;
+  constexpr double kLow = -2.0, kHigh = 6.0;
+  auto bin = [](float m) {
+    const double u = (std::log2(double(m) + 0.25) - kLow) / (kHigh - kLow) * kBins;
+    return std::clamp(int(u), 0, kBins - 1);
+  };
+  constexpr double kMinSamples = 64;  // fewer and a histogram of 32 bins is mostly its own noise
+  auto core_of = [&](const cv::Mat& p) {
+    cv::Mat core = p >= float(o.figure_sure);
+    cv::erode(core, core, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
+    return core;
+  };
+  auto known = [](float m) { return m >= 0 && std::isfinite(m); };
+  cv::Mat core = core_of(figure_prior);
+  if (cv::countNonZero(core) < kMinSamples) core = core_of(prior);
+  constexpr float kNear = 1e-3f;  // as the colour models: the rest near the figure
+  const float rest_most = float(1 - o.sure);
+  std::array<double, kBins> figure{}, rest{};
+  double nf = 0, nr = 0;
+  for (int y = 0; y < motion.rows; ++y) {
+    const float* m = motion.ptr<float>(y);
+    const float* p = prior.ptr<float>(y);
+    const uint8_t* c = core.ptr<uint8_t>(y);
+    for (int x = 0; x < motion.cols; ++x) {
+      if (!known(m[x])) continue;
+      if (c[x]) {
+        figure[size_t(bin(m[x]))] += 1;
+        nf += 1;
+      } else if (p[x] <= rest_most && p[x] >= kNear) {
+        rest[size_t(bin(m[x]))] += 1;
+        nr += 1;
+      }
+    }
+  }
+  cv::Mat llr(motion.size(), CV_32F, cv::Scalar(0));
+  if (nf < kMinSamples || nr < kMinSamples) return llr;
+  // Each histogram smoothed over neighbouring bins and given half a pixel per bin, so that an empty bin is
+  // rare, not impossible.
+  auto density = [](const std::array<double, kBins>& h, double n) {
+    std::array<double, kBins> d{};
+    for (int i = 0; i < kBins; ++i) {
+      const double l = h[size_t(std::max(i - 1, 0))], r = h[size_t(std::min(i + 1, kBins - 1))];
+      d[size_t(i)] = std::log((0.25 * l + 0.5 * h[size_t(i)] + 0.25 * r + 0.5) / (n + 0.5 * kBins));
+    }
+    return d;
+  };
+  const auto lf = density(figure, nf), lr = density(rest, nr);
+  std::array<float, kBins> ratio{};
+  for (int i = 0; i < kBins; ++i) ratio[size_t(i)] = float(std::clamp(lf[size_t(i)] - lr[size_t(i)], -kLlrLimit, 0.0));
+  for (int y = 0; y < motion.rows; ++y) {
+    const float* m = motion.ptr<float>(y);
+    float* out = llr.ptr<float>(y);
+    for (int x = 0; x < motion.cols; ++x)
+      if (known(m[x])) out[x] = ratio[size_t(bin(m[x]))];
+  }
+  return llr;
+}
+
 cv::Mat posterior(const cv::Mat& prior, const cv::Mat& llr) {
   CV_Assert(prior.type() == CV_32F && llr.type() == CV_32F && prior.size() == llr.size());
   cv::Mat out(prior.size(), CV_32F);

@@ -67,6 +67,19 @@ void unite(cv::Mat& a, const cv::Mat& b);
 cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, const cv::Mat& prior,
                              const PriorOptions& o, PriorSummary* summary = nullptr);
 
+// Per-pixel evidence against the figure from each pixel's independent motion m (px, CV_32F: Motion.residual;
+// NaN where not measured): min(0, log p(m | figure) - log p(m | not)), both distributions learned at this
+// frame as histograms of log m where the priors are sure: the figure's where `figure_prior` is at least
+// o.figure_sure, 2 px in from that region's edge (where `prior` is, if that is too few pixels), the rest's
+// where `prior` is at most 1 - o.sure, near the figure. So the term says only what this frame's motion
+// tells apart: nothing where the figure stands still or moves as the background does. Only evidence
+// against: dense flow carries a moving edge's motion some pixels out into the still background beside it,
+// so "moved unlike the background" is no sign of the figure there, while "moved as the background did" is
+// a sign of the background. 0 where not measured, everywhere if either side has too few pixels. Added to
+// log_likelihood_ratio's (the two taken as independent evidence).
+cv::Mat motion_log_likelihood_ratio(const cv::Mat& motion, const cv::Mat& figure_prior, const cv::Mat& prior,
+                                    const PriorOptions& o);
+
 // sigmoid(logit(prior) + llr), exact at prior 0 and 1, finite for any finite llr (CV_32F).
 cv::Mat posterior(const cv::Mat& prior, const cv::Mat& llr);
 

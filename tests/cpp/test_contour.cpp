@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include <opencv2/imgproc.hpp>
 
@@ -110,4 +111,59 @@ TEST(Matting, NoiseIsEstimatedRobustlyAndNeverZero) {
   EXPECT_NEAR(s.sigma, 0.02, 0.005);
   matting::log_likelihood_ratio(cv::Mat(80, 80, CV_32FC3, cv::Scalar(0.4, 0.4, 0.4)), bg, prior, o, &s);
   EXPECT_NEAR(s.sigma, o.min_noise, 1e-12);
+}
+
+namespace {
+
+// A 60 x 90 prior: the figure sure over columns 20-39, the rest near it sure over columns 50-89.
+cv::Mat two_sided_prior() {
+  cv::Mat prior(60, 90, CV_32F, cv::Scalar(0.5f));
+  prior.colRange(20, 40).setTo(1.0f);
+  prior.colRange(50, 90).setTo(0.01f);
+  return prior;
+}
+
+}  // namespace
+
+TEST(Matting, MotionLikeTheBackgroundsIsEvidenceAgainstAMovingFigure) {
+  const cv::Mat prior = two_sided_prior();
+  matting::PriorOptions o;
+  cv::Mat motion(prior.size(), CV_32F, cv::Scalar(0.1f));  // the rest still (sub-pixel noise)
+  motion.colRange(20, 40).setTo(6.0f);                     // the figure moving 6 px a frame
+  motion.at<float>(30, 45) = 0.1f;                         // a still pixel between them
+  motion.at<float>(31, 45) = 6.0f;                         // a moving one
+  motion.at<float>(32, 45) = std::numeric_limits<float>::quiet_NaN();  // not measured
+  const cv::Mat llr = matting::motion_log_likelihood_ratio(motion, prior, prior, o);
+  EXPECT_LT(llr.at<float>(30, 45), -3.0f);    // still as the background: strong evidence against
+  EXPECT_EQ(llr.at<float>(31, 45), 0.0f);     // moving: no evidence for (a moving edge's flow spills out)
+  EXPECT_EQ(llr.at<float>(32, 45), 0.0f);     // unmeasured: none
+  for (int y = 0; y < llr.rows; ++y)
+    for (int x = 0; x < llr.cols; ++x) ASSERT_LE(llr.at<float>(y, x), 0.0f);
+}
+
+TEST(Matting, MotionSaysNothingWhereTheFigureStandsStill) {
+  const cv::Mat prior = two_sided_prior();
+  matting::PriorOptions o;
+  cv::Mat motion(prior.size(), CV_32F, cv::Scalar(0.1f));  // everything still: a figure that does not move
+  const cv::Mat llr = matting::motion_log_likelihood_ratio(motion, prior, prior, o);
+  double lo, hi;
+  cv::minMaxLoc(llr, &lo, &hi);
+  EXPECT_GT(lo, -0.05);
+  EXPECT_LE(hi, 0.0);
+}
+
+TEST(Matting, TheFiguresMotionIsLearnedWhereTheFigurePriorIsSure) {
+  // A carried prior sure over a still bystander (columns 0-19) beside the moving figure: the figure's motion is
+  // learned from figure_prior (the figure alone), so the bystander's stillness is evidence against him.
+  cv::Mat prior = two_sided_prior();
+  prior.colRange(0, 20).setTo(0.9f);
+  cv::Mat figure_prior = prior.clone();
+  figure_prior.colRange(0, 20).setTo(0.0f);
+  matting::PriorOptions o;
+  cv::Mat motion(prior.size(), CV_32F, cv::Scalar(0.1f));
+  motion.colRange(20, 40).setTo(6.0f);
+  const float own = matting::motion_log_likelihood_ratio(motion, figure_prior, prior, o).at<float>(30, 10);
+  const float mixed = matting::motion_log_likelihood_ratio(motion, prior, prior, o).at<float>(30, 10);
+  EXPECT_LT(own, -3.0f);
+  EXPECT_LT(own, mixed - 1.0f);  // learned from the carried prior too, the figure "stands still" in part
 }

@@ -181,3 +181,55 @@ def test_a_key_the_user_painted_is_the_region_and_what_the_boundary_fits(tmp_pat
     assert metrics.jaccard(alpha(g, "keyed.binary") > 0.5, painted > 0.5) > 0.95
     np.testing.assert_array_equal(alpha(g, "unkeyed.region"), alpha(g, "plain.region"))
     np.testing.assert_array_equal(alpha(g, "unkeyed.binary"), alpha(g, "plain.binary"))
+
+
+@pytest.mark.parametrize("camera", [(0, 0), (3, 1)])
+def test_motion_is_the_flow_less_the_backgrounds(camera):
+    # The background moves by `camera` px a frame (a pan; (0, 0): a locked-off camera), a disc of another texture
+    # 5 px a frame to the left: the residual is about 0 on the background and about |disc - camera| on the disc.
+    cx, cy = camera
+    before_disc, now_disc = disc(22, cx=84), disc(22, cx=79)
+    before = texture(0) * (1 - before_disc[..., None]) + texture(1) * before_disc[..., None]
+    now = texture(0, (cx, cy)) * (1 - now_disc[..., None]) + texture(1, (-5, 0)) * now_disc[..., None]
+    g = swgraph.Graph(frames="0")
+    g.node("TestPlanes", "now", key=planes(image=now))
+    g.node("TestPlanes", "before", key=planes(image=before))
+    g.node("TestTransform", "camera", dx=-cx, dy=-cy)  # this frame's pixels -> the previous frame's
+    g.node("Motion", "motion", image="now.image", previous_image="before.image", background_motion="camera.transform",
+           preset="medium")
+    r = g.value("motion.residual", 0).full()[..., 0]
+    still = disc(40, cx=80) == 0  # the background well away from the disc, off the frame's edge
+    still[:8], still[-8:], still[:, :8], still[:, -8:] = False, False, False, False
+    inside = disc(14, cx=79) > 0
+    assert np.median(r[still]) < 0.3, np.median(r[still])
+    assert abs(np.median(r[inside]) - np.hypot(-5 - cx, -cy)) < 1.0, (np.median(r[inside]), camera)
+
+
+def test_motion_is_empty_at_the_first_frame():
+    g = swgraph.Graph(frames="0")
+    g.node("TestPlanes", "now", key=planes(image=texture(0)))
+    g.node("Motion", "motion", image="now.image")
+    v = g.value("motion.residual", 0)
+    assert v.full().shape[:2] == (H, W) and not np.any(v.full())
+
+
+def test_a_still_bystander_the_carried_matte_took_in_is_let_go_by_the_motion():
+    # The figure (a disc, moving 6 px a frame) and a bystander beside it in the figure's very colours, still as
+    # the background: the carried matte holds both, the capsules the figure only. Colours cannot tell them
+    # apart; the motion can.
+    figure = disc(20, cx=60)
+    bystander = np.zeros((H, W), np.float32)
+    bystander[40:80, 100:140] = 1
+    image = texture(1) * (figure + bystander)[..., None] + texture(0) * (1 - figure - bystander)[..., None]
+    motion = np.full((H, W), 0.1, np.float32) + 5.9 * figure
+    g = swgraph.Graph(frames="0")
+    g.node("TestPlanes", "src", key=planes(image=image, matte=figure, truth=motion))
+    g.node("TestPlanes", "carried", key=planes(matte=np.maximum(figure, bystander)))
+    common = dict(image="src.image", coarse="src.matte", carried="carried.matte", figure_model="colour", blur=2.0)
+    g.node("MattePrior", "without", **common)
+    g.node("MattePrior", "with", **common, motion="src.truth")
+    without, with_motion = alpha(g, "without.matte"), alpha(g, "with.matte")
+    inside = bystander > 0
+    assert (without[inside] > 0.5).mean() > 0.9  # the carried matte alone keeps him
+    assert (with_motion[inside] > 0.5).mean() < 0.1, (with_motion[inside] > 0.5).mean()
+    assert (with_motion[disc(16, cx=60) > 0] > 0.5).mean() > 0.95  # and the figure stays

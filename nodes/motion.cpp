@@ -1,0 +1,104 @@
+#include "nodes/motion.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <opencv2/imgproc.hpp>
+
+#include "graph/error.h"
+#include "graph/node.h"
+#include "nodes/common/flow.h"
+#include "nodes/common/geometry.h"
+#include "nodes/common/pixels.h"
+
+namespace swg::nodes {
+
+namespace {
+
+class Motion final : public DeclaredNode {
+ public:
+  Motion() {
+    spec_.type = "Motion";
+    spec_.doc = "Per pixel, how far it moved between the previous frame and this one unlike the background: the "
+                "length of the dense optical flow (DIS) less the background's motion (RegisterBG.transform). A "
+                "figure moves on its own; a bystander, a wall or a crowd moves with the camera.";
+    spec_.version = 1;
+    spec_.inputs = {
+        {"image", ValueType::Image, "this frame (linear RGB)"},
+        {"previous_image", ValueType::Image, "the previous frame (the same Read, offset -1)", true},
+        {"background_motion", ValueType::Transform,
+         "this frame's pixels -> the previous frame's for the background (RegisterBG.transform); identity "
+         "without it (a locked-off camera)",
+         true},
+        {"region", ValueType::Image,
+         "where to measure (A or its only channel: e.g. Propagate.matte, the figure carried into this frame): "
+         "its box grown by margin; the whole frame without it",
+         true}};
+    spec_.outputs = {{"residual", ValueType::Image,
+                      "px: the flow's difference from the background's motion (M), over the measured box (its data "
+                      "window); empty at the first frame"}};
+    spec_.params = {
+        {"preset", ParamType::Choice, std::string("fast"), "DIS's speed / quality preset",
+         {"ultrafast", "fast", "medium"}},
+        {"margin", ParamType::Float, 0.5, "the region's box is grown by this much of its larger side each way"},
+    };
+    spec_.range("margin", 0, 10);
+  }
+
+  Outputs compute(const ComputeContext& ctx) const override {
+    const Params& p = ctx.params();
+    const int t = ctx.frame();
+    const Image& image = ctx.image("image");
+    pixels::require_full_frame(image, "image", t);
+    const int W = image.width, H = image.height;
+    auto empty = [&] { return Outputs{{"residual", std::make_shared<const Value>(Image(W, H, Box{0, 0, 0, 0}, {"M"}))}}; };
+    const ValuePtr previous_image = ctx.input("previous_image");
+    if (!previous_image) return empty();
+    const Image& before = std::get<Image>(*previous_image);
+    if (before.width != W || before.height != H)
+      throw GraphError("the previous image's format differs from this one's", "", "previous_image", t);
+    pixels::require_full_frame(before, "previous_image", t);
+
+    cv::Rect window(0, 0, W, H);
+    if (const ValuePtr r = ctx.input("region")) {
+      const Image& region = std::get<Image>(*r);
+      if (region.width != W || region.height != H)
+        throw GraphError("the region's format differs from the image's", "", "region", t);
+      cv::Mat nonzero;
+      cv::findNonZero(pixels::matte_mat(region, window, "region", t) > 0.01f, nonzero);
+      if (nonzero.empty()) return empty();
+      const cv::Rect box = cv::boundingRect(nonzero);
+      const int grow = int(std::ceil(p.number("margin") * std::max(box.width, box.height))) + 16;
+      window = cv::Rect(box.x - grow, box.y - grow, box.width + 2 * grow, box.height + 2 * grow) & cv::Rect(0, 0, W, H);
+    }
+    cv::Matx33d m = cv::Matx33d::eye();
+    if (const ValuePtr b = ctx.input("background_motion")) m = geometry::matrix_of(std::get<Transform>(*b));
+    const cv::Mat f = flow::dis(flow::grey(pixels::rgb_mat(image, window, "image", t)),
+                                flow::grey(pixels::rgb_mat(before, window, "previous_image", t)), p.string("preset"));
+    cv::Mat residual(f.size(), CV_32F);
+    for (int y = 0; y < f.rows; ++y) {
+      const cv::Vec2f* v = f.ptr<cv::Vec2f>(y);
+      float* out = residual.ptr<float>(y);
+      const double Y = y + window.y;
+      for (int x = 0; x < f.cols; ++x) {
+        const double X = x + window.x;
+        const double w = m(2, 0) * X + m(2, 1) * Y + m(2, 2);
+        // Where the background's motion is undefined (a point sent to infinity), nothing is measured.
+        if (!(std::abs(w) > 1e-12)) {
+          out[x] = std::numeric_limits<float>::quiet_NaN();
+          continue;
+        }
+        const double bx = (m(0, 0) * X + m(0, 1) * Y + m(0, 2)) / w - X, by = (m(1, 0) * X + m(1, 1) * Y + m(1, 2)) / w - Y;
+        out[x] = float(std::hypot(v[x][0] - bx, v[x][1] - by));
+      }
+    }
+    return {{"residual", std::make_shared<const Value>(pixels::image_of_window(residual, window, W, H, "M"))}};
+  }
+};
+
+}  // namespace
+
+void register_motion() { Registry::instance().add(std::make_shared<Motion>()); }
+
+}  // namespace swg::nodes
