@@ -83,9 +83,12 @@ nodes:
     likelihood: matte_prior.likelihood
     key: keys.image              # a painted key is the matte at its frame, carried on from there
     carried: carry.matte
+    image: plate.image
+    background: register.prior_background
     open: 2                      # px of a 480-line frame: specks and slivers of the pixel-wise matte removed
     close: 4                     # px of a 480-line frame: its cracks filled
-    reference_height: 480        # open and close scale with the footage (docs/person.md)
+    edge: 2                      # px of a 480-line frame: the edge where the figure covers half a pixel
+    reference_height: 480        # open, close and edge scale with the footage (docs/person.md)
   write_matte:                   # the cleaned matte: ahead of the spline's inside in J and F (docs/person-bench.md)
     type: Write
     image: refine.region

@@ -40,7 +40,7 @@ class SplineRefine final : public DeclaredNode {
     spec_.doc = "Fits a closed boundary of cubic B-splines to a probabilistic matte (paper equation 2: polygon from "
                 "the template outline, vertices moved, edges fitted with control points added where needed) and "
                 "renders the final matte from it.";
-    spec_.version = 6;
+    spec_.version = 7;
     spec_.inputs = {
         {"matte", ValueType::Image, "p(figure | X, I'): MattePrior.matte (A or its only channel)"},
         {"coarse", ValueType::Image, "the template matte whose outline starts the boundary (Track.matte); "
@@ -52,7 +52,13 @@ class SplineRefine final : public DeclaredNode {
          "one it is the region and the boundary's start and target, so it wins over the computed matte", true},
         {"carried", ValueType::Image,
          "the previous frame's matte carried into this one (Propagate.matte): without a coarse input, a region of "
-         "the matte that neither overlaps it nor is large beside it is dropped (a patch of a bystander)", true}};
+         "the matte that neither overlaps it nor is large beside it is dropped (a patch of a bystander)", true},
+        {"image", ValueType::Image,
+         "the frame (linear RGB): with `edge`, the region's edge pixels are decided by how much of them the figure "
+         "covers", true},
+        {"background", ValueType::Image,
+         "the background without the figure (RGBA, A = 1 where seen: RegisterBG.prior_background): the colour "
+         "behind an edge pixel, where seen", true}};
     spec_.outputs = {{"matte", ValueType::Image, "the final soft matte (A)"},
                      {"binary", ValueType::Image, "inside the boundary: 1, else 0 (A)"},
                      {"region", ValueType::Image, "the region the boundary started from: the coarse matte, or the "
@@ -74,12 +80,16 @@ class SplineRefine final : public DeclaredNode {
          "px: without a coarse input, the matte's region is first opened by a disc this wide (slivers and specks "
          "of a pixel-wise matte removed)"},
         {"close", ParamType::Int, int64_t(0), "px: then closed by a disc this wide (its pinholes and cracks filled)"},
+        {"edge", ParamType::Int, int64_t(0),
+         "px: without a coarse input and with an image, each pixel this near the region's boundary is in it where "
+         "the figure covers at least half of it (its colour half the way from the background's to the figure's "
+         "nearby: docs/person.md); 0: the matte above 0.5 decides"},
         {"reference_height", ParamType::Int, int64_t(0),
-         "open and close are px of a frame this many lines tall, scaled to the matte's height (the same specks "
+         "open, close and edge are px of a frame this many lines tall, scaled to the matte's height (the same specks "
          "and cracks at any resolution: docs/person.md); 0: px as given"},
         {"mdl", ParamType::Float, 1.0, "weight of a control point's description length (higher: smoother)"},
     };
-    for (const char* name : {"vertex_radius", "search", "open", "close"}) spec_.range(name, 0, 64);
+    for (const char* name : {"vertex_radius", "search", "open", "close", "edge"}) spec_.range(name, 0, 64);
     spec_.range("band", 1, 64);
     spec_.range("reference_height", 0, 1 << 16);
     spec_.range("iterations", 0, 100);
@@ -111,6 +121,7 @@ class SplineRefine final : public DeclaredNode {
     const double scale = lines > 0 ? double(height) / double(lines) : 1.0;
     const int open = int(std::lround(double(p.integer("open")) * scale));
     const int close = int(std::lround(double(p.integer("close")) * scale));
+    const int edge = p.integer("edge") > 0 ? std::max(1, int(std::lround(double(p.integer("edge")) * scale))) : 0;
     const cv::Rect frame(0, 0, width, height);
     if (ctx.input("coarse")) {
       const Image& coarse = ctx.image("coarse");
@@ -175,6 +186,15 @@ class SplineRefine final : public DeclaredNode {
             for (int x = 0; x < labels.cols; ++x) m[x] = keep[size_t(l[x])] ? 255 : 0;
           }
         }
+      }
+      if (edge > 0 && !keyed && !ctx.input("coarse") && ctx.input("image")) {
+        const Image& image = ctx.image("image");
+        if (image.width != width || image.height != height)
+          throw GraphError("the image's format differs from the matte's", "", "image", t);
+        cv::Mat background;
+        if (ctx.input("background"))
+          background = pixels::rgba_mat(ctx.image("background"), width, height, work, "background", t);
+        matting::decide_edge_by_coverage(initial, pixels::rgb_mat(image, work, "image", t), background, edge);
       }
       initial.convertTo(region, CV_32F, 1.0 / 255);
       curves = contour::refine(alpha, initial, o, &summary);

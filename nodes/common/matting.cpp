@@ -453,6 +453,58 @@ cv::Mat motion_log_likelihood_ratio(const cv::Mat& motion, const cv::Mat& figure
   return llr;
 }
 
+void decide_edge_by_coverage(cv::Mat& region, const cv::Mat& rgb, const cv::Mat& background, int band) {
+  CV_Assert(region.type() == CV_8U && rgb.type() == CV_32FC3 && region.size() == rgb.size());
+  CV_Assert(background.empty() || (background.type() == CV_32FC4 && background.size() == rgb.size()));
+  if (band <= 0 || region.empty()) return;
+  const cv::Mat square = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * band + 1, 2 * band + 1));
+  cv::Mat inner, grown;
+  cv::erode(region, inner, square, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  cv::dilate(region, grown, square, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  const double sigma = 1.5 * band;
+  // Gaussian-weighted means of the colours under a mask: blur(I m) / blur(m).
+  auto mean_under = [&](const cv::Mat& mask, cv::Mat& mean, cv::Mat& weight) {
+    cv::Mat m;
+    mask.convertTo(m, CV_32F, 1.0 / 255);
+    cv::Mat m3;
+    cv::merge(std::vector<cv::Mat>{m, m, m}, m3);
+    cv::GaussianBlur(rgb.mul(m3), mean, cv::Size(0, 0), sigma, sigma, cv::BORDER_CONSTANT);
+    cv::GaussianBlur(m, weight, cv::Size(0, 0), sigma, sigma, cv::BORDER_CONSTANT);
+  };
+  cv::Mat f_sum, f_w, b_sum, b_w;
+  mean_under(inner, f_sum, f_w);
+  mean_under(255 - grown, b_sum, b_w);
+  constexpr float kLeast = 0.01f;   // Gaussian weight below which a side has no pixels near
+  constexpr float kApart = 1e-4f;   // |F - B|^2 (linear) below which the two colours cannot be told apart
+  for (int y = 0; y < region.rows; ++y) {
+    uint8_t* r = region.ptr<uint8_t>(y);
+    const uint8_t* in = inner.ptr<uint8_t>(y);
+    const uint8_t* g = grown.ptr<uint8_t>(y);
+    const cv::Vec3f* im = rgb.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* fs = f_sum.ptr<cv::Vec3f>(y);
+    const cv::Vec3f* bs = b_sum.ptr<cv::Vec3f>(y);
+    const float* fw = f_w.ptr<float>(y);
+    const float* bw = b_w.ptr<float>(y);
+    const cv::Vec4f* bg = background.empty() ? nullptr : background.ptr<cv::Vec4f>(y);
+    for (int x = 0; x < region.cols; ++x) {
+      if (in[x] || !g[x] || fw[x] < kLeast) continue;  // not in the band, or no figure near
+      cv::Vec3f b;
+      if (bg && bg[x][3] > 0.999f) {
+        b = cv::Vec3f(bg[x][0] / bg[x][3], bg[x][1] / bg[x][3], bg[x][2] / bg[x][3]);
+      } else if (bw[x] >= kLeast) {
+        b = bs[x] / bw[x];
+      } else {
+        continue;
+      }
+      const cv::Vec3f f = fs[x] / fw[x], d = f - b;
+      const float dd = d.dot(d);
+      if (!(dd > kApart)) continue;
+      const float a = (im[x] - b).dot(d) / dd;
+      if (std::isfinite(a)) r[x] = a >= 0.5f ? 255 : 0;
+    }
+  }
+}
+
 cv::Mat posterior(const cv::Mat& prior, const cv::Mat& llr) {
   CV_Assert(prior.type() == CV_32F && llr.type() == CV_32F && prior.size() == llr.size());
   cv::Mat out(prior.size(), CV_32F);

@@ -80,6 +80,17 @@ cv::Mat log_likelihood_ratio(const cv::Mat& image, const cv::Mat& background, co
 cv::Mat motion_log_likelihood_ratio(const cv::Mat& motion, const cv::Mat& figure_prior, const cv::Mat& prior,
                                     const PriorOptions& o);
 
+// A region's edge decided by coverage (in place; region CV_8U 0 / 255, rgb CV_32FC3 linear, background CV_32FC4
+// premultiplied with A = 1 where seen, or empty; one size): each pixel within `band` px of the region's
+// boundary is in the region where its colour is at least half the way from the background's colour B to the
+// figure's F, alpha = (I - B).(F - B) / |F - B|^2 >= 1/2. F is the mean colour of the region more than `band`
+// px inside, B the registered background where seen, else the mean of the rest more than `band` px outside,
+// both means Gaussian-weighted over 1.5 x band px. A threshold on "unlike the background" takes in every
+// pixel the figure's edge touches (blur, a JPEG's chroma), so a matte so made sits about a pixel outside the
+// figure's edge; coverage puts the edge where the figure covers half the pixel. Where F and B are alike,
+// or either has no pixels near, a pixel is left as it was.
+void decide_edge_by_coverage(cv::Mat& region, const cv::Mat& rgb, const cv::Mat& background, int band);
+
 // sigmoid(logit(prior) + llr), exact at prior 0 and 1, finite for any finite llr (CV_32F).
 cv::Mat posterior(const cv::Mat& prior, const cv::Mat& llr);
 

@@ -167,3 +167,40 @@ TEST(Matting, TheFiguresMotionIsLearnedWhereTheFigurePriorIsSure) {
   EXPECT_LT(own, -3.0f);
   EXPECT_LT(own, mixed - 1.0f);  // learned from the carried prior too, the figure "stands still" in part
 }
+
+TEST(Matting, AnEdgeDecidedByCoverageIsWhereTheFigureCoversHalfThePixel) {
+  // A red disc of radius 20.3 over a blue background, each pixel its exact coverage's mix (16 x 16 samples),
+  // then blurred a little as a lens would. "Unlike the background" takes in every pixel the disc touches.
+  const int n = 80;
+  const double cx = 40.2, cy = 39.7, radius = 20.3;
+  cv::Mat coverage(n, n, CV_32F);
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x) {
+      int in = 0;
+      for (int j = 0; j < 16; ++j)
+        for (int i = 0; i < 16; ++i) in += std::hypot(x + (i + 0.5) / 16 - cx, y + (j + 0.5) / 16 - cy) <= radius;
+      coverage.at<float>(y, x) = float(in) / 256;
+    }
+  cv::Mat blurred;
+  cv::GaussianBlur(coverage, blurred, cv::Size(0, 0), 0.8);
+  const cv::Vec3f red(0.8f, 0.1f, 0.1f), blue(0.1f, 0.2f, 0.7f);
+  cv::Mat rgb(n, n, CV_32FC3);
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x) rgb.at<cv::Vec3f>(y, x) = blue + (red - blue) * blurred.at<float>(y, x);
+  const cv::Mat truth = coverage >= 0.5f;
+  cv::Mat touched = blurred > 0.02f;
+  ASSERT_GT(cv::countNonZero(touched), cv::countNonZero(truth) * 1.1);  // a pixel too wide all round
+
+  for (bool registered : {false, true}) {
+    cv::Mat background;
+    if (registered) background = cv::Mat(n, n, CV_32FC4, cv::Scalar(blue[0], blue[1], blue[2], 1.0f));
+    cv::Mat region = touched.clone();
+    matting::decide_edge_by_coverage(region, rgb, background, 2);
+    EXPECT_GT(iou(region, truth), 0.98) << registered;
+    // Where figure and background are the same colour, nothing is decided: the region stays as it was.
+    cv::Mat grey(n, n, CV_32FC3, cv::Scalar(0.3f, 0.3f, 0.3f));
+    cv::Mat unchanged = touched.clone();
+    matting::decide_edge_by_coverage(unchanged, grey, cv::Mat(), 2);
+    EXPECT_EQ(cv::countNonZero(unchanged != touched), 0);
+  }
+}
