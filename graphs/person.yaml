@@ -43,8 +43,16 @@ nodes:
   register:
     type: RegisterBG
     image: plate.image
-    mask: track.matte
+    mask: figure.image           # kept out of the background: what any figure estimate says is the figure
     model: auto
+  figure_now:                    # the capsules and the person's segmentation at this frame
+    type: Over
+    A: pose.segmentation
+    B: track.matte
+  figure:                        # and the final matte of the frame before, carried into this one
+    type: Over
+    A: carry.matte
+    B: figure_now.image
   mosaic:
     type: Mosaic
     background: register.background
@@ -110,5 +118,5 @@ nodes:
     image: mosaic.mosaic
     path: out/person/mosaic.####.exr
 coupled:
-  - {nodes: [track, register], iterations: 2}
+  - {nodes: [track, figure_now, figure, register], iterations: 2}   # run in this order each pass
 outputs: [write_matte, write_coarse_matte, write_segmentation]
