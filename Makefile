@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BUILD := build/cmake
 JOBS ?= $(shell nproc)
 
-.PHONY: setup build test test-cpp test-python demo bench clean
+.PHONY: setup build test test-asan demo bench clean
 
 setup: $(VENV)/.installed
 
@@ -24,6 +24,15 @@ build: setup
 test: build
 	ctest --test-dir $(BUILD) --output-on-failure
 	$(PY) -m pytest tests/python
+
+# The C++ tests under AddressSanitizer and UndefinedBehaviorSanitizer, in a build of their own.
+ASAN := build/asan
+SANITIZE := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
+test-asan: setup
+	cmake -S . -B $(ASAN) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSWGRAPH_BUILD_TESTS=ON -DSWGRAPH_NATIVE_ARCH=OFF \
+	  -DCMAKE_CXX_FLAGS="$(SANITIZE)" -DCMAKE_EXE_LINKER_FLAGS="$(SANITIZE)"
+	cmake --build $(ASAN) -j $(JOBS) --target swgraph_tests
+	ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir $(ASAN) --output-on-failure -j $(JOBS)
 
 demo: build
 	$(VENV)/bin/swgraph run graphs/astaire.yaml

@@ -77,7 +77,7 @@ struct Reader {
   bool ok = true;
   bool raw(void* p, size_t n) {
     if (!ok || pos + n > in.size()) return ok = false;
-    std::memcpy(p, in.data() + pos, n);
+    if (n) std::memcpy(p, in.data() + pos, n);  // an empty image's pixels have no address to copy to
     pos += n;
     return true;
   }
