@@ -862,16 +862,61 @@ void PullPush::push(std::vector<Level>& pyramid, float jump, const cv::Mat& read
   }
 }
 
+// A reference without a Z channel (an image whose view was transferred by correspondences or disparity)
+// with the depth it was transferred at: each covered view pixel's Z at the texel its (sx, sy) came from, the
+// nearest where several land on one; texels no view pixel came from (hidden in the view, outside it, or
+// never transferred: an unknown disparity) have none (0: unknown). Without it, covers() and EWA took any
+// texel of the layer, so the farther side's fit, continued across a nearer object's silhouette into the
+// disocclusion that object opened, found the object's own texels there and drew a second, offset copy of
+// it (issue 24). The view's depths are along the virtual camera's axis, not the reference's, but every
+// depth the filling compares (the fitted surface's range and the texels tested against it) comes from
+// this one plane, and the comparisons are relative (depth_jump).
+Image with_depth_from_view(const Image& ref, const Image& view, const ViewChannels& c) {
+  std::vector<std::string> names = ref.channels;
+  names.push_back("Z");
+  const Box& win = ref.data;
+  const int nr = ref.nchannels(), n = nr + 1, nv = view.nchannels();
+  Image out = Image::uninitialised(ref.width, ref.height, win, names);
+  pixels::parallel_rows(win.y0, win.y1, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      const float* in = ref.row(y);
+      float* o = out.row(y);
+      for (int x = win.x0; x < win.x1; ++x, in += nr, o += n) {
+        std::memcpy(o, in, size_t(nr) * sizeof(float));
+        o[nr] = 0;
+      }
+    }
+  });
+  // Serial: a texel may receive several view pixels (a magnified surface), and the nearest must win.
+  for (int y = 0; y < view.height; ++y) {
+    const float* p = view.row(y);
+    for (int x = 0; x < view.width; ++x, p += nv) {
+      if (!(p[c.a] > 0) || !known_depth(p[c.z])) continue;
+      const double sx = p[c.sx], sy = p[c.sy];
+      if (!(sx >= win.x0 && sx < win.x1 && sy >= win.y0 && sy < win.y1)) continue;
+      float& z = out.row(floor_int(sy))[size_t(floor_int(sx) - win.x0) * n + nr];
+      if (z == 0 || p[c.z] < z) z = p[c.z];
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 // The width of the cells of a pair of rows that share their fits (fill_holes).
 constexpr int kCellWidth = 4;
 
-Image fill_holes(const Image& view, const Image& reference, const Image* exposed, const HoleFillOptions& o,
+Image fill_holes(const Image& view, const Image& given_reference, const Image* exposed, const HoleFillOptions& o,
                  cv::Mat* kinds_out, HoleFillSummary* summary) {
   const ViewChannels c = view_channels(view, "image");
   if (!(view.data == Box{0, 0, view.width, view.height}))
     throw BadHoleInput("image", "the view's data window must be its whole format");
+  // Without a reference Z, the depths the view was transferred at stand in for it (with_depth_from_view).
+  std::optional<Image> derived;
+  if (given_reference.channel("Z") < 0 && given_reference.channel("R") >= 0 && given_reference.channel("G") >= 0 &&
+      given_reference.channel("B") >= 0)
+    derived.emplace(with_depth_from_view(given_reference, view, c));
+  const Image& reference = derived ? *derived : given_reference;
   const int rr = reference.channel("R"), rg = reference.channel("G"), rb = reference.channel("B"),
             ra = reference.channel("A"), rl = reference.channel("L"), rz = reference.channel("Z");
   if (rr < 0 || rg < 0 || rb < 0) throw BadHoleInput("reference", "the reference has no R, G and B channels");
