@@ -71,6 +71,11 @@ struct LocalMap {
   double depth;
   cv::Vec2d depth_gradient{0, 0};  // d(depth) / d(view pixel)
   DepthRange reference_depth;
+  // Where in the reference the fitted surface is known to be: the texel of the fit's sample nearest the
+  // pixel it was fitted for (NaN: none, as a crack's map, whose two neighbours lie either side of it).
+  // covers() walks from it to the mapped-back position: a continuation that passes over a nearer surface's
+  // texels has crossed that surface's silhouette, whatever (unknown depths) lies beyond.
+  cv::Vec2d anchor{NAN, NAN};
 };
 
 // The reference's depth at the texel under a source position (clamped to its data window).
@@ -122,6 +127,16 @@ inline float gaussian_of_q(double q) { return kGaussianOfQ[size_t(std::min(4096,
 
 struct Sample {
   float dx, dy, sx, sy, z;  // exact as floats (small integer offsets and the view's own floats)
+};
+
+// The sample nearest the fitted pixel (the first of equals).
+struct NearestInView {
+  Sample q{0, 0, NAN, NAN, 0};
+  float d2 = HUGE_VALF;
+  void add(const Sample& s) {
+    const float e = s.dx * s.dx + s.dy * s.dy;
+    if (e < d2) d2 = e, q = s;
+  }
 };
 
 // The nearest and the farthest of the samples gathered (the first of equals).
@@ -206,9 +221,11 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
     // are the fit's; across a jump (rare) the window is gathered again for the farther surface's.
     NearestAndFarthest all_depths;
     NormalEquations all;
+    NearestInView all_closest;
     for_each_sample([&](const Sample& q) {
       all.add(weight[int(q.dx * q.dx + q.dy * q.dy)], q);
       all_depths.add(q);
+      all_closest.add(q);
     });
     if (all.count < 6) continue;
     const double zmin = all_depths.nearest.z, zmax = all_depths.farthest.z;
@@ -216,11 +233,13 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
     const double split = std::sqrt(zmin * zmax);
     NormalEquations far;  // across a jump: the farther surface's samples only
     NearestAndFarthest far_depths;
+    NearestInView far_closest;
     if (jump)
       for_each_sample([&](const Sample& q) {
         if (q.z < split) return;
         far.add(weight[int(q.dx * q.dx + q.dy * q.dy)], q);
         far_depths.add(q);
+        far_closest.add(q);
       });
     // The surface's reference depths: those of the texels its nearest and farthest samples came from (two
     // lookups, not one per sample: within a window without a jump the two views order depths alike).
@@ -243,6 +262,8 @@ bool fit_local_map(const Image& view, const ViewChannels& c, const cv::Mat& ids,
     out.depth_gradient = cv::Vec2d(coef(1, 2), coef(2, 2));
     if (!(out.depth > 0)) out.depth = rhs(0, 2) / N(0, 0);  // extrapolated past the camera: the mean
     out.reference_depth = widened(ref_depths.lo, ref_depths.hi, depth_jump);
+    const Sample& closest = (jump ? far_closest : all_closest).q;
+    out.anchor = cv::Vec2d(closest.sx, closest.sy);
     return std::isfinite(out.source[0]) && std::isfinite(out.source[1]) && out.depth > 0;
   }
   return false;
@@ -392,6 +413,22 @@ bool covers(const Image& ref, int rl, int ra, int rz, const LocalMap& m, int lay
       if (rl >= 0 && layer_id(p[rl]) != layer) return false;
       if (rz >= 0 && !m.reference_depth.contains(p[rz])) return false;
     }
+  // The way there from where the surface is known (its sample nearest the pixel) must not cross a nearer
+  // surface of the layer: texels nearer than the fitted surface's depths on it mean the continuation passed
+  // that surface's silhouette (a disocclusion beside it, filled from the farther side only), even where
+  // what lies beyond has no depth (an unknown disparity, a texel no view pixel came from).
+  if (rz >= 0 && std::isfinite(m.anchor[0]) && std::isfinite(m.anchor[1]) && m.reference_depth.lo > 0) {
+    const cv::Vec2d d = m.source - m.anchor;
+    const int n = std::min(1024, ceil_int(2 * std::max(std::abs(d[0]), std::abs(d[1]))));
+    for (int i = 1; i <= n; ++i) {
+      const cv::Vec2d at = m.anchor + d * (double(i) / n);
+      const int x = floor_int(at[0]), y = floor_int(at[1]);
+      if (x < ref.data.x0 || x >= ref.data.x1 || y < ref.data.y0 || y >= ref.data.y1) continue;
+      const float* p = ref.row(y) + size_t(x - ref.data.x0) * ref.nchannels();
+      if (rl >= 0 && layer_id(p[rl]) != layer) continue;  // another layer's texels: not this layer's surface
+      if (known_depth(p[rz]) && p[rz] < m.reference_depth.lo) return false;
+    }
+  }
   return true;
 }
 
