@@ -26,6 +26,9 @@ Presets (geometry fixed per preset; the seed changes the textures only):
   panel turned 50 degrees about y (stretching: intralayer holes), layer 2 a near pillar (z ~ 2.6) in
   front of the wall, the floor and the panel (moving the camera disoccludes: interlayer holes).
 - "box": one layer (all id 0): the wall, the floor and a box, so depth discontinuities lie inside a layer.
+- "planes": one layer (all id 0): a textured back wall (z = 8) and four fronto-parallel textured planes at
+  depths 2.2 to 6 in front of it (quads 1-4): the disocclusions a sideways move opens beside them are the
+  wall's alone.
 - "planar": a single textured plane, tilted about x and y, that fills the view (every pair of views is
   related by a homography: the degenerate case for the fundamental matrix; 1/z is linear in x, y).
 """
@@ -453,6 +456,23 @@ def _slanted_panel(layer):
     return [Quad([1.0, -0.6, 4.3], R @ np.array([1.4, 0, 0]), [0, 1.6, 0], layer, "poster")]
 
 
+def _fronto_planes():
+    # One layer (all id 0): a textured back wall (z = 8) filling the view and four fronto-parallel textured
+    # planes at different depths in front of it (z 2.2 to 6), the kind of real scene (objects before a
+    # wall) where a camera moved sideways opens a disocclusion beside each plane that only the wall behind
+    # it may fill. The wall is quad 0, the planes quads 1-4 (`prim` says which surface a pixel sees).
+    def plane(x0, y0, z, width, height, material):
+        return Quad([x0, y0, z], [width, 0, 0], [0, height, 0], 0, material)
+
+    # Laid out apart (in the reference view, 320 x 180: x 20-70, 110-150, 190-220, 250-285 px), so that
+    # for a sideways move of up to 0.3 each disocclusion is bordered by its plane and the wall only.
+    return [plane(-7.0, -4.5, 8.0, 14.0, 9.0, "bricks"),
+            plane(-1.23, -0.44, 3.0, 0.45, 0.88, "poster"),
+            plane(-0.66, -0.92, 4.5, 0.52, 1.05, "wood"),
+            plane(0.52, -0.35, 6.0, 0.53, 1.57, "stone"),
+            plane(0.58, -0.39, 2.2, 0.22, 0.58, "tiles")]
+
+
 def _presets():
     return {
         "room": lambda: _room_background()
@@ -466,6 +486,7 @@ def _presets():
                                 _ry(math.radians(30.0)) @ _rx(math.radians(-20.0)) @ np.array([16.0, 0, 0]),
                                 _ry(math.radians(30.0)) @ _rx(math.radians(-20.0)) @ np.array([0, 10.0, 0]),
                                 0, "poster")],
+        "planes": _fronto_planes,
     }
 
 
@@ -473,7 +494,7 @@ PRESETS = tuple(_presets())
 
 
 def scene(name="room", width=854, height=480, seed=0, focal=0):
-    """A preset scene ("room", "box", "planar"; see the module doc) for a width x height format. The
+    """A preset scene ("room", "box", "planes", "planar"; see the module doc) for a width x height format. The
     geometry is fixed per preset and in scene units (it does not scale with the format); `seed` changes
     the textures. Deterministic from (name, seed)."""
     presets = _presets()

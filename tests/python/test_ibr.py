@@ -294,3 +294,42 @@ def test_write_keeps_the_channels_a_format_can_hold(tmp_path):
     g.node("Write", "bad", image="src.image", path=str(tmp_path / "b.exr"), channels="R Q")
     with pytest.raises(GraphError, match="channels.*'Q'|'Q'.*channels"):
         g.value("bad.file", 0)
+
+
+def test_disocclusions_beside_planes_are_filled_from_the_wall_behind_them():
+    """Issue 24: one layer of fronto-parallel textured planes before a textured wall (synth3d 'planes'), seen
+    from either side. The disocclusion a plane opens is filled from the wall, never from the plane's own
+    texels (by identity: the same transfer of a layer whose colour says plane or wall), and inside the holes
+    better than cv2.inpaint (Telea); with the reference's Z and without it (an image whose view was
+    transferred by depth: HoleFill then takes the depths from the view, as for graphs/cones.yaml)."""
+    scene = synth3d.scene("planes", width=320, height=180)
+    ref = scene.render()
+    z, a = ref["z"], ref["alpha"]
+    zero = np.zeros_like(z)
+    colour = np.dstack([ref["rgb"], a, z, zero]).astype(np.float32)
+    plane = (ref["prim"] > 0).astype(np.float32)  # quad 0 is the wall
+    identity = np.dstack([plane, 1 - plane, zero, a, z, zero]).astype(np.float32)
+    for cam in ([-0.3, 0, 0, 0, 0, 0], [0.3, 0, 0, 0, 0, 0]):
+        truth = scene.render(tuple(cam))
+        for with_z in (False, True):
+            g = swgraph.Graph(frames="0")
+            g.node("TestPlanes", "src", key=planes(image=(colour, CH), background=(colour[..., :4], list("RGBA")),
+                                                   matte=(identity, CH), truth=(identity[..., :4], list("RGBA"))))
+            g.node("TrifocalTransfer", "render", layer="src.image", camera=cam)
+            g.node("TrifocalTransfer", "render_id", layer="src.matte", camera=cam)
+            g.node("HoleFill", "fill", image="render.image", reference="src.image" if with_z else "src.background")
+            g.node("HoleFill", "fill_id", image="render_id.image", reference="src.matte" if with_z else "src.truth")
+            view = g.value("render.image", 0).pixels
+            holes = view[..., 3] <= 0
+            disocclusion = holes & (truth["prim"] == 0)  # the wall is seen there
+            assert disocclusion.sum() > 3000
+            from_a_plane = disocclusion & (g.value("fill_id.image", 0).pixels[..., 0] > 0.5)
+            # (was 45-54% without the reference's Z; what is left is the rim of the widest disocclusions,
+            # beyond `search` from the wall, pull-pushed)
+            assert from_a_plane.sum() < 0.03 * disocclusion.sum(), (cam, with_z, from_a_plane.sum())
+            filled = np.clip(g.value("fill.image", 0).pixels[..., :3], 0, 1)
+            u8 = np.clip(view[..., :3] * 255 + 0.5, 0, 255).astype(np.uint8)
+            telea = np.where(holes[..., None], cv2.inpaint(u8, holes.astype(np.uint8) * 255, 3, cv2.INPAINT_TELEA)
+                             .astype(np.float32) / 255, view[..., :3])
+            ours, theirs = (metrics.psnr(p, truth["rgb"], mask=holes) for p in (filled, telea))
+            assert ours > theirs + 1, (cam, with_z, ours, theirs)
