@@ -19,14 +19,6 @@ class HoleFill final : public DeclaredNode {
                 "(disocclusions) from the hidden pixels forward-mapped into the view, nearest first; what neither "
                 "reaches interpolated by pull-push and marked.";
     spec_.version = 11;
-                         // 6: the local fit's Cauchy weight has scale r at every radius (was uniform past 1);
-                         // 7: a local map per 2 x 2 cell and layer, shared; 8: pull-push's own area
-                         // halving and sparse push (inpainted pixels move by up to 1e-5); 9: EWA and the
-                         // covering test keep to the reference depths of the fitted surface's texels, and
-                         // pull-push to the farther side of a depth step; 10: cells of 4 x 2 share a fit,
-                         // EWA sums in float (within 3e-6), search at most 254; 11: a reference without Z
-                         // takes the depths its view was transferred at, and the covering test refuses a
-                         // continuation that crosses a nearer surface of the layer (issue 24)
     spec_.inputs = {{"image", ValueType::Image, "the view: TrifocalTransfer.image"},
                     {"reference", ValueType::Image, "the layer the view was rendered from (TrifocalTransfer.layer)"},
                     {"exposed", ValueType::Image, "TrifocalTransfer.exposed: the hidden pixels in the view", true}};

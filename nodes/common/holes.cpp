@@ -902,10 +902,10 @@ void PullPush::push(std::vector<Level>& pyramid, float jump, const cv::Mat& read
 // A reference without a Z channel (an image whose view was transferred by correspondences or disparity)
 // with the depth it was transferred at: each covered view pixel's Z at the texel its (sx, sy) came from, the
 // nearest where several land on one; texels no view pixel came from (hidden in the view, outside it, or
-// never transferred: an unknown disparity) have none (0: unknown). Without it, covers() and EWA took any
-// texel of the layer, so the farther side's fit, continued across a nearer object's silhouette into the
-// disocclusion that object opened, found the object's own texels there and drew a second, offset copy of
-// it (issue 24). The view's depths are along the virtual camera's axis, not the reference's, but every
+// never transferred: an unknown disparity) have none (0: unknown). Without depths, covers() and EWA would
+// take any texel of the layer, and the farther side's fit, continued across a nearer object's silhouette
+// into the disocclusion that object opened, would find the object's own texels there and draw a second,
+// offset copy of it. The view's depths are along the virtual camera's axis, not the reference's, but every
 // depth the filling compares (the fitted surface's range and the texels tested against it) comes from
 // this one plane, and the comparisons are relative (depth_jump).
 Image with_depth_from_view(const Image& ref, const Image& view, const ViewChannels& c) {

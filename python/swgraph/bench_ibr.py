@@ -145,11 +145,10 @@ def bench_cones(views=(3, 4, 5, 6, 0, 1, 7, 8)):
         s = (k - 2) / 4.0
         cam = [*(s * centre), 0.0, 0.0, 0.0]
         view = _core.ibr_render_pair(layer, ["R", "G", "B", "A"], flow, 0.0, cam)
-        # The reference with a depth in any consistent units (1 / disparity): HoleFill compares depths only
-        # relatively, to keep a disocclusion's nearer side out of it.
-        ref_z = np.where(np.isfinite(d), 1.0 / np.where(np.isfinite(d), d, 1.0), 0.0).astype(np.float32)
-        filled, kinds, summary = _core.ibr_fill_holes(view, np.dstack([layer, np.zeros((h, w, 1), np.float32),
-                                                                       ref_z[..., None]]), ["R", "G", "B", "A", "L", "Z"])
+        # The reference as graphs/cones.yaml gives it (im2, no depth channel): HoleFill takes the depths the
+        # view was transferred at.
+        filled, kinds, summary = _core.ibr_fill_holes(view, np.dstack([layer, np.zeros((h, w, 1), np.float32)]),
+                                                      ["R", "G", "B", "A", "L"])
         truth = data.views[k]
         holes = view[..., 3] <= 0
         # The plain warp: x_k = x - s d, nearest (largest disparity) first.
