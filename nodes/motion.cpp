@@ -65,12 +65,8 @@ class Motion final : public DeclaredNode {
       const Image& region = std::get<Image>(*r);
       if (region.width != W || region.height != H)
         throw GraphError("the region's format differs from the image's", "", "region", t);
-      cv::Mat nonzero;
-      cv::findNonZero(pixels::matte_mat(region, window, "region", t) > 0.01f, nonzero);
-      if (nonzero.empty()) return empty();
-      const cv::Rect box = cv::boundingRect(nonzero);
-      const int grow = int(std::ceil(p.number("margin") * std::max(box.width, box.height))) + 16;
-      window = cv::Rect(box.x - grow, box.y - grow, box.width + 2 * grow, box.height + 2 * grow) & cv::Rect(0, 0, W, H);
+      window = flow::window_around(pixels::matte_mat(region, window, "region", t), p.number("margin"));
+      if (window.empty()) return empty();
     }
     cv::Matx33d m = cv::Matx33d::eye();
     if (const ValuePtr b = ctx.input("background_motion")) m = geometry::matrix_of(std::get<Transform>(*b));

@@ -75,14 +75,9 @@ class Propagate final : public DeclaredNode {
     pixels::require_full_frame(prev_image, "previous_image", t);
 
     const cv::Mat whole = pixels::matte_mat(prev_matte, cv::Rect(0, 0, W, H), "matte", t);
-    cv::Mat nonzero;
-    cv::findNonZero(whole > 0.01f, nonzero);
-    if (nonzero.empty())
+    const cv::Rect window = flow::window_around(whole, margin);
+    if (window.empty())
       return {{"matte", std::make_shared<const Value>(Image(W, H, Box{0, 0, 0, 0}, {"A"}))}, {"motion", number(0.0)}};
-    const cv::Rect box = cv::boundingRect(nonzero);
-    const int grow = int(std::ceil(margin * std::max(box.width, box.height))) + 16;
-    const cv::Rect window = cv::Rect(box.x - grow, box.y - grow, box.width + 2 * grow, box.height + 2 * grow) &
-                            cv::Rect(0, 0, W, H);
     const cv::Mat flow = flow::dis(flow::grey(pixels::rgb_mat(image, window, "image", t)),
                                    flow::grey(pixels::rgb_mat(prev_image, window, "previous_image", t)),
                                    p.string("preset"));  // this frame -> the previous one: where each pixel here was

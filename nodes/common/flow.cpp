@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
 namespace swg::flow {
@@ -28,6 +29,16 @@ cv::Mat dis(const cv::Mat& now, const cv::Mat& before, const std::string& preset
   cv::Mat f;
   d->calc(now, before, f);
   return f;
+}
+
+cv::Rect window_around(const cv::Mat& matte, double margin) {
+  cv::Mat nonzero;
+  cv::findNonZero(matte > 0.01f, nonzero);
+  if (nonzero.empty()) return {};
+  const cv::Rect box = cv::boundingRect(nonzero);
+  const int grow = int(std::ceil(margin * std::max(box.width, box.height))) + 16;
+  return cv::Rect(box.x - grow, box.y - grow, box.width + 2 * grow, box.height + 2 * grow) &
+         cv::Rect(0, 0, matte.cols, matte.rows);
 }
 
 }  // namespace swg::flow

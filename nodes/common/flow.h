@@ -13,4 +13,9 @@ cv::Mat grey(const cv::Mat& linear_rgb);
 // "ultrafast", "fast" or "medium".
 cv::Mat dis(const cv::Mat& now, const cv::Mat& before, const std::string& preset);
 
+// Where to follow a matte (CV_32F over the whole frame): the box of its pixels above 0.01 grown by `margin` x
+// its larger side, and 16 px, each way (how far its figure may move in a frame), within the frame; empty
+// where the matte is.
+cv::Rect window_around(const cv::Mat& matte, double margin);
+
 }  // namespace swg::flow
