@@ -63,7 +63,7 @@ nodes:
     previous_image: {from: plate.image, offset: -1}
     matte: {from: refine.region, offset: -1}
     init: first_mask.image
-    preset: fast                 # medium: 0.007 J better on breakdance, 60 ms a frame slower (docs/person.md)
+    preset: medium               # fast: 0.012 J worse on breakdance, 23 ms a frame faster (docs/person.md)
   motion:                        # how far each pixel moved unlike the background
     type: Motion
     image: plate.image
