@@ -55,7 +55,7 @@ def scene3d(preset, seed, width, height):
 
 @register_node
 class Scene3D:
-    doc = ("A synthetic static 3-D scene of textured planes in layers (synth3d presets: room, box, planar): each "
+    doc = ("A synthetic static 3-D scene of textured planes in layers (synth3d presets: room, box, planes, planar): each "
            "layer alone from the reference camera, and the exact view from the camera param, for judging novel views")
     version = 1
     disk_cache = False
@@ -63,7 +63,7 @@ class Scene3D:
                ("layer1", "Image", "layer 1 alone (the middle objects; empty in one-layer presets)"),
                ("layer2", "Image", "layer 2 alone (the near objects; empty in one-layer presets)"),
                ("view", "Image", "every layer seen from `camera`, exactly: R G B A Z L")]
-    params = [("preset", "choice", "room", "scene preset", ["room", "box", "planar"]),
+    params = [("preset", "choice", "room", "scene preset", ["room", "box", "planes", "planar"]),
               ("seed", "int", 0, "texture seed"),
               ("width", "int", 854, "px"), ("height", "int", 480, "px"),
               ("camera", "floats", [0.0] * 6, "the view's camera: tx ty tz, tilt pan roll (degrees)")]
