@@ -42,17 +42,25 @@ def mutate(text, rng):
     return "\n".join(lines) + "\n"
 
 
+MUTANTS = 500  # per seed graph: 2,000 in all, about 20 s
+
+
 @pytest.mark.parametrize("seed_file", SEEDS)
 def test_mutated_graph_files_load_or_fail_as_one_line(seed_file, tmp_path):
     text = open(os.path.join(ROOT, "graphs", seed_file)).read()
     rng = random.Random(seed_file)  # the same mutations on every machine
     path = tmp_path / seed_file
+    cache = swgraph.open_cache(str(tmp_path / "cache"))
     failures, loaded = [], 0
-    for n in range(300):
+    for n in range(MUTANTS):
         mutated = mutate(text, rng)
         path.write_text(mutated)
         try:
-            swgraph.load(str(path))
+            g = swgraph.load(str(path))
+            # What loads is then planned as a run would plan it (ports, types, cycles, coupled groups),
+            # computing nothing.
+            g.resolve_range()
+            g.engine(cache)
             loaded += 1
         except swgraph.GraphError as e:
             message = str(e)
@@ -61,4 +69,4 @@ def test_mutated_graph_files_load_or_fail_as_one_line(seed_file, tmp_path):
         except Exception as e:  # noqa: BLE001 - what the test is for
             failures.append((n, f"{type(e).__name__}: {e}"))
     assert not failures, failures[:5]
-    assert loaded < 300  # the mutations do break files
+    assert loaded < MUTANTS  # the mutations do break files
