@@ -1052,11 +1052,12 @@ def main(argv=None):
     rn = sub.add_parser("render", help="TrifocalTransfer and HoleFill: novel views of the synthetic room and of "
                         "Middlebury cones against the real views, beside cv2.inpaint and a plain forward warp; speed "
                         "beside cv::warpPerspective")
-    rn.add_argument("--preset", default="room", choices=["room", "box", "planar"])
+    rn.add_argument("--preset", default="room", choices=["room", "box", "planes", "planar"])
     rn.add_argument("--width", type=int, default=854)
     rn.add_argument("--height", type=int, default=480)
     rn.add_argument("--repeats", type=int, default=30)
     rn.add_argument("--sweep", action="store_true", help="HoleFill's knobs swept: ms against PSNR")
+    rn.add_argument("--markdown", help="also write the tables to this file (docs/render-bench.md)")
     rn.add_argument("--plot", default="docs/render_sweep.png", help="where --sweep draws its plot")
     rn.set_defaults(fn=lambda args: __import__("swgraph.bench_ibr", fromlist=["run"]).run(args))
     gr = sub.add_parser("graph", help="cold and warm `swgraph run` of a graph file")

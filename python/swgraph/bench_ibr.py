@@ -212,43 +212,71 @@ def sweep(args):
     print(f"plot: {args.plot}")
 
 
-def run(args):
-    if getattr(args, "sweep", False):
-        return sweep(args)
-    print(f"IBR benchmark ({os.cpu_count()} cores)")
-    methods, sums, share = bench_synthetic(args.preset, args.width, args.height)
-    print(f"\nsynthetic '{args.preset}' {args.width}x{args.height}, {len(PATH)} views along a path, holes "
-          f"{100 * statistics.mean(share):.1f}% of the pixels: mean PSNR dB / SSIM against the exact render")
+def _commit():
+    import subprocess
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip() or "?"
+    except OSError:
+        return "?"
+
+
+def _synthetic_table(preset, width, height):
+    methods, sums, share = bench_synthetic(preset, width, height)
     regions = ["all", "covered", "within a layer", "disocclusion"]
-    print(f"{'method':32s}" + "".join(f"{r:>22s}" for r in regions))
+    lines = [f"Synthetic `{preset}` {width} x {height}, {len(PATH)} views along a path, holes "
+             f"{100 * statistics.mean(share):.1f}% of the pixels: mean PSNR dB / SSIM against the exact render "
+             "(a region without pixels in a scene: -)", "",
+             "| method | " + " | ".join(regions) + " |", "|---|" + "---:|" * len(regions)]
     for m in methods:
         cells = []
         for r in regions:
-            vals = [v for v in sums[m][r] if np.isfinite(v[0])]
-            cells.append(f"{statistics.mean(v[0] for v in vals):8.2f} / {statistics.mean(v[1] for v in vals):.3f}"
+            vals = [v for v in sums[m].get(r, []) if np.isfinite(v[0])]
+            cells.append(f"{statistics.mean(v[0] for v in vals):.2f} / {statistics.mean(v[1] for v in vals):.3f}"
                          if vals else "-")
-        print(f"{m:32s}" + "".join(f"{c:>22s}" for c in cells))
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def run(args):
+    if getattr(args, "sweep", False):
+        return sweep(args)
+    import datetime
+    import platform
+    out = [f"`python -m swgraph.bench render --preset {args.preset} --repeats {args.repeats}` "
+           f"({datetime.date.today()}, {platform.machine()}, {os.cpu_count()} cores, commit {_commit()})", ""]
+    for preset in dict.fromkeys([args.preset, "planes"]):
+        out += _synthetic_table(preset, args.width, args.height) + [""]
 
     cones = bench_cones()
     if cones is None:
-        print("\nmiddlebury-cones: ../shared/data not found, skipped")
+        out += ["middlebury-cones: ../shared/data not found, skipped", ""]
     else:
         pair, rows = cones
-        print(f"\nmiddlebury-cones: im2 + disparity to im6 -> view k at s = (k-2)/4 of the baseline; pair model "
-              f"{pair['model']}, focal {pair['focal']:.0f} px ({pair['focal_source']}), {pair['inliers']} of "
-              f"{pair['samples']} samples inliers; PSNR dB against the real view")
-        keys = ["transfer", "plain warp", "holes EWA", "holes Telea", "holes NS", "all EWA", "all Telea", "all NS",
-                "all plain+Telea"]
-        print(f"{'view':>5s}{'holes':>7s}" + "".join(f"{k:>16s}" for k in keys))
+        out += [f"Middlebury cones: im2 and its disparity to im6 -> view k at s = (k - 2) / 4 of the baseline, "
+                f"HoleFill given the reference as `graphs/cones.yaml` gives it (no depth channel); pair model "
+                f"{pair['model']}, focal {pair['focal']:.0f} px ({pair['focal_source']}), {pair['inliers']} of "
+                f"{pair['samples']} samples inliers; PSNR dB against the real view, without the strip it sees "
+                "beyond im2's frame", "",
+                "| view | holes | transfer | plain warp | holes: HoleFill / Telea / NS | "
+                "all: HoleFill / Telea / NS / plain warp + Telea |", "|---:|---:|---:|---:|---:|---:|"]
         for r in rows:
-            print(f"{r['view']:5d}{100 * r['holes']:6.1f}%" + "".join(f"{r[k]:16.2f}" for k in keys))
+            out.append(f"| {r['view']} | {100 * r['holes']:.1f}% | {r['transfer']:.2f} | {r['plain warp']:.2f} | "
+                       f"{r['holes EWA']:.2f} / {r['holes Telea']:.2f} / {r['holes NS']:.2f} | "
+                       f"{r['all EWA']:.2f} / {r['all Telea']:.2f} / {r['all NS']:.2f} / {r['all plain+Telea']:.2f} |")
+        out.append("")
 
     sp = bench_speed(args.preset, args.width, args.height, args.repeats)
     total = sp["transfer_with_hidden"] + sp["hole_fill"]
-    print(f"\nspeed, {args.width}x{args.height}, three layers merged once, median of {args.repeats} runs, "
-          f"{sp['threads']} OpenCV threads (ms): transfer alone {sp['transfer']:.2f}, with the hidden pixels' "
-          f"exposure {sp['transfer_with_hidden']:.2f}, HoleFill {sp['hole_fill']:.2f}: {total:.2f} ms = {1000 / total:.0f} frames/s; "
-          f"cv::warpPerspective of the float RGBA frame {sp['warp_perspective']:.2f} ms (transfer / warp "
-          f"{sp['transfer'] / sp['warp_perspective']:.2f}x); the two alone, alternating: transfer "
-          f"{sp['transfer_paired']:.2f}, warp {sp['warp_perspective_paired']:.2f} ms "
-          f"({sp['transfer_paired'] / sp['warp_perspective_paired']:.2f}x)")
+    out.append(f"Speed, {args.width} x {args.height}, three layers merged once, median of {args.repeats} runs, "
+               f"{sp['threads']} OpenCV threads (ms): transfer alone {sp['transfer']:.2f}, with the hidden pixels' "
+               f"exposure {sp['transfer_with_hidden']:.2f}, HoleFill {sp['hole_fill']:.2f}: {total:.2f} ms = "
+               f"{1000 / total:.0f} frames/s; cv::warpPerspective of the float RGBA frame "
+               f"{sp['warp_perspective']:.2f} ms (transfer / warp {sp['transfer'] / sp['warp_perspective']:.2f}x); "
+               f"the two alone, alternating: transfer {sp['transfer_paired']:.2f}, warp "
+               f"{sp['warp_perspective_paired']:.2f} ms ({sp['transfer_paired'] / sp['warp_perspective_paired']:.2f}x)")
+    print("\n".join(out))
+    if getattr(args, "markdown", None):
+        with open(args.markdown, "w") as f:
+            f.write("# Novel views: TrifocalTransfer and HoleFill beside inpainting\n\n" + "\n".join(out) + "\n")
+    return 0
