@@ -386,15 +386,11 @@ def bench_person(args):
     time of its compute, and with --effort the simulated user judging the written matte."""
     import datetime
     import subprocess
-    from . import metrics
+    from . import metrics, provenance
     from .effort import full_alpha, simulate_user
     from .skeleton import SKELETON_DIR
     root = args.data or os.path.join(os.path.dirname(os.path.abspath(args.graph)), "..", "..", "shared", "data", "davis2016")
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                cwd=os.path.dirname(os.path.abspath(args.graph))).stdout.strip()
-    except OSError:
-        commit = "?"
+    commit = provenance.commit(os.path.dirname(os.path.abspath(args.graph)))
     out = []
 
     def emit(line=""):

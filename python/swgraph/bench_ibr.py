@@ -15,7 +15,7 @@ import statistics
 import cv2
 import numpy as np
 
-from . import _core, metrics
+from . import _core, metrics, provenance
 from .graph import Graph, Keyed
 
 CH = ["R", "G", "B", "A", "Z", "L"]
@@ -212,15 +212,6 @@ def sweep(args):
     print(f"plot: {args.plot}")
 
 
-def _commit():
-    import subprocess
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                              cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip() or "?"
-    except OSError:
-        return "?"
-
-
 def _synthetic_table(preset, width, height):
     methods, sums, share = bench_synthetic(preset, width, height)
     regions = ["all", "covered", "within a layer", "disocclusion"]
@@ -244,7 +235,7 @@ def run(args):
     import datetime
     import platform
     out = [f"`python -m swgraph.bench render --preset {args.preset} --repeats {args.repeats}` "
-           f"({datetime.date.today()}, {platform.machine()}, {os.cpu_count()} cores, commit {_commit()})", ""]
+           f"({datetime.date.today()}, {platform.machine()}, {os.cpu_count()} cores, commit {provenance.commit()})", ""]
     for preset in dict.fromkeys([args.preset, "planes"]):
         out += _synthetic_table(preset, args.width, args.height) + [""]
 

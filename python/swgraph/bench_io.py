@@ -10,13 +10,12 @@ import os
 import platform
 import shutil
 import statistics
-import subprocess
 import tempfile
 import time
 
 import numpy as np
 
-from . import _core
+from . import _core, provenance
 from .graph import Graph
 from . import srgb
 from .pynode import register_node
@@ -134,11 +133,7 @@ def bench_io(args):
         ]
     finally:
         shutil.rmtree(root, ignore_errors=True)
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip() or "?"
-    except OSError:
-        commit = "?"
+    commit = provenance.commit()
     lines = ["# Read and Write beside OpenCV", "",
              f"`python -m swgraph.bench io --frames {n} --repeats {repeats}` ({datetime.date.today()}, "
              f"{platform.machine()}, {os.cpu_count()} cores, commit {commit}; synthetic astaire frames, 854 x 480; "

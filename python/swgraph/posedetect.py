@@ -291,9 +291,11 @@ class PoseDetect:
         previous = ctx.previous("region")
         appearance = []
         figure = ctx.input("figure")
-        if figure is not None and previous is not None and (figure.width, figure.height) == (width, height) \
-                and (alpha_of(figure, "figure", t) > 0.5).any():
-            region = alpha_of(figure, "figure", t) > 0.5
+        if figure is not None and (figure.width, figure.height) != (width, height):
+            raise GraphError("the figure's format differs from the image's", port="figure", frame=t)
+        where = alpha_of(figure, "figure", t) > 0.5 if figure is not None and previous is not None else None
+        if where is not None and where.any():
+            region = where
             appearance = ctx.previous("appearance")
         elif previous is not None:
             region = alpha_of(previous, "region", t) > 0.5
