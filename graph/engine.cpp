@@ -444,7 +444,19 @@ class Run {
       const CoupledGroup& g = graph.groups[u.group];
       Hasher h;
       h.i64(g.iterations).f64(g.tolerance);
-      add("group", "coupled group settings", h.finish());
+      // Which member reads which member's output: the needs above hold only what comes from outside the group,
+      // so a group rewired inside (an input moved from one member's output to another's) needs its own key.
+      for (size_t k = 0; k < u.members.size(); ++k) {
+        const NodeInfo& info = I.nodes[u.members[k]];
+        const NodeSpec& spec = info.type->spec();
+        for (size_t i = 0; i < spec.inputs.size(); ++i) {
+          const int src = info.source[i];
+          if (src < 0 || I.nodes[src].unit != t->unit) continue;
+          const Connection& c = info.inst->inputs.at(spec.inputs[i].name);
+          h.i64(int64_t(k)).str(spec.inputs[i].name).i64(I.nodes[src].member).str(c.output).i64(c.offset);
+        }
+      }
+      add("group", "coupled group settings and wiring", h.finish());
     }
     for (const auto& need : t->needs) {
       const NodeInfo& info = I.nodes[u.members[need.member]];

@@ -271,6 +271,27 @@ TEST_F(EngineTest, CoupledGroupIteratesToItsFixedPoint) {
   EXPECT_GT(r.iterations["a+b"][2], 5);
 }
 
+TEST_F(EngineTest, AGroupRewiredInsideIsComputedAgainNotReadFromTheCache) {
+  // b reads a, then c: the same members, parameters and outside inputs, so only the wiring tells the two apart.
+  auto graph = [](const std::string& b_reads) {
+    Graph g;
+    g.range = {0, 0};
+    KeyedParam one, five;
+    one.base = 1.0;
+    five.base = 5.0;
+    g.nodes = {node("ta", "TestSource", {}, {{"bias", one}}), node("tc", "TestSource", {}, {{"bias", five}}),
+               node("a", "TestRelax", {{"target", {"ta", "value"}}}),
+               node("c", "TestRelax", {{"target", {"tc", "value"}}}),
+               node("b", "TestRelax", {{"target", {"ta", "value"}}, {"other", {b_reads, "out"}}})};
+    g.groups = {CoupledGroup{{"a", "c", "b"}, 2, 0.0}};
+    return g;
+  };
+  const double from_a = number(Engine(graph("a"), cache()).value("b", "out", 0, {}));
+  const double from_c = number(Engine(graph("c"), cache()).value("b", "out", 0, {}));  // the same cache
+  EXPECT_DOUBLE_EQ(from_a, 1.0);
+  EXPECT_DOUBLE_EQ(from_c, 3.0);
+}
+
 TEST_F(EngineTest, CoupledGroupStopsAfterNIterations) {
   Graph g;
   g.range = {0, 0};
