@@ -653,6 +653,7 @@ class Run {
       if (hit) t->digests = std::move(digests);
     }
     if (!hit) {
+      if (opts.cached_only) throw NotComputed("not computed yet", u.label, "", t->frame);
       std::vector<ValuePtr> values = compute(t);
       store(t, values, key);
     }

@@ -25,6 +25,7 @@ struct RunOptions {
   int jobs = 0;          // 0: all cores
   bool explain = false;  // collect why each (node, frame) was recomputed
   std::string history;   // where explanations compare against (per graph file); empty: none
+  bool cached_only = false;  // what the cache lacks is not computed: NotComputed (a viewer during a run)
   std::function<void(const Progress&)> progress;
 };
 

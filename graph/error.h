@@ -30,4 +30,10 @@ class GraphError : public std::runtime_error {
   int frame_;
 };
 
+// A value asked for from the cache alone (RunOptions::cached_only) that the cache does not hold.
+class NotComputed : public GraphError {
+ public:
+  using GraphError::GraphError;
+};
+
 }  // namespace swg

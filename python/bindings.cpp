@@ -413,8 +413,9 @@ PYBIND11_MODULE(_core, m) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const GraphError& e) {
-      // swgraph.errors.GraphError carries where: node, port, frame.
-      py::object cls = py::module_::import("swgraph.errors").attr("GraphError");
+      // swgraph.errors.GraphError carries where: node, port, frame (NotComputed: its subclass).
+      py::object cls = py::module_::import("swgraph.errors")
+                           .attr(dynamic_cast<const NotComputed*>(&e) ? "NotComputed" : "GraphError");
       auto text_or_none = [](const std::string& s) -> py::object {
         return s.empty() ? py::object(py::none()) : py::object(py::str(s));
       };
@@ -864,8 +865,9 @@ PYBIND11_MODULE(_core, m) {
            py::arg("targets"), py::arg("jobs") = 0, py::arg("explain") = false, py::arg("history") = "",
            py::arg("progress") = py::none(), "run, each target node at frames of its own: [(node, frames)]")
       .def("value",
-           [](Engine& e, std::string node, std::string output, int frame, int jobs) {
+           [](Engine& e, std::string node, std::string output, int frame, int jobs, bool cached_only) {
              RunOptions o = options(jobs, false, "", py::none());
+             o.cached_only = cached_only;
              ValuePtr v;
              {
                py::gil_scoped_release nogil;
@@ -873,7 +875,8 @@ PYBIND11_MODULE(_core, m) {
              }
              return to_python(v);
            },
-           py::arg("node"), py::arg("output"), py::arg("frame"), py::arg("jobs") = 0)
+           py::arg("node"), py::arg("output"), py::arg("frame"), py::arg("jobs") = 0, py::arg("cached_only") = false,
+           "one output at one frame; cached_only: what the cache lacks raises NotComputed instead of being computed")
       .def("values",
            [](Engine& e, std::string node, std::string output, std::vector<int> frames, int jobs) {
              RunOptions o = options(jobs, false, "", py::none());

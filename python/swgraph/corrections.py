@@ -5,18 +5,18 @@
 
 A pose file is JSON or YAML: {"links": {"torso": [[x0, y0], [x1, y1]], ...}} (every link's
 start and end point in pixels, by name) or {"pose": [x0, y0, x1, y1, ...]} in the skeleton's
-link order. `correct` edits the graph file in place, keeping its comments and layout, and
-writes it atomically; the next `swgraph run` recomputes only frames >= k of the tracker and
-what depends on them.
+link order. `correct` (and the viewer's Apply, `swgraph ui`) changes the node's `pose` entry and
+no other byte of the graph file, and replaces it atomically; the next `swgraph run` recomputes
+only frames >= k of the tracker and what depends on them.
 """
-import io
 import json
+import math
 import os
 
 import yaml
 
 from .errors import GraphError
-from .graph import shown_path
+from .graph import Keyed, shown_path
 from .graphfile import load
 from .skeleton import Skeleton
 
@@ -37,33 +37,45 @@ def read_pose(path, skeleton):
         raise GraphError(f"cannot read pose file {path}: {e.strerror}", port="--pose") from None
     except yaml.YAMLError as e:
         raise GraphError(f"pose file {path}: not JSON or YAML ({e})", port="--pose") from None
+    return parse_pose(data, skeleton, f"pose file {path}", "--pose")
+
+
+def parse_pose(data, skeleton, where="pose", port=None):
+    """A pose document ({links: {name: [[x0, y0], [x1, y1]]}}, {pose: [...]} or a list) as the flat list Track
+    takes; a GraphError naming `where` if it is not one of this skeleton's poses."""
     names = [l.name for l in skeleton.links]
     if isinstance(data, dict) and "links" in data:
         links = data["links"]
+        if not isinstance(links, dict):
+            raise GraphError(f"{where}: links is a mapping of link names to [[x0, y0], [x1, y1]]", port=port)
         missing = [n for n in names if n not in links]
-        unknown = [n for n in links if n not in names]
+        unknown = [str(n) for n in links if n not in names]
         if missing or unknown:
-            raise GraphError(f"pose file {path}: skeleton '{skeleton.name}' " +
+            raise GraphError(f"{where}: skeleton '{skeleton.name}' " +
                              (f"has links missing here: {', '.join(missing)}" if missing else
-                              f"has no links {', '.join(unknown)}"), port="--pose")
+                              f"has no links {', '.join(unknown)}"), port=port)
         pose = []
         for n in names:
-            (x0, y0), (x1, y1) = links[n]
+            try:
+                (x0, y0), (x1, y1) = links[n]
+            except (TypeError, ValueError):
+                raise GraphError(f"{where}: link '{n}' is not [[x0, y0], [x1, y1]]", port=port) from None
             pose += [x0, y0, x1, y1]
     elif isinstance(data, dict) and "pose" in data:
         pose = data["pose"]
     elif isinstance(data, list):
         pose = data
     else:
-        raise GraphError(f"pose file {path}: expected {{links: {{name: [[x0, y0], [x1, y1]]}}}} or {{pose: [...]}}",
-                         port="--pose")
+        raise GraphError(f"{where}: expected {{links: {{name: [[x0, y0], [x1, y1]]}}}} or {{pose: [...]}}", port=port)
     try:
         pose = [float(v) for v in pose]
     except (TypeError, ValueError):
-        raise GraphError(f"pose file {path}: the pose holds numbers only", port="--pose") from None
+        raise GraphError(f"{where}: the pose holds numbers only", port=port) from None
     if len(pose) != 4 * len(names):
-        raise GraphError(f"pose file {path}: skeleton '{skeleton.name}' takes {4 * len(names)} numbers "
-                         f"(x0 y0 x1 y1 for each of its {len(names)} links), not {len(pose)}", port="--pose")
+        raise GraphError(f"{where}: skeleton '{skeleton.name}' takes {4 * len(names)} numbers "
+                         f"(x0 y0 x1 y1 for each of its {len(names)} links), not {len(pose)}", port=port)
+    if not all(math.isfinite(v) for v in pose):
+        raise GraphError(f"{where}: the pose holds a number that is not finite (NaN or infinity)", port=port)
     return pose
 
 
@@ -97,40 +109,178 @@ def export_pose(graph_path, node, frame, out=None, cache=None):
 
 
 def correct(graph_path, node, frame, pose_path):
-    """Key the pose of Track `node` at `frame` in the graph file, keeping its comments."""
-    from ruamel.yaml import YAML
-    from ruamel.yaml.comments import CommentedMap, CommentedSeq
-
+    """Key the pose of Track `node` at `frame` in the graph file (`swgraph correct`)."""
     graph = load(graph_path)
     _check_track(graph, node, frame)
-    pose = read_pose(pose_path, skeleton_of(graph, node))
-    ry = YAML()
-    ry.preserve_quotes = True
-    ry.width = 100000  # a pose stays on one line
-    with open(graph_path) as f:
-        doc = ry.load(f)
-    entry = doc["nodes"][node]
-    value = CommentedSeq([round(v, 3) for v in pose])
-    value.fa.set_flow_style()
-    current = entry.get("pose")
+    key_pose(graph_path, node, frame, read_pose(pose_path, skeleton_of(graph, node)))
+    return f"{shown_path(graph_path)}: {node}.pose keyed at frame {frame}"
+
+
+def key_pose(graph_path, node, frame, pose):
+    """Key `pose` (the flat list) on Track `node` at `frame` in the graph file: only the node's `pose` entry
+    changes, every other line stays byte for byte as it was, and the file is replaced atomically."""
+    graph = load(graph_path)
+    _check_track(graph, node, frame)
+    value = [round(float(v), 3) for v in pose]
+    _edit_pose(graph_path, node, lambda first, keys: (keys.__setitem__(frame if frame != first or keys.get("keyed")
+                                                                          else "base", value)))
+
+
+def unkey_pose(graph_path, node, frame):
+    """Remove the pose key of Track `node` at `frame` from the graph file (undo a correction); an error if there
+    is none there. The first frame's pose, where it is the only pose, is not a key and stays."""
+    graph = load(graph_path)
+    _check_track(graph, node, frame)
+
+    def drop(first, keys):
+        if frame not in keys:
+            raise GraphError(f"no pose key at frame {frame}", node, "pose", frame)
+        del keys[frame]
+    _edit_pose(graph_path, node, drop)
+
+
+def pose_keys(graph, node):
+    """The frames where Track `node`'s pose is keyed in the graph (a correction at each), sorted."""
+    current = graph.nodes[node].params.get("pose")
+    return sorted(current.keys) if isinstance(current, Keyed) else []
+
+
+def _edit_pose(graph_path, node, change):
+    """Rewrite the `pose` entry of `node` in the graph file after change(first_frame, keys), keys a dict
+    {"base": the default or None, frame: pose, ..., "keyed": whether it was a keyed mapping}."""
+    with open(graph_path, "rb") as f:
+        raw = f.read()
+    text = raw.decode("utf-8")
+    newline = "\r\n" if "\r\n" in text else "\n"
+    graph = load(graph_path)
+    before = yaml.safe_load(text)
+    current = before["nodes"][node].get("pose")
+    keys = {"keyed": isinstance(current, dict)}
     if isinstance(current, dict):
-        current[frame] = value
-    elif current is None or (isinstance(current, list) and not current):
-        entry["pose"] = CommentedMap([(frame, value)]) if frame != graph.range[0] else value
-    else:  # the first frame's pose becomes the default, the correction a key
-        keyed = CommentedMap([("default", current), (frame, value)])
-        entry["pose"] = keyed
-    if isinstance(entry["pose"], CommentedMap):
-        entry["pose"].fa.set_block_style()
-    buf = io.StringIO()
-    ry.dump(doc, buf)
-    tmp = graph_path + ".tmp"
-    with open(tmp, "w") as f:
-        f.write(buf.getvalue())
+        keys["base"] = current.get("default")
+        keys.update({int(k): v for k, v in current.items() if k != "default"})
+    else:
+        keys["base"] = current if current else None
+    change(graph.range[0], keys)
+    base = keys.pop("base")
+    keys.pop("keyed")
+    if keys:
+        after = ({"default": base} if base is not None else {}) | {k: keys[k] for k in sorted(keys)}
+    else:
+        after = base  # no key left: the plain pose (or none)
+
+    root = yaml.compose(text, Loader=yaml.SafeLoader)
+    entry = _mapping_value(_mapping_value(root, "nodes"), node)
+    pair = next(((k, v) for k, v in entry.value if k.value == "pose"), None)
+    indent = " " * entry.value[0][0].start_mark.column
+    inner = indent + "  "
+
+    def block(mapping):
+        return "".join(f"{newline}{inner}{k}: {_flow(v)}" for k, v in mapping.items())
+
+    if pair is None:
+        if after is None:
+            return
+        at = _after_line(text, _end(entry.value[-1][1]))
+        new = f"{indent}pose:" + (block(after) if isinstance(after, dict) else " " + _flow(after)) + newline
+        edited = text[:at] + new + text[at:]
+    else:
+        k, v = pair
+        if after is None:  # the whole entry goes: from its line's start to its value's line end
+            edited = text[:_line_start(text, k.start_mark.index)] + text[_after_line(text, _end(v)):]
+        elif isinstance(after, dict) and isinstance(v, yaml.MappingNode) and not v.flow_style and \
+                _same_except(current, after):
+            edited = _edit_block_mapping(text, v, current, after, inner, newline)
+        else:
+            new = block(after) if isinstance(after, dict) else " " + _flow(after)
+            edited = text[:k.end_mark.index] + ":" + new + text[_end(v):]
+    # The edit changed the pose entry and nothing else: checked on what the file says, before it replaces it.
+    expected = before
+    if after is None:
+        expected["nodes"][node].pop("pose", None)
+    else:
+        expected["nodes"][node]["pose"] = after
     try:
+        got = yaml.safe_load(edited)
+    except yaml.YAMLError:
+        got = None
+    if got != expected:
+        raise GraphError("internal error: the pose edit would change more than the pose entry; the graph file "
+                         "is left as it was", node, "pose")
+    tmp = f"{graph_path}.{os.getpid()}.tmp"
+    with open(tmp, "wb") as f:
+        f.write(edited.encode("utf-8"))
+        f.flush()
+        os.fsync(f.fileno())
+    try:
+        os.chmod(tmp, os.stat(graph_path).st_mode & 0o7777)
         load(tmp)  # the edited file must still be a valid graph before it replaces the user's
-    except GraphError:
+    except (GraphError, OSError):
         os.remove(tmp)
         raise
     os.replace(tmp, graph_path)
-    return f"{shown_path(graph_path)}: {node}.pose keyed at frame {frame}"
+
+
+def _mapping_value(mapping, key):
+    for k, v in mapping.value:
+        if k.value == key:
+            return v
+    raise GraphError(f"no '{key}' in the graph file")
+
+
+def _end(node):
+    """Where a node's own text ends (a block collection's end mark is the next token, past comments)."""
+    if isinstance(node, yaml.MappingNode) and not node.flow_style and node.value:
+        return _end(node.value[-1][1])
+    if isinstance(node, yaml.SequenceNode) and not node.flow_style and node.value:
+        return _end(node.value[-1])
+    return node.end_mark.index
+
+
+def _line_start(text, i):
+    return text.rfind("\n", 0, i) + 1
+
+
+def _after_line(text, i):
+    """Just past the line break of the line holding position i (the end of the text on the last line)."""
+    nl = text.find("\n", i)
+    return len(text) if nl < 0 else nl + 1
+
+
+def _flow(pose):
+    return "[" + ", ".join(repr(float(v)) if isinstance(v, (int, float)) else str(v) for v in pose) + "]"
+
+
+def _same_except(current, after):
+    """A block mapping edited in place keeps its default as it was (only frame keys come and go)."""
+    return current.get("default") == after.get("default")
+
+
+def _edit_block_mapping(text, node, current, after, inner, newline):
+    """The keys of a block mapping changed in place: a changed key's value replaced, a removed key's lines
+    removed, a new key's line added after the last key before it; every other line as it was."""
+    spans = {}  # frame -> (key node, value node)
+    for k, v in node.value:
+        if k.value != "default":
+            spans[int(k.value)] = (k, v)
+    edits = []  # (start, end, new text)
+    for frame, (k, v) in spans.items():
+        if frame not in after:
+            edits.append((_line_start(text, k.start_mark.index), _after_line(text, _end(v)), ""))
+        elif after[frame] != current.get(frame):
+            edits.append((v.start_mark.index, _end(v), _flow(after[frame])))
+    for frame in after:
+        if frame == "default" or frame in spans:
+            continue
+        earlier = [f for f in spans if f < frame]
+        if earlier:
+            at = _after_line(text, _end(spans[max(earlier)][1]))
+        else:  # before the first frame key: after the default's line, else at the mapping's first line
+            first = node.value[0]
+            at = _after_line(text, _end(first[1])) if first[0].value == "default" else \
+                _line_start(text, first[0].start_mark.index)
+        line = f"{inner}{frame}: {_flow(after[frame])}{newline}"
+        edits.append((at, at, line))
+    for a, b, new in sorted(edits, key=lambda e: (e[0], e[1]), reverse=True):
+        text = text[:a] + new + text[b:]
+    return text

@@ -35,3 +35,7 @@ class GraphError(Exception):
         if self.frame is not None:
             where.append(f"frame {self.frame}")
         return head + (", ".join(where) + ": " if where else "") + self.message
+
+
+class NotComputed(GraphError):
+    """A value asked for from the cache alone (Graph.value(..., cached_only=True)) that is not there yet."""

@@ -11,7 +11,7 @@ import re
 import yaml
 
 from . import _core
-from .errors import GraphError
+from .errors import GraphError, NotComputed
 from .frames import check_range, format_range, parse_frames, parse_range, sequence_frames
 from .preview import make_previews
 
@@ -348,13 +348,16 @@ class Graph:
                     flags.append({"node": name, "frame": t, "output": output, "value": value, "message": message})
         return flags
 
-    def value(self, port, frame, cache=None, jobs=0):
-        """The value of 'node.output' at a frame: an Image (its .pixels is a numpy array), a float, ..."""
+    def value(self, port, frame, cache=None, jobs=0, cached_only=False):
+        """The value of 'node.output' at a frame: an Image (its .pixels is a numpy array), a float, ...
+        cached_only: raise NotComputed, computing nothing, where the cache lacks a value it needs."""
         node, output = port.split(".", 1)
         cache_obj = cache if isinstance(cache, _core.Cache) else open_cache(cache or self.default_cache_dir())
         self._frames([frame])
         try:
-            return self.engine(cache_obj).value(node, output, int(frame), jobs)
+            return self.engine(cache_obj).value(node, output, int(frame), jobs, cached_only)
+        except NotComputed:
+            raise
         except GraphError as e:
             raise self._located(e) from None
 

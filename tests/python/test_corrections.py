@@ -142,3 +142,86 @@ def test_a_pose_file_by_link_names_must_name_every_link(tmp_path):
     f.write_text(json.dumps(doc))
     with pytest.raises(swgraph.GraphError, match="head"):
         read_pose(str(f), sk)
+
+
+LAYOUT = """\
+# Comments, a multi-line list, a flow mapping and an indented coupled entry: a correction leaves them alone.
+frames: 0-9
+nodes:
+  fig:
+    type: TestFigure     # the figure
+    jump: 4
+    spin: 0.0
+  track:
+    type: Track
+    image: fig.image
+    skeleton: upper_body
+    levels: 1
+    search: 0
+    pose: POSE0   # frame 0's pose
+    # the last line of track
+  comp:
+    type: Premult
+    image: fig.image
+    matte: {from: track.matte, offset: 0}
+  out:
+    type: Write
+    image: comp.image
+    path: out/comp.####.exr
+coupled:
+    - nodes: [track,
+              comp]
+      iterations: 1
+outputs:   [out]
+"""
+
+
+def test_keying_and_removing_poses_changes_only_the_pose_entry_byte_for_byte(tmp_path):
+    from swgraph.corrections import key_pose, pose_keys, unkey_pose
+    path = tmp_path / "g.yaml"
+    original = LAYOUT.replace("POSE0", json.dumps([round(v, 3) for v in truth(0).tolist()]))
+    path.write_bytes(original.encode())
+    others = [l for l in original.splitlines() if "pose:" not in l]
+
+    key_pose(str(path), "track", 6, truth(6).tolist())
+    key_pose(str(path), "track", 4, truth(4).tolist())
+    key_pose(str(path), "track", 6, truth(5).tolist())  # replaced, not added
+    text = path.read_text()
+    g = swgraph.load(str(path))
+    assert pose_keys(g, "track") == [4, 6]
+    np.testing.assert_allclose(g.nodes["track"].params["pose"].keys[6], truth(5), atol=1e-3)
+    np.testing.assert_allclose(g.nodes["track"].params["pose"].base, truth(0), atol=1e-3)
+    # Every line that is not the pose entry's is there, in order, as it was.
+    kept = [l for l in text.splitlines() if "pose:" not in l and not l.lstrip().startswith(("default:", "4:", "6:"))]
+    assert kept == others
+    assert text.count("\n") == original.count("\n") + 3  # pose:, default, 4 and 6 for the one line
+
+    unkey_pose(str(path), "track", 4)
+    unkey_pose(str(path), "track", 6)
+    assert path.read_bytes() == original.encode()  # undone: the file is the user's again
+    with pytest.raises(swgraph.GraphError, match="no pose key at frame 6"):
+        unkey_pose(str(path), "track", 6)
+    assert path.read_bytes() == original.encode()
+
+
+def test_a_pose_key_on_a_graph_without_a_pose_is_added_after_the_node_and_removed_again(tmp_path):
+    from swgraph.corrections import key_pose, unkey_pose
+    path = tmp_path / "g.yaml"
+    original = LAYOUT.replace("    pose: POSE0   # frame 0's pose\n", "").replace("\r", "")
+    path.write_bytes(original.replace("\n", "\r\n").encode())  # a file with Windows line breaks keeps them
+    key_pose(str(path), "track", 3, truth(3).tolist())
+    raw = path.read_bytes()
+    assert b"\n" not in raw.replace(b"\r\n", b"")
+    g = swgraph.load(str(path))
+    assert sorted(g.nodes["track"].params["pose"].keys) == [3]
+    unkey_pose(str(path), "track", 3)
+    assert path.read_bytes() == original.replace("\n", "\r\n").encode()
+
+
+def test_a_pose_that_is_not_finite_is_refused(tmp_path):
+    from swgraph.corrections import parse_pose
+    sk = Skeleton.load("upper_body")
+    pose = truth(0).tolist()
+    pose[3] = float("nan")
+    with pytest.raises(swgraph.GraphError, match="not finite"):
+        parse_pose({"pose": pose}, sk)
