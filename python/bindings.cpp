@@ -878,8 +878,9 @@ PYBIND11_MODULE(_core, m) {
            py::arg("node"), py::arg("output"), py::arg("frame"), py::arg("jobs") = 0, py::arg("cached_only") = false,
            "one output at one frame; cached_only: what the cache lacks raises NotComputed instead of being computed")
       .def("values",
-           [](Engine& e, std::string node, std::string output, std::vector<int> frames, int jobs) {
+           [](Engine& e, std::string node, std::string output, std::vector<int> frames, int jobs, bool cached_only) {
              RunOptions o = options(jobs, false, "", py::none());
+             o.cached_only = cached_only;
              std::vector<ValuePtr> v;
              {
                py::gil_scoped_release nogil;
@@ -889,5 +890,5 @@ PYBIND11_MODULE(_core, m) {
              for (const ValuePtr& x : v) out.append(to_python(x));
              return out;
            },
-           py::arg("node"), py::arg("output"), py::arg("frames"), py::arg("jobs") = 0);
+           py::arg("node"), py::arg("output"), py::arg("frames"), py::arg("jobs") = 0, py::arg("cached_only") = false);
 }

@@ -3,12 +3,13 @@ import argparse
 import json
 import os
 import sys
+import threading
 
 import yaml
 
 from . import _core
 from .errors import GraphError
-from .graph import CACHE_DIR_NAME, node_types, open_cache
+from .graph import CACHE_DIR_NAME, node_types, open_cache, shown_path
 from .graphfile import load
 from .progress import ProgressPrinter
 
@@ -202,6 +203,24 @@ def cmd_correct(args):
     return 0
 
 
+def cmd_ui(args):
+    try:
+        from .ui.server import Server
+    except ImportError as e:
+        raise GraphError(f"swgraph ui needs {e.name} (make setup installs it)") from None
+    server = Server(args.graph, args.host, args.port, args.cache, args.jobs)
+    url = server.start()
+    print(f"swgraph ui: {shown_path(os.path.abspath(args.graph))} at {url}", flush=True)
+    if not args.no_browser:
+        import webbrowser
+        webbrowser.open(url)
+    try:
+        threading.Event().wait()
+    finally:
+        server.stop()
+    return 0
+
+
 def job_count(text):
     """--jobs: 0 (every core) up to 4 per core; more only queues work and memory."""
     limit = 4 * (os.cpu_count() or 1)
@@ -268,6 +287,14 @@ def build_parser():
     co.add_argument("--frame", type=int, required=True)
     co.add_argument("--pose", required=True, metavar="FILE", help="pose file (JSON or YAML; see `swgraph pose`)")
     co.set_defaults(fn=cmd_correct)
+    u = sub.add_parser("ui", help="the viewer in a browser: scrub, drag a joint where the tracker slipped, Apply, see the run")
+    u.add_argument("graph")
+    u.add_argument("--host", default="127.0.0.1", help="address to listen on (default: 127.0.0.1, this machine only)")
+    u.add_argument("--port", type=int, default=8765, help="port (default: 8765; 0: any free one)")
+    u.add_argument("--no-browser", action="store_true", help="print the URL only")
+    u.add_argument("--cache", help=f"cache directory (default: {CACHE_DIR_NAME} beside the graph file)")
+    u.add_argument("--jobs", type=job_count, default=0, help="frames computed in parallel (default: all cores)")
+    u.set_defaults(fn=cmd_ui)
     c = sub.add_parser("cache", help="inspect, verify or empty a cache")
     c.add_argument("action", choices=["stats", "verify", "clean"])
     c.add_argument("graph", nargs="?", help="the graph whose default cache to use")
