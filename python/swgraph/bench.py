@@ -1065,6 +1065,11 @@ def main(argv=None):
     io.add_argument("--repeats", type=int, default=3)
     io.add_argument("--markdown", help="also write the table to this file (docs/io-bench.md)")
     io.set_defaults(fn=lambda args: __import__("swgraph.bench_io", fromlist=["bench_io"]).bench_io(args))
+    ui = sub.add_parser("ui", help="the viewer's previews from a warm cache beside reading the value in Python")
+    ui.add_argument("--frames", type=int, default=8)
+    ui.add_argument("--repeats", type=int, default=5)
+    ui.add_argument("--markdown", help="also write the table to this file (docs/ui-bench.md)")
+    ui.set_defaults(fn=lambda args: __import__("swgraph.bench_ui", fromlist=["bench_ui"]).bench_ui(args))
     args = p.parse_args(argv)
     return args.fn(args)
 

@@ -175,12 +175,11 @@ def preview_png(image, channel=None):
             c = c / top if top > 1 else c
         out = (np.clip(c, 0, 1) * 255 + 0.5).astype(np.uint8)
     elif all(n in names for n in "RGB"):
-        rgb = np.stack([px[..., names.index(n)] for n in "BGR"], axis=-1)
-        out = to_srgb8(np.nan_to_num(rgb, nan=0.0))
+        out = to_srgb8(np.nan_to_num(px[..., [names.index(n) for n in "BGR"]], nan=0.0))
     else:
         c = px[..., names.index("A") if "A" in names else 0]
         out = (np.clip(np.nan_to_num(c), 0, 1) * 255 + 0.5).astype(np.uint8)
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(out), [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(out))  # OpenCV's defaults: its fastest of the levels (docs/ui-bench.md)
     return buf.tobytes()
 
 
