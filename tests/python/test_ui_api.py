@@ -184,3 +184,50 @@ def test_swgraph_ui_refuses_a_graph_that_does_not_load(tmp_path):
     bad.write_text("frames: 0-3\nnodes:\n  a: {type: Nope}\n")
     r = run_cli("ui", bad, "--no-browser", "--port", "0")
     assert r.returncode == 2 and "bad.yaml" in r.stderr and "Nope" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_paint_script_edited_through_the_api_changes_only_the_ops_asked_and_reruns(tmp_path):
+    from ui_graph import paint_graph
+    path = paint_graph(tmp_path / "room")
+    script = path.parent / "paint" / "room.yaml"
+    original = script.read_bytes()
+    server = Server(str(path), port=0)
+    server.start()
+    try:
+        status, _, raw = call(server, "GET", "/api/graph")
+        assert json.loads(raw)["paints"] == ["depth"]
+        status, _, raw = call(server, "GET", "/api/paint/depth")
+        doc = json.loads(raw)
+        assert status == 200 and doc["base"] == 8 and len(doc["ops"]) == 12 and doc["image"] == "scene.view"
+        assert doc["ops"][0] == {"op": "region", "name": "floor",
+                                 "polygon": [[0, 354], [854, 354], [854, 480], [0, 480]]}
+        run_and_wait(server)
+        z_before = swgraph.load(str(path)).value("depth.layer", 0, cache=server.session.cache).full()[..., 4]
+
+        # The floor's plane 10% farther: that op's line changes, every other line of the script as it was.
+        ops = doc["ops"]
+        ops[1]["points"] = [[x, y, round(z * 1.1, 4)] for x, y, z in ops[1]["points"]]
+        status, _, raw = call(server, "PUT", "/api/paint/depth", body={"ops": ops, "base": 8})
+        assert status == 200, raw
+        assert server.session.wait_idle(300) and server.session.state()["last"]["ok"]
+        before, after = original.decode().splitlines(), script.read_text().splitlines()
+        changed = [i for i, (a, b) in enumerate(zip(before, after)) if a != b]
+        assert len(before) == len(after) and len(changed) == 1 and "floor" in after[changed[0]]
+        z = swgraph.load(str(path)).value("depth.layer", 0, cache=server.session.cache).full()[..., 4]
+        np.testing.assert_allclose(z[470, 100], z_before[470, 100] * 1.1, rtol=1e-3)  # on the floor
+        assert z[200, 400] == z_before[200, 400]  # the back wall is as it was
+        assert server.session.state()["last"]["nodes"]["write_sides"]["computed"] == 2
+
+        # A depth the node refuses, a changed op count, an op turned into another: 400, the file untouched.
+        kept = script.read_bytes()
+        bad = [dict(o) for o in ops]
+        bad[3] = {"op": "plane", "region": "box_left", "points": [[0, 0, -1], [10, 0, 1], [0, 10, 1]]}
+        for body, text in [({"ops": bad}, "room.yaml"), ({"ops": ops[:-1]}, "has 12 ops"),
+                           ({"ops": [{"op": "set", "depth": 2}] + ops[1:]}, "must stay a region op"),
+                           ({"ops": ops, "base": -3}, "positive"), ({"base": 3}, "the body is")]:
+            status, _, raw = call(server, "PUT", "/api/paint/depth", body=body)
+            assert status == 400 and text in reason(raw), (body, raw)
+        assert script.read_bytes() == kept
+        assert call(server, "GET", "/api/paint/scene")[0] == 400
+    finally:
+        server.stop()

@@ -131,3 +131,41 @@ def test_drag_a_joint_apply_and_the_rerun_is_a_cold_run_of_the_corrected_graph(t
         assert server.session.state()["last"]["nodes"]["track"]["computed"] == 0
     finally:
         server.stop()
+
+
+def test_the_paint_scripts_regions_over_the_still_an_op_edited_and_applied(tmp_path, browser):
+    from ui_graph import paint_graph
+    path = paint_graph(tmp_path / "room")
+    script = path.parent / "paint" / "room.yaml"
+    original = script.read_text()
+    server = Server(str(path), port=0)
+    server.start()
+    try:
+        browser.get(server.url)
+        wait(browser, "return swgraphUI.paint !== null && document.body.dataset.loaded === '0'")
+        browser.find_element(By.ID, "paint-still").click()
+        wait(browser, "return document.body.dataset.loaded === '0' && swgraphUI.base === 'scene.view'")
+        boxes = browser.find_elements(By.CSS_SELECTOR, "#paint-ops textarea")
+        assert len(boxes) == 12
+        boxes[1].click()  # the floor's plane: its region is filled over the still
+        pixel = """const g = document.getElementById('view').getContext('2d');
+                   return Array.from(g.getImageData(100, 470, 1, 1).data);"""
+        plain = """const c = document.createElement('canvas'); c.width = 854; c.height = 480;
+                   const g = c.getContext('2d'); g.drawImage(swgraphUI.plate, 0, 0);
+                   return Array.from(g.getImageData(100, 470, 1, 1).data);"""
+        shown, still = browser.execute_script(pixel), browser.execute_script(plain)
+        expect = [0.75 * v + 0.25 * t for v, t in zip(still[:3], (100, 200, 255))]  # the fill, 25% over it
+        assert np.abs(np.subtract(shown[:3], expect)).max() <= 2 and shown[:3] != still[:3]
+        # The floor 10% farther, typed into its op, applied: the script's floor line changes and the graph runs.
+        op = browser.execute_script("return swgraphUI.paint.ops[1]")
+        op["points"] = [[x, y, round(z * 1.1, 4)] for x, y, z in op["points"]]
+        boxes[1].clear()
+        boxes[1].send_keys(__import__("json").dumps(op))
+        browser.find_element(By.ID, "paint-apply").click()
+        wait(browser, "return document.body.dataset.lastRun === '1'")
+        after = script.read_text().splitlines()
+        changed = [i for i, (a, b) in enumerate(zip(original.splitlines(), after)) if a != b]
+        assert len(changed) == 1 and "7.9974" not in after[changed[0]] and "8.7971" in after[changed[0]]
+        assert server.session.state()["last"]["ok"]
+    finally:
+        server.stop()

@@ -39,3 +39,21 @@ coupled:
 outputs: [write_matte]
 """)
     return path
+
+
+def paint_graph(folder):
+    """The room's still (Scene3D) depth-painted by a copy of graphs/paint/room.yaml, its side views written."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "paint").mkdir(exist_ok=True)
+    with open(os.path.join(HERE, "..", "..", "graphs", "paint", "room.yaml"), "rb") as f:
+        (folder / "paint" / "room.yaml").write_bytes(f.read())
+    path = folder / "g.yaml"
+    path.write_text("""\
+frames: 0-1
+nodes:
+  scene: {type: Scene3D, preset: room}
+  depth: {type: DepthPaint, image: scene.view, script: paint/room.yaml}
+  write_sides: {type: Write, image: depth.sides, path: out/sides.####.png}
+outputs: [write_sides]
+""")
+    return path

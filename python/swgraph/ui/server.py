@@ -21,6 +21,7 @@ from ..errors import GraphError, NotComputed
 from ..graph import open_cache, shown_path
 from ..graphfile import load
 from ..posedetect import to_srgb8
+from . import paint
 
 STATIC = os.path.join(os.path.dirname(__file__), "static")
 NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -268,8 +269,9 @@ def make_app(session, token):
                                                                           for l in sk.links]},
                                 "keys": pose_keys(g, name),
                                 "image": str(n.inputs["image"]) if "image" in n.inputs else None}
+        paints = [name for name, n in g.nodes.items() if n.type == "DepthPaint" and n.params.get("script")]
         return web.json_response({"file": shown_path(session.path), "range": list(g.range), "nodes": nodes,
-                                  "images": images, "tracks": tracks, "outputs": g.output_nodes(),
+                                  "images": images, "tracks": tracks, "paints": paints, "outputs": g.output_nodes(),
                                   "defaults": default_views(g), "run": session.state()})
 
     @routes.get(r"/api/image/{node}/{output}/{frame}.png")
@@ -354,6 +356,46 @@ def make_app(session, token):
         out = await blocking(get)
         out.update(first=frames[0], keys=pose_keys(g, name))
         return web.json_response(out)
+
+    @routes.get(r"/api/paint/{node}")
+    async def api_paint(request):
+        g, name = node_of(request, "DepthPaint")
+        path = paint.script_path(g, name)
+        base, ops = paint.read_script(path)
+        image = g.nodes[name].inputs.get("image")
+        return web.json_response({"script": shown_path(path), "base": base, "ops": ops,
+                                  "image": f"{image.node}.{image.output}" if image else None,
+                                  "sides": f"{name}.sides", "layer": f"{name}.layer"})
+
+    @routes.put(r"/api/paint/{node}")
+    async def api_put_paint(request):
+        g, name = node_of(request, "DepthPaint")
+        path = paint.script_path(g, name)
+        try:
+            body = await request.json()
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            raise RequestError(400, "the body is not JSON ({\"ops\": [...], \"base\": depth})") from None
+        if not isinstance(body, dict) or "ops" not in body:
+            raise RequestError(400, "the body is {\"ops\": [...]} (and \"base\" to change the base depth)")
+        try:
+            text = paint.edited_text(path, body.get("base"), body["ops"])
+        except GraphError as e:
+            raise RequestError(400, f"{shown_path(path)}: {e.message}") from None
+
+        def check_and_write():
+            # The node itself judges the new script (every op's keys, depths, regions) before the file changes.
+            trial = load(session.path)
+            trial.resolve_range()
+            trial.nodes[name].set("script", "")
+            trial.nodes[name].set("script_text", text)
+            try:
+                trial.value(f"{name}.layer", trial.range[0], cache=open_cache(None))
+            except GraphError as e:
+                raise RequestError(400, e.message.replace("script_text", shown_path(path))) from None
+            with session.edit:
+                paint.write_atomic(path, text)
+        await blocking(check_and_write)
+        return web.json_response({"written": shown_path(path), "run": session.request_run()})
 
     @routes.post("/api/run")
     async def api_run(request):

@@ -13,6 +13,7 @@ const ui = {
   pose: null, tracked: null, keyed: false, edited: false,
   joints: [], dragging: -1,
   flags: null, running: null, loadedFrame: null, busyRefresh: false,
+  paintNode: null, paint: null, paintSelected: -1,  // a DepthPaint's script, as the server read it
 };
 window.swgraphUI = ui;  // for scripts and the browser test
 
@@ -73,7 +74,30 @@ function draw() {
   ui.overlays.forEach((o, i) => {
     if (o.on && ui.mattes[o.port]) g.drawImage(ui.mattes[o.port], 0, 0);
   });
+  if (ui.paint && ui.base === ui.paint.image) drawRegions(g);
   if (ui.pose && $("show-skeleton").checked) drawSkeleton(g);
+}
+
+// The script's regions over its still: each polygon outlined, a seed a dot, the selected op's region filled.
+function drawRegions(g) {
+  const regions = {};
+  ui.paint.ops.forEach((op, i) => { if (op.op === "region") regions[op.name] = op; });
+  ui.paint.ops.forEach((op, i) => {
+    const shape = op.op === "region" ? op : (op.region ? regions[op.region] : (op.polygon || op.seed ? op : null));
+    if (!shape) return;
+    const selected = i === ui.paintSelected;
+    g.lineWidth = selected ? 3 : 1.5;
+    g.strokeStyle = selected ? "#6cf" : "rgba(120,220,255,0.7)";
+    if (shape.polygon) {
+      g.beginPath();
+      shape.polygon.forEach(([x, y], k) => (k ? g.lineTo(x, y) : g.moveTo(x, y)));
+      g.closePath(); g.stroke();
+      if (selected) { g.fillStyle = "rgba(100,200,255,0.25)"; g.fill(); }
+    } else if (shape.seed) {
+      g.beginPath(); g.arc(shape.seed[0], shape.seed[1], selected ? 7 : 5, 0, 2 * Math.PI);
+      g.fillStyle = "rgba(100,200,255,0.8)"; g.fill();
+    }
+  });
 }
 
 function drawSkeleton(g) {
@@ -227,6 +251,7 @@ async function refreshGraph() {
 }
 
 async function refreshFlags() {
+  if (!ui.track) return;
   const r = await api(`/api/flags/${ui.track}`);
   if (r.ok) ui.flags = await r.json();
   drawTimeline();
@@ -265,7 +290,7 @@ $("run").addEventListener("click", async () => {
   if (!r.ok) status(await errorText(r), true);
 });
 $("show-skeleton").addEventListener("change", draw);
-$("base").addEventListener("change", () => { ui.base = $("base").value; ui.loadedFrame = null; loadFrame(); });
+$("base").addEventListener("change", () => showBase($("base").value));
 $("track").addEventListener("change", () => { ui.track = $("track").value; ui.pose = null; refreshFlags(); loadFrame(); });
 $("timeline").addEventListener("click", (ev) => {
   const r = $("timeline").getBoundingClientRect();
@@ -282,6 +307,60 @@ window.addEventListener("keydown", (ev) => {
   ev.preventDefault();
 });
 window.addEventListener("resize", () => { draw(); drawTimeline(); });
+
+// ---- depth painting ------------------------------------------------------------------------------------------
+async function loadPaint() {
+  const r = await api(`/api/paint/${ui.paintNode}`);
+  if (!r.ok) { status(await errorText(r), true); return; }
+  ui.paint = await r.json();
+  $("paint-script").textContent = ui.paint.script;
+  $("paint-base").value = ui.paint.base === null ? "" : ui.paint.base;
+  $("paint-base").disabled = ui.paint.base === null;
+  const list = $("paint-ops");
+  list.innerHTML = "";
+  ui.paint.ops.forEach((op, i) => {
+    const li = document.createElement("li");
+    const text = document.createElement("textarea");
+    text.rows = 2; text.value = JSON.stringify(op); text.dataset.index = i;
+    text.addEventListener("input", () => { $("paint-apply").disabled = false; });
+    text.addEventListener("focus", () => selectOp(i));
+    li.append(`${op.op}${op.name ? " " + op.name : op.region ? " on " + op.region : ""}`, text);
+    li.addEventListener("click", () => selectOp(i));
+    list.append(li);
+  });
+  $("paint-apply").disabled = true;
+  draw();
+}
+
+function selectOp(i) {
+  ui.paintSelected = i;
+  Array.from($("paint-ops").children).forEach((li, k) => li.classList.toggle("selected", k === i));
+  draw();
+}
+
+$("paint-node").addEventListener("change", () => { ui.paintNode = $("paint-node").value; loadPaint(); });
+$("paint-still").addEventListener("click", () => { showBase(ui.paint.image); });
+$("paint-sides").addEventListener("click", () => { showBase(ui.paint.sides); });
+$("paint-base").addEventListener("input", () => { $("paint-apply").disabled = false; });
+$("paint-apply").addEventListener("click", async () => {
+  const ops = [];
+  for (const t of $("paint-ops").querySelectorAll("textarea")) {
+    try { ops.push(JSON.parse(t.value)); t.classList.remove("bad"); }
+    catch (e) { t.classList.add("bad"); status(`op ${Number(t.dataset.index) + 1} is not JSON: ${e.message}`, true); return; }
+  }
+  const body = { ops };
+  if (ui.paint.base !== null) body.base = Number($("paint-base").value);
+  const r = await api(`/api/paint/${ui.paintNode}`, {
+    method: "PUT", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) });
+  if (!r.ok) { status(await errorText(r), true); return; }
+  const done = await r.json();
+  status(`wrote ${done.written}; run ${done.run} queued`);
+  await loadPaint();
+});
+
+function showBase(port) {
+  ui.base = port; $("base").value = port; ui.loadedFrame = null; loadFrame();
+}
 
 // ---- the server's runs ---------------------------------------------------------------------------------------
 function showState(s) {
@@ -349,7 +428,14 @@ async function start() {
   const tracks = Object.keys(g.tracks);
   for (const t of tracks) $("track").add(new Option(t, t));
   ui.track = tracks.length ? tracks[0] : null;
-  if (!ui.track) $("skeleton").disabled = true;
+  if (!ui.track) $("skeleton").hidden = true;
+  if (!ui.overlays.length) $("overlays").hidden = true;
+  if (g.paints.length) {
+    $("paint").hidden = false;
+    for (const p of g.paints) $("paint-node").add(new Option(p, p));
+    ui.paintNode = g.paints[0];
+    await loadPaint();
+  }
   await refreshFlags();
   connect();
   showState(g.run);
