@@ -12,7 +12,6 @@ import math
 import threading
 from dataclasses import dataclass, field, replace
 
-import cv2
 import numpy as np
 
 from .skeleton import Skeleton
@@ -78,6 +77,7 @@ def preset(name):
 
 def _noise(rng, h, w, octaves=5, base=8):
     """Multi-scale value noise in [0, 1]."""
+    import cv2  # here, not at import: `import swgraph` loads no pip OpenCV
     out = np.zeros((h, w), np.float32)
     amp, total = 1.0, 0.0
     for o in range(octaves):
@@ -310,6 +310,7 @@ class Scene:
         """The scene at frame t seen from a virtual camera, exactly: every layer is a plane at its
         depth, the background comes from the whole plate (so nothing is missing), no sensor noise.
         Returns RGB, the figure's visible alpha, and per-layer depth, like render()."""
+        import cv2
         if isinstance(view, str):
             view = VIEWS[view]
         p = self.p
@@ -386,6 +387,7 @@ class Scene:
         """The plate seen through a camera (frame pixel -> plate pixel). Cubic, not bilinear: bilinear
         resampling blurs by an amount that depends on the sub-pixel phase, which would bias every
         registration measured on these frames towards whole-pixel shifts."""
+        import cv2
         return cv2.warpPerspective(self.plate, to_plate, (self.p.width, self.p.height),
                                    flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT)
 
@@ -455,6 +457,7 @@ def _capsule(a, b, r, w, h):
 
 
 def _polygon(pts, w, h):
+    import cv2
     box = _box(pts, 1, w, h)
     if box is None:
         return None, None, None, None
@@ -471,6 +474,7 @@ def _polygon(pts, w, h):
 
 def _sample(tile, u, v):
     """Texture lookup with wrap-around, bilinear."""
+    import cv2
     th, tw = tile.shape[:2]
     return cv2.remap(tile, np.mod(u, tw).astype(np.float32), np.mod(v, th).astype(np.float32),
                      interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)

@@ -96,3 +96,13 @@ def test_a_python_node_sees_its_previous_pass_in_a_coupled_group():
     assert g.value("count.out", 0) == 3.0  # None on the first pass, then each pass's own
     assert g.value("count.out", 1) == 3.0  # nothing carried over from frame 0's passes
     assert g.value("alone.out", 0) == 1.0  # outside a group: always None
+
+
+def test_import_swgraph_loads_no_pip_opencv():
+    # The core links Debian's OpenCV; pip's (the synthetic scenes', the benchmarks') is loaded only where used.
+    import subprocess
+    import sys
+    env = {k: v for k, v in os.environ.items() if k != "SWGRAPH_PLUGINS"}
+    r = subprocess.run([sys.executable, "-c", "import sys, swgraph; print('cv2' in sys.modules)"],
+                       capture_output=True, text=True, env=env)
+    assert r.returncode == 0 and r.stdout.strip() == "False", r.stderr
