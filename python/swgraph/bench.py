@@ -389,7 +389,8 @@ def bench_person(args):
     from . import metrics, provenance
     from .effort import full_alpha, simulate_user
     from .skeleton import SKELETON_DIR
-    root = args.data or os.path.join(os.path.dirname(os.path.abspath(args.graph)), "..", "..", "shared", "data", "davis2016")
+    from .loaders import shared_data_path
+    root = args.data or os.path.join(shared_data_path() or "../shared/data", "davis2016")
     commit = provenance.commit(os.path.dirname(os.path.abspath(args.graph)))
     out = []
 
@@ -943,7 +944,8 @@ def _bench_alphamatting(args):
     import cv2
     from . import baselines, metrics
     from .effort import full_alpha
-    root = os.path.join(args.data, "alphamatting")
+    from .loaders import shared_data_path
+    root = os.path.join(args.data or shared_data_path() or "../shared/data", "alphamatting")
     if not os.path.isdir(root):
         print(f"alphamatting: {root} is absent, skipped")
         return
@@ -1005,7 +1007,8 @@ def main(argv=None):
     pe = sub.add_parser("person", help="a person graph (graphs/person.yaml) on DAVIS clips, every matte scored")
     pe.add_argument("graph", nargs="?", default=os.path.join("graphs", "person.yaml"))
     pe.add_argument("--clips", default="dance-twirl,breakdance")
-    pe.add_argument("--data", help="the DAVIS 2016 folder (default: ../shared/data/davis2016 beside the project)")
+    pe.add_argument("--data", help="the DAVIS 2016 folder (default: davis2016 in $SWGRAPH_DATA, else in "
+                    "../shared/data beside the project)")
     pe.add_argument("--set", action="append", help="node.param=value for every clip")
     pe.add_argument("--jobs", type=int, default=2)
     pe.add_argument("--effort", action="store_true", help="also run the simulated user on the written matte")
@@ -1043,7 +1046,8 @@ def main(argv=None):
                     help="where the sweep's plot goes ('' for none)")
     mt.add_argument("--trimap", type=int, default=1)
     mt.add_argument("--images", type=int, default=8)
-    mt.add_argument("--data", default=os.path.join("..", "shared", "data"))
+    mt.add_argument("--data", help="the real data's folder (default: $SWGRAPH_DATA, else ../shared/data beside the "
+                    "project)")
     mt.set_defaults(fn=bench_matte)
     rn = sub.add_parser("render", help="TrifocalTransfer and HoleFill: novel views of the synthetic room and of "
                         "Middlebury cones against the real views, beside cv2.inpaint and a plain forward warp; speed "

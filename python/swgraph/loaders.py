@@ -21,11 +21,15 @@ def _is_repo_root(path):
 
 
 def shared_data_path(repo_root=None):
-    """The repository's ../shared/data as an absolute path, or None when it is absent.
+    """The real test data's folder as an absolute path, or None when it is absent: $SWGRAPH_DATA where it is
+    set, else the repository's ../shared/data.
 
     Without repo_root, the repository root is looked for above this module (the venv lies inside the
     checkout) and then above the current directory: the first folder holding python/swgraph.
     """
+    if repo_root is None and os.environ.get("SWGRAPH_DATA"):
+        p = os.path.abspath(os.environ["SWGRAPH_DATA"])
+        return p if os.path.isdir(p) else None
     if repo_root is not None:
         roots = [repo_root]
     else:

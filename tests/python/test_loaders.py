@@ -59,6 +59,13 @@ def test_shared_data_path(tmp_path):
     assert L.SHARED_DATA == found
 
 
+def test_the_data_folder_is_a_setting(tmp_path, monkeypatch):
+    monkeypatch.setenv("SWGRAPH_DATA", str(tmp_path))
+    assert L.shared_data_path() == str(tmp_path)
+    monkeypatch.setenv("SWGRAPH_DATA", str(tmp_path / "absent"))
+    assert L.shared_data_path() is None  # tests that need it skip, as without ../shared
+
+
 # ----------------------------------------------------------------------------------------------- DAVIS
 
 def make_davis(root, seq, n=3, size=(6, 8)):
