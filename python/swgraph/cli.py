@@ -86,6 +86,12 @@ def _written(graph):
 
 def cmd_nodes(args):
     types = node_types()
+    if args.markdown:
+        from .nodedocs import write_pages
+        chosen = {args.type: types[args.type]} if args.type in types else types
+        for name in write_pages(chosen, args.markdown):
+            print(os.path.join(args.markdown, name))
+        return 0
     if args.type:
         if args.type not in types:
             import difflib
@@ -254,6 +260,8 @@ def build_parser():
     r.set_defaults(fn=cmd_run)
     n = sub.add_parser("nodes", help="list node types with their ports and parameters")
     n.add_argument("type", nargs="?")
+    n.add_argument("--markdown", metavar="DIR", help="write one page per node type (and an index) into DIR "
+                   "(docs/nodes)")
     n.set_defaults(fn=cmd_nodes)
     d = sub.add_parser("dot", help="print a graph in Graphviz dot")
     d.add_argument("graph")
