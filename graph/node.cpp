@@ -29,10 +29,11 @@ const ParamSpec* NodeSpec::param(const std::string& name) const {
     if (p.name == name) return &p;
   return nullptr;
 }
-void NodeSpec::range(const std::string& name, double min, double max) {
+void NodeSpec::range(const std::string& name, double min, double max, Bound lower, Bound upper) {
   for (auto& p : params)
     if (p.name == name) {
       p.min = min, p.max = max;
+      p.min_open = lower == Bound::Open, p.max_open = upper == Bound::Open;
       return;
     }
   throw std::logic_error(type + ": no parameter '" + name + "' to give a range");

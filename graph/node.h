@@ -39,7 +39,13 @@ struct NodeSpec {
   const PortSpec* output(const std::string& name) const;
   const ParamSpec* param(const std::string& name) const;
   // Declares the values an Int or Float parameter takes (the engine refuses others, with file and line).
-  void range(const std::string& name, double min, double max);
+  enum class Bound { Closed, Open };  // Open: the bound itself is outside
+  void range(const std::string& name, double min, double max, Bound lower = Bound::Closed,
+             Bound upper = Bound::Closed);
+  // More than min (a sigma, a size, a weight that divides): range(name, min, inf, Open).
+  void above(const std::string& name, double min) {
+    range(name, min, std::numeric_limits<double>::infinity(), Bound::Open);
+  }
   int output_index(const std::string& name) const;
 };
 
@@ -130,6 +136,7 @@ class DeclaredNode : public NodeType {
 
  protected:
   NodeSpec spec_;
+  using Bound = NodeSpec::Bound;
 };
 
 class Registry {

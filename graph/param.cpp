@@ -43,10 +43,17 @@ std::string number_text(double x) {
 
 // "" where a number is in the spec's range, else why not.
 std::string in_range(const ParamSpec& spec, double x) {
-  if (x >= spec.min && x <= spec.max) return "";
-  if (std::isinf(spec.max)) return number_text(x) + " is below its least, " + number_text(spec.min);
-  if (std::isinf(spec.min)) return number_text(x) + " is above its most, " + number_text(spec.max);
-  return number_text(x) + " is outside " + number_text(spec.min) + " to " + number_text(spec.max);
+  const bool above = spec.min_open ? x > spec.min : x >= spec.min;
+  const bool below = spec.max_open ? x < spec.max : x <= spec.max;
+  if (above && below) return "";
+  if (!spec.min_open && !spec.max_open) {
+    if (std::isinf(spec.max)) return number_text(x) + " is below its least, " + number_text(spec.min);
+    if (std::isinf(spec.min)) return number_text(x) + " is above its most, " + number_text(spec.max);
+    return number_text(x) + " is outside " + number_text(spec.min) + " to " + number_text(spec.max);
+  }
+  std::string lower = std::isinf(spec.min) ? "" : (spec.min_open ? "more than " : "at least ") + number_text(spec.min);
+  std::string upper = std::isinf(spec.max) ? "" : (spec.max_open ? "less than " : "at most ") + number_text(spec.max);
+  return "must be " + lower + (lower.empty() || upper.empty() ? "" : " and ") + upper + ", not " + number_text(x);
 }
 
 }  // namespace

@@ -26,6 +26,7 @@ struct ParamSpec {
   int size = 0;                      // Floats: required length (0 = any)
   // Int and Float: the values it takes (a value outside is the graph's error, never clamped in compute()).
   double min = -std::numeric_limits<double>::infinity(), max = std::numeric_limits<double>::infinity();
+  bool min_open = false, max_open = false;  // min itself, or max itself, is outside (a sigma: more than 0)
 };
 
 // Converts v to the spec's type where that is lossless (an int given for a

@@ -30,13 +30,14 @@ class CheckerBoard final : public DeclaredNode {
         {"box", ParamType::Floats, std::vector<double>{0, 0, 0, 0},
          "x0 y0 x1 y1 of the data window (all zero: the whole format), moving with the pattern", {}, 4},
     };
+    spec_.range("width", 1, 1 << 16);
+    spec_.range("height", 1, 1 << 16);
+    spec_.above("size", 0);
   }
   Outputs compute(const ComputeContext& ctx) const override {
     const Params& p = ctx.params();
     const int w = int(p.integer("width")), h = int(p.integer("height"));
-    if (w <= 0 || h <= 0) throw GraphError("format must be at least 1x1", "", "width", ctx.frame());
     const double size = p.number("size");
-    if (!(size > 0)) throw GraphError("size must be positive", "", "size", ctx.frame());
     const auto& c0 = p.floats("color0");
     const auto& c1 = p.floats("color1");
     const auto& off = p.floats("offset");

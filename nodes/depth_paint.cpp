@@ -95,6 +95,11 @@ class DepthPaint final : public DeclaredNode {
          "the side views' cameras move this fraction of the median depth, turned to the centre at that depth"},
         {"sheet_scale", ParamType::Float, 0.5, "size of each view on the contact sheet, relative to the image"},
     };
+    spec_.above("min_depth", 0);
+    spec_.above("max_depth", 0);  // and more than min_depth: checked where both are known
+    spec_.range("focal", 0, std::numeric_limits<double>::infinity());
+    spec_.range("side_offset", 0, 10, Bound::Open);
+    spec_.range("sheet_scale", 0, 4, Bound::Open);
   }
 
   void fingerprint(int t, const Params& p, const std::string& base, Hasher& h) const override {
@@ -112,16 +117,11 @@ class DepthPaint final : public DeclaredNode {
     paint::Bounds bounds;
     bounds.min_depth = p.number("min_depth");
     bounds.max_depth = p.number("max_depth");
-    if (!(bounds.min_depth > 0) || !std::isfinite(bounds.min_depth))
-      throw GraphError("min_depth must be positive and finite", "", "min_depth", t);
-    if (!(bounds.max_depth > bounds.min_depth) || !std::isfinite(bounds.max_depth))
-      throw GraphError("max_depth must be finite and more than min_depth", "", "max_depth", t);
+    if (!(bounds.max_depth > bounds.min_depth))
+      throw GraphError("max_depth must be more than min_depth", "", "max_depth", t);
     const double focal = p.number("focal");
-    if (!(focal >= 0) || !std::isfinite(focal)) throw GraphError("focal must be 0 (default) or positive", "", "focal", t);
     const double offset = p.number("side_offset");
-    if (!(offset > 0 && offset <= 10)) throw GraphError("side_offset must be more than 0 and at most 10", "", "side_offset", t);
     const double scale = p.number("sheet_scale");
-    if (!(scale > 0 && scale <= 4)) throw GraphError("sheet_scale must be more than 0 and at most 4", "", "sheet_scale", t);
 
     // The script: a file or the text, one parser.
     const std::string& file = p.string("script");

@@ -90,6 +90,16 @@ class MattePrior final : public DeclaredNode {
          "the background's edges; 1 measured no better in J and 50% slower: docs/matte.md)"},
     };
     spec_.range("shift", 0, 3);
+    spec_.range("blur", 0, 200);
+    spec_.range("max_blur", 0, 200);
+    spec_.above("min_noise", 0);
+    spec_.range("noise", 0, std::numeric_limits<double>::infinity());
+    spec_.above("figure_spread", 0);
+    spec_.range("sure", 0.5, 1, Bound::Open, Bound::Open);
+    spec_.range("figure_sure", 0.5, 1, Bound::Open);
+    spec_.range("reference_weight", 0, 1);
+    spec_.range("carried_spread", 0, 2);
+    spec_.range("carried_weight", 0, 1);
   }
 
   Outputs compute(const ComputeContext& ctx) const override {
@@ -109,14 +119,6 @@ class MattePrior final : public DeclaredNode {
     o.sure = p.number("sure");
     o.figure_sure = p.number("figure_sure");
     o.shift = int(p.integer("shift"));
-    if (!(o.blur >= 0 && o.blur <= 200)) throw GraphError("blur must be 0 to 200 px", "", "blur", t);
-    if (!(o.max_blur >= 0 && o.max_blur <= 200)) throw GraphError("max_blur must be 0 to 200 px", "", "max_blur", t);
-    if (!(o.min_noise > 0)) throw GraphError("min_noise must be positive", "", "min_noise", t);
-    if (!(o.noise >= 0)) throw GraphError("noise must be 0 (estimate) or positive", "", "noise", t);
-    if (!(o.figure_spread > 0)) throw GraphError("figure_spread must be positive", "", "figure_spread", t);
-    if (!(o.sure > 0.5 && o.sure < 1)) throw GraphError("sure must be between 0.5 and 1", "", "sure", t);
-    if (!(o.figure_sure > 0.5 && o.figure_sure <= 1))
-      throw GraphError("figure_sure must be above 0.5 and at most 1", "", "figure_sure", t);
 
     const Image& image = ctx.image("image");
     pixels::require_full_frame(image, "image", t);
@@ -159,15 +161,9 @@ class MattePrior final : public DeclaredNode {
       o.reference_matte = pixels::matte_mat(rm, where, "reference_matte", t);
       o.reference_image = pixels::rgb_mat(ri, where, "reference", t);
       o.reference_weight = p.number("reference_weight");
-      if (!(o.reference_weight >= 0 && o.reference_weight <= 1))
-        throw GraphError("reference_weight must be 0 to 1", "", "reference_weight", t);
     }
     const ValuePtr carried_value = ctx.input("carried");
     const double carried_spread = p.number("carried_spread"), carried_weight = p.number("carried_weight");
-    if (!(carried_spread >= 0 && carried_spread <= 2))
-      throw GraphError("carried_spread must be 0 to 2", "", "carried_spread", t);
-    if (!(carried_weight >= 0 && carried_weight <= 1))
-      throw GraphError("carried_weight must be 0 to 1", "", "carried_weight", t);
     if (carried_value) {
       const Image& c = std::get<Image>(*carried_value);
       if (c.width != image.width || c.height != image.height)

@@ -36,12 +36,12 @@ class Mosaic final : public DeclaredNode {
     spec_.params = {{"decay", ParamType::Float, 30.0, "frames over which a frame's weight falls by e"},
                     {"max_size", ParamType::Int, int64_t(16384),
                      "largest mosaic side in pixels: a frame that would grow it further is skipped"}};
+    spec_.above("decay", 0);
   }
   Outputs compute(const ComputeContext& ctx) const override {
     const Params& p = ctx.params();
     const int t = ctx.frame();
     const double decay = p.number("decay");
-    if (!(decay > 0)) throw GraphError("decay must be positive", "", "decay", t);
     const Image& bg = ctx.image("background");
     const int a = bg.channel("A");
     if (bg.channel("R") != 0 || bg.channel("G") != 1 || bg.channel("B") != 2 || a != 3 || bg.nchannels() != 4)

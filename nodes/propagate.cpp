@@ -40,6 +40,7 @@ class Propagate final : public DeclaredNode {
          "the flow is computed over the matte's box grown by this much of its size each way (the furthest "
          "the figure is expected to move in a frame)"},
     };
+    spec_.range("margin", 0, 10);
   }
 
   Outputs compute(const ComputeContext& ctx) const override {
@@ -49,7 +50,6 @@ class Propagate final : public DeclaredNode {
     pixels::require_full_frame(image, "image", t);
     const int W = image.width, H = image.height;
     const double margin = p.number("margin");
-    if (!(margin >= 0 && margin <= 10)) throw GraphError("margin must be 0 to 10", "", "margin", t);
     ValuePtr previous = ctx.input("matte"), previous_image = ctx.input("previous_image");
     auto number = [](double v) { return std::make_shared<const Value>(v); };
     const int64_t init_frame = p.integer("init_frame");

@@ -287,6 +287,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.range("stride", 1, 16);
     spec_.range("persistence", 1, std::numeric_limits<double>::infinity());
     spec_.range("rechoose", 1, std::numeric_limits<double>::infinity());
+    spec_.above("huber", 0);
   }
   Outputs compute(const ComputeContext& ctx) const override {
     const Params& p = ctx.params();
@@ -304,7 +305,6 @@ class RegisterBG final : public DeclaredNode {
     opts.iterations = int(p.integer("iterations"));
     opts.huber = p.number("huber");
     opts.finest_stride = int(p.integer("stride"));
-    if (!(opts.huber > 0)) throw GraphError("huber must be positive", "", "huber", t);
 
     ValuePtr prev_bg = ctx.previous("background");
     cv::Matx33d H = cv::Matx33d::eye(), to0_prev = cv::Matx33d::eye();

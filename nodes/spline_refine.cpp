@@ -95,6 +95,9 @@ class SplineRefine final : public DeclaredNode {
     spec_.range("iterations", 0, 100);
     spec_.range("max_controls", 4, 64);
     spec_.range("levels", 1, 5);
+    spec_.range("sharpness", 0, 100);
+    spec_.range("tolerance", 0, std::numeric_limits<double>::infinity());
+    spec_.range("mdl", 0, std::numeric_limits<double>::infinity());
   }
 
   Outputs compute(const ComputeContext& ctx) const override {
@@ -111,9 +114,6 @@ class SplineRefine final : public DeclaredNode {
     o.levels = int(p.integer("levels"));
     o.min_area = p.number("min_area");
     o.mdl = p.number("mdl");
-    if (!(o.sharpness >= 0 && o.sharpness <= 100)) throw GraphError("sharpness must be 0 to 100 px", "", "sharpness", t);
-    if (!(o.tolerance >= 0)) throw GraphError("tolerance must be at least 0", "", "tolerance", t);
-    if (!(o.mdl >= 0)) throw GraphError("mdl must be at least 0", "", "mdl", t);
 
     const Image& matte = ctx.image("matte");
     const int width = matte.width, height = matte.height;

@@ -156,6 +156,11 @@ class Track final : public DeclaredNode {
     spec_.range("iterations", 1, 100);
     spec_.range("search", 0, 512);
     spec_.range("angle_search", 0, 3.2);
+    spec_.above("size", 0);
+    spec_.range("step", 0.5, std::numeric_limits<double>::infinity());
+    spec_.above("huber", 0);
+    spec_.above("keypoint_sigma", 0);
+    spec_.range("keypoint_weight", 0, std::numeric_limits<double>::infinity());
   }
 
   void fingerprint(int t, const Params& p, const std::string& base, Hasher& h) const override {
@@ -180,12 +185,8 @@ class Track final : public DeclaredNode {
     opts.min_scale = p.number("min_scale");
     opts.max_scale = p.number("max_scale");
     opts.keypoint_weight = p.number("keypoint_weight");
-    if (!(opts.step >= 0.5)) throw GraphError("step must be at least 0.5 px", "", "step", t);
-    if (!(opts.huber > 0)) throw GraphError("huber must be positive", "", "huber", t);
     if (!(opts.min_scale > 0 && opts.min_scale < opts.max_scale))
       throw GraphError("needs 0 < min_scale < max_scale", "", "min_scale", t);
-    if (!(p.number("keypoint_sigma") > 0)) throw GraphError("keypoint_sigma must be positive", "", "keypoint_sigma", t);
-    if (!(opts.keypoint_weight >= 0)) throw GraphError("keypoint_weight must be 0 or more", "", "keypoint_weight", t);
     const Image& image = ctx.image("image");
     const FrameMemo::Frame frame = memo_.get(ctx.input("image"), t);
     const cv::Mat& rgb = frame.rgb;
@@ -223,7 +224,6 @@ class Track final : public DeclaredNode {
     double size;
     if (!p.is_word("size")) {
       size = p.number("size");
-      if (!(size > 0)) throw GraphError("size must be positive", "", "size", t);
     } else if (!restart) {
       size = std::get<double>(*ctx.previous("figure_size"));
     } else {

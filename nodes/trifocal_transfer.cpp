@@ -113,6 +113,10 @@ class TrifocalTransfer final : public DeclaredNode {
         {"threshold", ParamType::Float, 1.0, "px: inlier distance when fitting F and H to the correspondences"},
         {"stride", ParamType::Int, int64_t(8),
          "one correspondence per stride x stride block for the fit (neighbours are not independent evidence)"}};
+    spec_.range("focal", 0, std::numeric_limits<double>::infinity());
+    spec_.above("disparity_scale", 0);
+    spec_.above("threshold", 0);
+    spec_.range("stride", 1, 1 << 12);
   }
 
   Outputs compute(const ComputeContext& ctx) const override {
@@ -140,9 +144,6 @@ class TrifocalTransfer final : public DeclaredNode {
       const double u = b[0] > a[0] ? std::clamp((t - a[0]) / (b[0] - a[0]), 0.0, 1.0) : 0.0;
       for (int i = 0; i < 6; ++i) cam[size_t(i)] += (1 - u) * a[i + 1] + u * b[i + 1];
     }
-    if (!(p.number("focal") >= 0)) throw GraphError("focal must be 0 (estimate) or positive", "", "focal", t);
-    if (!(p.number("threshold") > 0)) throw GraphError("threshold must be positive", "", "threshold", t);
-    if (p.integer("stride") < 1) throw GraphError("stride must be at least 1", "", "stride", t);
     const ibr::Pose view = ibr::pose_of(cam);
     const int w = layer.width, h = layer.height;
 
@@ -152,8 +153,6 @@ class TrifocalTransfer final : public DeclaredNode {
       // estimate_pair sees the flow's own pixel grid: exact only for a data window at the origin.
       if (layer.data.x0 != 0 || layer.data.y0 != 0)
         throw GraphError("with correspondences the layer's data window must start at 0, 0", "", "layer", t);
-      if (!(p.number("disparity_scale") > 0) || !std::isfinite(p.number("disparity_scale")))
-        throw GraphError("disparity_scale must be positive", "", "disparity_scale", t);
       flow = flow_over(ctx.image("correspondence"), layer.data, p.string("correspondence_kind") == "disparity",
                        p.number("disparity_scale"), t);
       ibr::PairOptions o;

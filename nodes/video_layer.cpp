@@ -33,6 +33,11 @@ class VideoLayer final : public DeclaredNode {
         {"clip_alpha", ParamType::Float, 0.05,
          "alpha below this is no surface (a soft matte's faint tail would otherwise move with the layer's "
          "parallax, dragging a ghost of its surroundings)"}};
+    spec_.above("depth", 0);
+    spec_.range("bump", 0, std::numeric_limits<double>::infinity());  // and less than depth: checked where both are known
+    spec_.above("bump_width", 0);
+    spec_.above("scale", 0);
+    spec_.range("clip_alpha", 0, 1, Bound::Closed, Bound::Open);
   }
 
   Outputs compute(const ComputeContext& ctx) const override {
@@ -40,10 +45,7 @@ class VideoLayer final : public DeclaredNode {
     const int t = ctx.frame();
     const double depth = p.number("depth"), bump = p.number("bump"), width = p.number("bump_width"),
                  scale = p.number("scale");
-    if (!(depth > 0) || !std::isfinite(depth)) throw GraphError("depth must be positive and finite", "", "depth", t);
-    if (!(bump >= 0 && bump < depth)) throw GraphError("bump must be at least 0 and less than depth", "", "bump", t);
-    if (!(width > 0) || !std::isfinite(width)) throw GraphError("bump_width must be positive", "", "bump_width", t);
-    if (!(scale > 0) || !std::isfinite(scale)) throw GraphError("scale must be positive", "", "scale", t);
+    if (!(bump < depth)) throw GraphError("bump must be less than depth", "", "bump", t);
     const std::vector<double>& pivot = p.floats("pivot");
     if (!pivot.empty() && pivot.size() != 2) throw GraphError("pivot is x y (or empty)", "", "pivot", t);
     const Image& in = ctx.image("image");
@@ -81,7 +83,6 @@ class VideoLayer final : public DeclaredNode {
     Image out(w, h, Box{0, 0, w, h}, {"R", "G", "B", "A", "Z", "L"});
     const float id = float(p.integer("id"));
     const double clip = p.number("clip_alpha");
-    if (!(clip >= 0 && clip < 1)) throw GraphError("clip_alpha must be 0 to 1", "", "clip_alpha", t);
     pixels::parallel_rows(0, h, [&](int y0, int y1) {
       for (int y = y0; y < y1; ++y) {
         float* o = out.row(y);

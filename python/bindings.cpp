@@ -196,6 +196,8 @@ py::dict spec_to_python(const NodeSpec& s) {
     pd["size"] = p.size;
     pd["min"] = std::isinf(p.min) ? py::object(py::none()) : py::object(py::float_(p.min));
     pd["max"] = std::isinf(p.max) ? py::object(py::none()) : py::object(py::float_(p.max));
+    pd["min_open"] = p.min_open;
+    pd["max_open"] = p.max_open;
     params.append(pd);
   }
   d["params"] = params;

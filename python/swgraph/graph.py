@@ -251,12 +251,18 @@ class Graph:
         elif err.port in ("frames", "outputs", "coupled"):
             line = self._lines.get((None, err.port))
         node_type = self.nodes[err.node].type if err.node in self.nodes else None
-        return err.located(self.path and shown_path(self.path), line, node_type, self._port_kind(node_type, err.port))
+        return err.located(self.path and shown_path(self.path), line, node_type,
+                           self._port_kind(node_type, err.port, self.nodes.get(err.node)))
 
-    def _port_kind(self, node_type, port):
+    def _port_kind(self, node_type, port, node=None):
         spec = self._spec(node_type) if node_type else None
         if not spec or not port:
             return None
+        # A name both an output and a parameter (MattePrior's noise) is what the node's entry sets.
+        if node is not None and port in node.params:
+            return "parameter"
+        if node is not None and port in node.inputs:
+            return "input"
         for kind, key in (("input", "inputs"), ("output", "outputs"), ("parameter", "params")):
             if any(p["name"] == port for p in spec[key]):
                 return kind

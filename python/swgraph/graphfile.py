@@ -50,7 +50,7 @@ def load(path):
         err = GraphError(message, node, key, frame)
         line = lines.get((node, key)) or lines.get((node, None)) or 1
         node_type = graph.nodes[node].type if graph is not None and node in graph.nodes else None
-        kind = graph._port_kind(node_type, key) if graph is not None else None
+        kind = graph._port_kind(node_type, key, graph.nodes.get(node)) if graph is not None else None
         raise err.located(shown, line, node_type, kind) from None
 
     graph = None

@@ -32,8 +32,16 @@ def _range(p):
     lo, hi = p.get("min"), p.get("max")
     if lo is None and hi is None:
         return ""
-    show = lambda v: "" if v is None else ("inf" if v == float("inf") else "%g" % v)
-    return f"{show(lo)} to {show(hi)}"
+    if not p.get("min_open") and not p.get("max_open"):
+        if hi is None:
+            return f"at least {lo:g}"
+        return f"at most {hi:g}" if lo is None else f"{lo:g} to {hi:g}"
+    parts = []
+    if lo is not None:
+        parts.append(("more than " if p.get("min_open") else "at least ") + f"{lo:g}")
+    if hi is not None:
+        parts.append(("less than " if p.get("max_open") else "at most ") + f"{hi:g}")
+    return ", ".join(parts)
 
 
 def page(spec):

@@ -5,6 +5,8 @@ import re
 
 import pytest
 
+import swgraph
+
 from conftest import run_cli, tree_snapshot
 
 GOOD = """\
@@ -290,3 +292,29 @@ def test_a_parameter_outside_its_declared_range_is_the_graphs_error_not_clamped(
 def test_an_alias_that_holds_itself_is_one_line_not_a_hang(tmp_path):
     check_error(tmp_path, GOOD.replace("    width: 32", "    width: &a [*a]"), expect=["a YAML alias holds itself"],
                 line=5)
+
+
+def _out_of_range_cases():
+    cases = []
+    for name, spec in sorted(swgraph.node_types().items()):
+        for p in spec["params"]:
+            if p["type"] not in ("int", "float"):
+                continue
+            step = 1 if p["type"] == "int" else 0.5
+            if p.get("min") is not None:
+                cases.append((name, p["name"], p["min"] if p["min_open"] else p["min"] - step))
+            if p.get("max") is not None:
+                cases.append((name, p["name"], p["max"] if p["max_open"] else p["max"] + step))
+    return cases
+
+
+@pytest.mark.parametrize("node_type,param,value", _out_of_range_cases())
+def test_a_parameter_outside_its_declared_range_names_file_line_node_and_parameter(tmp_path, node_type, param, value):
+    # The declaration is the contract: the engine refuses the value where the graph is read, before any compute.
+    kind = next(p["type"] for p in swgraph.node_types()[node_type]["params"] if p["name"] == param)
+    value = int(value) if kind == "int" else value
+    path = tmp_path / "g.yaml"
+    path.write_text(f"frames: 0-1\nnodes:\n  n:\n    type: {node_type}\n    {param}: {value}\n")
+    with pytest.raises(swgraph.GraphError) as e:
+        swgraph.load(str(path))
+    assert f"g.yaml:5: node 'n' ({node_type}), parameter '{param}': " in str(e.value), str(e.value)
