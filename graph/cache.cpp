@@ -341,16 +341,18 @@ bool Cache::has_value(const Digest& digest) {
   return fs::exists(value_path(digest, true)) || fs::exists(value_path(digest, false));
 }
 
-void Cache::put_value(const Digest& digest, const ValuePtr& value, bool to_disk) {
+int64_t Cache::put_value(const Digest& digest, const ValuePtr& value, bool to_disk) {
   remember(digest, value);
-  if (dir_.empty() || !to_disk) return;
+  if (dir_.empty() || !to_disk) return 0;
   Write w;
   w.path = value_path(digest, use_exr(*value));
-  if (fs::exists(w.path)) return;  // content-addressed: already there
+  if (fs::exists(w.path)) return 0;  // content-addressed: already there
   w.value = value;
   w.digest = digest;
   w.size = byte_size(*value);
+  const int64_t size = int64_t(w.size);
   enqueue(std::move(w));
+  return size;
 }
 
 CacheStats Cache::stats() {

@@ -60,7 +60,8 @@ class Cache {
   // Memory, then disk (verified against the digest). Null when absent; a
   // damaged entry is deleted and reported as absent, never returned.
   ValuePtr get_value(const Digest& digest);
-  void put_value(const Digest& digest, const ValuePtr& value, bool to_disk = true);
+  // Returns the bytes (in memory) of what it queued for the disk: 0 kept in memory only or already there.
+  int64_t put_value(const Digest& digest, const ValuePtr& value, bool to_disk = true);
   bool has_value(const Digest& digest);
 
   // Waits until every write asked for so far is on disk; throws a GraphError naming the first file that

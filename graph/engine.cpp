@@ -510,7 +510,11 @@ class Run {
         // (its next frame's state), what a node reads, and a sink's record of its file. An output nothing
         // reads stays in memory; asked for later (a viewer, Graph.value), it is computed again from its inputs.
         const bool needed = u.sequential || u.group >= 0 || u.read[i] || info.type->spec().sink;
-        cache.put_value(digests[i], values[i], info.type->spec().disk_cache && needed);
+        const int64_t queued = cache.put_value(digests[i], values[i], info.type->spec().disk_cache && needed);
+        if (queued) {
+          std::lock_guard<std::mutex> lock(report_mutex);
+          report.nodes[info.inst->name].cache_bytes += queued;
+        }
       }
       for (size_t o = 0; o < outs.size(); ++o)
         rec.outputs.push_back({std::to_string(info.member) + "." + outs[o].name, digests[info.output_offset + o]});

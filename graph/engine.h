@@ -33,6 +33,7 @@ struct NodeStats {
   int64_t computed = 0, cached = 0;  // (output, frame) evaluations
   double seconds = 0;        // in its own compute, not counting the inputs it waited for
   double input_seconds = 0;  // waiting for inputs: loaded from the disk cache, or recomputed once evicted
+  int64_t cache_bytes = 0;   // values sent to the disk cache this run, bytes in memory (before compression)
 };
 
 struct RunReport {

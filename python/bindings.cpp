@@ -384,6 +384,7 @@ py::dict report_to_python(const RunReport& r) {
     n["cached"] = s.cached;
     n["seconds"] = s.seconds;
     n["input_seconds"] = s.input_seconds;
+    n["cache_bytes"] = s.cache_bytes;
     nodes[name.c_str()] = n;
   }
   d["nodes"] = nodes;

@@ -122,16 +122,23 @@ def bench_engine(args):
 
 
 def bench_graph(args):
-    """A user's graph from the command line: a cold run into an empty cache, then warm re-runs."""
+    """A user's graph from the command line: a cold run into an empty cache, then warm re-runs; with --markdown,
+    a page with where a cold frame goes (each node's compute, ms a frame, beside the wall time) and the cache's
+    size, per node."""
+    import datetime
+    from . import provenance
     swgraph_cmd = os.path.join(os.path.dirname(sys.executable), "swgraph")
-    cold, warm, engine_warm = [], [], []
+    cold, warm, engine_warm, sizes, node_stats = [], [], [], [], []
     for rep in range(args.repeats):
         cache = tempfile.mkdtemp(prefix="swgraph-bench-cache-")
         stats = os.path.join(cache, "stats.json")
         try:
             t0 = time.perf_counter()
-            subprocess.run([swgraph_cmd, "run", args.graph, "--quiet", "--cache", cache], check=True)
+            subprocess.run([swgraph_cmd, "run", args.graph, "--quiet", "--cache", cache, "--stats", stats], check=True)
             cold.append(time.perf_counter() - t0)
+            with open(stats) as f:
+                node_stats.append(json.load(f)["nodes"])
+            sizes.append(sum(os.path.getsize(os.path.join(d, n)) for d, _, files in os.walk(cache) for n in files))
             t0 = time.perf_counter()
             subprocess.run([swgraph_cmd, "run", args.graph, "--quiet", "--cache", cache, "--stats", stats], check=True)
             warm.append(time.perf_counter() - t0)
@@ -150,6 +157,33 @@ def bench_graph(args):
     print(f"cold run (empty cache)        {c:8.2f} s")
     print(f"warm re-run (computes nothing) {w:7.2f} s  = {100 * w / c:.1f}% of cold; of which the engine "
           f"{e:.3f} s and starting Python with the module's libraries {startup:.2f} s (`swgraph nodes`)")
+    if args.markdown:
+        from .graphfile import load
+        g = load(args.graph)
+        g.resolve_range()
+        frames = g.range[1] - g.range[0] + 1
+        names = sorted(node_stats[0], key=lambda n: -statistics.median(r[n]["seconds"] for r in node_stats))
+        node_sum = sum(statistics.median(r[n]["seconds"] for r in node_stats) for n in names)
+        lines = [f"# The graph {os.path.basename(args.graph)}, end to end", "",
+                 f"`python -m swgraph.bench graph {args.graph} --repeats {args.repeats} --markdown {args.markdown}` "
+                 f"({datetime.date.today()}, {platform.machine()}, {os.cpu_count()} cores, commit "
+                 f"{provenance.commit()}; each run a new `swgraph run` process, {frames} frames; medians of "
+                 f"{args.repeats})", "",
+                 "| run | seconds | frames/s |", "|---|---:|---:|",
+                 f"| cold, an empty cache | {c:.2f} | {frames / c:.2f} |",
+                 f"| warm re-run (computes nothing; the engine {e:.3f} s, starting Python {startup:.2f} s) | {w:.2f} | |",
+                 "", f"Where a cold frame goes: each node's own compute (its inputs' waits excluded), ms a frame; "
+                 f"their sum is {1000 * node_sum / frames:.0f} ms a frame of the two cores' time against "
+                 f"{1000 * c / frames:.0f} ms a frame of wall time. The cache: {statistics.median(sizes) / 1e9:.2f} GB "
+                 "on disk; each node's share is what it sent there, before compression.", "",
+                 "| node | ms a frame | MB sent to the disk cache |", "|---|---:|---:|"]
+        for n in names:
+            ms = 1000 * statistics.median(r[n]["seconds"] for r in node_stats) / frames
+            mb = statistics.median(r[n].get("cache_bytes", 0) for r in node_stats) / 1e6
+            lines.append(f"| {n} | {ms:.1f} | {mb:.0f} |")
+        with open(args.markdown, "w") as f:
+            f.write("\n".join(lines) + "\n")
+        print("\n".join(lines))
     return 0
 
 
@@ -1063,6 +1097,8 @@ def main(argv=None):
     gr = sub.add_parser("graph", help="cold and warm `swgraph run` of a graph file")
     gr.add_argument("graph")
     gr.add_argument("--repeats", type=int, default=3)
+    gr.add_argument("--markdown", help="also write a page: the runs, each node's ms a frame, the cache's size "
+                    "(docs/demo-bench.md)")
     gr.set_defaults(fn=bench_graph)
     io = sub.add_parser("io", help="Read and Write beside OpenCV on the same frames")
     io.add_argument("--frames", type=int, default=30)

@@ -49,8 +49,10 @@ def test_stats_file_shape(graph_file):
     assert isinstance(s["seconds"], float)
     assert set(s["nodes"]) == {"n", "acc", "ramp", "bg", "comp", "out"}
     acc = s["nodes"]["acc"]
-    assert acc == {"computed": 20, "cached": 0, "seconds": acc["seconds"], "input_seconds": acc["input_seconds"]}
+    assert acc == {"computed": 20, "cached": 0, "seconds": acc["seconds"], "input_seconds": acc["input_seconds"],
+                   "cache_bytes": acc["cache_bytes"]}
     assert isinstance(acc["seconds"], float) and isinstance(acc["input_seconds"], float)
+    assert acc["cache_bytes"] > 0  # a sequential node's values go to disk (its next frame's state)
 
 
 def test_warm_run_computes_nothing(graph_file, tmp_path):
@@ -58,6 +60,7 @@ def test_warm_run_computes_nothing(graph_file, tmp_path):
     counts = tmp_path / "counts.txt"
     s = run(graph_file, counts=counts)
     assert all(n["computed"] == 0 for n in s["nodes"].values()), s
+    assert all(n["cache_bytes"] == 0 for n in s["nodes"].values()), s  # nothing sent to the disk again
     assert s["nodes"]["out"]["cached"] == 20
     assert not counts.exists()  # no Python node ran at all
 
