@@ -47,7 +47,10 @@ def cmd_run(args):
               file=sys.stderr)
     cache = open_cache(args.cache or graph.default_cache_dir(), _size(args.memory), args.cache_compression)
     progress = None if args.quiet else ProgressPrinter()
-    report = graph.run(frames=args.frames, jobs=args.jobs, cache=cache, explain=args.explain, progress=progress)
+    if args.dask and args.explain:
+        raise GraphError("--explain is for a run on this machine (a cluster's tasks keep no history)", port="--explain")
+    report = graph.run(frames=args.frames, jobs=args.jobs, cache=cache, explain=args.explain, progress=progress,
+                       dask=args.dask)
     flags = graph.frame_flags(report, args.frames, cache) if args.stats or not args.quiet else []
     if args.stats:
         stats = {"seconds": report["seconds"], "nodes": report["nodes"], "flags": flags}
@@ -257,6 +260,8 @@ def build_parser():
     r.add_argument("--explain", action="store_true", help="say why each recomputed (node, frame) was recomputed")
     r.add_argument("--stats", metavar="FILE", help="write per-node computed/cached counts and seconds, and the flagged frames, as JSON")
     r.add_argument("--quiet", action="store_true", help="no progress, no flagged frames and no summary")
+    r.add_argument("--dask", metavar="ADDRESS", help="run on a Dask cluster: a scheduler's tcp://host:8786, or local:N "
+                   "(N worker processes here); the cache must be a folder every worker reaches (docs/cluster.md)")
     r.set_defaults(fn=cmd_run)
     n = sub.add_parser("nodes", help="list node types with their ports and parameters")
     n.add_argument("type", nargs="?")

@@ -281,8 +281,11 @@ class Graph:
         return list(dict.fromkeys(self.outputs.values())) if self.outputs else [
             n.name for n in self.nodes.values() if self._spec(n.type) and self._spec(n.type)["sink"]]
 
-    def run(self, frames=None, nodes=None, jobs=0, cache=None, explain=False, progress=None):
+    def run(self, frames=None, nodes=None, jobs=0, cache=None, explain=False, progress=None, dask=None):
         """Evaluate the outputs (or `nodes`) at `frames` (a spec or list; default: the whole range).
+
+        dask: run on a Dask cluster ('local:N' worker processes, a scheduler's 'tcp://host:port', or a
+        distributed.Client), over `cache` (a directory every worker reaches); swgraph/cluster.py.
 
         cache: a directory, a Cache, or None (the default directory beside the graph
         file; memory only for a graph that has no file). Returns the run report:
@@ -296,6 +299,15 @@ class Graph:
             raise GraphError("the graph has no outputs: name some under 'outputs'", port="outputs")
         self._check_sequence_paths(targets, frame_list)
         self._remove_stale_temporaries()
+        if dask is not None:
+            from . import cluster
+            directory = cache.directory if isinstance(cache, _core.Cache) else (cache or self.default_cache_dir())
+            try:
+                report = cluster.run(self, dask, frame_list, targets, directory, jobs or 1, progress)
+            except GraphError as e:
+                raise self._located(e) from None
+            report["previews"] = make_previews(self, targets, frame_list, report)
+            return report
         cache_obj = cache if isinstance(cache, _core.Cache) else open_cache(cache or self.default_cache_dir())
         history = ""
         if cache_obj.directory:

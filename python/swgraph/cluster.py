@@ -1,0 +1,134 @@
+"""A run on a Dask cluster (`swgraph run GRAPH --dask ADDRESS|local:N`, `Graph.run(dask=...)`) over a shared cache.
+
+The work is split by what the engine already knows. The sequential nodes and the coupled groups (and what they
+read) are one chain, cut into frame segments that run one after the other, each on whichever worker is free;
+the rest, frame-parallel, runs in frame ranges, a range once the chain has reached its last frame. Every task
+is one engine run on a worker over the same cache directory: a value made by one task is a cache hit for the
+next, and the cache's atomic writes and checksums mean a task killed half-way (a worker that dies) leaves
+nothing that is believed; Dask runs the task again elsewhere. Nothing here is imported without --dask."""
+import os
+import time
+
+from .errors import GraphError
+
+
+def connect(dask):
+    """(client, cluster or None) for 'local:N', a scheduler's address, or a distributed.Client."""
+    import distributed
+    if isinstance(dask, distributed.Client):
+        return dask, None
+    if isinstance(dask, str) and dask.startswith("local:"):
+        try:
+            n = int(dask.split(":", 1)[1])
+        except ValueError:
+            n = 0
+        if n < 1:
+            raise GraphError(f"'{dask}': local:N takes a number of worker processes, 1 or more", port="--dask")
+        # One thread per worker: the engine parallelises inside a task, and a worker is a process of its own.
+        cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                           dashboard_address=None, silence_logs=40)
+        return distributed.Client(cluster), cluster
+    if isinstance(dask, str) and "://" in dask:
+        try:
+            return distributed.Client(dask, timeout=30), None
+        except (OSError, TimeoutError) as e:
+            raise GraphError(f"cannot reach the Dask scheduler at {dask}: {e}", port="--dask") from None
+    raise GraphError(f"'{dask}' is not a scheduler address (tcp://host:8786) nor local:N", port="--dask")
+
+
+def _chain_nodes(graph, targets):
+    """The sequential nodes and coupled-group members that the targets read, directly or not."""
+    grouped = {m for g in graph.groups for m in g["members"]}
+    seen, stack, chain = set(), list(targets), []
+    while stack:
+        name = stack.pop()
+        if name in seen or name not in graph.nodes:
+            continue
+        seen.add(name)
+        n = graph.nodes[name]
+        spec = graph._spec(n.type)
+        if name in grouped or (spec and spec["sequential"]):
+            chain.append(name)
+        stack.extend(c.node for c in n.inputs.values())
+    return sorted(chain)
+
+
+def _pieces(frames, parts):
+    size = max(1, -(-len(frames) // parts))
+    return [frames[i:i + size] for i in range(0, len(frames), size)]
+
+
+def _run_task(graph, targets, cache_dir, memory_limit, jobs, after=None):
+    """On a worker: one engine run of [(node, frames)] over the shared cache; its report. `after`: the task it
+    waits for (a future passed as an argument is Dask's dependency; its value is not used)."""
+    from .graph import open_cache
+    engine = graph.engine(open_cache(cache_dir, memory_limit))
+    return engine.run(targets, jobs, False, "", None)
+
+
+def run(graph, dask, frame_list, targets, cache, jobs=1, progress=None, memory_limit=None):
+    """The run's report, as Graph.run's (each node's counts summed over the tasks that evaluated it)."""
+    from .graph import DEFAULT_MEMORY_LIMIT
+    cache_dir = getattr(cache, "directory", cache)
+    if not cache_dir:
+        raise GraphError("a run on a cluster needs a cache directory every worker can reach (--cache on a shared "
+                         "filesystem)", port="--cache")
+    cache_dir = os.path.abspath(cache_dir)
+    client, cluster = connect(dask)
+    try:
+        workers = max(1, len(client.scheduler_info().get("workers", {})) or 1)
+        chain = _chain_nodes(graph, targets)
+        pieces = _pieces(frame_list, 4 * workers)
+        wanted = {t: set(graph.write_frames(t, frame_list)) for t in targets}  # (a mosaic's Write: the last frame)
+        memory = memory_limit or DEFAULT_MEMORY_LIMIT
+        futures, labels = [], []
+        previous = None
+        for i, piece in enumerate(pieces):
+            segment = None
+            if chain:
+                # The chain through this piece's last frame: the engine computes only the frames the cache lacks.
+                upto = [f for f in frame_list if f <= piece[-1]]
+                segment = client.submit(_run_task, graph, [(n, upto) for n in chain], cache_dir, memory, jobs,
+                                        previous, key=f"swgraph-chain-{i}-{os.getpid()}-{time.time_ns()}",
+                                        pure=False, retries=3)
+                previous = segment
+                futures.append(segment)
+                labels.append(f"chain to frame {piece[-1]}")
+            part = [(t, sorted(wanted[t] & set(piece))) for t in targets]
+            part = [(t, fs) for t, fs in part if fs]
+            if part:
+                futures.append(client.submit(_run_task, graph, part, cache_dir, memory, jobs, segment,
+                                             key=f"swgraph-range-{i}-{os.getpid()}-{time.time_ns()}", pure=False,
+                                             retries=3))
+                labels.append(f"frames {piece[0]}-{piece[-1]}")
+        return _gather(client, futures, labels, progress)
+    finally:
+        if cluster is not None:
+            client.close()
+            cluster.close()
+
+
+def _gather(client, futures, labels, progress):
+    import distributed
+    started = time.monotonic()
+    report = {"seconds": 0.0, "nodes": {}, "explanations": []}
+    done = 0
+    label_of = {f.key: label for f, label in zip(futures, labels)}
+    for future in distributed.as_completed(futures):
+        try:
+            part = future.result()
+        except GraphError:
+            for f in futures:
+                f.cancel()
+            raise
+        done += 1
+        for name, s in part["nodes"].items():
+            merged = report["nodes"].setdefault(name, {"computed": 0, "cached": 0, "seconds": 0.0,
+                                                       "input_seconds": 0.0, "cache_bytes": 0})
+            for k in merged:
+                merged[k] += s.get(k, 0)
+        if progress:
+            progress(label_of[future.key], -1, done, len(futures), False)
+    report["seconds"] = time.monotonic() - started
+    return report
+
