@@ -98,11 +98,12 @@ def test_a_python_node_sees_its_previous_pass_in_a_coupled_group():
     assert g.value("alone.out", 0) == 1.0  # outside a group: always None
 
 
-def test_import_swgraph_loads_no_pip_opencv():
+def test_import_swgraph_loads_no_pip_opencv_nor_dask():
     # The core links Debian's OpenCV; pip's (the synthetic scenes', the benchmarks') is loaded only where used.
     import subprocess
     import sys
     env = {k: v for k, v in os.environ.items() if k != "SWGRAPH_PLUGINS"}
-    r = subprocess.run([sys.executable, "-c", "import sys, swgraph; print('cv2' in sys.modules)"],
+    r = subprocess.run([sys.executable, "-c", "import sys, swgraph; print('cv2' in sys.modules, "
+                        "'distributed' in sys.modules or 'aiohttp' in sys.modules)"],
                        capture_output=True, text=True, env=env)
-    assert r.returncode == 0 and r.stdout.strip() == "False", r.stderr
+    assert r.returncode == 0 and r.stdout.strip() == "False False", r.stderr  # nor Dask, nor the viewer's server
