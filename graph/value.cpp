@@ -106,7 +106,7 @@ Digest digest_of(const Value& v) {
   } else if (auto* x = std::get_if<double>(&v)) {
     h.f64(*x);
   } else if (auto* f = std::get_if<FileRecord>(&v)) {
-    h.str(f->path).i64(f->size).i64(f->mtime_ns);
+    h.str(f->path).i64(f->size).digest(f->content);
   } else if (auto* l = std::get_if<Floats>(&v)) {
     h.i64(static_cast<int64_t>(l->size()));
     h.bytes(l->data(), l->size() * sizeof(double));
@@ -172,6 +172,7 @@ std::string serialize(const Value& v) {
     w.f64(*x);
   } else if (auto* f = std::get_if<FileRecord>(&v)) {
     w.str(f->path); w.i64(f->size); w.i64(f->mtime_ns);
+    w.i64(int64_t(f->content.hi)); w.i64(int64_t(f->content.lo));
   } else if (auto* l = std::get_if<Floats>(&v)) {
     w.i64(static_cast<int64_t>(l->size()));
     w.raw(l->data(), l->size() * sizeof(double));
@@ -209,6 +210,7 @@ bool deserialize(const std::string& bytes, Value& out) {
     case ValueType::File: {
       FileRecord f;
       f.path = r.str(); f.size = r.i64(); f.mtime_ns = r.i64();
+      f.content.hi = uint64_t(r.i64()); f.content.lo = uint64_t(r.i64());
       out = std::move(f);
       break;
     }

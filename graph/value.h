@@ -77,7 +77,8 @@ struct Transform {
 struct FileRecord {
   std::string path;
   int64_t size = 0;
-  int64_t mtime_ns = 0;
+  int64_t mtime_ns = 0;  // when it was written: not part of its digest (two runs writing the same bytes agree)
+  Digest content;        // of the file's bytes as written
 };
 
 // A list of numbers (a pose: every link's start and end point, x y x y ...).

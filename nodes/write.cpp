@@ -256,6 +256,7 @@ class Write final : public DeclaredNode {
     remove_stale_temporaries_once(fs::path(path).parent_path());
     FileRecord rec;
     stat_file(path, rec);
+    rec.content = file_digest(path);
     return {{"file", std::make_shared<const Value>(rec)}};
   }
 
@@ -264,7 +265,9 @@ class Write final : public DeclaredNode {
     if (it == cached.end()) return false;
     const auto* rec = std::get_if<FileRecord>(it->second.get());
     FileRecord now;
-    return rec && stat_file(rec->path, now) && now.size == rec->size && now.mtime_ns == rec->mtime_ns;
+    if (!rec || !stat_file(rec->path, now) || now.size != rec->size) return false;
+    // Touched since (or written by another run sharing the cache, the same bytes): its bytes decide.
+    return now.mtime_ns == rec->mtime_ns || file_digest(rec->path) == rec->content;
   }
 };
 

@@ -115,3 +115,16 @@ TEST(Param, CoerceChecksTypesAndChoices) {
   ParamValue three = std::vector<double>{1, 2, 3};
   EXPECT_NE(coerce(fl, three), "");
 }
+
+TEST(Value, AFileRecordIsItsPathSizeAndBytesNotWhenItWasWritten) {
+  FileRecord a{"/tmp/x.exr", 10, 20, Digest{1, 2}};
+  FileRecord b = a;
+  b.mtime_ns = 99;  // another run wrote the same bytes later
+  EXPECT_EQ(digest_of(Value(a)), digest_of(Value(b)));
+  b.content = Digest{1, 3};
+  EXPECT_NE(digest_of(Value(a)), digest_of(Value(b)));
+  Value back;
+  ASSERT_TRUE(deserialize(serialize(Value(a)), back));
+  EXPECT_EQ(std::get<FileRecord>(back).content, a.content);
+  EXPECT_EQ(std::get<FileRecord>(back).mtime_ns, 20);
+}

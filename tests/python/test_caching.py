@@ -284,3 +284,54 @@ def test_an_output_nothing_reads_stays_in_memory_and_is_computed_again_when_aske
         np.testing.assert_array_equal(graph().value("two.b", t, cache=fresh).pixels, 1 - np.float32(t / 10))
     s = graph().run(cache=_core.Cache(str(tmp_path / "c"), 1 << 30))
     assert s["nodes"]["w"]["cached"] == 3 and s["nodes"]["two"]["computed"] == 0  # a warm run stays warm
+
+
+CONCURRENT = """\
+frames: 0-39
+nodes:
+  a: {type: CheckerBoard, size: 24, velocity: [3, 1]}
+  b: {type: CheckerBoard, size: 40}
+  comp: {type: Over, A: a.image, B: b.image, mix: 0.5}
+  reg: {type: RegisterBG, image: comp.image}
+  exr: {type: Write, image: reg.background, path: out/bg.####.exr}
+  png: {type: Write, image: comp.image, path: out/comp.####.png}
+outputs: [exr, png]
+"""
+
+
+def test_two_runs_sharing_a_cache_agree_leave_no_orphans_and_the_next_run_rewrites_nothing(tmp_path):
+    # Both write the same bytes: a file's record is its path, size and bytes (not when it was written), so the
+    # two runs' records are one value, and whichever file was renamed last is the one recorded.
+    for rep in range(3):
+        folder = tmp_path / f"rep{rep}"
+        folder.mkdir()
+        path = folder / "g.yaml"
+        path.write_text(CONCURRENT)
+        runs = [subprocess.Popen([SWGRAPH, "run", str(path), "--quiet"], stderr=subprocess.PIPE, text=True)
+                for _ in range(2)]
+        assert all(r.wait(timeout=300) == 0 for r in runs), [r.stderr.read() for r in runs]
+        s = run_cli("run", path, "--quiet", "--stats", folder / "s.json")
+        assert s.returncode == 0, s.stderr
+        nodes = json.loads((folder / "s.json").read_text())["nodes"]
+        assert all(n["computed"] == 0 for n in nodes.values()), nodes
+        single = tmp_path / f"single{rep}"
+        single.mkdir()
+        (single / "g.yaml").write_text(CONCURRENT)
+        assert run_cli("run", single / "g.yaml", "--quiet").returncode == 0
+        stats = [_core.Cache(str(f / ".swgraph-cache"), 0).stats() for f in (folder, single)]
+        assert stats[0]["values"] == stats[1]["values"] and stats[0]["actions"] == stats[1]["actions"]
+
+
+def test_an_output_touched_but_unchanged_stays_cached_and_one_changed_is_written_again(tmp_path):
+    path = tmp_path / "g.yaml"
+    path.write_text(CONCURRENT.replace("0-39", "0-3"))
+    assert run_cli("run", path, "--quiet").returncode == 0
+    png = tmp_path / "out" / "comp.0002.png"
+    before = png.read_bytes()
+    os.utime(png, ns=(1, 1))  # same bytes, another time: still the output
+    s = run_cli("run", path, "--quiet", "--stats", tmp_path / "s.json")
+    assert json.loads((tmp_path / "s.json").read_text())["nodes"]["png"]["computed"] == 0, s.stderr
+    png.write_bytes(before[:-1] + bytes([before[-1] ^ 1]))  # same size, other bytes: written again
+    run_cli("run", path, "--quiet", "--stats", tmp_path / "s.json")
+    assert json.loads((tmp_path / "s.json").read_text())["nodes"]["png"]["computed"] == 1
+    assert png.read_bytes() == before
