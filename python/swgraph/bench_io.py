@@ -141,8 +141,5 @@ def bench_io(args):
              "| job | swgraph node | OpenCV | OpenCV does |", "|---|---:|---:|---|"]
     for job, ours, theirs, how in rows:
         lines.append(f"| {job} | {ours:.1f} | {'' if theirs is None else f'{theirs:.1f}'} | {how} |")
-    print("\n".join(lines))
-    if args.markdown:
-        with open(args.markdown, "w") as f:
-            f.write("\n".join(lines) + "\n")
+    provenance.publish(lines, args.markdown)
     return 0

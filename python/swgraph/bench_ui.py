@@ -85,10 +85,7 @@ def bench_ui(args):
              "|---|---:|---:|---:|"]
     for label, a, b, c in rows:
         lines.append(f"| {label} | {a:.1f} | {b:.1f} | {c:.1f} |")
-    print("\n".join(lines))
-    if args.markdown:
-        with open(args.markdown, "w") as f:
-            f.write("\n".join(lines) + "\n")
+    provenance.publish(lines, args.markdown)
     return 0
 
 

@@ -181,19 +181,19 @@ def _edit_pose(graph_path, node, change):
     if pair is None:
         if after is None:
             return
-        at = _after_line(text, _end(entry.value[-1][1]))
+        at = _after_line(text, yaml_end(entry.value[-1][1]))
         new = f"{indent}pose:" + (block(after) if isinstance(after, dict) else " " + _flow(after)) + newline
         edited = text[:at] + new + text[at:]
     else:
         k, v = pair
         if after is None:  # the whole entry goes: from its line's start to its value's line end
-            edited = text[:_line_start(text, k.start_mark.index)] + text[_after_line(text, _end(v)):]
+            edited = text[:_line_start(text, k.start_mark.index)] + text[_after_line(text, yaml_end(v)):]
         elif isinstance(after, dict) and isinstance(v, yaml.MappingNode) and not v.flow_style and \
                 _same_except(current, after):
             edited = _edit_block_mapping(text, v, current, after, inner, newline)
         else:
             new = block(after) if isinstance(after, dict) else " " + _flow(after)
-            edited = text[:k.end_mark.index] + ":" + new + text[_end(v):]
+            edited = text[:k.end_mark.index] + ":" + new + text[yaml_end(v):]
     # The edit changed the pose entry and nothing else: checked on what the file says, before it replaces it.
     expected = before
     if after is None:
@@ -207,18 +207,25 @@ def _edit_pose(graph_path, node, change):
     if got != expected:
         raise GraphError("internal error: the pose edit would change more than the pose entry; the graph file "
                          "is left as it was", node, "pose")
-    tmp = f"{graph_path}.{os.getpid()}.tmp"
+    write_text_atomic(graph_path, edited, check=load)
+
+
+def write_text_atomic(path, text, check=None):
+    """Replace the file at `path` by `text`: a temporary file beside it, flushed to disk, with the file's mode,
+    `check(temporary path)` (raising leaves the file as it was), then renamed over it."""
+    tmp = f"{path}.{os.getpid()}.tmp"
     with open(tmp, "wb") as f:
-        f.write(edited.encode("utf-8"))
+        f.write(text.encode("utf-8"))
         f.flush()
         os.fsync(f.fileno())
     try:
-        os.chmod(tmp, os.stat(graph_path).st_mode & 0o7777)
-        load(tmp)  # the edited file must still be a valid graph before it replaces the user's
+        os.chmod(tmp, os.stat(path).st_mode & 0o7777)
+        if check:
+            check(tmp)
     except (GraphError, OSError):
         os.remove(tmp)
         raise
-    os.replace(tmp, graph_path)
+    os.replace(tmp, path)
 
 
 def _mapping_value(mapping, key):
@@ -228,12 +235,12 @@ def _mapping_value(mapping, key):
     raise GraphError(f"no '{key}' in the graph file")
 
 
-def _end(node):
+def yaml_end(node):
     """Where a node's own text ends (a block collection's end mark is the next token, past comments)."""
     if isinstance(node, yaml.MappingNode) and not node.flow_style and node.value:
-        return _end(node.value[-1][1])
+        return yaml_end(node.value[-1][1])
     if isinstance(node, yaml.SequenceNode) and not node.flow_style and node.value:
-        return _end(node.value[-1])
+        return yaml_end(node.value[-1])
     return node.end_mark.index
 
 
@@ -266,18 +273,18 @@ def _edit_block_mapping(text, node, current, after, inner, newline):
     edits = []  # (start, end, new text)
     for frame, (k, v) in spans.items():
         if frame not in after:
-            edits.append((_line_start(text, k.start_mark.index), _after_line(text, _end(v)), ""))
+            edits.append((_line_start(text, k.start_mark.index), _after_line(text, yaml_end(v)), ""))
         elif after[frame] != current.get(frame):
-            edits.append((v.start_mark.index, _end(v), _flow(after[frame])))
+            edits.append((v.start_mark.index, yaml_end(v), _flow(after[frame])))
     for frame in after:
         if frame == "default" or frame in spans:
             continue
         earlier = [f for f in spans if f < frame]
         if earlier:
-            at = _after_line(text, _end(spans[max(earlier)][1]))
+            at = _after_line(text, yaml_end(spans[max(earlier)][1]))
         else:  # before the first frame key: after the default's line, else at the mapping's first line
             first = node.value[0]
-            at = _after_line(text, _end(first[1])) if first[0].value == "default" else \
+            at = _after_line(text, yaml_end(first[1])) if first[0].value == "default" else \
                 _line_start(text, first[0].start_mark.index)
         line = f"{inner}{frame}: {_flow(after[frame])}{newline}"
         edits.append((at, at, line))

@@ -3,6 +3,14 @@ import os
 import subprocess
 
 
+def publish(lines, markdown=None):
+    """A benchmark's page: printed, and written to `markdown` where one is given (its --markdown)."""
+    print("\n".join(lines))
+    if markdown:
+        with open(markdown, "w") as f:
+            f.write("\n".join(lines) + "\n")
+
+
 def commit(folder=None):
     """The short hash of the git checkout holding `folder` (default: this package's), or "?" outside one."""
     try:

@@ -187,13 +187,9 @@ def test_swgraph_ui_refuses_a_graph_that_does_not_load(tmp_path):
 
 
 def test_a_paint_script_edited_through_the_api_changes_only_the_ops_asked_and_reruns(tmp_path):
-    from ui_graph import paint_graph
-    path = paint_graph(tmp_path / "room")
-    script = path.parent / "paint" / "room.yaml"
-    original = script.read_bytes()
-    server = Server(str(path), port=0)
-    server.start()
-    try:
+    from ui_graph import serving_paint
+    with serving_paint(tmp_path / "room") as (server, path, script):
+        original = script.read_bytes()
         status, _, raw = call(server, "GET", "/api/graph")
         assert json.loads(raw)["paints"] == ["depth"]
         status, _, raw = call(server, "GET", "/api/paint/depth")
@@ -229,5 +225,3 @@ def test_a_paint_script_edited_through_the_api_changes_only_the_ops_asked_and_re
             assert status == 400 and text in reason(raw), (body, raw)
         assert script.read_bytes() == kept
         assert call(server, "GET", "/api/paint/scene")[0] == 400
-    finally:
-        server.stop()

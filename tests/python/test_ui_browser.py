@@ -134,13 +134,9 @@ def test_drag_a_joint_apply_and_the_rerun_is_a_cold_run_of_the_corrected_graph(t
 
 
 def test_the_paint_scripts_regions_over_the_still_an_op_edited_and_applied(tmp_path, browser):
-    from ui_graph import paint_graph
-    path = paint_graph(tmp_path / "room")
-    script = path.parent / "paint" / "room.yaml"
-    original = script.read_text()
-    server = Server(str(path), port=0)
-    server.start()
-    try:
+    from ui_graph import serving_paint
+    with serving_paint(tmp_path / "room") as (server, path, script):
+        original = script.read_text()
         browser.get(server.url)
         wait(browser, "return swgraphUI.paint !== null && document.body.dataset.loaded === '0'")
         browser.find_element(By.ID, "paint-still").click()
@@ -167,5 +163,3 @@ def test_the_paint_scripts_regions_over_the_still_an_op_edited_and_applied(tmp_p
         changed = [i for i, (a, b) in enumerate(zip(original.splitlines(), after)) if a != b]
         assert len(changed) == 1 and "7.9974" not in after[changed[0]] and "8.7971" in after[changed[0]]
         assert server.session.state()["last"]["ok"]
-    finally:
-        server.stop()

@@ -1,7 +1,8 @@
 """The viewer tests' graph: eight frames of the synthetic astaire clip, Track coupled with RegisterBG from
 the demo's frame-0 pose, the coarse matte written."""
-import re
+import contextlib
 import os
+import re
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ASTAIRE = os.path.join(HERE, "..", "..", "graphs", "astaire.yaml")
@@ -57,3 +58,16 @@ nodes:
 outputs: [write_sides]
 """)
     return path
+
+
+@contextlib.contextmanager
+def serving_paint(folder):
+    """`swgraph ui` over paint_graph(folder): (the server, the graph file, its script)."""
+    from swgraph.ui.server import Server
+    path = paint_graph(folder)
+    server = Server(str(path), port=0)
+    server.start()
+    try:
+        yield server, path, path.parent / "paint" / "room.yaml"
+    finally:
+        server.stop()

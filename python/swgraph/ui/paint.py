@@ -5,6 +5,7 @@ import os
 
 import yaml
 
+from ..corrections import write_text_atomic, yaml_end
 from ..errors import GraphError
 
 
@@ -59,7 +60,7 @@ def edited_text(path, base, ops):
         edits.append((base_node.start_mark.index, base_node.end_mark.index, repr(float(base))))
     for item, new, old in zip(seq.value if seq is not None else [], ops, old_ops):
         if new != old:
-            edits.append((item.start_mark.index, _end(item), _flow(new)))
+            edits.append((item.start_mark.index, yaml_end(item), _flow(new)))
     for a, b, new in sorted(edits, reverse=True):
         text = text[:a] + new + text[b:]
     got = yaml.safe_load(text)
@@ -67,24 +68,6 @@ def edited_text(path, base, ops):
     if got_ops != ops or (base is not None and got_base != base):
         raise GraphError("internal error: the script edit would change more than the ops asked; the file is left as it was")
     return text
-
-
-def write_atomic(path, text):
-    tmp = f"{path}.{os.getpid()}.tmp"
-    with open(tmp, "wb") as f:
-        f.write(text.encode("utf-8"))
-        f.flush()
-        os.fsync(f.fileno())
-    os.chmod(tmp, os.stat(path).st_mode & 0o7777)
-    os.replace(tmp, path)
-
-
-def _end(node):
-    if isinstance(node, yaml.MappingNode) and not node.flow_style and node.value:
-        return _end(node.value[-1][1])
-    if isinstance(node, yaml.SequenceNode) and not node.flow_style and node.value:
-        return _end(node.value[-1])
-    return node.end_mark.index
 
 
 def _flow(op):

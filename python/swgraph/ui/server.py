@@ -393,7 +393,7 @@ def make_app(session, token):
             except GraphError as e:
                 raise RequestError(400, e.message.replace("script_text", shown_path(path))) from None
             with session.edit:
-                paint.write_atomic(path, text)
+                paint.write_text_atomic(path, text)
         await blocking(check_and_write)
         return web.json_response({"written": shown_path(path), "run": session.request_run()})
 
