@@ -58,12 +58,24 @@ def _pieces(frames, parts):
     return [frames[i:i + size] for i in range(0, len(frames), size)]
 
 
-def _run_task(graph, targets, cache_dir, memory_limit, jobs, after=None):
+def _run_task(graph, targets, cache_dir, memory_limit, jobs, after=None, topic=None, task=0):
     """On a worker: one engine run of [(node, frames)] over the shared cache; its report. `after`: the task it
-    waits for (a future passed as an argument is Dask's dependency; its value is not used)."""
+    waits for (a future passed as an argument is Dask's dependency; its value is not used). `topic`: where its
+    progress goes (the client's progress line), a message a tenth of a second at most, and the last."""
     from .graph import open_cache
     engine = graph.engine(open_cache(cache_dir, memory_limit))
-    return engine.run(targets, jobs, False, "", None)
+    progress = None
+    if topic:
+        from distributed import get_worker
+        worker, last = get_worker(), [0.0]
+
+        def progress(node, frame, done, total, cached):
+            now = time.monotonic()
+            if done == total or now - last[0] >= 0.1:
+                last[0] = now
+                worker.log_event(topic, {"task": task, "node": node, "frame": frame, "done": done, "total": total,
+                                         "cached": cached})
+    return engine.run(targets, jobs, False, "", progress)
 
 
 def run(graph, dask, frame_list, targets, cache, jobs=1, progress=None, memory_limit=None):
@@ -81,54 +93,67 @@ def run(graph, dask, frame_list, targets, cache, jobs=1, progress=None, memory_l
         pieces = _pieces(frame_list, 4 * workers)
         wanted = {t: set(graph.write_frames(t, frame_list)) for t in targets}  # (a mosaic's Write: the last frame)
         memory = memory_limit or DEFAULT_MEMORY_LIMIT
-        futures, labels = [], []
+        futures = []
         previous = None
+        topic = f"swgraph-progress-{os.getpid()}-{time.time_ns()}" if progress else None
         for i, piece in enumerate(pieces):
             segment = None
             if chain:
                 # The chain through this piece's last frame: the engine computes only the frames the cache lacks.
                 upto = [f for f in frame_list if f <= piece[-1]]
                 segment = client.submit(_run_task, graph, [(n, upto) for n in chain], cache_dir, memory, jobs,
-                                        previous, key=f"swgraph-chain-{i}-{os.getpid()}-{time.time_ns()}",
+                                        previous, topic, len(futures), key=f"swgraph-chain-{i}-{os.getpid()}-{time.time_ns()}",
                                         pure=False, retries=3)
                 previous = segment
                 futures.append(segment)
-                labels.append(f"chain to frame {piece[-1]}")
             part = [(t, sorted(wanted[t] & set(piece))) for t in targets]
             part = [(t, fs) for t, fs in part if fs]
             if part:
-                futures.append(client.submit(_run_task, graph, part, cache_dir, memory, jobs, segment,
-                                             key=f"swgraph-range-{i}-{os.getpid()}-{time.time_ns()}", pure=False,
+                futures.append(client.submit(_run_task, graph, part, cache_dir, memory, jobs, segment, topic,
+                                             len(futures), key=f"swgraph-range-{i}-{os.getpid()}-{time.time_ns()}", pure=False,
                                              retries=3))
-                labels.append(f"frames {piece[0]}-{piece[-1]}")
-        return _gather(client, futures, labels, progress)
+        return _gather(client, futures, topic, progress)
     finally:
         if cluster is not None:
             client.close()
             cluster.close()
 
 
-def _gather(client, futures, labels, progress):
+def _gather(client, futures, topic, progress):
     import distributed
     started = time.monotonic()
     report = {"seconds": 0.0, "nodes": {}, "explanations": []}
-    done = 0
-    label_of = {f.key: label for f, label in zip(futures, labels)}
-    for future in distributed.as_completed(futures):
-        try:
-            part = future.result()
-        except GraphError:
-            for f in futures:
-                f.cancel()
-            raise
-        done += 1
-        for name, s in part["nodes"].items():
-            merged = report["nodes"].setdefault(name, {"computed": 0, "cached": 0, "seconds": 0.0,
-                                                       "input_seconds": 0.0, "cache_bytes": 0})
-            for k in merged:
-                merged[k] += s.get(k, 0)
-        if progress:
-            progress(label_of[future.key], -1, done, len(futures), False)
+    tasks, last = {}, {}  # task -> (done, total) as its last message said; the last message
+
+    def heard(event):
+        m = event[1]
+        tasks[m["task"]] = (m["done"], m["total"])
+        last.update(m)
+        known = list(tasks.values())
+        # Tasks not started yet count as the ones heard from: an estimate until every task has spoken.
+        total = max(int(sum(t for _, t in known) * len(futures) / len(known)), 1)
+        last["shown"] = (sum(d for d, _ in known), total)
+        progress(m["node"], m["frame"], *last["shown"], m["cached"])
+    if topic:
+        client.subscribe_topic(topic, heard)
+    try:
+        for future in distributed.as_completed(futures):
+            try:
+                part = future.result()
+            except GraphError:
+                for f in futures:
+                    f.cancel()
+                raise
+            for name, s in part["nodes"].items():
+                merged = report["nodes"].setdefault(name, {"computed": 0, "cached": 0, "seconds": 0.0,
+                                                           "input_seconds": 0.0, "cache_bytes": 0})
+                for k in merged:
+                    merged[k] += s.get(k, 0)
+    finally:
+        if topic:
+            client.unsubscribe_topic(topic)
+    done = sum(t for _, t in tasks.values())
+    if progress and tasks and last["shown"] != (done, done):  # the end, where its message came before the others'
+        progress(last["node"], last["frame"], done, done, last["cached"])
     report["seconds"] = time.monotonic() - started
     return report
-

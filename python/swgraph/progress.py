@@ -23,8 +23,7 @@ class ProgressPrinter:
         elapsed = max(now - self.start, 1e-9)
         rate = done / elapsed
         eta = (total - done) / rate if rate > 0 else 0.0
-        status = f"{done}/{total} {node}@{frame} {rate:.1f} frames/s ETA {_clock(eta)}" if frame >= 0 else \
-            f"{done}/{total} tasks on the cluster ({node} done) ETA {_clock(eta)}"  # (a --dask run's tasks)
+        status = f"{done}/{total} {node}@{frame} {rate:.1f} frames/s ETA {_clock(eta)}"
         if self.mode == "bar":
             width = 30
             filled = int(width * done / max(total, 1))

@@ -4,6 +4,7 @@ error is the same one line."""
 import os
 import signal
 import shutil
+import threading
 
 import pytest
 
@@ -99,18 +100,20 @@ def test_a_worker_killed_during_the_run_and_the_run_completes_with_the_same_file
     local, farm = two_copies(tmp_path, tracked_graph)
     swgraph.load(str(local)).run()
     pids = client.run(os.getpid)  # worker address -> process id
-    killed = []
+    heard, killed = threading.Event(), []
 
-    def progress(node, frame, done, total, cached):
-        # At the first finished task, the worker running the next one is killed, its task half done.
-        if killed:
-            return
+    def kill_a_busy_worker():
+        # Once the run is under way, a worker that is running a task is killed, its task half done.
+        heard.wait(120)
         busy = [w for w, tasks in client.processing().items() if tasks]
-        if busy and done < total:
+        if busy:
             os.kill(pids[busy[0]], signal.SIGKILL)
-            killed.append((busy[0], done, total))
-    swgraph.load(str(farm)).run(dask=client, progress=progress)
-    assert killed, "no worker was running a task when the first finished"
+            killed.append(busy[0])
+    killer = threading.Thread(target=kill_a_busy_worker)
+    killer.start()
+    swgraph.load(str(farm)).run(dask=client, progress=lambda *a: heard.set())
+    killer.join()
+    assert killed, "no worker was running a task once the run was under way"
     assert files(local.parent / "out") == files(farm.parent / "out")
     client.wait_for_workers(2, timeout=60)  # the nanny has started another
 
@@ -132,6 +135,16 @@ def test_a_node_error_on_a_worker_is_the_same_one_line_as_locally(tmp_path, clie
         swgraph.load(str(folder / "g.yaml")).run(dask=client)
     assert str(there.value) == str(here.value)
     assert "g.yaml:5: node 'plate' (Read), parameter 'path', frame 4" in str(here.value)
+
+
+def test_the_progress_is_each_node_and_frame_as_a_local_run_reports_it(tmp_path, client):
+    path = engine_graph(tmp_path / "p")
+    heard = []
+    swgraph.load(str(path)).run(dask=client, progress=lambda *a: heard.append(a))
+    nodes = {node for node, frame, done, total, cached in heard}
+    assert {"exr", "png"} <= nodes and all(0 <= frame <= 23 for _, frame, *_ in heard)
+    node, frame, done, total, cached = heard[-1]
+    assert done == total > 0 and all(d <= t for _, _, d, t, _ in heard)
 
 
 def test_swgraph_run_dask_local_from_the_command_line(tmp_path):
