@@ -52,7 +52,7 @@ target_compile_options(swgraph_core PRIVATE -Wall -Wextra -Wno-unused-parameter 
 if(SKBUILD OR SWGRAPH_BUILD_PYTHON)
   find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
   find_package(pybind11 CONFIG REQUIRED)
-  pybind11_add_module(_core MODULE python/bindings.cpp)
+  pybind11_add_module(_core MODULE python/bindings.cpp python/bindings_lab.cpp)
   target_link_libraries(_core PRIVATE swgraph_core)
   # The matting benchmark's baseline, cv::alphamat::infoFlow: the PyPI cv2 wheels are built without it.
   find_package(OpenCV QUIET COMPONENTS alphamat)
