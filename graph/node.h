@@ -46,6 +46,8 @@ struct NodeSpec {
   void above(const std::string& name, double min) {
     range(name, min, std::numeric_limits<double>::infinity(), Bound::Open);
   }
+  // min or more: range(name, min, inf).
+  void at_least(const std::string& name, double min) { range(name, min, std::numeric_limits<double>::infinity()); }
   int output_index(const std::string& name) const;
 };
 

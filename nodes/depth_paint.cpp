@@ -97,7 +97,7 @@ class DepthPaint final : public DeclaredNode {
     };
     spec_.above("min_depth", 0);
     spec_.above("max_depth", 0);  // and more than min_depth: checked where both are known
-    spec_.range("focal", 0, std::numeric_limits<double>::infinity());
+    spec_.at_least("focal", 0);
     spec_.range("side_offset", 0, 10, Bound::Open);
     spec_.range("sheet_scale", 0, 4, Bound::Open);
   }

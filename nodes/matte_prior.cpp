@@ -93,7 +93,7 @@ class MattePrior final : public DeclaredNode {
     spec_.range("blur", 0, 200);
     spec_.range("max_blur", 0, 200);
     spec_.above("min_noise", 0);
-    spec_.range("noise", 0, std::numeric_limits<double>::infinity());
+    spec_.at_least("noise", 0);
     spec_.above("figure_spread", 0);
     spec_.range("sure", 0.5, 1, Bound::Open, Bound::Open);
     spec_.range("figure_sure", 0.5, 1, Bound::Open);

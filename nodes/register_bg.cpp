@@ -285,8 +285,8 @@ class RegisterBG final : public DeclaredNode {
     spec_.range("levels", 1, 8);
     spec_.range("iterations", 1, 200);
     spec_.range("stride", 1, 16);
-    spec_.range("persistence", 1, std::numeric_limits<double>::infinity());
-    spec_.range("rechoose", 1, std::numeric_limits<double>::infinity());
+    spec_.at_least("persistence", 1);
+    spec_.at_least("rechoose", 1);
     spec_.above("huber", 0);
   }
   Outputs compute(const ComputeContext& ctx) const override {

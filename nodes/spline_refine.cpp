@@ -96,8 +96,8 @@ class SplineRefine final : public DeclaredNode {
     spec_.range("max_controls", 4, 64);
     spec_.range("levels", 1, 5);
     spec_.range("sharpness", 0, 100);
-    spec_.range("tolerance", 0, std::numeric_limits<double>::infinity());
-    spec_.range("mdl", 0, std::numeric_limits<double>::infinity());
+    spec_.at_least("tolerance", 0);
+    spec_.at_least("mdl", 0);
   }
 
   Outputs compute(const ComputeContext& ctx) const override {

@@ -157,10 +157,10 @@ class Track final : public DeclaredNode {
     spec_.range("search", 0, 512);
     spec_.range("angle_search", 0, 3.2);
     spec_.above("size", 0);
-    spec_.range("step", 0.5, std::numeric_limits<double>::infinity());
+    spec_.at_least("step", 0.5);
     spec_.above("huber", 0);
     spec_.above("keypoint_sigma", 0);
-    spec_.range("keypoint_weight", 0, std::numeric_limits<double>::infinity());
+    spec_.at_least("keypoint_weight", 0);
   }
 
   void fingerprint(int t, const Params& p, const std::string& base, Hasher& h) const override {

@@ -113,7 +113,7 @@ class TrifocalTransfer final : public DeclaredNode {
         {"threshold", ParamType::Float, 1.0, "px: inlier distance when fitting F and H to the correspondences"},
         {"stride", ParamType::Int, int64_t(8),
          "one correspondence per stride x stride block for the fit (neighbours are not independent evidence)"}};
-    spec_.range("focal", 0, std::numeric_limits<double>::infinity());
+    spec_.at_least("focal", 0);
     spec_.above("disparity_scale", 0);
     spec_.above("threshold", 0);
     spec_.range("stride", 1, 1 << 12);

@@ -35,7 +35,7 @@ class VideoLayer final : public DeclaredNode {
          "alpha below this is no surface (a soft matte's faint tail would otherwise move with the layer's "
          "parallax, dragging a ghost of its surroundings)"}};
     spec_.above("depth", 0);
-    spec_.range("bump", 0, std::numeric_limits<double>::infinity());  // and less than depth: checked where both are known
+    spec_.at_least("bump", 0);  // and less than depth: checked where both are known
     spec_.above("bump_width", 0);
     spec_.above("scale", 0);
     spec_.range("clip_alpha", 0, 1, Bound::Closed, Bound::Open);

@@ -96,22 +96,20 @@ def run(graph, dask, frame_list, targets, cache, jobs=1, progress=None, memory_l
         futures = []
         previous = None
         topic = f"swgraph-progress-{os.getpid()}-{time.time_ns()}" if progress else None
-        for i, piece in enumerate(pieces):
+        for piece in pieces:
             segment = None
             if chain:
                 # The chain through this piece's last frame: the engine computes only the frames the cache lacks.
                 upto = [f for f in frame_list if f <= piece[-1]]
                 segment = client.submit(_run_task, graph, [(n, upto) for n in chain], cache_dir, memory, jobs,
-                                        previous, topic, len(futures), key=f"swgraph-chain-{i}-{os.getpid()}-{time.time_ns()}",
-                                        pure=False, retries=3)
+                                        previous, topic, len(futures), pure=False, retries=3)
                 previous = segment
                 futures.append(segment)
             part = [(t, sorted(wanted[t] & set(piece))) for t in targets]
             part = [(t, fs) for t, fs in part if fs]
             if part:
                 futures.append(client.submit(_run_task, graph, part, cache_dir, memory, jobs, segment, topic,
-                                             len(futures), key=f"swgraph-range-{i}-{os.getpid()}-{time.time_ns()}", pure=False,
-                                             retries=3))
+                                             len(futures), pure=False, retries=3))
         return _gather(client, futures, topic, progress)
     finally:
         if cluster is not None:

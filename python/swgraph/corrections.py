@@ -122,8 +122,13 @@ def key_pose(graph_path, node, frame, pose):
     graph = load(graph_path)
     _check_track(graph, node, frame)
     value = [round(float(v), 3) for v in pose]
-    _edit_pose(graph_path, node, lambda first, keys: (keys.__setitem__(frame if frame != first or keys.get("keyed")
-                                                                          else "base", value)))
+
+    def put(base, keys, keyed):
+        if frame == graph.range[0] and not keyed:  # the first frame's pose, where it is not keyed, is the pose
+            return value, keys
+        keys[frame] = value
+        return base, keys
+    _edit_pose(graph_path, node, put)
 
 
 def unkey_pose(graph_path, node, frame):
@@ -132,10 +137,11 @@ def unkey_pose(graph_path, node, frame):
     graph = load(graph_path)
     _check_track(graph, node, frame)
 
-    def drop(first, keys):
+    def drop(base, keys, keyed):
         if frame not in keys:
             raise GraphError(f"no pose key at frame {frame}", node, "pose", frame)
         del keys[frame]
+        return base, keys
     _edit_pose(graph_path, node, drop)
 
 
@@ -146,24 +152,18 @@ def pose_keys(graph, node):
 
 
 def _edit_pose(graph_path, node, change):
-    """Rewrite the `pose` entry of `node` in the graph file after change(first_frame, keys), keys a dict
-    {"base": the default or None, frame: pose, ..., "keyed": whether it was a keyed mapping}."""
+    """Rewrite the `pose` entry of `node` in the graph file as (base, keys) = change(base, keys, keyed) says:
+    base the plain pose or the default (None: none), keys {frame: pose}, keyed whether the entry is a mapping."""
     with open(graph_path, "rb") as f:
-        raw = f.read()
-    text = raw.decode("utf-8")
+        text = f.read().decode("utf-8")
     newline = "\r\n" if "\r\n" in text else "\n"
-    graph = load(graph_path)
     before = yaml.safe_load(text)
     current = before["nodes"][node].get("pose")
-    keys = {"keyed": isinstance(current, dict)}
     if isinstance(current, dict):
-        keys["base"] = current.get("default")
-        keys.update({int(k): v for k, v in current.items() if k != "default"})
+        base, keys = current.get("default"), {int(k): v for k, v in current.items() if k != "default"}
     else:
-        keys["base"] = current if current else None
-    change(graph.range[0], keys)
-    base = keys.pop("base")
-    keys.pop("keyed")
+        base, keys = current if current else None, {}
+    base, keys = change(base, keys, isinstance(current, dict))
     if keys:
         after = ({"default": base} if base is not None else {}) | {k: keys[k] for k in sorted(keys)}
     else:
@@ -189,7 +189,7 @@ def _edit_pose(graph_path, node, change):
         if after is None:  # the whole entry goes: from its line's start to its value's line end
             edited = text[:_line_start(text, k.start_mark.index)] + text[_after_line(text, yaml_end(v)):]
         elif isinstance(after, dict) and isinstance(v, yaml.MappingNode) and not v.flow_style and \
-                _same_except(current, after):
+                current.get("default") == after.get("default"):  # only frame keys come and go: in place
             edited = _edit_block_mapping(text, v, current, after, inner, newline)
         else:
             new = block(after) if isinstance(after, dict) else " " + _flow(after)
@@ -256,11 +256,6 @@ def _after_line(text, i):
 
 def _flow(pose):
     return "[" + ", ".join(repr(float(v)) if isinstance(v, (int, float)) else str(v) for v in pose) + "]"
-
-
-def _same_except(current, after):
-    """A block mapping edited in place keeps its default as it was (only frame keys come and go)."""
-    return current.get("default") == after.get("default")
 
 
 def _edit_block_mapping(text, node, current, after, inner, newline):

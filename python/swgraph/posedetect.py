@@ -12,6 +12,7 @@ import threading
 
 import numpy as np
 
+from . import srgb
 from .errors import GraphError
 from .pynode import register_node
 
@@ -93,19 +94,6 @@ class _start_up_chatter_held:
         return False
 
 
-_SRGB = None
-
-
-def to_srgb8(linear):
-    """Scene-linear RGB -> 8-bit sRGB, what the model was trained on (a 4096-entry table)."""
-    global _SRGB
-    if _SRGB is None:
-        from . import srgb
-        _SRGB = np.clip(np.round(srgb.encode((np.arange(4096) + 0.5) / 4096) * 255), 0, 255).astype(np.uint8)
-    idx = np.clip(linear * 4096, 0, 4095).astype(np.int32)
-    return np.ascontiguousarray(_SRGB[idx])
-
-
 def alpha_of(image, name, frame):
     """The full-frame matte of an image value: its A channel or its only one."""
     ch = image.channels
@@ -159,7 +147,7 @@ def appearance_of(rgb, mask, margin):
     box = box_of(mask)
     height, width = mask.shape
     X0, Y0, X1, Y1 = crop_around(box, margin, width, height)
-    crop = to_srgb8(rgb[Y0:Y1, X0:X1, :3])
+    crop = srgb.encode8(rgb[Y0:Y1, X0:X1, :3])
     m = mask[Y0:Y1, X0:X1]
     ring = ~grow(m, 0.05 * max(box[2] - box[0], box[3] - box[1]))
     return np.concatenate([histogram(crop, m), histogram(crop, ring)])
@@ -184,7 +172,7 @@ def detect(rgb, region, margin, min_confidence, min_overlap, appearance=None):
     if box is None:
         return None
     X0, Y0, X1, Y1 = crop_around(box, margin if region is not None else 0.0, width, height)
-    crop = to_srgb8(rgb[Y0:Y1, X0:X1, :3])
+    crop = srgb.encode8(rgb[Y0:Y1, X0:X1, :3])
     # The crop as it is; then with everything beyond the figure's reach (its region grown by a fifth of its size)
     # greyed out, so that the detector's most prominent person has to be on it; then that turned upside down
     # and on either side (the detector finds upright people best; a dancer on his head is one too).

@@ -20,7 +20,7 @@ from ..corrections import key_pose, parse_pose, pose_document, pose_keys, skelet
 from ..errors import GraphError, NotComputed
 from ..graph import open_cache, shown_path
 from ..graphfile import load
-from ..posedetect import to_srgb8
+from .. import srgb
 from . import paint
 
 STATIC = os.path.join(os.path.dirname(__file__), "static")
@@ -176,11 +176,11 @@ def preview_png(image, channel=None):
             c = c / top if top > 1 else c
         out = (np.clip(c, 0, 1) * 255 + 0.5).astype(np.uint8)
     elif all(n in names for n in "RGB"):
-        out = to_srgb8(np.nan_to_num(px[..., [names.index(n) for n in "BGR"]], nan=0.0))
+        out = srgb.encode8(np.nan_to_num(px[..., [names.index(n) for n in "BGR"]], nan=0.0))
     else:
         c = px[..., names.index("A") if "A" in names else 0]
         out = (np.clip(np.nan_to_num(c), 0, 1) * 255 + 0.5).astype(np.uint8)
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(out))  # OpenCV's defaults: its fastest of the levels (docs/ui-bench.md)
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(out))  # OpenCV's defaults: faster than level 1 (docs/ui.md)
     return buf.tobytes()
 
 
