@@ -1,5 +1,6 @@
 #include "cache.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -20,11 +21,50 @@ namespace {
 
 constexpr const char* kActionMagic = "swgraph-action 2";  // 2: the key inside the checksummed body
 
+constexpr const char* kChannelOrder = "swgraph:channels";
+
+std::string join_channels(const std::vector<std::string>& names) {
+  std::string out;
+  for (const auto& n : names) out += (out.empty() ? "" : "\n") + n;
+  return out;
+}
+
+std::vector<std::string> split_channels(const std::string& joined) {
+  std::vector<std::string> out;
+  size_t start = 0;
+  for (size_t end; (end = joined.find('\n', start)) != std::string::npos; start = end + 1)
+    out.push_back(joined.substr(start, end - start));
+  out.push_back(joined.substr(start));
+  return out;
+}
+
+// The image's channels put into `order`; false unless `order` names exactly its channels.
+bool reorder_channels(Image& im, const std::vector<std::string>& order) {
+  if (order == im.channels) return true;
+  const size_t nc = im.channels.size();
+  if (order.size() != nc) return false;
+  std::vector<size_t> from(nc);
+  for (size_t c = 0; c < nc; ++c) {
+    auto it = std::find(im.channels.begin(), im.channels.end(), order[c]);
+    if (it == im.channels.end()) return false;
+    from[c] = size_t(it - im.channels.begin());
+  }
+  PixelBuffer pixels(im.pixels.size());
+  for (size_t i = 0; i < im.pixels.size(); i += nc)
+    for (size_t c = 0; c < nc; ++c) pixels[i + c] = im.pixels[i + from[c]];
+  im.pixels = std::move(pixels);
+  im.channels = order;
+  return true;
+}
+
 // "" or why not (the disk full, a size limit, the codec's own error).
 std::string write_exr(const std::string& path, const Image& im, const std::string& compression) {
   std::string tmp = temporary_name(path);
   OIIO::ImageSpec spec = image_spec(im, OIIO::TypeDesc::FLOAT);
   spec.attribute("compression", compression);
+  // OpenEXR keeps channels sorted by name and OpenImageIO reads them back in its own order (W before L0.R):
+  // the order as computed goes in the header, so that the value read back is the value, digest and all.
+  spec.attribute(kChannelOrder, join_channels(im.channels));
   std::string why = write_image_file(tmp, spec, OIIO::TypeDesc::FLOAT, im.pixels.data());
   if (why.empty()) {
     std::error_code ec;
@@ -48,7 +88,9 @@ bool read_exr(const std::string& path, Image& im) {
   im.pixels.assign(size_t(spec.width) * spec.height * spec.nchannels, 0.0f);
   bool ok = in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, im.pixels.data());
   if (!ok) (void)in->geterror();
+  const std::string order = spec.get_string_attribute(kChannelOrder);
   in->close();
+  if (ok && !order.empty()) ok = reorder_channels(im, split_channels(order));
   return ok;
 }
 

@@ -220,6 +220,33 @@ TEST_F(EngineTest, AValueIsFoundWhileItsWriteWaitsAndOnDiskAfterFlush) {
   }
 }
 
+// OpenEXR sorts channels by name and OpenImageIO reads layers back in its own order: an image whose
+// channels are in neither order (Track's templates: L0.R ... L1.B, then W) comes back as it was.
+TEST_F(EngineTest, AnImageReadsBackFromDiskInItsOwnChannelOrder) {
+  const std::vector<std::vector<std::string>> layouts = {
+      {"L0.R", "L0.G", "L0.B", "L1.R", "L1.G", "L1.B", "W"}, {"Z", "A", "B", "G", "R"}, {"n"}, {"u", "v", "A"}};
+  std::vector<Digest> digests;
+  {
+    Cache c(dir.string(), 0);
+    for (const auto& names : layouts) {
+      Image im(9, 5, Box{1, 0, 8, 5}, names);
+      for (size_t k = 0; k < im.pixels.size(); ++k) im.pixels[k] = float(k % names.size()) + 0.01f * float(k);
+      auto v = std::make_shared<const Value>(std::move(im));
+      digests.push_back(digest_of(*v));
+      c.put_value(digests.back(), v);
+    }
+    c.flush();
+  }
+  Cache other(dir.string(), 1 << 20);
+  for (size_t i = 0; i < layouts.size(); ++i) {
+    ValuePtr back = other.get_value(digests[i]);
+    ASSERT_TRUE(back) << "layout " << i;
+    EXPECT_EQ(std::get<Image>(*back).channels, layouts[i]);
+    EXPECT_TRUE(digest_of(*back) == digests[i]);
+  }
+  EXPECT_TRUE(Cache(dir.string(), 1 << 20).verify().damaged.empty());
+}
+
 TEST_F(EngineTest, AWriteThatFailsIsReportedByFlushAndTheValueStaysUsable) {
   auto c = cache();
   auto v = std::make_shared<const Value>(Floats{1, 2, 3});
