@@ -335,3 +335,23 @@ def test_an_output_touched_but_unchanged_stays_cached_and_one_changed_is_written
     run_cli("run", path, "--quiet", "--stats", tmp_path / "s.json")
     assert json.loads((tmp_path / "s.json").read_text())["nodes"]["png"]["computed"] == 1
     assert png.read_bytes() == before
+
+
+def test_every_value_a_tracking_run_stores_reads_back_as_it_was(tmp_path):
+    # Track's templates (channels L0.R ... L1.B, then W) are the state its next frame starts from: read back in
+    # another order they fail their digest, and a later process recomputes the group from frame 0.
+    from ui_graph import ui_graph
+    graph_file = ui_graph(tmp_path, frames="0-5")
+    r = run_cli("run", graph_file, "--quiet")
+    assert r.returncode == 0, r.stderr
+    r = run_cli("cache", "verify", graph_file)
+    assert r.returncode == 0 and " 0 damaged" in r.stdout, r.stdout
+    # In a new process, a change that reaches the group at frame 4 only (RegisterBG's mask there)
+    # recomputes frames 4 and 5: frame 3's templates come from the disk.
+    text = graph_file.read_text().replace("    model: translation\n",
+                                          "    model: translation\n    persistence: {default: 8, 4: 1}\n")
+    graph_file.write_text(text)
+    stats = run(graph_file)
+    track = stats["nodes"]["track"]
+    per_frame = (track["computed"] + track["cached"]) // 6
+    assert track["computed"] == 2 * per_frame, track  # frames 4 and 5, not 0-5
