@@ -7,6 +7,7 @@ into this one by the flow, or without it the person found at the frame before), 
 if it overlaps that region and its colours are nearer the figure's than the background's (both as the init
 mask saw them), so a crowd's most prominent person is not taken for the dancer. A
 frame without such a detection has confidence 0 and an empty segmentation; the region carries on."""
+import contextlib
 import os
 import threading
 
@@ -37,36 +38,70 @@ def bundled_model_dir():
     return os.path.join(list(spec.submodule_search_locations)[0], "modules")
 
 
+# Attempts run at once in PoseDetect's search (the inference releases the GIL): the second runs on the core
+# the frame's chain leaves idle, and a search that misses takes three rounds instead of five.
+PARALLEL_ATTEMPTS = min(2, os.cpu_count() or 1)
+
+
 class _Detector:
-    """One MediaPipe Pose graph per process, per settings (not thread-safe: calls are serialised)."""
-    _lock = threading.Lock()
-    _graphs = {}
+    """MediaPipe Pose graphs, one per thread and setting (a graph is not thread-safe), on a pool of
+    PARALLEL_ATTEMPTS threads. static_image_mode: every call stands alone, so any graph gives any image the
+    same answer, whichever thread runs it."""
+    _start_lock = threading.Lock()
+    _local = threading.local()
+    _pool = None
 
     @classmethod
     def process(cls, rgb8, min_confidence):
-        with cls._lock:
-            g = cls._graphs.get(min_confidence)
-            if g is None:
+        graphs = cls._local.__dict__.setdefault("graphs", {})
+        g = graphs.get(min_confidence)
+        if g is None:
+            with cls._start_lock:  # one at a time: stderr is held process-wide while MediaPipe starts
                 # MediaPipe's and TensorFlow Lite's start-up chatter (INFO and WARNING lines on stderr) is not a
                 # swgraph message: a run with --quiet prints nothing. Errors still show.
                 import warnings
                 warnings.filterwarnings("ignore", message="SymbolDatabase.GetPrototype", category=UserWarning)
                 with _start_up_chatter_held():
                     import mediapipe as mp
-                    # static_image_mode: every call stands alone, so a frame's result never depends on which
-                    # frames this process saw before (the cache keys it by its inputs only). model_complexity 1
-                    # is the model the wheel ships; the others would be downloaded.
+                    # the frames this process saw before never matter (the cache keys a frame by its inputs
+                    # only). model_complexity 1 is the model the wheel ships; the others would be downloaded.
                     g = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=True,
                                                min_detection_confidence=min_confidence)
                     r = g.process(rgb8)  # the first call logs too
-                cls._graphs[min_confidence] = g
-            else:
-                r = g.process(rgb8)
-            kp = None
-            if r.pose_landmarks is not None:
-                kp = np.array([[l.x, l.y, l.visibility] for l in r.pose_landmarks.landmark], np.float64)
-            seg = None if r.segmentation_mask is None else np.array(r.segmentation_mask, np.float32)
-            return kp, seg
+                graphs[min_confidence] = g
+        else:
+            r = g.process(rgb8)
+        kp = None
+        if r.pose_landmarks is not None:
+            kp = np.array([[l.x, l.y, l.visibility] for l in r.pose_landmarks.landmark], np.float64)
+        seg = None if r.segmentation_mask is None else np.array(r.segmentation_mask, np.float32)
+        return kp, seg
+
+    @classmethod
+    def in_order(cls, images, min_confidence):
+        """process() over an iterable of images, yielding each result in order: the next image is already
+        running while the caller judges this one, and nothing beyond that is started."""
+        with cls._start_lock:
+            if cls._pool is None:
+                from concurrent.futures import ThreadPoolExecutor
+                cls._pool = ThreadPoolExecutor(PARALLEL_ATTEMPTS, thread_name_prefix="swgraph-pose")
+        from collections import deque
+        images = iter(images)
+        pending = deque()
+        try:
+            for _ in range(PARALLEL_ATTEMPTS):
+                im = next(images, None)
+                if im is not None:
+                    pending.append(cls._pool.submit(cls.process, im, min_confidence))
+            while pending:
+                result = pending.popleft().result()
+                yield result
+                im = next(images, None)
+                if im is not None:
+                    pending.append(cls._pool.submit(cls.process, im, min_confidence))
+        finally:
+            for f in pending:
+                f.cancel()  # the caller has its answer: what has not started never will
 
 
 class _start_up_chatter_held:
@@ -177,38 +212,44 @@ def detect(rgb, region, margin, min_confidence, min_overlap, appearance=None):
     # greyed out, so that the detector's most prominent person has to be on it; then that turned upside down
     # and on either side (the detector finds upright people best; a dancer on his head is one too).
     attempts = [(0, False)] + ([(0, True), (180, True), (90, True), (270, True)] if region is not None else [])
-    hidden = None
-    for rotation, grey in attempts:
-        im = crop
-        if grey:
-            if hidden is None:
-                reach = grow(region[Y0:Y1, X0:X1], 0.2 * max(box[2] - box[0], box[3] - box[1]))
-                hidden = crop.copy()
-                hidden[~reach] = 128
-            im = hidden
-        if rotation:
-            im = np.ascontiguousarray(np.rot90(im, k=rotation // 90))
-        kp, seg = _Detector.process(im, min_confidence)
-        if kp is None or seg is None:
-            continue
-        if rotation:
-            # Back into the crop's frame: the mask turned back, the points' normalised coordinates with it.
-            seg = np.ascontiguousarray(np.rot90(seg, k=-(rotation // 90)))
-            for _ in range(rotation // 90):
-                kp = np.stack([1 - kp[:, 1], kp[:, 0], kp[:, 2]], axis=1)
-        person = seg > 0.5
-        area = int(person.sum())
-        if area == 0:
-            continue
-        if region is not None:
-            inter = int((person & region[Y0:Y1, X0:X1]).sum())
-            if inter < min_overlap * (area + int(region.sum()) - inter):
-                continue  # somebody else
-        if appearance is not None and not looks_like_the_figure(crop, person, appearance):
-            continue  # somebody else, where the figure was
-        break
-    else:
-        return None
+    hidden = []
+
+    def images():
+        for rotation, grey in attempts:
+            im = crop
+            if grey:
+                if not hidden:
+                    reach = grow(region[Y0:Y1, X0:X1], 0.2 * max(box[2] - box[0], box[3] - box[1]))
+                    hidden.append(crop.copy())
+                    hidden[0][~reach] = 128
+                im = hidden[0]
+            if rotation:
+                im = np.ascontiguousarray(np.rot90(im, k=rotation // 90))
+            yield im
+
+    # The first attempt whose person is the figure, in this order, whatever ran beside it.
+    with contextlib.closing(_Detector.in_order(images(), min_confidence)) as results:
+        for (rotation, grey), (kp, seg) in zip(attempts, results):
+            if kp is None or seg is None:
+                continue
+            if rotation:
+                # Back into the crop's frame: the mask turned back, the points' normalised coordinates with it.
+                seg = np.ascontiguousarray(np.rot90(seg, k=-(rotation // 90)))
+                for _ in range(rotation // 90):
+                    kp = np.stack([1 - kp[:, 1], kp[:, 0], kp[:, 2]], axis=1)
+            person = seg > 0.5
+            area = int(person.sum())
+            if area == 0:
+                continue
+            if region is not None:
+                inter = int((person & region[Y0:Y1, X0:X1]).sum())
+                if inter < min_overlap * (area + int(region.sum()) - inter):
+                    continue  # somebody else
+            if appearance is not None and not looks_like_the_figure(crop, person, appearance):
+                continue  # somebody else, where the figure was
+            break
+        else:
+            return None
     # The person's segmentation only: the model's faint values over the rest of the crop are no figure (a
     # likelihood downstream would lift them), so it is cut to the person's mask grown by a twentieth of its size.
     pbox = box_of(person)

@@ -123,3 +123,33 @@ def test_the_figure_input_is_where_the_detector_searches():
         cols = [np.nonzero((g.value("pose.segmentation", t).full()[..., 0] > 0.5).any(axis=0))[0] for t in range(2)]
         assert cols[0].max() < 320
         assert (cols[1].min() > 320) if figure else (cols[1].max() < 320), (figure, cols[1].min(), cols[1].max())
+
+
+@pytest.mark.parametrize("case", ["first attempt", "second attempt", "nobody"])
+def test_attempts_run_at_once_find_what_one_at_a_time_finds(monkeypatch, case):
+    # The crop around the left one grown by twice her size holds both, and the detector's first pick is the
+    # right one: the second attempt (the rest greyed out) finds her. Between the two there is nobody (all five
+    # attempts). The answer is the first attempt in order that finds the figure, whatever ran beside it.
+    frame, left, right = two_people()
+    region, margin = {"first attempt": (right, 0.5), "second attempt": (left, 2.0)}.get(case, (None, 0.5))
+    if region is None:
+        region = np.zeros_like(left)
+        region[5:60, 290:350] = True
+    process = posedetect._Detector.process.__func__
+    calls = []
+    monkeypatch.setattr(posedetect._Detector, "process",
+                        classmethod(lambda cls, im, c: calls.append(1) or process(cls, im, c)))
+    answers = []
+    for parallel in (1, 2):
+        monkeypatch.setattr(posedetect, "PARALLEL_ATTEMPTS", parallel)
+        monkeypatch.setattr(posedetect._Detector, "_pool", None)
+        calls.clear()
+        answers.append(posedetect.detect(frame, region, margin, 0.5, 0.3))
+        if parallel == 1:
+            assert len(calls) == {"first attempt": 1, "second attempt": 2, "nobody": 5}[case]
+    if case == "nobody":
+        assert answers == [None, None]
+        return
+    (kp1, seg1, c1), (kp2, seg2, c2) = answers
+    assert np.array_equal(kp1, kp2) and np.array_equal(seg1, seg2) and c1 == c2
+    assert (posedetect.box_of(seg1 > 0.5)[0] > 320) == (case == "first attempt")  # the one on the region
