@@ -22,7 +22,7 @@ class Mosaic final : public DeclaredNode {
     spec_.type = "Mosaic";
     spec_.doc = "Accumulates each frame's background into frame 0's coordinates through the motion to "
                 "frame 0, an exponentially weighted average favouring frames near frame 0.";
-    spec_.version = 2;
+    spec_.version = 3;
     spec_.sequential = true;
     spec_.inputs = {{"background", ValueType::Image, "premultiplied RGBA: A = where the background was seen"},
                     {"to_frame0", ValueType::Transform, "this frame's pixels -> frame 0's"}};
@@ -98,7 +98,7 @@ class Mosaic final : public DeclaredNode {
           r = q[0]; g = q[1]; b = q[2]; lw = q[4];
         }
         const float seen = w[3];
-        if (seen > 1e-6f) {
+        if (seen > 1e-6f && std::isfinite(w[0]) && std::isfinite(w[1]) && std::isfinite(w[2])) {  // NaN: not seen
           // The new sample's weight: exp(-t / decay) times how much of the pixel was seen.
           const float lnew = log_w + std::log(seen);
           const float lsum = lw == kUnseen ? lnew : std::max(lw, lnew) + std::log1p(std::exp(-std::fabs(lw - lnew)));

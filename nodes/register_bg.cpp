@@ -38,6 +38,7 @@ cv::Mat luminance(const Image& im, const std::string& port, int frame, cv::Mat* 
       uchar* m = seen ? seen->ptr<uchar>(y) : nullptr;
       for (int x = 0; x < im.width; ++x, p += nc) {
         o[x] = color::luminance(p[r], p[g], p[b]);
+        if (!std::isfinite(o[x])) o[x] = 0;  // a NaN would spread through the pyramid's filters
         if (m) m[x] = p[a] > 0.999f ? 255 : 0;
       }
     }
@@ -238,7 +239,7 @@ class RegisterBG final : public DeclaredNode {
     spec_.type = "RegisterBG";
     spec_.doc = "Registers the frame's background pixels (figure masked out) onto the previous frame's "
                 "reconstructed background and fills the holes under the figure from it.";
-    spec_.version = 12;
+    spec_.version = 13;
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"mask", ValueType::Image, "the figure's matte (A or its only channel): excluded", true}};
@@ -300,6 +301,20 @@ class RegisterBG final : public DeclaredNode {
     if (ctx.input("mask"))
       cur_mask = background_mask(ctx.image("mask"), image.width, image.height, p.number("mask_threshold"),
                                  int(p.integer("mask_grow")), t);
+    // A pixel that is NaN or infinite (a Read with nonfinite: keep) is no evidence: neither fitted nor learned,
+    // so the background, and the mosaic made of it, never carry it on.
+    {
+      const auto [r, g, b] = pixels::rgb_channels(image, "image", t);
+      const int nc = image.nchannels();
+      pixels::parallel_rows(0, image.height, [&](int y0, int y1) {
+        for (int y = y0; y < y1; ++y) {
+          const float* src = image.row(y);
+          uchar* use = cur_mask.ptr<uchar>(y);
+          for (int x = 0; x < image.width; ++x, src += nc)
+            if (!(std::isfinite(src[r]) && std::isfinite(src[g]) && std::isfinite(src[b]))) use[x] = 0;
+        }
+      });
+    }
     reg::Options opts;
     opts.levels = int(p.integer("levels"));
     opts.iterations = int(p.integer("iterations"));

@@ -44,3 +44,36 @@ def test_nonfinite_zero_reads_them_as_zero_and_keep_keeps_them(tmp_path):
     np.testing.assert_allclose(zero[0, 0], image[0, 0], rtol=1e-6)
     kept = reader(tmp_path, nonfinite="keep").value("r.image", 1).full()[..., :3]
     assert np.isnan(kept[2, 3, 0]) and np.isinf(kept[5, 7, 0])
+
+
+def test_with_keep_the_background_and_the_mosaic_never_carry_a_nan_on(tmp_path):
+    # A textured plate panning 2 px a frame, frame 2 with a block of NaN and one of infinities, read as it is.
+    rng = np.random.default_rng(3)
+    import cv2
+    texture = cv2.GaussianBlur(rng.random((80, 140, 3)).astype(np.float32), (0, 0), 2)
+    blank = np.zeros((64, 96, 1), np.float32)
+    for t in range(5):
+        frame = np.ascontiguousarray(texture[8:72, 2 * t:2 * t + 96])
+        if t == 2:
+            frame[20:30, 40:60] = np.nan
+            frame[40:44, 10:20, 1] = np.inf
+        testnodes.PLANES[f"pan{t}"] = {"image": (frame, ["R", "G", "B"]), "matte": (blank, ["A"]), "truth": (blank, ["A"]),
+                                       "background": (np.zeros((64, 96, 4), np.float32), list("RGBA"))}
+        g = swgraph.Graph(frames=str(t), base_dir=str(tmp_path))
+        g.node("TestPlanes", "src", key=f"pan{t}")
+        g.node("Write", "w", image="src.image", path="pan.####.exr", datatype="float")
+        g.run(nodes=["w"], cache=swgraph._core.Cache("", 1 << 24))
+    g = swgraph.Graph(frames="0-4", base_dir=str(tmp_path))
+    g.node("Read", "plate", path="pan.####.exr", nonfinite="keep")
+    g.node("RegisterBG", "register", image="plate.image", model="translation")
+    g.node("Mosaic", "mosaic", background="register.background", to_frame0="register.to_frame0")
+    cache = swgraph._core.Cache("", 1 << 28)
+    assert not np.isfinite(g.value("plate.image", 2, cache=cache).full()).all()
+    for t in range(5):
+        for port in ("register.background", "register.prior_background"):
+            assert np.isfinite(g.value(port, t, cache=cache).full()).all(), (port, t)
+    mosaic = g.value("mosaic.mosaic", 4, cache=cache)
+    assert np.isfinite(mosaic.full()[..., :4]).all()
+    # The pan is still found through the bad frame: 2 px a frame.
+    shift = np.asarray(g.value("register.to_frame0", 4, cache=cache)["matrix"]).reshape(3, 3)[0, 2]
+    assert abs(shift - 8) < 0.5, shift
