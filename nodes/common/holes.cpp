@@ -948,6 +948,8 @@ Image fill_holes(const Image& view, const Image& given_reference, const Image* e
   const ViewChannels c = view_channels(view, "image");
   if (!(view.data == Box{0, 0, view.width, view.height}))
     throw BadHoleInput("image", "the view's data window must be its whole format");
+  if (given_reference.data.intersected(Box{0, 0, given_reference.width, given_reference.height}).empty())
+    throw BadHoleInput("reference", "the reference holds no pixels (an empty data window)");
   // Without a reference Z, the depths the view was transferred at stand in for it (with_depth_from_view).
   std::optional<Image> derived;
   if (given_reference.channel("Z") < 0 && given_reference.channel("R") >= 0 && given_reference.channel("G") >= 0 &&

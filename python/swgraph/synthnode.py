@@ -7,6 +7,7 @@ import os
 import numpy as np
 
 from . import synth
+from .errors import GraphError
 from .pynode import register_node
 
 DEPTH_CHANNELS = ["background.Z", "figure.Z", "occluder.Z"]  # 0 where a layer has no surface
@@ -69,6 +70,9 @@ class Scene3D:
               ("camera", "floats", [0.0] * 6, "the view's camera: tx ty tz, tilt pan roll (degrees)")]
 
     def compute(self, ctx):
+        for side in ("width", "height"):
+            if not 16 <= ctx.param(side) <= 1 << 14:
+                raise GraphError(f"{side} must be 16 to 16384 px", port=side, frame=ctx.frame)
         s = scene3d(ctx.param("preset"), ctx.param("seed"), ctx.param("width"), ctx.param("height"))
         ch = ["R", "G", "B", "A", "Z", "L"]
         out = {f"layer{i}": swimage(s.layer_image([i], with_id=True), ch) for i in range(3)}

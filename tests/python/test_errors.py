@@ -318,3 +318,25 @@ def test_a_parameter_outside_its_declared_range_names_file_line_node_and_paramet
     with pytest.raises(swgraph.GraphError) as e:
         swgraph.load(str(path))
     assert f"g.yaml:5: node 'n' ({node_type}), parameter '{param}': " in str(e.value), str(e.value)
+
+
+@swgraph.register_node
+class TestNoSizeImage:
+    doc = "An image whose format is 0 px high (a plug-in's mistake)"
+    version = 1
+    outputs = [("image", "Image", "RGB")]
+
+    def compute(self, ctx):
+        import numpy as np
+        from swgraph._core import Image
+        return {"image": Image(np.zeros((0, 0, 3), np.float32), ["R", "G", "B"], 64, 0, 0, 0)}
+
+
+def test_an_image_of_no_size_is_its_makers_error_not_a_crash_downstream():
+    g = swgraph.Graph(frames="0-1")
+    g.node("TestNoSizeImage", "src")
+    g.node("HoleFill", "fill", image="src.image", reference="src.image")
+    with pytest.raises(swgraph.GraphError) as e:
+        g.value("fill.image", 0)
+    text = str(e.value)
+    assert "'src'" in text and "no size (64 x 0 px)" in text and "frame 0" in text and "\n" not in text, text

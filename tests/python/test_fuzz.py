@@ -70,3 +70,32 @@ def test_mutated_graph_files_load_or_fail_as_one_line(seed_file, tmp_path):
             failures.append((n, f"{type(e).__name__}: {e}"))
     assert not failures, failures[:5]
     assert loaded < MUTANTS  # the mutations do break files
+
+
+COMPUTED = 400  # mutants per compute seed: small frames of a few nodes, about 20 s for both
+
+
+@pytest.mark.parametrize("seed_file", ["matte.yaml", "render.yaml"])
+def test_mutated_graphs_that_load_run_or_fail_as_one_line(seed_file, tmp_path):
+    # What loads is run over its first frames: every run succeeds or fails as one GraphError line naming the
+    # file; none raises anything else, crashes or hangs (tests/python/fuzz_run.py, in a process of its own).
+    import subprocess
+    import sys
+    here = os.path.dirname(os.path.abspath(__file__))
+    seed = os.path.join(here, "fuzz_seeds", seed_file)
+    r = subprocess.run([sys.executable, os.path.join(here, "fuzz_run.py"), seed, str(COMPUTED), str(tmp_path)],
+                       capture_output=True, text=True, cwd=here, timeout=900)
+    lines = r.stdout.splitlines()
+    last = lines[-1] if lines else "nothing"
+    assert r.returncode == 0, f"the runner ended at '{last}' (a crash or a hang): {r.stderr[-2000:]}"
+    outcomes = {}
+    for line in lines:
+        n, what = line.split(" ", 1)
+        outcomes[int(n)] = what
+    assert len(outcomes) == COMPUTED
+    failures = [(n, w) for n, w in outcomes.items() if w.startswith("FAIL")]
+    failures += [(n, w) for n, w in outcomes.items()
+                 if w.startswith("error") and ("\\n" in w or "g.yaml" not in w)]
+    assert not failures, failures[:5]
+    ran = sum(w == "ran" for w in outcomes.values())
+    assert 0 < ran < COMPUTED, ran  # some mutants compute, some are broken
