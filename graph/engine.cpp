@@ -714,6 +714,8 @@ class Run {
       int64_t k = int64_t(info.type->spec().outputs.size());
       if (t->counted_cached) s.cached -= k;  // it was a hit, but its value had to be made after all
       s.computed += k;
+      s.frames_cached.erase(t->frame);
+      s.frames_computed.insert(t->frame);
     }
     t->counted = true;
     t->counted_cached = false;
@@ -725,6 +727,7 @@ class Run {
       const NodeInfo& info = I.nodes[n];
       auto& s = report.nodes[info.inst->name];
       (cached ? s.cached : s.computed) += int64_t(info.type->spec().outputs.size());
+      (cached ? s.frames_cached : s.frames_computed).insert(t->frame);
     }
     t->counted = true;
     t->counted_cached = cached;

@@ -5,6 +5,7 @@
 #pragma once
 #include <functional>
 #include <map>
+#include <set>
 #include <memory>
 #include <string>
 #include <vector>
@@ -34,6 +35,7 @@ struct NodeStats {
   double seconds = 0;        // in its own compute, not counting the inputs it waited for
   double input_seconds = 0;  // waiting for inputs: loaded from the disk cache, or recomputed once evicted
   int64_t cache_bytes = 0;   // values sent to the disk cache this run, bytes in memory (before compression)
+  std::set<int> frames_computed, frames_cached;  // the frames it was evaluated at, by how
 };
 
 struct RunReport {

@@ -359,6 +359,8 @@ py::dict report_to_python(const RunReport& r) {
     n["seconds"] = s.seconds;
     n["input_seconds"] = s.input_seconds;
     n["cache_bytes"] = s.cache_bytes;
+    n["frames_computed"] = std::vector<int>(s.frames_computed.begin(), s.frames_computed.end());
+    n["frames_cached"] = std::vector<int>(s.frames_cached.begin(), s.frames_cached.end());
     nodes[name.c_str()] = n;
   }
   d["nodes"] = nodes;

@@ -110,14 +110,15 @@ def run(graph, dask, frame_list, targets, cache, jobs=1, progress=None, memory_l
             if part:
                 futures.append(client.submit(_run_task, graph, part, cache_dir, memory, jobs, segment, topic,
                                              len(futures), pure=False, retries=3))
-        return _gather(client, futures, topic, progress)
+        outputs = {name: len(graph._spec(n.type)["outputs"]) for name, n in graph.nodes.items()}
+        return _gather(client, futures, topic, progress, outputs)
     finally:
         if cluster is not None:
             client.close()
             cluster.close()
 
 
-def _gather(client, futures, topic, progress):
+def _gather(client, futures, topic, progress, outputs):
     import distributed
     started = time.monotonic()
     report = {"seconds": 0.0, "nodes": {}, "explanations": []}
@@ -143,10 +144,12 @@ def _gather(client, futures, topic, progress):
                     f.cancel()
                 raise
             for name, s in part["nodes"].items():
-                merged = report["nodes"].setdefault(name, {"computed": 0, "cached": 0, "seconds": 0.0,
-                                                           "input_seconds": 0.0, "cache_bytes": 0})
-                for k in merged:
+                merged = report["nodes"].setdefault(name, {"seconds": 0.0, "input_seconds": 0.0, "cache_bytes": 0,
+                                                           "frames_computed": set(), "frames_cached": set()})
+                for k in ("seconds", "input_seconds", "cache_bytes"):
                     merged[k] += s.get(k, 0)
+                merged["frames_computed"].update(s["frames_computed"])
+                merged["frames_cached"].update(s["frames_cached"])
     finally:
         if topic:
             client.unsubscribe_topic(topic)
@@ -154,4 +157,11 @@ def _gather(client, futures, topic, progress):
     if progress and tasks and last["shown"] != (done, done):  # the end, where its message came before the others'
         progress(last["node"], last["frame"], done, done, last["cached"])
     report["seconds"] = time.monotonic() - started
+    for name, s in report["nodes"].items():
+        # Counted as a local run counts: a (node, frame) that any task computed is computed, once; one that the
+        # tasks only found cached (a later task reading an earlier one's value among them) is cached.
+        s["frames_cached"] = sorted(s["frames_cached"] - s["frames_computed"])
+        s["frames_computed"] = sorted(s["frames_computed"])
+        k = outputs[name]
+        s["computed"], s["cached"] = k * len(s["frames_computed"]), k * len(s["frames_cached"])
     return report

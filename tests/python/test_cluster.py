@@ -71,9 +71,13 @@ coupled:
 @pytest.mark.parametrize("make", [engine_graph, tracked_graph], ids=["engine-graph", "astaire-tracked"])
 def test_a_cluster_run_writes_the_files_of_a_local_run(tmp_path, client, make):
     local, farm = two_copies(tmp_path, make)
-    swgraph.load(str(local)).run()
+    here = swgraph.load(str(local)).run()
     report = swgraph.load(str(farm)).run(dask=client)
     assert files(local.parent / "out") == files(farm.parent / "out")
+    # --stats counts as a local run counts: each (node, frame) once, computed by whichever task made it.
+    counts = lambda r: {n: (s["computed"], s["cached"], s["frames_computed"], s["frames_cached"])  # noqa: E731
+                        for n, s in r["nodes"].items() if s["computed"] or s["cached"]}
+    assert counts(report) == counts(here)
     assert sorted(files(farm.parent / "out")) == sorted(files(local.parent / "out")) != []
     assert report["nodes"]["png" if make is engine_graph else "write_matte"]["computed"] > 0
     if make is tracked_graph:  # the growing mosaic is written at the range's last frame only, as locally
@@ -91,6 +95,7 @@ def test_a_correction_recomputes_on_the_cluster_what_it_recomputes_locally(tmp_p
     again_farm = swgraph.load(str(farm)).run(dask=client)
     for node in ("track", "register", "mosaic", "write_matte"):
         assert again_farm["nodes"][node]["computed"] == again_local["nodes"][node]["computed"] > 0, node
+        assert again_farm["nodes"][node]["cached"] == again_local["nodes"][node]["cached"], node
     outputs = len(swgraph.node_types()["Track"]["outputs"])
     assert again_farm["nodes"]["track"]["computed"] == 6 * outputs  # frames 6-11
     assert files(local.parent / "out") == files(farm.parent / "out")
