@@ -735,7 +735,8 @@ class Run {
 
   void save_history() {
     if (opts.history.empty() || history_now.empty()) return;
-    History merged = load_history(opts.history);
+    const std::string& to = opts.history_out.empty() ? opts.history : opts.history_out;
+    History merged = opts.history_out.empty() ? load_history(opts.history) : History{};
     for (const auto& [unit, frames] : history_now)
       for (const auto& [frame, ing] : frames) {
         auto& list = merged.entries[unit][frame];
@@ -746,8 +747,8 @@ class Run {
     for (const auto& [unit, frames] : merged.entries)
       for (const auto& [frame, list] : frames)
         for (const auto& [label, d] : list) out << unit << '\t' << frame << '\t' << label << '\t' << d << '\n';
-    fs::create_directories(fs::path(opts.history).parent_path());
-    write_file_atomic(opts.history, out.str());
+    fs::create_directories(fs::path(to).parent_path());
+    write_file_atomic(to, out.str());
   }
 
   // Every fingerprint before any compute: a missing input file at frame 160
@@ -875,7 +876,10 @@ RunReport Engine::run(const std::vector<std::pair<std::string, std::vector<int>>
   r.execute();
   // Explanations in graph order, then frame order, whatever order the threads finished in.
   std::sort(r.explained.begin(), r.explained.end());
-  for (auto& [where, line] : r.explained) r.report.explanations.push_back(std::move(line));
+  for (auto& [where, line] : r.explained) {
+    r.report.explanations.push_back(std::move(line));
+    r.report.explained_at.push_back(where);
+  }
   r.report.seconds = seconds_since(t0);
   for (const auto& n : impl_->nodes) r.report.nodes[n.inst->name];  // every node listed, even if untouched
   return std::move(r.report);

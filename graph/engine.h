@@ -26,6 +26,7 @@ struct RunOptions {
   int jobs = 0;          // 0: all cores
   bool explain = false;  // collect why each (node, frame) was recomputed
   std::string history;   // where explanations compare against (per graph file); empty: none
+  std::string history_out;  // where this run's own entries go, alone (a cluster's task); empty: into history
   bool cached_only = false;  // what the cache lacks is not computed: NotComputed (a viewer during a run)
   std::function<void(const Progress&)> progress;
 };
@@ -42,6 +43,7 @@ struct RunReport {
   double seconds = 0;
   std::map<std::string, NodeStats> nodes;
   std::vector<std::string> explanations;
+  std::vector<std::pair<int, int>> explained_at;  // each explanation's (unit in graph order, frame): its place
   std::map<std::string, std::map<int, int>> iterations;  // coupled group -> frame -> passes run
 };
 

@@ -365,6 +365,7 @@ py::dict report_to_python(const RunReport& r) {
   }
   d["nodes"] = nodes;
   d["explanations"] = r.explanations;
+  d["explained_at"] = r.explained_at;
   d["iterations"] = r.iterations;
   return d;
 }
@@ -565,8 +566,9 @@ PYBIND11_MODULE(_core, m) {
       }))
       .def("run",
            [](Engine& e, std::vector<std::pair<std::string, std::vector<int>>> targets, int jobs, bool explain,
-              std::string history, py::object progress) {
+              std::string history, py::object progress, std::string history_out) {
              RunOptions o = options(jobs, explain, history, progress);
+             o.history_out = history_out;
              RunReport r;
              {
                py::gil_scoped_release nogil;
@@ -575,7 +577,9 @@ PYBIND11_MODULE(_core, m) {
              return report_to_python(r);
            },
            py::arg("targets"), py::arg("jobs") = 0, py::arg("explain") = false, py::arg("history") = "",
-           py::arg("progress") = py::none(), "run, each target node at frames of its own: [(node, frames)]")
+           py::arg("progress") = py::none(), py::arg("history_out") = "",
+           "run, each target node at frames of its own: [(node, frames)]; history_out: this run's history entries "
+           "alone go there, history only read (a cluster's task)")
       .def("value",
            [](Engine& e, std::string node, std::string output, int frame, int jobs, bool cached_only) {
              RunOptions o = options(jobs, false, "", py::none());

@@ -47,8 +47,6 @@ def cmd_run(args):
               file=sys.stderr)
     cache = open_cache(args.cache or graph.default_cache_dir(), _size(args.memory), args.cache_compression)
     progress = None if args.quiet else ProgressPrinter()
-    if args.dask and args.explain:
-        raise GraphError("--explain is for a run on this machine (a cluster's tasks keep no history)", port="--explain")
     report = graph.run(frames=args.frames, jobs=args.jobs, cache=cache, explain=args.explain, progress=progress,
                        dask=args.dask)
     flags = graph.frame_flags(report, args.frames, cache) if args.stats or not args.quiet else []

@@ -58,10 +58,13 @@ def _pieces(frames, parts):
     return [frames[i:i + size] for i in range(0, len(frames), size)]
 
 
-def _run_task(graph, targets, cache_dir, memory_limit, jobs, after=None, topic=None, task=0):
+def _run_task(graph, targets, cache_dir, memory_limit, jobs, after=None, topic=None, task=0, explain=False,
+              history="", history_out=""):
     """On a worker: one engine run of [(node, frames)] over the shared cache; its report. `after`: the task it
     waits for (a future passed as an argument is Dask's dependency; its value is not used). `topic`: where its
-    progress goes (the client's progress line), a message a tenth of a second at most, and the last."""
+    progress goes (the client's progress line), a message a tenth of a second at most, and the last. It
+    leaves its history entries in `history_out`, for the client to merge into `history`; with `explain` it
+    explains each recomputed (node, frame) against `history` as it was when the run began."""
     from .graph import open_cache
     engine = graph.engine(open_cache(cache_dir, memory_limit))
     progress = None
@@ -75,11 +78,14 @@ def _run_task(graph, targets, cache_dir, memory_limit, jobs, after=None, topic=N
                 last[0] = now
                 worker.log_event(topic, {"task": task, "node": node, "frame": frame, "done": done, "total": total,
                                          "cached": cached})
-    return engine.run(targets, jobs, False, "", progress)
+    return engine.run(targets, jobs, explain, history, progress, history_out)
 
 
-def run(graph, dask, frame_list, targets, cache, jobs=1, progress=None, memory_limit=None):
-    """The run's report, as Graph.run's (each node's counts summed over the tasks that evaluated it)."""
+def run(graph, dask, frame_list, targets, cache, jobs=1, progress=None, memory_limit=None, explain=False,
+        history=""):
+    """The run's report, as Graph.run's. `history`: the file a local run keeps, what each (node, frame) was
+    computed from: every task reads it as it was when the run began (explaining against it with `explain`), and
+    their entries are merged into it at the end."""
     from .graph import DEFAULT_MEMORY_LIMIT
     cache_dir = getattr(cache, "directory", cache)
     if not cache_dir:
@@ -95,24 +101,35 @@ def run(graph, dask, frame_list, targets, cache, jobs=1, progress=None, memory_l
         memory = memory_limit or DEFAULT_MEMORY_LIMIT
         futures = []
         previous = None
-        topic = f"swgraph-progress-{os.getpid()}-{time.time_ns()}" if progress else None
+        token = f"{os.getpid()}-{time.time_ns()}"
+        topic = f"swgraph-progress-{token}" if progress else None
+        # Every run keeps the history (what each (node, frame) was computed from), as a local run does, so that a
+        # later --explain, here or on this machine, compares against it.
+        parts = os.path.join(os.path.dirname(history), f"parts-{token}") if history else ""
+        told = dict(explain=explain, history=history)
+
+        def part_file():
+            return os.path.join(parts, f"{len(futures)}.txt") if parts else ""
         for piece in pieces:
             segment = None
             if chain:
                 # The chain through this piece's last frame: the engine computes only the frames the cache lacks.
                 upto = [f for f in frame_list if f <= piece[-1]]
                 segment = client.submit(_run_task, graph, [(n, upto) for n in chain], cache_dir, memory, jobs,
-                                        previous, topic, len(futures), pure=False, retries=3)
+                                        previous, topic, len(futures), history_out=part_file(), **told,
+                                        pure=False, retries=3)
                 previous = segment
                 futures.append(segment)
             part = [(t, sorted(wanted[t] & set(piece))) for t in targets]
             part = [(t, fs) for t, fs in part if fs]
             if part:
                 futures.append(client.submit(_run_task, graph, part, cache_dir, memory, jobs, segment, topic,
-                                             len(futures), pure=False, retries=3))
+                                             len(futures), history_out=part_file(), **told, pure=False, retries=3))
         outputs = {name: len(graph._spec(n.type)["outputs"]) for name, n in graph.nodes.items()}
         return _gather(client, futures, topic, progress, outputs)
     finally:
+        if parts:
+            _merge_history(history, parts)  # what finished, even where something failed, as a local run keeps
         if cluster is not None:
             client.close()
             cluster.close()
@@ -123,6 +140,7 @@ def _gather(client, futures, topic, progress, outputs):
     started = time.monotonic()
     report = {"seconds": 0.0, "nodes": {}, "explanations": []}
     tasks, last = {}, {}  # task -> (done, total) as its last message said; the last message
+    explained = {}  # (unit in graph order, frame) -> why: each is recomputed by one task, explained once
 
     def heard(event):
         m = event[1]
@@ -150,6 +168,8 @@ def _gather(client, futures, topic, progress, outputs):
                     merged[k] += s.get(k, 0)
                 merged["frames_computed"].update(s["frames_computed"])
                 merged["frames_cached"].update(s["frames_cached"])
+            for where, line in zip(part["explained_at"], part["explanations"]):
+                explained.setdefault(tuple(where), line)
     finally:
         if topic:
             client.unsubscribe_topic(topic)
@@ -157,6 +177,7 @@ def _gather(client, futures, topic, progress, outputs):
     if progress and tasks and last["shown"] != (done, done):  # the end, where its message came before the others'
         progress(last["node"], last["frame"], done, done, last["cached"])
     report["seconds"] = time.monotonic() - started
+    report["explanations"] = [explained[k] for k in sorted(explained)]  # graph order, then frames, as locally
     for name, s in report["nodes"].items():
         # Counted as a local run counts: a (node, frame) that any task computed is computed, once; one that the
         # tasks only found cached (a later task reading an earlier one's value among them) is cached.
@@ -165,3 +186,32 @@ def _gather(client, futures, topic, progress, outputs):
         k = outputs[name]
         s["computed"], s["cached"] = k * len(s["frames_computed"]), k * len(s["frames_cached"])
     return report
+
+
+def _merge_history(history, parts):
+    """The tasks' history entries (unit, frame: what it was computed from) into the graph's history file, a
+    (unit, frame) a task wrote replacing the file's; the parts folder removed."""
+    import shutil
+    entries = {}
+
+    def read(path):
+        found = {}
+        with open(path) as f:
+            for line in f:
+                fields = line.rstrip("\n").split("\t")
+                if len(fields) == 4:
+                    found.setdefault((fields[0], int(fields[1])), []).append(line if line.endswith("\n") else line + "\n")
+        return found
+    if os.path.exists(history):
+        entries.update(read(history))
+    if os.path.isdir(parts):
+        for name in sorted(os.listdir(parts), key=lambda n: int(n.split(".")[0]) if n.split(".")[0].isdigit() else -1):
+            if name.endswith(".txt") and name.split(".")[0].isdigit():
+                entries.update(read(os.path.join(parts, name)))
+    if entries:
+        tmp = f"{history}.{os.getpid()}.tmp"
+        with open(tmp, "w") as f:
+            for key in sorted(entries):
+                f.writelines(entries[key])
+        os.replace(tmp, history)
+    shutil.rmtree(parts, ignore_errors=True)

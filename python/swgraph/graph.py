@@ -303,16 +303,14 @@ class Graph:
             from . import cluster
             directory = cache.directory if isinstance(cache, _core.Cache) else (cache or self.default_cache_dir())
             try:
-                report = cluster.run(self, dask, frame_list, targets, directory, jobs or 1, progress)
+                report = cluster.run(self, dask, frame_list, targets, directory, jobs or 1, progress,
+                                     explain=explain, history=self.history_file(directory))
             except GraphError as e:
                 raise self._located(e) from None
             report["previews"] = make_previews(self, targets, frame_list, report)
             return report
         cache_obj = cache if isinstance(cache, _core.Cache) else open_cache(cache or self.default_cache_dir())
-        history = ""
-        if cache_obj.directory:
-            ident = hashlib.sha1((self.path or "python:" + self.base_dir).encode()).hexdigest()[:16]
-            history = os.path.join(cache_obj.directory, "history", ident + ".txt")
+        history = self.history_file(cache_obj.directory) if cache_obj.directory else ""
         engine = self.engine(cache_obj)
         try:
             report = engine.run([(t, self.write_frames(t, frame_list)) for t in targets], jobs, explain, history,
@@ -321,6 +319,11 @@ class Graph:
             raise self._located(e) from None
         report["previews"] = make_previews(self, targets, frame_list, report)
         return report
+
+    def history_file(self, cache_directory):
+        """Where --explain keeps what each (node, frame) was last computed from, for this graph file."""
+        ident = hashlib.sha1((self.path or "python:" + self.base_dir).encode()).hexdigest()[:16]
+        return os.path.join(cache_directory, "history", ident + ".txt")
 
     def write_frames(self, name, frames):
         """The frames of `frames` node `name` runs at: a Write's `every` (N: every Nth frame from the first, and

@@ -50,7 +50,7 @@ def test_stats_file_shape(graph_file):
     assert set(s["nodes"]) == {"n", "acc", "ramp", "bg", "comp", "out"}
     acc = s["nodes"]["acc"]
     assert acc == {"computed": 20, "cached": 0, "seconds": acc["seconds"], "input_seconds": acc["input_seconds"],
-                   "cache_bytes": acc["cache_bytes"]}
+                   "cache_bytes": acc["cache_bytes"], "frames_computed": list(range(20)), "frames_cached": []}
     assert isinstance(acc["seconds"], float) and isinstance(acc["input_seconds"], float)
     assert acc["cache_bytes"] > 0  # a sequential node's values go to disk (its next frame's state)
 

@@ -91,8 +91,11 @@ def test_a_correction_recomputes_on_the_cluster_what_it_recomputes_locally(tmp_p
         g.run(dask=client if path is farm else None)
         pose = list(g.value("track.pose", 6))
         key_pose(str(path), "track", 6, [v + 2.0 for v in pose])
-    again_local = swgraph.load(str(local)).run()
-    again_farm = swgraph.load(str(farm)).run(dask=client)
+    again_local = swgraph.load(str(local)).run(explain=True)
+    again_farm = swgraph.load(str(farm)).run(dask=client, explain=True)
+    # --explain: the same lines, in the same order (the correction's key at frame 6, the frames after it)
+    assert again_farm["explanations"] == again_local["explanations"] != []
+    assert again_farm["explanations"][0].startswith("track+register @6: changed: track.parameter pose")
     for node in ("track", "register", "mosaic", "write_matte"):
         assert again_farm["nodes"][node]["computed"] == again_local["nodes"][node]["computed"] > 0, node
         assert again_farm["nodes"][node]["cached"] == again_local["nodes"][node]["cached"], node
