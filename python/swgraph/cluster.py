@@ -1,8 +1,9 @@
 """A run on a Dask cluster (`swgraph run GRAPH --dask ADDRESS|local:N`, `Graph.run(dask=...)`) over a shared cache.
 
 The work is split by what the engine already knows. The sequential nodes and the coupled groups (and what they
-read) are one chain, cut into frame segments that run one after the other, each on whichever worker is free;
-the rest, frame-parallel, runs in frame ranges, a range once the chain has reached its last frame. Every task
+read) are chains, one per set that depends on itself, each cut into frame segments that run one after the
+other on whichever worker is free, the chains side by side; the rest, frame-parallel, runs in frame ranges, a
+range once every chain has reached its last frame. Every task
 is one engine run on a worker over the same cache directory: a value made by one task is a cache hit for the
 next, and the cache's atomic writes and checksums mean a task killed half-way (a worker that dies) leaves
 nothing that is believed; Dask runs the task again elsewhere. Nothing here is imported without --dask."""
@@ -36,21 +37,65 @@ def connect(dask):
     raise GraphError(f"'{dask}' is not a scheduler address (tcp://host:8786) nor local:N", port="--dask")
 
 
-def _chain_nodes(graph, targets):
-    """The sequential nodes and coupled-group members that the targets read, directly or not."""
-    grouped = {m for g in graph.groups for m in g["members"]}
-    seen, stack, chain = set(), list(targets), []
+def _upstream(graph, name):
+    """The nodes `name` reads, directly or not (itself included)."""
+    seen, stack = set(), [name]
     while stack:
-        name = stack.pop()
-        if name in seen or name not in graph.nodes:
+        n = stack.pop()
+        if n in seen or n not in graph.nodes:
             continue
-        seen.add(name)
-        n = graph.nodes[name]
-        spec = graph._spec(n.type)
-        if name in grouped or (spec and spec["sequential"]):
-            chain.append(name)
-        stack.extend(c.node for c in n.inputs.values())
-    return sorted(chain)
+        seen.add(n)
+        stack.extend(c.node for c in graph.nodes[n].inputs.values())
+    return seen
+
+
+def chains(graph, targets):
+    """The sequential nodes and coupled-group members that the targets read, directly or not, as independent
+    chains: two are one chain where one reads the other (through anything) or they share a group."""
+    grouped = {m: i for i, g in enumerate(graph.groups) for m in g["members"]}
+    reach = set().union(*(_upstream(graph, t) for t in targets)) if targets else set()
+    ordered = sorted(n for n in reach
+                     if n in grouped or (graph._spec(graph.nodes[n].type) or {}).get("sequential"))
+    owner = {n: n for n in ordered}  # union-find
+
+    def root(n):
+        while owner[n] != n:
+            owner[n] = owner[owner[n]]
+            n = owner[n]
+        return n
+    for n in ordered:
+        for m in _upstream(graph, n) & owner.keys():
+            owner[root(m)] = root(n)
+    by_group = {}
+    for n in ordered:
+        if n in grouped:
+            first = by_group.setdefault(grouped[n], n)
+            owner[root(n)] = root(first)
+    out = {}
+    for n in ordered:
+        out.setdefault(root(n), []).append(n)
+    return sorted(out.values())
+
+
+def plan(graph, frame_list, targets, workers):
+    """The run's tasks in submission order: (kind, [(node, frames)], [indices of the tasks it waits for]). Each
+    chain is cut into segments run one after the other (a segment runs the chain through its piece's last
+    frame: the engine computes only what the cache lacks); the chains, independent, side by side; a piece of
+    the frame-parallel work once every chain has reached its last frame."""
+    tasks = []
+    last = {}  # chain index -> its latest segment's task
+    wanted = {t: set(graph.write_frames(t, frame_list)) for t in targets}  # (a mosaic's Write: the last frame)
+    found = chains(graph, targets)
+    for piece in _pieces(frame_list, 4 * workers):
+        upto = [f for f in frame_list if f <= piece[-1]]
+        for c, chain in enumerate(found):
+            tasks.append(("chain", [(n, upto) for n in chain], [last[c]] if c in last else []))
+            last[c] = len(tasks) - 1
+        part = [(t, sorted(wanted[t] & set(piece))) for t in targets]
+        part = [(t, fs) for t, fs in part if fs]
+        if part:
+            tasks.append(("frames", part, sorted(last.values())))
+    return tasks
 
 
 def _pieces(frames, parts):
@@ -60,8 +105,8 @@ def _pieces(frames, parts):
 
 def _run_task(graph, targets, cache_dir, memory_limit, jobs, after=None, topic=None, task=0, explain=False,
               history="", history_out=""):
-    """On a worker: one engine run of [(node, frames)] over the shared cache; its report. `after`: the task it
-    waits for (a future passed as an argument is Dask's dependency; its value is not used). `topic`: where its
+    """On a worker: one engine run of [(node, frames)] over the shared cache; its report. `after`: the tasks it
+    waits for (futures passed as an argument are Dask's dependencies; their values are not used). `topic`: where its
     progress goes (the client's progress line), a message a tenth of a second at most, and the last. It
     leaves its history entries in `history_out`, for the client to merge into `history`; with `explain` it
     explains each recomputed (node, frame) against `history` as it was when the run began."""
@@ -95,36 +140,20 @@ def run(graph, dask, frame_list, targets, cache, jobs=1, progress=None, memory_l
     client, cluster = connect(dask)
     try:
         workers = max(1, len(client.scheduler_info().get("workers", {})) or 1)
-        chain = _chain_nodes(graph, targets)
-        pieces = _pieces(frame_list, 4 * workers)
-        wanted = {t: set(graph.write_frames(t, frame_list)) for t in targets}  # (a mosaic's Write: the last frame)
         memory = memory_limit or DEFAULT_MEMORY_LIMIT
         futures = []
-        previous = None
         token = f"{os.getpid()}-{time.time_ns()}"
         topic = f"swgraph-progress-{token}" if progress else None
         # Every run keeps the history (what each (node, frame) was computed from), as a local run does, so that a
         # later --explain, here or on this machine, compares against it.
         parts = os.path.join(os.path.dirname(history), f"parts-{token}") if history else ""
         told = dict(explain=explain, history=history)
-
-        def part_file():
-            return os.path.join(parts, f"{len(futures)}.txt") if parts else ""
-        for piece in pieces:
-            segment = None
-            if chain:
-                # The chain through this piece's last frame: the engine computes only the frames the cache lacks.
-                upto = [f for f in frame_list if f <= piece[-1]]
-                segment = client.submit(_run_task, graph, [(n, upto) for n in chain], cache_dir, memory, jobs,
-                                        previous, topic, len(futures), history_out=part_file(), **told,
-                                        pure=False, retries=3)
-                previous = segment
-                futures.append(segment)
-            part = [(t, sorted(wanted[t] & set(piece))) for t in targets]
-            part = [(t, fs) for t, fs in part if fs]
-            if part:
-                futures.append(client.submit(_run_task, graph, part, cache_dir, memory, jobs, segment, topic,
-                                             len(futures), history_out=part_file(), **told, pure=False, retries=3))
+        for kind, work, after in plan(graph, frame_list, targets, workers):
+            # (futures passed as an argument are Dask's dependencies; their values are not used)
+            futures.append(client.submit(_run_task, graph, work, cache_dir, memory, jobs, [futures[i] for i in after],
+                                         topic, len(futures),
+                                         history_out=os.path.join(parts, f"{len(futures)}.txt") if parts else "",
+                                         **told, pure=False, retries=3))
         outputs = {name: len(graph._spec(n.type)["outputs"]) for name, n in graph.nodes.items()}
         return _gather(client, futures, topic, progress, outputs)
     finally:

@@ -166,3 +166,37 @@ def test_swgraph_run_dask_local_from_the_command_line(tmp_path):
     r = run_cli("run", path, "--dask", "nowhere", "--quiet")
     assert r.returncode == 2 and "is not a scheduler address" in r.stderr
     shutil.rmtree(path.parent / "out")
+
+
+TWO_CHAINS = """\
+frames: 0-11
+nodes:
+  a: {type: CheckerBoard, width: 160, height: 120, size: 24, velocity: [3, 1]}
+  b: {type: CheckerBoard, width: 160, height: 120, size: 40, velocity: [-2, 0]}
+  ra: {type: RegisterBG, image: a.image, model: translation}
+  rb: {type: RegisterBG, image: b.image, model: translation}
+  ma: {type: Mosaic, background: ra.background, to_frame0: ra.to_frame0}
+  wa: {type: Write, image: ra.background, path: out/a.####.exr}
+  wb: {type: Write, image: rb.background, path: out/b.####.exr}
+  wm: {type: Write, image: ma.mosaic, path: out/m.####.exr}
+outputs: [wa, wb, wm]
+"""
+
+
+def test_independent_chains_run_side_by_side_and_write_the_files_of_a_local_run(tmp_path, client):
+    from swgraph import cluster
+    for name in ("local", "farm"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "g.yaml").write_text(TWO_CHAINS)
+    g = swgraph.load(str(tmp_path / "farm" / "g.yaml"))
+    assert cluster.chains(g, g.output_nodes()) == [["ma", "ra"], ["rb"]]
+    tasks = cluster.plan(g, list(range(12)), g.output_nodes(), workers=2)
+    chain_tasks = [(i, work, after) for i, (kind, work, after) in enumerate(tasks) if kind == "chain"]
+    # Each chain's segments wait for that chain's segment before, never for the other chain's.
+    for i, work, after in chain_tasks:
+        mine = {n for n, _ in work}
+        assert all({n for n, _ in tasks[j][1]} == mine for j in after), (i, after)
+    assert len(chain_tasks) == 2 * len([t for t in tasks if t[0] == "frames"])
+    swgraph.load(str(tmp_path / "local" / "g.yaml")).run()
+    g.run(dask=client)
+    assert files(tmp_path / "local" / "out") == files(tmp_path / "farm" / "out") != {}
