@@ -1110,6 +1110,15 @@ def main(argv=None):
     ui.add_argument("--repeats", type=int, default=5)
     ui.add_argument("--markdown", help="also write the table to this file (docs/ui-bench.md)")
     ui.set_defaults(fn=lambda args: __import__("swgraph.bench_ui", fromlist=["bench_ui"]).bench_ui(args))
+    cl = sub.add_parser("cluster", help="the engine benchmark's graph and astaire.yaml here and on Dask LocalClusters "
+                        "of 1 and 2 workers; a projection of a long shot on N machines")
+    cl.add_argument("--frames", type=int, default=170, help="the engine benchmark's graph's frames")
+    cl.add_argument("--width", type=int, default=854)
+    cl.add_argument("--height", type=int, default=480)
+    cl.add_argument("--astaire-frames", help="a part of astaire.yaml's range (default: all of it)")
+    cl.add_argument("--repeats", type=int, default=3)
+    cl.add_argument("--markdown", help="also write the page to this file (docs/cluster-bench.md)")
+    cl.set_defaults(fn=lambda args: __import__("swgraph.bench_cluster", fromlist=["bench_cluster"]).bench_cluster(args))
     args = p.parse_args(argv)
     return args.fn(args)
 
