@@ -489,7 +489,8 @@ def _parse_connection(text, node, port):
     return Connection(m.group(1), m.group(2), int(m.group(3) or 0))
 
 
-_caches = {}
+_caches = {}  # directory -> (Cache, settings), in the order they were last opened
+KEPT_CACHES = 2
 
 
 def open_cache(directory, memory_limit=DEFAULT_MEMORY_LIMIT, compression=None):
@@ -501,4 +502,9 @@ def open_cache(directory, memory_limit=DEFAULT_MEMORY_LIMIT, compression=None):
     settings = (int(memory_limit), compression or _core.DEFAULT_CACHE_COMPRESSION)
     if key not in _caches or _caches[key][1] != settings:
         _caches[key] = (_core.Cache(key, *settings), settings)
+    _caches[key] = _caches.pop(key)  # the most recently opened last
+    # Each keeps up to its memory limit of values: a process that runs into many folders (a benchmark, a
+    # cluster's worker, a script over shots) keeps the last few, not one limit's worth per folder it ever used.
+    while len(_caches) > KEPT_CACHES:
+        del _caches[next(iter(_caches))]
     return _caches[key][0]

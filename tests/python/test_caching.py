@@ -355,3 +355,20 @@ def test_every_value_a_tracking_run_stores_reads_back_as_it_was(tmp_path):
     track = stats["nodes"]["track"]
     per_frame = (track["computed"] + track["cached"]) // 6
     assert track["computed"] == 2 * per_frame, track  # frames 4 and 5, not 0-5
+
+
+def test_a_process_running_into_many_cache_folders_keeps_the_last_few_not_every_one(tmp_path):
+    # Each cache keeps up to its memory limit of values: one per folder ever used grew a benchmark's process
+    # by a limit's worth per run (1.7 GB a run of the engine benchmark's graph), and a cluster's workers alike.
+    import gc
+    import weakref
+    from swgraph import graph as graph_module
+    first = weakref.ref(swgraph.open_cache(str(tmp_path / "c0")))
+    for i in range(1, 4):
+        swgraph.open_cache(str(tmp_path / f"c{i}"))
+    gc.collect()
+    kept = [k for k in graph_module._caches if k.startswith(str(tmp_path))]
+    assert kept == [str(tmp_path / "c2"), str(tmp_path / "c3")][-graph_module.KEPT_CACHES:]
+    assert first() is None  # its memory given back
+    again = swgraph.open_cache(str(tmp_path / "c3"))
+    assert again is swgraph.open_cache(str(tmp_path / "c3"))  # the same folder: the same cache, values kept
