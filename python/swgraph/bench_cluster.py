@@ -114,7 +114,7 @@ def bench_cluster(args):
             cells.append(f"{t / 60:.1f} min")
         lines.append(f"| {label} | {chain_s:.3f} | {rest_s:.3f} | " + " | ".join(cells) + " |")
     lines += ["", "What stays serial is the chains: for the astaire graph the tracker coupled with RegisterBG and the "
-              "mosaic; beyond the N where (chains + rest) / N falls below the chains, more machines do not help a "
+              "mosaic; beyond the N where (chains + rest) / 2N falls below the chains, more machines do not help a "
               "single shot (a batch of shots, each its own chain, runs side by side)."]
     provenance.publish(lines, args.markdown)
     return 0
