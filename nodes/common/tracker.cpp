@@ -503,6 +503,16 @@ Templates capture(const Skeleton& sk, const TemplateGrid& grid, const std::vecto
       if (l == 0) t.weight[k] = (v[0] < opts.saturation && v[1] < opts.saturation && v[2] < opts.saturation) ? 1.0f : 0.0f;
     }
   }
+  // A sample whose colour at any blur is not finite (NaN footage read as it is, spread by the blur) is no
+  // template: left out, and 0, so the templates carry nothing of it to later frames.
+  for (size_t k = 0; k < grid.samples.size(); ++k) {
+    bool finite = true;
+    for (int l = 0; l < opts.levels; ++l)
+      for (int c = 0; c < 3; ++c) finite = finite && std::isfinite(t.colour[size_t(l)][k][c]);
+    if (finite) continue;
+    t.weight[k] = 0;
+    for (int l = 0; l < opts.levels; ++l) t.colour[size_t(l)][k] = cv::Vec3f(0, 0, 0);
+  }
   // A sample another link also covers could belong to either: leave it out.
   for (size_t k = 0; k < grid.samples.size(); ++k) {
     if (t.weight[k] <= 0) continue;

@@ -1,7 +1,10 @@
 """A frame of footage holding NaN or infinite values: Read says so (file, frame, count), or reads them as 0,
 so that nothing downstream (a mosaic accumulating over frames) carries them on."""
+import os
+
 import numpy as np
 import pytest
+import yaml
 
 import swgraph
 import testnodes
@@ -77,3 +80,34 @@ def test_with_keep_the_background_and_the_mosaic_never_carry_a_nan_on(tmp_path):
     # The pan is still found through the bad frame: 2 px a frame.
     shift = np.asarray(g.value("register.to_frame0", 4, cache=cache)["matrix"]).reshape(3, 3)[0, 2]
     assert abs(shift - 8) < 0.5, shift
+
+
+def test_with_keep_tracks_templates_cut_on_a_nan_frame_carry_none_on(tmp_path):
+    # The synthetic dancer's first frame with a block of NaN over his torso, where Track cuts its templates.
+    import re
+    from conftest import ROOT
+    g = swgraph.Graph(frames="0-2", base_dir=str(tmp_path))
+    g.node("Synth", "src", preset="astaire")
+    g.node("Write", "w", image="src.image", path="plate.####.exr", datatype="float")
+    g.run(nodes=["w"], cache=swgraph._core.Cache("", 1 << 28))
+    frame0 = swgraph.Graph(frames="0", base_dir=str(tmp_path))
+    frame0.node("Read", "r", path="plate.####.exr", nonfinite="keep")
+    image = frame0.value("r.image", 0).full()[..., :3].copy()
+    image[180:260, 400:450] = np.nan
+    testnodes.PLANES["nan-dancer"] = {"image": (image, ["R", "G", "B"]), "matte": (image[..., :1] * 0, ["A"]),
+                                      "truth": (image[..., :1] * 0, ["A"]),
+                                      "background": (np.zeros(image.shape[:2] + (4,), np.float32), list("RGBA"))}
+    poisoned = swgraph.Graph(frames="0", base_dir=str(tmp_path))
+    poisoned.node("TestPlanes", "src", key="nan-dancer")
+    poisoned.node("Write", "w", image="src.image", path="plate.####.exr", datatype="float")
+    poisoned.run(nodes=["w"], cache=swgraph._core.Cache("", 1 << 28))
+    with open(os.path.join(ROOT, "graphs", "astaire.yaml")) as f:
+        pose = yaml.safe_load(re.search(r"^    pose: (\[.*\])$", f.read(), re.M).group(1))
+    g = swgraph.Graph(frames="0-2", base_dir=str(tmp_path))
+    g.node("Read", "plate", path="plate.####.exr", nonfinite="keep")
+    g.node("Track", "track", image="plate.image", skeleton="full19", pose=pose)
+    cache = swgraph._core.Cache("", 1 << 29)
+    assert np.isnan(g.value("plate.image", 0, cache=cache).full()).any()
+    for t in range(3):
+        assert np.isfinite(g.value("track.templates", t, cache=cache).full()).all(), t
+        assert np.isfinite(np.asarray(g.value("track.pose", t, cache=cache))).all(), t
