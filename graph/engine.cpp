@@ -608,9 +608,10 @@ class Run {
           if (type_of(*found->second) != spec.outputs[o].type)
             throw GraphError("produced the wrong type for output '" + spec.outputs[o].name + "'", info.inst->name,
                              spec.outputs[o].name, t->frame);
-          // An image of no size is no frame (an empty data window is: an empty matte); no node downstream is
-          // asked to handle one.
-          if (const auto* im = std::get_if<Image>(found->second.get()); im && (im->width < 1 || im->height < 1))
+          // An image is 0 x 0 (nothing: a Read's missing frame as black) or at least 1 x 1; one 64 px wide and
+          // 0 high is a maker's mistake that no node downstream is asked to handle.
+          if (const auto* im = std::get_if<Image>(found->second.get());
+              im && (im->width < 0 || im->height < 0 || (im->width == 0) != (im->height == 0)))
             throw GraphError("made an image of no size (" + std::to_string(im->width) + " x " +
                                  std::to_string(im->height) + " px)",
                              info.inst->name, spec.outputs[o].name, t->frame);

@@ -44,6 +44,8 @@ static void scale_by_alpha(Image& im, bool divide) {
 }
 
 void require_full_frame(const Image& image, const std::string& port, int frame) {
+  if (image.width == 0 || image.height == 0)
+    throw GraphError("needs a frame and got an image of no size (a Read's missing frame, as black?)", "", port, frame);
   if (!(image.data == Box{0, 0, image.width, image.height}))
     throw GraphError("needs an image whose data window is its whole format", "", port, frame);
 }

@@ -314,6 +314,9 @@ class PoseDetect:
         image = ctx.input("image")
         if not {"R", "G", "B"} <= set(image.channels):
             raise GraphError("needs an RGB image", port="image", frame=t)
+        if image.width == 0 or image.height == 0:
+            raise GraphError("needs a frame and got an image of no size (a Read's missing frame, as black?)",
+                             port="image", frame=t)
         px = image.full()
         rgb = np.stack([px[..., image.channels.index(c)] for c in "RGB"], axis=-1)
         height, width = rgb.shape[:2]
