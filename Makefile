@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BUILD := build/cmake
 JOBS ?= $(shell nproc)
 
-.PHONY: setup build test test-asan demo bench clean
+.PHONY: setup build test test-asan fuzz demo bench clean
 
 setup: $(VENV)/.installed
 
@@ -33,6 +33,10 @@ test-asan: setup
 	  -DCMAKE_CXX_FLAGS="$(SANITIZE)" -DCMAKE_EXE_LINKER_FLAGS="$(SANITIZE)"
 	cmake --build $(ASAN) -j $(JOBS) --target swgraph_tests
 	ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir $(ASAN) --output-on-failure -j $(JOBS)
+
+# Before a release: the graph fuzz of `make test` at 100,000 loaded mutants (4 seeds) and 10,000 run ones (2).
+fuzz: build
+	SWGRAPH_FUZZ_MUTANTS=25000 SWGRAPH_FUZZ_COMPUTED=5000 $(PY) -m pytest tests/python/test_fuzz.py
 
 demo: build
 	$(VENV)/bin/swgraph run graphs/astaire.yaml

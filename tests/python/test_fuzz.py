@@ -42,7 +42,7 @@ def mutate(text, rng):
     return "\n".join(lines) + "\n"
 
 
-MUTANTS = 500  # per seed graph: 2,000 in all, about 20 s
+MUTANTS = int(os.environ.get("SWGRAPH_FUZZ_MUTANTS", 500))  # per seed graph: 2,000 in all, about 20 s (make fuzz: more)
 
 
 @pytest.mark.parametrize("seed_file", SEEDS)
@@ -72,7 +72,7 @@ def test_mutated_graph_files_load_or_fail_as_one_line(seed_file, tmp_path):
     assert loaded < MUTANTS  # the mutations do break files
 
 
-COMPUTED = 400  # mutants per compute seed: small frames of a few nodes, about 20 s for both
+COMPUTED = int(os.environ.get("SWGRAPH_FUZZ_COMPUTED", 400))  # per compute seed: about 20 s for both
 
 
 @pytest.mark.parametrize("seed_file", ["matte.yaml", "render.yaml"])
@@ -84,7 +84,7 @@ def test_mutated_graphs_that_load_run_or_fail_as_one_line(seed_file, tmp_path):
     here = os.path.dirname(os.path.abspath(__file__))
     seed = os.path.join(here, "fuzz_seeds", seed_file)
     r = subprocess.run([sys.executable, os.path.join(here, "fuzz_run.py"), seed, str(COMPUTED), str(tmp_path)],
-                       capture_output=True, text=True, cwd=here, timeout=900)
+                       capture_output=True, text=True, cwd=here, timeout=max(900, COMPUTED))
     lines = r.stdout.splitlines()
     last = lines[-1] if lines else "nothing"
     assert r.returncode == 0, f"the runner ended at '{last}' (a crash or a hang): {r.stderr[-2000:]}"
