@@ -1,4 +1,4 @@
-# The compute fuzz's seed: small frames through the registration, mosaic, matte and compositing nodes.
+# The compute fuzz's seed: small frames through Track, the registration, mosaic, matte and compositing nodes.
 frames: 0-3
 nodes:
   bg: {type: CheckerBoard, width: 64, height: 48, size: 8, velocity: [1, 0]}
@@ -32,7 +32,11 @@ nodes:
     carried: carry.matte
     motion: motion.residual
   refine: {type: SplineRefine, matte: prior.matte, likelihood: prior.likelihood, carried: carry.matte, open: 1}
+  mask: {type: CheckerBoard, width: 64, height: 48, size: 64, box: [24, 8, 40, 44], color0: [0, 0, 0, 1], color1: [0, 0, 0, 1]}
+  first_mask: {type: FrameHold, image: mask.image, frame: 0}
+  track: {type: Track, image: comp.image, init_mask: first_mask.image, background: register.prior_background}
+  w0: {type: Write, image: track.matte, path: out/t.####.png}
   w1: {type: Write, image: warp.image, path: out/w.####.exr}
   w2: {type: Write, image: refine.region, path: out/m.####.png}
   w3: {type: Write, image: mosaic.mosaic, path: out/mos.####.exr}
-outputs: [w1, w2, w3]
+outputs: [w0, w1, w2, w3]
