@@ -5,6 +5,7 @@ class GraphError(Exception):
     """A problem with a graph or its inputs, reported as one line."""
 
     def __init__(self, message, node=None, port=None, frame=None, file=None, line=None):
+        message = " ".join(str(message).splitlines())  # one line, whatever it quotes (a value, a library's text)
         super().__init__(message)
         self.message = message
         self.node = node

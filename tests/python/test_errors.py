@@ -340,3 +340,14 @@ def test_an_image_of_no_size_is_its_makers_error_not_a_crash_downstream():
         g.value("fill.image", 0)
     text = str(e.value)
     assert "'src'" in text and "no size (64 x 0 px)" in text and "frame 0" in text and "\n" not in text, text
+
+
+def test_an_error_quoting_a_value_of_several_lines_is_still_one_line(tmp_path):
+    # (the loader fuzz at release size: a camera path's lines cut into an input's value)
+    p = tmp_path / "g.yaml"
+    p.write_text("frames: 0-1\nnodes:\n  a: {type: CheckerBoard}\n  c:\n    type: Over\n    B: \"a.image 0, 1,\\n  2, 3]\"\n"
+                 "outputs: [c]\n")
+    with pytest.raises(swgraph.GraphError) as e:
+        swgraph.load(str(p))
+    text = str(e.value)
+    assert "is not a connection" in text and "g.yaml:6" in text and "\n" not in text, text
