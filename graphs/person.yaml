@@ -91,6 +91,7 @@ nodes:
     likelihood: matte_prior.likelihood
     key: keys.image              # a painted key is the matte at its frame, carried on from there
     carried: carry.matte
+    support: figure_now.image    # a region carried on that neither the capsules nor the segmentation touch: a leak
     image: plate.image
     background: register.prior_background
     open: 2                      # px of a 480-line frame: specks and slivers of the pixel-wise matte removed

@@ -40,7 +40,7 @@ class SplineRefine final : public DeclaredNode {
     spec_.doc = "Fits a closed boundary of cubic B-splines to a probabilistic matte (paper equation 2: polygon from "
                 "the template outline, vertices moved, edges fitted with control points added where needed) and "
                 "renders the final matte from it.";
-    spec_.version = 7;
+    spec_.version = 8;
     spec_.inputs = {
         {"matte", ValueType::Image, "p(figure | X, I'): MattePrior.matte (A or its only channel)"},
         {"coarse", ValueType::Image, "the template matte whose outline starts the boundary (Track.matte); "
@@ -53,6 +53,10 @@ class SplineRefine final : public DeclaredNode {
         {"carried", ValueType::Image,
          "the previous frame's matte carried into this one (Propagate.matte): without a coarse input, a region of "
          "the matte that neither overlaps it nor is large beside it is dropped (a patch of a bystander)", true},
+        {"support", ValueType::Image,
+         "the figure's own evidence at this frame (A or its only channel: the capsules and a person segmentation, "
+         "not the carried matte): with carried, a region that it does not touch is dropped unless it is the one "
+         "the carried matte overlaps most (a bystander carried on from an earlier leak)", true},
         {"image", ValueType::Image,
          "the frame (linear RGB): with `edge`, the region's edge pixels are decided by how much of them the figure "
          "covers", true},
@@ -180,6 +184,40 @@ class SplineRefine final : public DeclaredNode {
           std::vector<uint8_t> keep(size_t(n), 0);
           for (int k = 1; k < n; ++k)
             keep[size_t(k)] = overlap[size_t(k)] > 0.02 * area || stats.at<int>(k, cv::CC_STAT_AREA) > 0.2 * area;
+          if (ctx.input("support")) {
+            // The carried matte carries a leak on as well as the figure: of its regions, only the one it
+            // overlaps most (the figure continuing) stands on that alone; the others need this frame's evidence.
+            const Image& su = ctx.image("support");
+            if (su.width != width || su.height != height)
+              throw GraphError("the support's format differs from the matte's", "", "support", t);
+            const cv::Mat support = pixels::matte_mat(su, work, "support", t) > 0.5f;
+            std::vector<int> touched(size_t(n), 0);
+            for (int y = 0; y < labels.rows; ++y) {
+              const int* l = labels.ptr<int>(y);
+              const uint8_t* k = support.ptr<uint8_t>(y);
+              for (int x = 0; x < labels.cols; ++x)
+                if (k[x]) ++touched[size_t(l[x])];
+            }
+            int main = 0;
+            for (int k = 1; k < n; ++k)
+              if (keep[size_t(k)] && (main == 0 || overlap[size_t(k)] > overlap[size_t(main)])) main = k;
+            // A part of the figure cut off by a gap in the matte lies near the rest of it; a leak carried on from a
+            // bystander the figure passed is left behind. Near: a tenth of the carried figure's size.
+            if (main != 0) {
+              const int r = std::max(1, int(std::lround(0.1 * std::sqrt(area))));
+              cv::Mat near;
+              cv::dilate(labels == main, near, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * r + 1, 2 * r + 1)));
+              std::vector<int> close_by(size_t(n), 0);
+              for (int y = 0; y < labels.rows; ++y) {
+                const int* l = labels.ptr<int>(y);
+                const uint8_t* k = near.ptr<uint8_t>(y);
+                for (int x = 0; x < labels.cols; ++x)
+                  if (k[x]) ++close_by[size_t(l[x])];
+              }
+              for (int k = 1; k < n; ++k)
+                if (k != main && touched[size_t(k)] == 0 && close_by[size_t(k)] == 0) keep[size_t(k)] = 0;
+            }
+          }
           for (int y = 0; y < labels.rows; ++y) {
             const int* l = labels.ptr<int>(y);
             uint8_t* m = initial.ptr<uint8_t>(y);

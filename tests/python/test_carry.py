@@ -156,6 +156,26 @@ def test_a_region_away_from_the_carried_matte_is_dropped():
     assert (alpha(g, "plain.region")[speck > 0] > 0.5).mean() > 0.9  # without it the speck stays
 
 
+def test_a_leak_the_carried_matte_carries_on_is_dropped_where_no_evidence_of_the_figure_touches_it():
+    figure = disc(35, cx=70)
+    cut_off = disc(6, cx=115)  # a hand cut off by a 4 px gap in the matte: near the rest of the figure
+    leak = disc(8, cx=145, cy=15)  # a bystander's patch taken in at an earlier frame, carried on since
+    m = np.clip(figure + cut_off + leak, 0, 1)
+    g = swgraph.Graph(frames="0")
+    g.node("TestPlanes", "src", key=planes(matte=m, truth=disc(30, cx=70)))  # truth: the capsules, on the figure
+    g.node("TestPlanes", "was", key=planes(matte=m))  # what the frame before's matte carried here: all three
+    g.node("SplineRefine", "supported", matte="src.matte", carried="was.matte", support="src.truth")
+    g.node("SplineRefine", "carried_only", matte="src.matte", carried="was.matte")
+    region = alpha(g, "supported.region") > 0.5
+    assert region[figure > 0].all() and region[cut_off > 0].all()
+    assert not region[leak > 0].any()
+    assert (alpha(g, "carried_only.region") > 0.5)[leak > 0].all()  # the carried matte alone keeps the leak
+    # Evidence only of the leak: the figure, which the carried matte overlaps most, stays.
+    g.node("TestPlanes", "lost", key=planes(matte=disc(6, cx=145, cy=15)))
+    g.node("SplineRefine", "tracker_lost", matte="src.matte", carried="was.matte", support="lost.matte")
+    assert (alpha(g, "tracker_lost.region") > 0.5)[figure > 0].all()
+
+
 def test_a_reference_without_its_matte_names_the_port():
     image, truth = two_colour_scene()
     g = swgraph.Graph(frames="0")
