@@ -407,14 +407,32 @@ CacheStats Cache::stats() {
     s.memory_limit = memory_limit_;
   }
   if (dir_.empty()) return s;
+  std::vector<std::pair<Digest, int64_t>> sizes;
+  std::unordered_map<Digest, std::string, DigestHash> owner;
   for (const auto& p : layout_files(dir_)) {
     std::error_code ec;
     if (is_temporary_name(p.filename().string())) { ++s.temporaries; continue; }
     Digest d;
     if (!layout_name(p, d)) continue;
     auto ext = p.extension();
-    if (ext == ".exr" || ext == ".val") { ++s.values; s.value_bytes += int64_t(fs::file_size(p, ec)); }
-    else if (ext == ".act") ++s.actions;
+    if (ext == ".exr" || ext == ".val") {
+      ++s.values;
+      const int64_t n = int64_t(fs::file_size(p, ec));
+      s.value_bytes += n;
+      sizes.emplace_back(d, n);
+    } else if (ext == ".act") {
+      ++s.actions;
+      std::string text;
+      ActionRecord rec;
+      if (!read_file(p.string(), text) || !decode_action(text, d, rec)) continue;
+      for (const auto& [name, v] : rec.outputs) owner.emplace(v, name.substr(0, name.rfind('.')));
+    }
+  }
+  for (const auto& [d, n] : sizes) {
+    auto it = owner.find(d);
+    CacheStats::Share& share = s.by_node[it == owner.end() ? std::string() : it->second];
+    ++share.values;
+    share.bytes += n;
   }
   return s;
 }

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <deque>
 #include <list>
+#include <map>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -25,12 +26,17 @@
 namespace swg {
 
 struct ActionRecord {
-  std::vector<std::pair<std::string, Digest>> outputs;  // output name -> value digest
+  // "node.output" -> value digest, in the unit's output order (the order is what a lookup reads; the names say
+  // whose each value is, for `swgraph cache stats`)
+  std::vector<std::pair<std::string, Digest>> outputs;
 };
 
 struct CacheStats {
   int64_t values = 0, value_bytes = 0, actions = 0, temporaries = 0;
   int64_t memory_values = 0, memory_bytes = 0, memory_limit = 0;
+  // On disk by the node whose action record names a value (first record wins; "" for a value no record names).
+  struct Share { int64_t values = 0, bytes = 0; };
+  std::map<std::string, Share> by_node;
 };
 
 struct VerifyReport {
@@ -68,7 +74,7 @@ class Cache {
   // could not be written since the last flush (the value stays usable in memory).
   void flush();
 
-  CacheStats stats();
+  CacheStats stats();  // by_node reads every action record on disk
   VerifyReport verify();
   void clean();
 

@@ -517,7 +517,7 @@ class Run {
         }
       }
       for (size_t o = 0; o < outs.size(); ++o)
-        rec.outputs.push_back({std::to_string(info.member) + "." + outs[o].name, digests[info.output_offset + o]});
+        rec.outputs.push_back({info.inst->name + "." + outs[o].name, digests[info.output_offset + o]});
     }
     cache.put_action(key, rec);
     t->digests = std::move(digests);

@@ -82,6 +82,8 @@ class TrifocalTransfer final : public DeclaredNode {
                 "focal length and the second camera are estimated (a homography where the scene is planar or the "
                 "camera only turned).";
     spec_.version = 3;
+    // Cheaper to compute again than to read back: two 8-channel float frames (docs/engine.md).
+    spec_.disk_cache = false;
     spec_.inputs = {
         {"layer", ValueType::Image, "the reference view: R G B, optional A, Z (depth) and L (layer id)"},
         {"correspondence", ValueType::Image,

@@ -544,6 +544,9 @@ PYBIND11_MODULE(_core, m) {
         d["memory_values"] = s.memory_values;
         d["memory_bytes"] = s.memory_bytes;
         d["memory_limit"] = s.memory_limit;
+        py::dict by_node;
+        for (const auto& [name, share] : s.by_node) by_node[py::str(name)] = py::make_tuple(share.values, share.bytes);
+        d["by_node"] = by_node;
         return d;
       })
       .def("verify", [](Cache& c) {

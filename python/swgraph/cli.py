@@ -153,6 +153,19 @@ def cmd_cache(args):
         s = cache.stats()
         print(f"cache {directory}: {s['values']} values ({s['value_bytes'] / 1e6:.1f} MB), "
               f"{s['actions']} actions, {s['temporaries']} temporary files")
+        shares = sorted(s["by_node"].items(), key=lambda kv: -kv[1][1])
+        if shares:
+            width = max(len(name or "(no record)") for name, _ in shares)
+            print(f"  {'node':<{width}}  values       MB")
+            for name, (values, size) in shares:
+                print(f"  {name or '(no record)':<{width}}  {values:6d}  {size / 1e6:7.1f}")
+        if args.graph:
+            # What the graph's nodes keep in memory only: cheaper to compute again than to read back.
+            specs = node_types()
+            memory = sorted(name for name, n in load(args.graph).nodes.items()
+                            if n.type in specs and not specs[n.type]["disk_cache"])
+            if memory:
+                print("  in memory only (cheaper to compute again than to read back): " + ", ".join(memory))
     elif args.action == "verify":
         r = cache.verify()
         for path in r["damaged"]:

@@ -152,6 +152,22 @@ def test_cache_commands(graph_file, tmp_path):
     assert not list((tmp_path / ".swgraph-cache").rglob("*.act"))
 
 
+def test_cache_stats_says_what_each_node_keeps_on_disk(graph_file, tmp_path):
+    run(graph_file)
+    r = run_cli("cache", "stats", graph_file)
+    assert r.returncode == 0, r.stderr
+    rows = {l.split()[0]: l.split()[1:] for l in r.stdout.splitlines()[2:] if not l.startswith("  in memory")}
+    # ramp's images are on disk (20 frames, each its own), bg and comp in memory only; n and acc keep numbers
+    # (equal numbers are one value).
+    assert rows["ramp"][0] == "20" and float(rows["ramp"][1]) > 0, r.stdout
+    assert "bg" not in rows and "comp" not in rows, r.stdout
+    assert 0 < int(rows["acc"][0]) <= 20 and 0 < int(rows["n"][0]) <= 20, r.stdout
+    on_disk = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(tmp_path / ".swgraph-cache" / "values")
+                  for f in fs)
+    assert sum(float(v[1]) for v in rows.values()) == pytest.approx(on_disk / 1e6, abs=0.05 * len(rows))
+    assert "in memory only (cheaper to compute again than to read back): bg, comp" in r.stdout
+
+
 def test_explain_says_which_key_changed(graph_file):
     run(graph_file)
     r = run_cli("run", graph_file, "--quiet", "--explain", "--set", "n.bias@15=1")
