@@ -97,12 +97,23 @@ std::string write_bytes(const std::string& path, const std::vector<unsigned char
 
 }  // namespace
 
+bool image_format_for(const std::string& path) {
+  auto output = OIIO::ImageOutput::create(path);
+  if (!output) OIIO::geterror();  // (cleared: nothing failed, a question was answered)
+  return bool(output);
+}
+
 std::string write_image_file(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc data_type,
                              const void* data) {
   std::vector<unsigned char> bytes;
   OIIO::Filesystem::IOVecOutput memory(bytes);
   auto output = OIIO::ImageOutput::create(path);
-  if (!output) return OIIO::geterror();
+  if (!output) {
+    OIIO::geterror();  // (its text names the temporary file)
+    const std::string ext = fs::path(path).extension().string();
+    return ext.empty() ? "the file name has no extension to choose a format by (.exr, .png, .jpg, .tif, ...)"
+                       : "no image format is written as '" + ext + "' (.exr, .png, .jpg, .tif, ...)";
+  }
   const bool in_memory = output->supports("ioproxy") && output->set_ioproxy(&memory);
   bool ok = output->open(path, spec) && output->write_image(data_type, data);
   ok = output->close() && ok;

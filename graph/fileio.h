@@ -22,6 +22,9 @@ int remove_stale_temporaries(const std::string& folder);
 // names, alpha and Z channels, and no timestamp (the same image, the same bytes).
 OIIO::ImageSpec image_spec(const Image& im, OIIO::TypeDesc type);
 
+// Whether OpenImageIO writes an image format under this file name (its extension).
+bool image_format_for(const std::string& path);
+
 // Writes `im` (its pixels `data`, of `data_type`, as `spec` says) to `path` in the format its extension names:
 // the file is encoded in memory and written with checked calls, so a full disk or a file-size limit is an
 // error ("" on success, else the reason: strerror, or the codec's own), never a short file reported as

@@ -122,7 +122,8 @@ class MattePrior final : public DeclaredNode {
 
     const Image& image = ctx.image("image");
     pixels::require_full_frame(image, "image", t);
-    const Image& coarse = ctx.image("coarse");
+    Image blank_coarse, blank_seg, blank_carried;
+    const Image& coarse = pixels::or_blank(ctx.image("coarse"), image.width, image.height, blank_coarse);
     if (coarse.width != image.width || coarse.height != image.height)
       throw GraphError("the coarse matte's format differs from the image's", "", "coarse", t);
     double confidence = 1;
@@ -138,7 +139,7 @@ class MattePrior final : public DeclaredNode {
     double seg_confidence = 1;
     if (ValuePtr c = ctx.input("segmentation_confidence")) seg_confidence = std::clamp(std::get<double>(*c), 0.0, 1.0);
     if (seg_value) {
-      const Image& seg = std::get<Image>(*seg_value);
+      const Image& seg = pixels::or_blank(std::get<Image>(*seg_value), image.width, image.height, blank_seg);
       if (seg.width != image.width || seg.height != image.height)
         throw GraphError("the segmentation's format differs from the image's", "", "segmentation", t);
       const Box s = seg.data.intersected(frame);
@@ -165,7 +166,7 @@ class MattePrior final : public DeclaredNode {
     const ValuePtr carried_value = ctx.input("carried");
     const double carried_spread = p.number("carried_spread"), carried_weight = p.number("carried_weight");
     if (carried_value) {
-      const Image& c = std::get<Image>(*carried_value);
+      const Image& c = pixels::or_blank(std::get<Image>(*carried_value), image.width, image.height, blank_carried);
       if (c.width != image.width || c.height != image.height)
         throw GraphError("the carried matte's format differs from the image's", "", "carried", t);
       Box s = c.data.intersected(frame);

@@ -28,7 +28,8 @@ class Premult final : public DeclaredNode {
       pixels::premultiply(out);
       return {{"image", std::make_shared<const Value>(std::move(out))}};
     }
-    const Image& m = ctx.image("matte");
+    Image blank;
+    const Image& m = pixels::or_blank(ctx.image("matte"), in.width, in.height, blank);  // no matte file: black
     const int mc = pixels::matte_channel(m);
     if (mc < 0) throw GraphError("the matte has no A channel (and more than one channel)", "", "matte", ctx.frame());
     if (m.width != in.width || m.height != in.height)

@@ -58,7 +58,8 @@ class Propagate final : public DeclaredNode {
       // The first frame of the range: nothing to carry; the init matte (or nothing) stands.
       ValuePtr init = ctx.input("init");
       if (init) {
-        const Image& m = std::get<Image>(*init);
+        Image blank;
+        const Image& m = pixels::or_blank(std::get<Image>(*init), W, H, blank);
         if (m.width != W || m.height != H) throw GraphError("the init matte's format differs from the image's", "", "init", t);
         return {{"matte", std::make_shared<const Value>(pixels::image_of_window(
                               pixels::matte_mat(m, cv::Rect(0, 0, W, H), "init", t), cv::Rect(0, 0, W, H), W, H, "A"))},
@@ -66,7 +67,8 @@ class Propagate final : public DeclaredNode {
       }
       return {{"matte", std::make_shared<const Value>(Image(W, H, Box{0, 0, 0, 0}, {"A"}))}, {"motion", number(0.0)}};
     }
-    const Image& prev_matte = std::get<Image>(*previous);
+    Image blank;
+    const Image& prev_matte = pixels::or_blank(std::get<Image>(*previous), W, H, blank);
     const Image& prev_image = std::get<Image>(*previous_image);
     if (prev_matte.width != W || prev_matte.height != H)
       throw GraphError("the previous matte's format differs from the image's", "", "matte", t);

@@ -127,14 +127,17 @@ class SplineRefine final : public DeclaredNode {
     const int close = int(std::lround(double(p.integer("close")) * scale));
     const int edge = p.integer("edge") > 0 ? std::max(1, int(std::lround(double(p.integer("edge")) * scale))) : 0;
     const cv::Rect frame(0, 0, width, height);
-    if (ctx.input("coarse")) {
-      const Image& coarse = ctx.image("coarse");
+    Image blank_coarse;
+    const Image* coarse_image = ctx.input("coarse") ? &pixels::or_blank(ctx.image("coarse"), width, height, blank_coarse)
+                                                    : nullptr;
+    if (coarse_image) {
+      const Image& coarse = *coarse_image;
       if (coarse.width != width || coarse.height != height)
         throw GraphError("the coarse matte's format differs from the matte's", "", "coarse", t);
     }
     // Work inside the inputs' data windows grown by how far the boundary can move: the matte is 0 beyond.
     Box reach = matte.data;
-    if (ctx.input("coarse")) reach = reach.united(ctx.image("coarse").data);
+    if (coarse_image) reach = reach.united(coarse_image->data);
     reach = reach.intersected(Box{0, 0, width, height});
     cv::Rect work;  // empty: nothing to fit
     if (reach.width() > 0 && reach.height() > 0) {
@@ -159,7 +162,7 @@ class SplineRefine final : public DeclaredNode {
     cv::Mat region(0, 0, CV_32F);
     if (!work.empty()) {
       cv::Mat initial = ctx.input("coarse") && !keyed
-                            ? cv::Mat(pixels::binary_mask(ctx.image("coarse"), 0.5, "coarse", t)(work).clone())
+                            ? cv::Mat(pixels::binary_mask(*coarse_image, 0.5, "coarse", t)(work).clone())
                             : cv::Mat(alpha > 0.5f);
       if (!ctx.input("coarse") && !keyed) {
         auto disc = [](int r) { return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1)); };
@@ -167,7 +170,8 @@ class SplineRefine final : public DeclaredNode {
         if (close > 0) cv::morphologyEx(initial, initial, cv::MORPH_CLOSE, disc(close), cv::Point(-1, -1), 1,
                                         cv::BORDER_CONSTANT, cv::Scalar(0));
         if (ctx.input("carried")) {
-          const Image& c = ctx.image("carried");
+          Image blank;
+          const Image& c = pixels::or_blank(ctx.image("carried"), width, height, blank);
           if (c.width != width || c.height != height)
             throw GraphError("the carried matte's format differs from the matte's", "", "carried", t);
           const cv::Mat carried = pixels::matte_mat(c, work, "carried", t) > 0.5f;
@@ -187,7 +191,8 @@ class SplineRefine final : public DeclaredNode {
           if (ctx.input("support")) {
             // The carried matte carries a leak on as well as the figure: of its regions, only the one it
             // overlaps most (the figure continuing) stands on that alone; the others need this frame's evidence.
-            const Image& su = ctx.image("support");
+            Image blank_support;
+            const Image& su = pixels::or_blank(ctx.image("support"), width, height, blank_support);
             if (su.width != width || su.height != height)
               throw GraphError("the support's format differs from the matte's", "", "support", t);
             const cv::Mat support = pixels::matte_mat(su, work, "support", t) > 0.5f;

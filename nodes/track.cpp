@@ -258,7 +258,8 @@ class Track final : public DeclaredNode {
           throw GraphError(e.what(), "", "pose", t);
         }
       } else if (ctx.input("init_mask")) {
-        const Image& m = ctx.image("init_mask");
+        Image blank;
+        const Image& m = pixels::or_blank(ctx.image("init_mask"), image.width, image.height, blank);
         if (m.width != image.width || m.height != image.height)
           throw GraphError("the mask's format differs from the image's", "", "init_mask", t);
         const cv::Mat mask = pixels::binary_mask(m, 0.5, "init_mask", t);

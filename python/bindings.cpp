@@ -106,7 +106,10 @@ ParamValue param_from_python(const py::handle& o) {
     }
     return v;
   }
-  throw GraphError(std::string("unsupported parameter value of type ") + std::string(py::str(o.get_type().attr("__name__"))));
+  const std::string type = py::str(o.get_type().attr("__name__"));
+  const std::string what = type == "bytes" ? "binary data" : type == "dict" ? "a mapping" : type == "NoneType" ? "nothing"
+                                                                                                            : "a " + type;
+  throw GraphError("a parameter is a number, a string, true or false, or a list of numbers, not " + what);
 }
 
 py::object param_to_python(const ParamValue& v) {
@@ -313,7 +316,7 @@ Graph graph_from_python(const py::dict& d) {
         kp.base = param_from_python(pd["base"]);
         for (auto [frame, v] : pd["keys"].cast<py::dict>()) kp.keys[frame.cast<int>()] = param_from_python(v);
       } catch (const GraphError& e) {
-        throw GraphError("parameter '" + name + "' " + e.message(), inst.name, name);
+        throw GraphError(e.message(), inst.name, name);
       }
       inst.params[name] = kp;
     }
@@ -510,6 +513,8 @@ PYBIND11_MODULE(_core, m) {
            "whether anything can read this output of this compute: False only on a coupled group's first pass "
            "of two or more for an output no member of the group reads, which the node may then leave out");
 
+  m.def("image_format_for", &image_format_for, py::arg("path"),
+        "Whether OpenImageIO writes an image format under this file name (its extension)");
   m.def("remove_stale_temporaries", &remove_stale_temporaries, py::arg("folder"),
         "Removes the temporary files a killed run left in folder (their process is gone); returns how many");
   bindings::bind_lab(m);  // the algorithms alone, for the tests and benchmarks (python/bindings_lab.cpp)

@@ -56,6 +56,12 @@ std::array<int, 3> rgb_channels(const Image& image, const std::string& port, int
   return c;
 }
 
+const Image& or_blank(const Image& image, int width, int height, Image& blank) {
+  if (image.width != 0 || image.height != 0) return image;
+  blank = Image(width, height, Box{0, 0, 0, 0}, image.channels.empty() ? std::vector<std::string>{"A"} : image.channels);
+  return blank;
+}
+
 int matte_channel(const Image& image) {
   const int a = image.channel("A");
   return a >= 0 ? a : (image.nchannels() == 1 ? 0 : -1);

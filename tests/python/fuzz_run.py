@@ -49,8 +49,26 @@ def mutate_values(text, rng):
     return yaml.safe_dump(graph, sort_keys=False)
 
 
+def make_footage(folder):
+    """A user's footage for the seeds that read files (footage.yaml): four 64 x 48 PNG frames of noise and a
+    moving square, and its mattes at frames 0, 2 and 3 (frame 1's file is missing)."""
+    import cv2
+    import numpy as np
+    os.makedirs(os.path.join(folder, "footage"))
+    rng = np.random.default_rng(0)
+    for t in range(4):
+        plate = rng.integers(0, 256, (48, 64, 3), np.uint8)
+        matte = np.zeros((48, 64), np.uint8)
+        matte[10:30, 10 + 4 * t:30 + 4 * t] = 255
+        plate[matte > 0] = (40, 60, 200)
+        cv2.imwrite(os.path.join(folder, "footage", f"plate.{t:04d}.png"), plate)
+        if t != 1:
+            cv2.imwrite(os.path.join(folder, "footage", f"matte.{t:04d}.png"), matte)
+
+
 def main(seed_path, count, folder):
     text = open(seed_path).read()
+    make_footage(folder)
     rng = random.Random(os.path.basename(seed_path))  # the same mutants on every machine
     for n in range(count):
         mutated = mutate_values(text, rng)

@@ -203,6 +203,38 @@ def test_a_key_the_user_painted_is_the_region_and_what_the_boundary_fits(tmp_pat
     np.testing.assert_array_equal(alpha(g, "unkeyed.binary"), alpha(g, "plain.binary"))
 
 
+def test_a_matte_file_missing_at_a_frame_is_no_figure_there(tmp_path):
+    # Mattes for frames 0 and 2 only, read with missing: black: frame 1's is nothing (0 x 0), and every node
+    # that takes a matte takes it as no figure in the image's format, not as a format that differs.
+    import cv2
+    for t in (0, 2):
+        cv2.imwrite(str(tmp_path / f"m.{t:04d}.png"), (disc(20) * 255).astype(np.uint8))
+    g = swgraph.Graph(frames="0-2", base_dir=str(tmp_path))
+    g.node("TestPlanes", "src", key=planes(image=texture(0)))
+    g.node("Read", "mattes", path="m.####.png", colorspace="raw", missing="black")
+    g.node("Premult", "figure", image="src.image", matte="mattes.image")
+    g.node("MattePrior", "prior", image="src.image", coarse="mattes.image", carried="mattes.image",
+           segmentation="mattes.image")
+    g.node("SplineRefine", "refine", matte="prior.matte", coarse="mattes.image", carried="mattes.image",
+           support="mattes.image")
+    g.node("Propagate", "carry", image="src.image", previous_image="src.image@-1",
+           matte="mattes.image@-1", init="mattes.image")
+    g.node("Motion", "motion", image="src.image", previous_image="src.image@-1",
+           region="mattes.image")
+    g.node("RegisterBG", "register", image="src.image", mask="mattes.image")
+    v = g.value("mattes.image", 1)
+    assert (v.width, v.height) == (0, 0)
+    def a_of(v):
+        return v.full()[..., v.channels.index("A")]
+    assert not np.any(a_of(g.value("figure.image", 1)))
+    assert a_of(g.value("figure.image", 2)).sum() == pytest.approx(disc(20).sum())
+    assert not np.any(full_alpha(g.value("prior.matte", 1)) > 0.5)
+    assert not np.any(full_alpha(g.value("refine.region", 1)))
+    assert not np.any(full_alpha(g.value("carry.matte", 2)))  # frame 1's matte carried: nothing
+    g.value("motion.residual", 1)
+    assert g.value("register.background", 1).full()[..., 3].all()  # no figure kept out: all of it seen
+
+
 @pytest.mark.parametrize("camera", [(0, 0), (3, 1)])
 def test_motion_is_the_flow_less_the_backgrounds(camera):
     # The background moves by `camera` px a frame (a pan; (0, 0): a locked-off camera), a disc of another texture

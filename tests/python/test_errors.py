@@ -67,6 +67,17 @@ def test_wrong_value_type(tmp_path):
                 expect=["node 'bg'", "'width'", "expects int"], line=5)
 
 
+def test_a_write_path_whose_extension_is_no_image_format_says_so(tmp_path):
+    err = check_error(tmp_path, GOOD.replace("out/c.####.png", "out/c.####.bogus"),
+                      expect=["node 'out' (Write)", "parameter 'path'", "no image format is written as '.bogus'"])
+    assert ".tmp" not in err  # the temporary file's name is no business of the user's
+
+
+def test_binary_data_as_a_parameter(tmp_path):
+    check_error(tmp_path, GOOD.replace("    width: 32", "    width: !!binary AAAA"),
+                expect=["node 'bg'", "'width'", "not binary data"])
+
+
 def test_wrong_value_type_in_a_key_names_the_frame(tmp_path):
     check_error(tmp_path, GOOD.replace("    width: 32", "    width: {default: 32, 3: big}"),
                 expect=["node 'bg'", "'width'", "frame 3", "expects int"], line=5)

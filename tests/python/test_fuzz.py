@@ -72,10 +72,10 @@ def test_mutated_graph_files_load_or_fail_as_one_line(seed_file, tmp_path):
     assert loaded < MUTANTS  # the mutations do break files
 
 
-COMPUTED = int(os.environ.get("SWGRAPH_FUZZ_COMPUTED", 400))  # per compute seed: about 20 s for both
+COMPUTED = int(os.environ.get("SWGRAPH_FUZZ_COMPUTED", 400))  # per compute seed: about 30 s for the three
 
 
-@pytest.mark.parametrize("seed_file", ["matte.yaml", "render.yaml"])
+@pytest.mark.parametrize("seed_file", ["matte.yaml", "render.yaml", "footage.yaml"])
 def test_mutated_graphs_that_load_run_or_fail_as_one_line(seed_file, tmp_path):
     # What loads is run over its first frames: every run succeeds or fails as one GraphError line naming the
     # file; none raises anything else, crashes or hangs (tests/python/fuzz_run.py, in a process of its own).
