@@ -403,7 +403,9 @@ class Run {
     auto add = [&](std::string label, std::string shown, Digest d) {
       out.push_back({std::move(label), std::move(shown), d});
     };
-    {
+    bool frame_free = !u.sequential;
+    for (int n : u.members) frame_free = frame_free && I.nodes[n].type->spec().frame_free;
+    if (!frame_free) {
       Hasher h;
       h.i64(t->frame);
       add("frame", "frame", h.finish());

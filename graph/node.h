@@ -34,6 +34,10 @@ struct NodeSpec {
   // recompute than to load (a procedural source, a Read of a file that is its
   // own cache): their keys are still recorded, so a warm run stays warm.
   bool disk_cache = true;
+  // Its result depends on the frame only through its inputs and parameters (the frame number is for its
+  // errors): a frame whose ingredients are another frame's has that frame's key, so a still held over a clip
+  // is computed once. Off where compute() reads the frame (a source, a camera path, a restart frame).
+  bool frame_free = false;
 
   const PortSpec* input(const std::string& name) const;
   const PortSpec* output(const std::string& name) const;

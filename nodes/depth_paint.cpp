@@ -80,6 +80,7 @@ class DepthPaint final : public DeclaredNode {
     spec_.doc = "Depth for a single image from a paint script of regions, planes, ramps and brush strokes "
                 "(paper 3.4): a layer, and its left, right, up and down side views to judge it by.";
     spec_.version = 1;
+    spec_.frame_free = true;
     spec_.inputs = {{"image", ValueType::Image, "the image to paint (RGB, optional A)"}};
     spec_.outputs = {
         {"layer", ValueType::Image, "R G B A Z over the image's format: A from the image (or 1), Z the painted depth"},

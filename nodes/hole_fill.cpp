@@ -19,6 +19,7 @@ class HoleFill final : public DeclaredNode {
                 "(disocclusions) from the hidden pixels forward-mapped into the view, nearest first; what neither "
                 "reaches interpolated by pull-push and marked.";
     spec_.version = 11;
+    spec_.frame_free = true;
     spec_.inputs = {{"image", ValueType::Image, "the view: TrifocalTransfer.image"},
                     {"reference", ValueType::Image, "the layer the view was rendered from (TrifocalTransfer.layer)"},
                     {"exposed", ValueType::Image, "TrifocalTransfer.exposed: the hidden pixels in the view", true}};

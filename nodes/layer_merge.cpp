@@ -41,6 +41,7 @@ class LayerMerge final : public DeclaredNode {
                 "over the farther, premultiplied), once, as the reference view novel views are transferred from "
                 "(paper 3.2); keeps the nearest surface each pixel hides for filling disocclusions.";
     spec_.version = 2;
+    spec_.frame_free = true;
     spec_.disk_cache = false;  // cheaper to recompute than to load: 14 ms a frame for both outputs, against 16 ms to read one RGBA frame back (docs/engine.md)
     spec_.inputs = {{"back", ValueType::Image, "a layer: R G B, optional A and L, Z"},
                     {"front", ValueType::Image, "another layer in the same view (any depth: order is per pixel)"},

@@ -22,6 +22,7 @@ class Over final : public DeclaredNode {
     spec_.type = "Over";
     spec_.doc = "Composites A over B with premultiplied alpha: A + B * (1 - A.alpha); B's format is kept.";
     spec_.version = 1;
+    spec_.frame_free = true;
     spec_.disk_cache = false;  // cheaper to recompute (or re-read) than to load from the cache
     spec_.inputs = {{"A", ValueType::Image, "foreground, premultiplied", true},
                     {"B", ValueType::Image, "background"}};

@@ -16,6 +16,7 @@ class Premult final : public DeclaredNode {
     spec_.type = "Premult";
     spec_.doc = "Multiplies colour by alpha; with a matte connected, its A (or only) channel becomes the alpha.";
     spec_.version = 2;
+    spec_.frame_free = true;
     spec_.disk_cache = false;  // cheaper to recompute than to load
     spec_.inputs = {{"image", ValueType::Image, "the colour (unpremultiplied)"},
                     {"matte", ValueType::Image, "optional alpha source: its A channel, or its only channel", true}};

@@ -20,6 +20,7 @@ class VideoLayer final : public DeclaredNode {
                 "a depth, with the paper's bump depth, nearer towards the middle as a smooth monotonic function of "
                 "the distance to the matte's boundary (paper 3.1).";
     spec_.version = 2;
+    spec_.frame_free = true;
     spec_.disk_cache = false;  // cheaper to recompute than to load: 14.9 ms a frame, against 16 ms to read an RGBA frame back (its six channels more) (docs/engine.md)
     spec_.inputs = {{"image", ValueType::Image, "the figure, premultiplied R G B A (e.g. Premult of the plate by a matte)"}};
     spec_.outputs = {{"layer", ValueType::Image, "R G B A Z L over the image's format; Z 0 where A is 0"}};

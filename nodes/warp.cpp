@@ -17,6 +17,7 @@ class Warp final : public DeclaredNode {
     spec_.doc = "Resamples an image through a planar transform into a format (its own, or the format input's): "
                 "e.g. the mosaic brought back into each frame through RegisterBG.to_frame0, inverted.";
     spec_.version = 1;
+    spec_.frame_free = true;
     spec_.disk_cache = false;  // cheaper to recompute than to load: a resample: 9 ms a frame, against 16 to read an RGBA frame back (docs/engine.md)
     spec_.inputs = {{"image", ValueType::Image, "the image (any data window; 0 outside it)"},
                     {"transform", ValueType::Transform, "maps the image's pixels to the output's (see invert)"},

@@ -148,6 +148,7 @@ py::dict spec_to_python(const NodeSpec& s) {
   d["sequential"] = s.sequential;
   d["sink"] = s.sink;
   d["disk_cache"] = s.disk_cache;
+  d["frame_free"] = s.frame_free;
   auto ports = [](const std::vector<PortSpec>& ps) {
     py::list l;
     for (const auto& p : ps) {
@@ -189,6 +190,7 @@ NodeSpec spec_from_python(const py::dict& d) {
   s.sequential = d.contains("sequential") && d["sequential"].cast<bool>();
   s.sink = d.contains("sink") && d["sink"].cast<bool>();
   if (d.contains("disk_cache")) s.disk_cache = d["disk_cache"].cast<bool>();
+  if (d.contains("frame_free")) s.frame_free = d["frame_free"].cast<bool>();
   auto ports = [](const py::handle& l, std::vector<PortSpec>& out) {
     for (auto item : l) {
       py::dict p = item.cast<py::dict>();

@@ -52,6 +52,9 @@ def page(spec):
         facts.append("Sequential: frame t reads its own result at t - 1, so its frames run in order.")
     if spec["sink"]:
         facts.append("A sink: it writes files, and runs wherever an output names it.")
+    if spec.get("frame_free"):
+        facts.append("Frame-free: its result depends on the frame only through its inputs and parameters, so a "
+                     "frame with another frame's ingredients shares its cache entry (a held still is computed once).")
     if not spec["disk_cache"]:
         facts.append("Its values are kept in memory only (made again rather than read from the disk cache).")
     if name in METHOD:

@@ -40,6 +40,7 @@ def register_node(cls):
         "sequential": getattr(cls, "sequential", False),
         "sink": getattr(cls, "sink", False),
         "disk_cache": getattr(cls, "disk_cache", True),
+        "frame_free": getattr(cls, "frame_free", False),
         "inputs": [_port(p) for p in getattr(cls, "inputs", [])],
         "outputs": [_port(p) for p in getattr(cls, "outputs", [])],
         "params": [_param(p) for p in getattr(cls, "params", [])],

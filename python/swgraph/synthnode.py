@@ -60,6 +60,7 @@ class Scene3D:
            "layer alone from the reference camera, and the exact view from the camera param, for judging novel views")
     version = 1
     disk_cache = False
+    frame_free = True  # a static scene: one render for every frame
     outputs = [("layer0", "Image", "layer 0 alone (the background): R G B A Z L"),
                ("layer1", "Image", "layer 1 alone (the middle objects; empty in one-layer presets)"),
                ("layer2", "Image", "layer 2 alone (the near objects; empty in one-layer presets)"),

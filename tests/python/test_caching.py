@@ -168,6 +168,26 @@ def test_cache_stats_says_what_each_node_keeps_on_disk(graph_file, tmp_path):
     assert "in memory only (cheaper to compute again than to read back): bg, comp" in r.stdout
 
 
+def test_a_frame_free_node_over_a_held_still_is_computed_once(tmp_path):
+    # DepthPaint is frame-free: over a FrameHold its ingredients are the same at every frame, so one frame's
+    # result is every frame's. The moving checkerboard it is merged with is not, and neither is the merge's input.
+    g = swgraph.Graph(frames="0-5", base_dir=str(tmp_path))
+    g.node("CheckerBoard", "moving", width=40, height=30, size=5, velocity=[1, 0])
+    g.node("FrameHold", "still", image="moving.image", frame=2)
+    g.node("DepthPaint", "depth", image="still.image", script_text="base: 4\nops: []\n")
+    g.node("VideoLayer", "layer", image="moving.image", depth=2)
+    g.node("LayerMerge", "merge", back="depth.layer", front="layer.layer")
+    report = g.run(nodes=["merge"], jobs=1, cache=_core.Cache("", 1 << 30))
+    depth = report["nodes"]["depth"]
+    assert depth["frames_computed"] == [0] and depth["frames_cached"] == [1, 2, 3, 4, 5], depth
+    assert report["nodes"]["merge"]["frames_computed"] == list(range(6))
+    assert report["nodes"]["moving"]["frames_computed"] == list(range(6))
+    held = g.value("depth.layer", 2).full()
+    for t in range(6):
+        np.testing.assert_array_equal(g.value("depth.layer", t).full(), held)
+    assert not np.array_equal(g.value("merge.layer", 0).full(), g.value("merge.layer", 5).full())
+
+
 def test_explain_says_which_key_changed(graph_file):
     run(graph_file)
     r = run_cli("run", graph_file, "--quiet", "--explain", "--set", "n.bias@15=1")
