@@ -103,8 +103,12 @@ bool image_format_for(const std::string& path) {
   return bool(output);
 }
 
+std::string write_file_bytes(const std::string& path, const std::vector<unsigned char>& bytes) {
+  return write_bytes(path, bytes);
+}
+
 std::string write_image_file(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc data_type,
-                             const void* data) {
+                             const void* data, std::vector<unsigned char>* encoded) {
   std::vector<unsigned char> bytes;
   OIIO::Filesystem::IOVecOutput memory(bytes);
   auto output = OIIO::ImageOutput::create(path);
@@ -124,6 +128,7 @@ std::string write_image_file(const std::string& path, const OIIO::ImageSpec& spe
     if (::stat(path.c_str(), &st) != 0 || st.st_size <= 0) why = "the file was not written whole";
   }
   if (!why.empty()) ::unlink(path.c_str());
+  if (encoded) *encoded = why.empty() && in_memory ? std::move(bytes) : std::vector<unsigned char>{};
   return why;
 }
 

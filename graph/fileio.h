@@ -2,6 +2,7 @@
 // renamed into place, and OpenImageIO specs that keep an image's windows.
 #pragma once
 #include <string>
+#include <vector>
 
 #include <OpenImageIO/imageio.h>
 
@@ -29,9 +30,12 @@ bool image_format_for(const std::string& path);
 // the file is encoded in memory and written with checked calls, so a full disk or a file-size limit is an
 // error ("" on success, else the reason: strerror, or the codec's own), never a short file reported as
 // written. A format that cannot encode to memory is written by its codec and its size checked. On error
-// nothing is left at `path`.
+// nothing is left at `path`. With `encoded`, the file's bytes where they were encoded in memory (else empty).
 std::string write_image_file(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc data_type,
-                             const void* data);
+                             const void* data, std::vector<unsigned char>* encoded = nullptr);
+
+// Writes bytes to `path` with checked calls ("" on success, else strerror); on error nothing is left there.
+std::string write_file_bytes(const std::string& path, const std::vector<unsigned char>& bytes);
 
 // Content digest of a file (null if it cannot be read), remembered per
 // (path, size, mtime) so a movie is hashed once per process, not once per frame.

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <atomic>
+#include <list>
+#include <memory>
 #include <cerrno>
 #include <csignal>
 #include <mutex>
@@ -24,6 +26,42 @@ namespace fs = std::filesystem;
 namespace swg::nodes {
 
 namespace {
+
+// The files this process encoded last, by what they were made from (the image's digest and how it is
+// written): the same image written the same way again (a still held over a clip) is these bytes again.
+class RecentEncodes {
+ public:
+  std::shared_ptr<const std::vector<unsigned char>> find(const Digest& key) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (auto it = entries_.begin(); it != entries_.end(); ++it)
+      if (it->first == key) {
+        entries_.splice(entries_.begin(), entries_, it);
+        return entries_.front().second;
+      }
+    return nullptr;
+  }
+  void add(const Digest& key, std::vector<unsigned char> bytes) {
+    if (bytes.empty() || bytes.size() > kBytes / 4) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    bytes_ += bytes.size();
+    entries_.emplace_front(key, std::make_shared<const std::vector<unsigned char>>(std::move(bytes)));
+    while (bytes_ > kBytes) {
+      bytes_ -= entries_.back().second->size();
+      entries_.pop_back();
+    }
+  }
+
+ private:
+  static constexpr size_t kBytes = size_t(64) << 20;
+  std::mutex mutex_;
+  std::list<std::pair<Digest, std::shared_ptr<const std::vector<unsigned char>>>> entries_;
+  size_t bytes_ = 0;
+};
+
+RecentEncodes& recent_encodes() {
+  static RecentEncodes r;
+  return r;
+}
 
 bool stat_file(const std::string& path, FileRecord& rec) {
   struct stat st;
@@ -150,6 +188,17 @@ class Write final : public DeclaredNode {
     std::string path = target(ctx.frame(), p, ctx.base_dir());
     std::string ext = lower_ext(path);
     bool exr = ext == ".exr";
+    Hasher made_from;
+    made_from.digest(digest_of(*ctx.input("image"))).str(ext);
+    for (const char* name : {"colorspace", "datatype", "compression", "channels"}) made_from.str(p.string(name));
+    const Digest encode_key = made_from.finish();
+    if (auto bytes = recent_encodes().find(encode_key)) {
+      fs::create_directories(fs::path(path).parent_path());
+      const std::string tmp = temporary_name(path);
+      const std::string why = write_file_bytes(tmp, *bytes);
+      if (!why.empty()) throw GraphError("cannot write " + path + ": " + why, "", "path", ctx.frame());
+      return finish(tmp, path, ctx.frame());
+    }
     Image im = select_channels(ctx.image("image"), p.string("channels"), exr, ctx.frame());
     std::string cs = p.string("colorspace");
     if (cs == "auto") cs = color::default_space_for(path);
@@ -245,13 +294,20 @@ class Write final : public DeclaredNode {
       data = stored.data();
       given = type;
     }
-    const std::string why = write_image_file(tmp, spec, given, data);
+    std::vector<unsigned char> encoded;
+    const std::string why = write_image_file(tmp, spec, given, data, &encoded);
     if (!why.empty()) throw GraphError("cannot write " + path + ": " + why, "", "path", ctx.frame());
+    recent_encodes().add(encode_key, std::move(encoded));
+    return finish(tmp, path, ctx.frame());
+  }
+
+  // The written temporary file renamed into place, and its record.
+  static Outputs finish(const std::string& tmp, const std::string& path, int frame) {
     std::error_code renamed;
     fs::rename(tmp, path, renamed);
     if (renamed) {
       fs::remove(tmp, renamed);
-      throw GraphError("cannot write " + path + ": " + renamed.message(), "", "path", ctx.frame());
+      throw GraphError("cannot write " + path + ": " + renamed.message(), "", "path", frame);
     }
     remove_stale_temporaries_once(fs::path(path).parent_path());
     FileRecord rec;

@@ -103,6 +103,31 @@ def test_exr_keeps_float_values_channels_and_data_window(tmp_path):
     np.testing.assert_array_equal(img.pixels, src.pixels)
 
 
+@pytest.mark.parametrize("ext", ["png", "jpg", "exr"])
+def test_a_still_written_at_every_frame_is_the_same_file_and_its_settings_still_count(tmp_path, ext):
+    # A held still's later frames reuse the bytes encoded at the first (no second encode), so every frame's
+    # file is that one; written another way (another datatype), it is encoded anew.
+    g = swgraph.Graph(frames="0-3", base_dir=str(tmp_path))
+    g.node("CheckerBoard", "moving", width=40, height=30, size=5, velocity=[1, 0])
+    g.node("FrameHold", "still", image="moving.image", frame=1)
+    g.node("Write", "w", image="still.image", path=f"a/s.####.{ext}")
+    g.node("Write", "w16", image="still.image", path=f"b/s.####.{ext}",
+           datatype="uint16" if ext == "png" else "float" if ext == "exr" else "uint8", compression="auto")
+    g.node("Write", "moving_w", image="moving.image", path=f"c/m.####.{ext}")
+    g.run(cache=str(tmp_path / "cache"), jobs=2)
+    files = [(tmp_path / "a" / f"s.{t:04d}.{ext}").read_bytes() for t in range(4)]
+    assert all(f == files[0] for f in files[1:])
+    alone = swgraph.Graph(frames="1", base_dir=str(tmp_path))
+    alone.node("CheckerBoard", "moving", width=40, height=30, size=5, velocity=[1, 0])
+    alone.node("Write", "w", image="moving.image", path=f"d/s.####.{ext}")
+    alone.run(cache=str(tmp_path / "cache2"))
+    assert (tmp_path / "d" / f"s.0001.{ext}").read_bytes() == files[0]  # what a fresh encode of frame 1 makes
+    if ext != "jpg":
+        assert (tmp_path / "b" / f"s.0000.{ext}").read_bytes() != files[0]
+    moving = [(tmp_path / "c" / f"m.{t:04d}.{ext}").read_bytes() for t in range(4)]
+    assert len(set(moving)) == 4
+
+
 def test_sequence_patterns_single_images_and_offsets(tmp_path):
     g = swgraph.Graph(frames="1-3", base_dir=str(tmp_path))
     c = g.node("CheckerBoard", "c", width=8, height=8, size=2, velocity=[1, 0])
