@@ -169,40 +169,38 @@ class SplineRefine final : public DeclaredNode {
         if (open > 0) cv::morphologyEx(initial, initial, cv::MORPH_OPEN, disc(open));
         if (close > 0) cv::morphologyEx(initial, initial, cv::MORPH_CLOSE, disc(close), cv::Point(-1, -1), 1,
                                         cv::BORDER_CONSTANT, cv::Scalar(0));
-        if (ctx.input("carried")) {
+        // An optional matte input above one half over the work window (nothing: no figure), in the matte's format.
+        auto mask_of = [&](const char* port, const std::string& what) {
           Image blank;
-          const Image& c = pixels::or_blank(ctx.image("carried"), width, height, blank);
-          if (c.width != width || c.height != height)
-            throw GraphError("the carried matte's format differs from the matte's", "", "carried", t);
-          const cv::Mat carried = pixels::matte_mat(c, work, "carried", t) > 0.5f;
+          const Image& m = pixels::or_blank(ctx.image(port), width, height, blank);
+          if (m.width != width || m.height != height)
+            throw GraphError(what + "'s format differs from the matte's", "", port, t);
+          return cv::Mat(pixels::matte_mat(m, work, port, t) > 0.5f);
+        };
+        if (ctx.input("carried")) {
+          const cv::Mat carried = mask_of("carried", "the carried matte");
           const double area = std::max(100.0, double(cv::countNonZero(carried)));
           cv::Mat labels, stats, centroids;
           const int n = cv::connectedComponentsWithStats(initial, labels, stats, centroids, 8, CV_32S);
-          std::vector<int> overlap(size_t(n), 0);
-          for (int y = 0; y < labels.rows; ++y) {
-            const int* l = labels.ptr<int>(y);
-            const uint8_t* k = carried.ptr<uint8_t>(y);
-            for (int x = 0; x < labels.cols; ++x)
-              if (k[x]) ++overlap[size_t(l[x])];
-          }
+          // Per region, its pixels under a mask (CV_8U over the work window).
+          auto count_under = [&](const cv::Mat& mask) {
+            std::vector<int> count(size_t(n), 0);
+            for (int y = 0; y < labels.rows; ++y) {
+              const int* l = labels.ptr<int>(y);
+              const uint8_t* k = mask.ptr<uint8_t>(y);
+              for (int x = 0; x < labels.cols; ++x)
+                if (k[x]) ++count[size_t(l[x])];
+            }
+            return count;
+          };
+          const std::vector<int> overlap = count_under(carried);
           std::vector<uint8_t> keep(size_t(n), 0);
           for (int k = 1; k < n; ++k)
             keep[size_t(k)] = overlap[size_t(k)] > 0.02 * area || stats.at<int>(k, cv::CC_STAT_AREA) > 0.2 * area;
           if (ctx.input("support")) {
             // The carried matte carries a leak on as well as the figure: of its regions, only the one it
             // overlaps most (the figure continuing) stands on that alone; the others need this frame's evidence.
-            Image blank_support;
-            const Image& su = pixels::or_blank(ctx.image("support"), width, height, blank_support);
-            if (su.width != width || su.height != height)
-              throw GraphError("the support's format differs from the matte's", "", "support", t);
-            const cv::Mat support = pixels::matte_mat(su, work, "support", t) > 0.5f;
-            std::vector<int> touched(size_t(n), 0);
-            for (int y = 0; y < labels.rows; ++y) {
-              const int* l = labels.ptr<int>(y);
-              const uint8_t* k = support.ptr<uint8_t>(y);
-              for (int x = 0; x < labels.cols; ++x)
-                if (k[x]) ++touched[size_t(l[x])];
-            }
+            const std::vector<int> touched = count_under(mask_of("support", "the support"));
             int main = 0;
             for (int k = 1; k < n; ++k)
               if (keep[size_t(k)] && (main == 0 || overlap[size_t(k)] > overlap[size_t(main)])) main = k;
@@ -212,13 +210,7 @@ class SplineRefine final : public DeclaredNode {
               const int r = std::max(1, int(std::lround(0.1 * std::sqrt(area))));
               cv::Mat near;
               cv::dilate(labels == main, near, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * r + 1, 2 * r + 1)));
-              std::vector<int> close_by(size_t(n), 0);
-              for (int y = 0; y < labels.rows; ++y) {
-                const int* l = labels.ptr<int>(y);
-                const uint8_t* k = near.ptr<uint8_t>(y);
-                for (int x = 0; x < labels.cols; ++x)
-                  if (k[x]) ++close_by[size_t(l[x])];
-              }
+              const std::vector<int> close_by = count_under(near);
               for (int k = 1; k < n; ++k)
                 if (k != main && touched[size_t(k)] == 0 && close_by[size_t(k)] == 0) keep[size_t(k)] = 0;
             }
