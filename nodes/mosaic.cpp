@@ -81,36 +81,58 @@ class Mosaic final : public DeclaredNode {
     }
     if (!(wx1 - wx0 <= max_size && wy1 - wy0 <= max_size)) return skip();  // run away
     const Box window{int(wx0), int(wy0), int(wx1), int(wy1)};
-    // Frame t's background resampled onto the mosaic's pixels: mosaic pixel -> frame 0 -> frame t.
-    cv::Matx33d shift(1, 0, window.x0, 0, 1, window.y0, 0, 0, 1);
+    // Frame t's background resampled onto the mosaic's pixels (mosaic pixel -> frame 0 -> frame t) over its
+    // footprint only, grown by as many pixels as one of its pixels spans there and two more (a bilinear tap's
+    // reach): beyond that nothing of the frame lands, and the mosaic before is copied as it is.
+    const double spread = std::max((x1 - x0) / bg.width, (y1 - y0) / bg.height);
+    const int margin = 2 + int(std::ceil(2 * std::min(spread, max_size)));
+    const Box foot = Box{int(std::floor(x0)) - margin, int(std::floor(y0)) - margin, int(std::ceil(x1)) + margin,
+                         int(std::ceil(y1)) + margin}
+                         .intersected(window);
+    cv::Matx33d shift(1, 0, foot.x0, 0, 1, foot.y0, 0, 0, 1);
     cv::Mat src(bg.height, bg.width, CV_32FC4, const_cast<float*>(bg.pixels.data())), warped;
-    cv::warpPerspective(src, warped, to0.inv() * shift, cv::Size(window.width(), window.height()),
+    cv::warpPerspective(src, warped, to0.inv() * shift, cv::Size(foot.width(), foot.height()),
                         cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT, cv::Scalar::all(0));
     Image out(bg.width, bg.height, window, {"R", "G", "B", "A", "log_weight"});
     const float log_w = float(-t / decay);  // weights kept as logarithms: no underflow however long the clip
-    for (int y = window.y0; y < window.y1; ++y) {
-      const float* w = warped.ptr<float>(y - window.y0);
-      float* o = out.row(y);
-      for (int x = window.x0; x < window.x1; ++x, w += 4, o += 5) {
-        float r = 0, g = 0, b = 0, lw = kUnseen;
-        if (prev && x >= prev->data.x0 && x < prev->data.x1 && y >= prev->data.y0 && y < prev->data.y1) {
-          const float* q = prev->row(y) + size_t(x - prev->data.x0) * 5;
-          r = q[0]; g = q[1]; b = q[2]; lw = q[4];
-        }
-        const float seen = w[3];
-        if (seen > 1e-6f && std::isfinite(w[0]) && std::isfinite(w[1]) && std::isfinite(w[2])) {  // NaN: not seen
-          // The new sample's weight: exp(-t / decay) times how much of the pixel was seen.
-          const float lnew = log_w + std::log(seen);
-          const float lsum = lw == kUnseen ? lnew : std::max(lw, lnew) + std::log1p(std::exp(-std::fabs(lw - lnew)));
-          const float k = std::exp(lnew - lsum);  // its share of the total
-          r += k * (w[0] / seen - r);
-          g += k * (w[1] / seen - g);
-          b += k * (w[2] / seen - b);
-          lw = lsum;
-        }
-        o[0] = r; o[1] = g; o[2] = b; o[3] = lw == kUnseen ? 0.0f : 1.0f; o[4] = lw;
+    const Box had = prev ? prev->data.intersected(window) : Box{0, 0, 0, 0};
+    // The mosaic before at (x, y) of this row, or unseen.
+    auto before = [&](int x, int y, float* o) {
+      if (y >= had.y0 && y < had.y1 && x >= had.x0 && x < had.x1) {
+        const float* q = prev->row(y) + size_t(x - prev->data.x0) * 5;
+        o[0] = q[0]; o[1] = q[1]; o[2] = q[2]; o[3] = q[4] == kUnseen ? 0.0f : 1.0f; o[4] = q[4];
+      } else {
+        o[0] = o[1] = o[2] = o[3] = 0.0f; o[4] = kUnseen;
       }
-    }
+    };
+    pixels::parallel_rows(window.y0, window.y1, [&](int ya, int yb) {
+      for (int y = ya; y < yb; ++y) {
+        float* row = out.row(y) - size_t(window.x0) * 5;
+        if (y < foot.y0 || y >= foot.y1) {
+          for (int x = window.x0; x < window.x1; ++x) before(x, y, row + size_t(x) * 5);
+          continue;
+        }
+        for (int x = window.x0; x < foot.x0; ++x) before(x, y, row + size_t(x) * 5);
+        for (int x = foot.x1; x < window.x1; ++x) before(x, y, row + size_t(x) * 5);
+        const float* w = warped.ptr<float>(y - foot.y0);
+        for (int x = foot.x0; x < foot.x1; ++x, w += 4) {
+          float* o = row + size_t(x) * 5;
+          before(x, y, o);
+          const float seen = w[3];
+          if (seen > 1e-6f && std::isfinite(w[0]) && std::isfinite(w[1]) && std::isfinite(w[2])) {  // NaN: not seen
+            // The new sample's weight: exp(-t / decay) times how much of the pixel was seen.
+            const float lw = o[4], lnew = log_w + std::log(seen);
+            const float lsum = lw == kUnseen ? lnew : std::max(lw, lnew) + std::log1p(std::exp(-std::fabs(lw - lnew)));
+            const float k = std::exp(lnew - lsum);  // its share of the total
+            o[0] += k * (w[0] / seen - o[0]);
+            o[1] += k * (w[1] / seen - o[1]);
+            o[2] += k * (w[2] / seen - o[2]);
+            o[3] = 1.0f;
+            o[4] = lsum;
+          }
+        }
+      }
+    });
     return {{"mosaic", std::make_shared<const Value>(std::move(out))}, {"skipped", std::make_shared<const Value>(0.0)}};
   }
 };
