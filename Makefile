@@ -34,7 +34,7 @@ test-asan: setup
 	cmake --build $(ASAN) -j $(JOBS) --target swgraph_tests
 	ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --test-dir $(ASAN) --output-on-failure -j $(JOBS)
 
-# Before a release: the graph fuzz of `make test` at 100,000 loaded mutants (4 seeds) and 10,000 run ones (2).
+# Before a release: the graph fuzz of `make test` at 100,000 loaded mutants (4 seeds) and 15,000 run ones (3).
 fuzz: build
 	SWGRAPH_FUZZ_MUTANTS=25000 SWGRAPH_FUZZ_COMPUTED=5000 $(PY) -m pytest tests/python/test_fuzz.py
 
