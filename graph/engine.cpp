@@ -53,6 +53,7 @@ struct UnitInfo {
   std::vector<int> members;  // node indices, in evaluation order
   int group = -1;            // index into graph.groups, or -1
   bool sequential = false;
+  bool frame_free = true;  // no member reads the frame but through its inputs and parameters: no frame in its key
   int noutputs = 0;
   std::vector<bool> read_in_group;  // per unit output: a member reads it at the same frame (a coupled group)
   std::vector<bool> read;           // per unit output: some node's input is connected to it (any offset)
@@ -202,7 +203,9 @@ Engine::Engine(Graph graph, std::shared_ptr<Cache> cache)
       info.output_offset = u.noutputs;
       u.noutputs += int(info.type->spec().outputs.size());
       u.sequential = u.sequential || info.type->spec().sequential;
+      u.frame_free = u.frame_free && info.type->spec().frame_free;
     }
+    u.frame_free = u.frame_free && !u.sequential;
     u.read_in_group.assign(size_t(u.noutputs), false);
     u.read.assign(size_t(u.noutputs), false);
   }
@@ -403,9 +406,7 @@ class Run {
     auto add = [&](std::string label, std::string shown, Digest d) {
       out.push_back({std::move(label), std::move(shown), d});
     };
-    bool frame_free = !u.sequential;
-    for (int n : u.members) frame_free = frame_free && I.nodes[n].type->spec().frame_free;
-    if (!frame_free) {
+    if (!u.frame_free) {
       Hasher h;
       h.i64(t->frame);
       add("frame", "frame", h.finish());

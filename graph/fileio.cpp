@@ -97,10 +97,14 @@ std::string write_bytes(const std::string& path, const std::vector<unsigned char
 
 }  // namespace
 
-bool image_format_for(const std::string& path) {
-  auto output = OIIO::ImageOutput::create(path);
-  if (!output) OIIO::geterror();  // (cleared: nothing failed, a question was answered)
-  return bool(output);
+std::string image_format_problem(const std::string& path) {
+  if (OIIO::ImageOutput::create(path)) return "";
+  OIIO::geterror();  // (its text names the file, perhaps a temporary one: the reason is said below)
+  const std::string ext = fs::path(path).extension().string();
+  // "c.0001": a frame number, not an extension; ".c.tmp-PID-N": a temporary name for a file that has none
+  if (ext.find_first_not_of(".0123456789") == std::string::npos || ext.rfind(kMarker, 0) == 0)
+    return "the file name has no extension to choose an image format by (.exr, .png, .jpg, .tif, ...)";
+  return "no image format is written as '" + ext + "' (.exr, .png, .jpg, .tif, ...)";
 }
 
 std::string write_file_bytes(const std::string& path, const std::vector<unsigned char>& bytes) {
@@ -112,12 +116,7 @@ std::string write_image_file(const std::string& path, const OIIO::ImageSpec& spe
   std::vector<unsigned char> bytes;
   OIIO::Filesystem::IOVecOutput memory(bytes);
   auto output = OIIO::ImageOutput::create(path);
-  if (!output) {
-    OIIO::geterror();  // (its text names the temporary file)
-    const std::string ext = fs::path(path).extension().string();
-    return ext.empty() ? "the file name has no extension to choose a format by (.exr, .png, .jpg, .tif, ...)"
-                       : "no image format is written as '" + ext + "' (.exr, .png, .jpg, .tif, ...)";
-  }
+  if (!output) return image_format_problem(path);
   const bool in_memory = output->supports("ioproxy") && output->set_ioproxy(&memory);
   bool ok = output->open(path, spec) && output->write_image(data_type, data);
   ok = output->close() && ok;

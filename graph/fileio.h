@@ -23,8 +23,8 @@ int remove_stale_temporaries(const std::string& folder);
 // names, alpha and Z channels, and no timestamp (the same image, the same bytes).
 OIIO::ImageSpec image_spec(const Image& im, OIIO::TypeDesc type);
 
-// Whether OpenImageIO writes an image format under this file name (its extension).
-bool image_format_for(const std::string& path);
+// Why OpenImageIO writes no image format under this file name ("" where it does): its extension has none.
+std::string image_format_problem(const std::string& path);
 
 // Writes `im` (its pixels `data`, of `data_type`, as `spec` says) to `path` in the format its extension names:
 // the file is encoded in memory and written with checked calls, so a full disk or a file-size limit is an

@@ -123,9 +123,8 @@ class MattePrior final : public DeclaredNode {
     const Image& image = ctx.image("image");
     pixels::require_full_frame(image, "image", t);
     Image blank_coarse, blank_seg, blank_carried;
-    const Image& coarse = pixels::or_blank(ctx.image("coarse"), image.width, image.height, blank_coarse);
-    if (coarse.width != image.width || coarse.height != image.height)
-      throw GraphError("the coarse matte's format differs from the image's", "", "coarse", t);
+    const Image& coarse = pixels::matte_in_format(ctx.image("coarse"), image.width, image.height, blank_coarse,
+                                                  "the coarse matte", "the image", "coarse", t);
     double confidence = 1;
     if (ValuePtr c = ctx.input("confidence")) confidence = std::get<double>(*c);
     const double blur = matting::blur_for_confidence(o, confidence);
@@ -139,9 +138,8 @@ class MattePrior final : public DeclaredNode {
     double seg_confidence = 1;
     if (ValuePtr c = ctx.input("segmentation_confidence")) seg_confidence = std::clamp(std::get<double>(*c), 0.0, 1.0);
     if (seg_value) {
-      const Image& seg = pixels::or_blank(std::get<Image>(*seg_value), image.width, image.height, blank_seg);
-      if (seg.width != image.width || seg.height != image.height)
-        throw GraphError("the segmentation's format differs from the image's", "", "segmentation", t);
+      const Image& seg = pixels::matte_in_format(std::get<Image>(*seg_value), image.width, image.height, blank_seg,
+                                                 "the segmentation", "the image", "segmentation", t);
       const Box s = seg.data.intersected(frame);
       if (seg_confidence > 0 && s.width() > 0 && s.height() > 0)
         d = d.width() > 0 && d.height() > 0 ? Box{std::min(d.x0, s.x0), std::min(d.y0, s.y0), std::max(d.x1, s.x1),
@@ -166,9 +164,8 @@ class MattePrior final : public DeclaredNode {
     const ValuePtr carried_value = ctx.input("carried");
     const double carried_spread = p.number("carried_spread"), carried_weight = p.number("carried_weight");
     if (carried_value) {
-      const Image& c = pixels::or_blank(std::get<Image>(*carried_value), image.width, image.height, blank_carried);
-      if (c.width != image.width || c.height != image.height)
-        throw GraphError("the carried matte's format differs from the image's", "", "carried", t);
+      const Image& c = pixels::matte_in_format(std::get<Image>(*carried_value), image.width, image.height,
+                                               blank_carried, "the carried matte", "the image", "carried", t);
       Box s = c.data.intersected(frame);
       if (s.width() > 0 && s.height() > 0) {
         // The spread's reach: 3 sigma of a spread over the whole box (the area is at most the box's).

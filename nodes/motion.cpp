@@ -63,9 +63,8 @@ class Motion final : public DeclaredNode {
     cv::Rect window(0, 0, W, H);
     if (const ValuePtr r = ctx.input("region")) {
       Image blank;
-      const Image& region = pixels::or_blank(std::get<Image>(*r), W, H, blank);
-      if (region.width != W || region.height != H)
-        throw GraphError("the region's format differs from the image's", "", "region", t);
+      const Image& region = pixels::matte_in_format(std::get<Image>(*r), W, H, blank, "the region", "the image",
+                                                    "region", t);
       window = flow::window_around(pixels::matte_mat(region, window, "region", t), p.number("margin"));
       if (window.empty()) return empty();
     }

@@ -30,11 +30,10 @@ class Premult final : public DeclaredNode {
       return {{"image", std::make_shared<const Value>(std::move(out))}};
     }
     Image blank;
-    const Image& m = pixels::or_blank(ctx.image("matte"), in.width, in.height, blank);  // no matte file: black
+    const Image& m = pixels::matte_in_format(ctx.image("matte"), in.width, in.height, blank, "the matte", "the image",
+                                             "matte", ctx.frame());
     const int mc = pixels::matte_channel(m);
     if (mc < 0) throw GraphError("the matte has no A channel (and more than one channel)", "", "matte", ctx.frame());
-    if (m.width != in.width || m.height != in.height)
-      throw GraphError("the matte's format differs from the image's", "", "matte", ctx.frame());
     // Outside the matte's data window alpha is 0, so after premultiplying only the overlap holds pixels.
     const Box window = in.data.intersected(m.data);
     std::vector<std::string> channels = in.channels;

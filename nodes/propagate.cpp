@@ -59,8 +59,8 @@ class Propagate final : public DeclaredNode {
       ValuePtr init = ctx.input("init");
       if (init) {
         Image blank;
-        const Image& m = pixels::or_blank(std::get<Image>(*init), W, H, blank);
-        if (m.width != W || m.height != H) throw GraphError("the init matte's format differs from the image's", "", "init", t);
+        const Image& m = pixels::matte_in_format(std::get<Image>(*init), W, H, blank, "the init matte", "the image",
+                                                 "init", t);
         return {{"matte", std::make_shared<const Value>(pixels::image_of_window(
                               pixels::matte_mat(m, cv::Rect(0, 0, W, H), "init", t), cv::Rect(0, 0, W, H), W, H, "A"))},
                 {"motion", number(0.0)}};
@@ -68,10 +68,9 @@ class Propagate final : public DeclaredNode {
       return {{"matte", std::make_shared<const Value>(Image(W, H, Box{0, 0, 0, 0}, {"A"}))}, {"motion", number(0.0)}};
     }
     Image blank;
-    const Image& prev_matte = pixels::or_blank(std::get<Image>(*previous), W, H, blank);
+    const Image& prev_matte = pixels::matte_in_format(std::get<Image>(*previous), W, H, blank, "the previous matte",
+                                                      "the image", "matte", t);
     const Image& prev_image = std::get<Image>(*previous_image);
-    if (prev_matte.width != W || prev_matte.height != H)
-      throw GraphError("the previous matte's format differs from the image's", "", "matte", t);
     if (prev_image.width != W || prev_image.height != H)
       throw GraphError("the previous image's format differs from this one's", "", "previous_image", t);
     pixels::require_full_frame(prev_image, "previous_image", t);

@@ -49,9 +49,7 @@ cv::Mat luminance(const Image& im, const std::string& port, int frame, cv::Mat* 
 // 255 on the background: where the matte is at most `threshold`, less `grow` px around the figure.
 cv::Mat background_mask(const Image& mask, int width, int height, double threshold, int grow, int frame) {
   Image blank;
-  const Image& matte = pixels::or_blank(mask, width, height, blank);
-  if (matte.width != width || matte.height != height)
-    throw GraphError("the mask's format differs from the image's", "", "mask", frame);
+  const Image& matte = pixels::matte_in_format(mask, width, height, blank, "the mask", "the image", "mask", frame);
   const cv::Mat figure = pixels::binary_mask(matte, threshold, "mask", frame);  // 0 outside the data window
   cv::Mat bg(height, width, CV_8U, cv::Scalar(255));
   const Box box = matte.data.intersected(Box{0, 0, width, height});

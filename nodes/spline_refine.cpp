@@ -128,13 +128,10 @@ class SplineRefine final : public DeclaredNode {
     const int edge = p.integer("edge") > 0 ? std::max(1, int(std::lround(double(p.integer("edge")) * scale))) : 0;
     const cv::Rect frame(0, 0, width, height);
     Image blank_coarse;
-    const Image* coarse_image = ctx.input("coarse") ? &pixels::or_blank(ctx.image("coarse"), width, height, blank_coarse)
+    const Image* coarse_image = ctx.input("coarse") ? &pixels::matte_in_format(ctx.image("coarse"), width, height,
+                                                                               blank_coarse, "the coarse matte",
+                                                                               "the matte", "coarse", t)
                                                     : nullptr;
-    if (coarse_image) {
-      const Image& coarse = *coarse_image;
-      if (coarse.width != width || coarse.height != height)
-        throw GraphError("the coarse matte's format differs from the matte's", "", "coarse", t);
-    }
     // Work inside the inputs' data windows grown by how far the boundary can move: the matte is 0 beyond.
     Box reach = matte.data;
     if (coarse_image) reach = reach.united(coarse_image->data);
@@ -172,9 +169,7 @@ class SplineRefine final : public DeclaredNode {
         // An optional matte input above one half over the work window (nothing: no figure), in the matte's format.
         auto mask_of = [&](const char* port, const std::string& what) {
           Image blank;
-          const Image& m = pixels::or_blank(ctx.image(port), width, height, blank);
-          if (m.width != width || m.height != height)
-            throw GraphError(what + "'s format differs from the matte's", "", port, t);
+          const Image& m = pixels::matte_in_format(ctx.image(port), width, height, blank, what, "the matte", port, t);
           return cv::Mat(pixels::matte_mat(m, work, port, t) > 0.5f);
         };
         if (ctx.input("carried")) {

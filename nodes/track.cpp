@@ -259,9 +259,8 @@ class Track final : public DeclaredNode {
         }
       } else if (ctx.input("init_mask")) {
         Image blank;
-        const Image& m = pixels::or_blank(ctx.image("init_mask"), image.width, image.height, blank);
-        if (m.width != image.width || m.height != image.height)
-          throw GraphError("the mask's format differs from the image's", "", "init_mask", t);
+        const Image& m = pixels::matte_in_format(ctx.image("init_mask"), image.width, image.height, blank, "the mask",
+                                                 "the image", "init_mask", t);
         const cv::Mat mask = pixels::binary_mask(m, 0.5, "init_mask", t);
         try {
           // Confident keypoints give one more start, in the figure's pose (upside down included).

@@ -515,8 +515,8 @@ PYBIND11_MODULE(_core, m) {
            "whether anything can read this output of this compute: False only on a coupled group's first pass "
            "of two or more for an output no member of the group reads, which the node may then leave out");
 
-  m.def("image_format_for", &image_format_for, py::arg("path"),
-        "Whether OpenImageIO writes an image format under this file name (its extension)");
+  m.def("image_format_problem", &image_format_problem, py::arg("path"),
+        "Why OpenImageIO writes no image format under this file name (\"\" where it does)");
   m.def("remove_stale_temporaries", &remove_stale_temporaries, py::arg("folder"),
         "Removes the temporary files a killed run left in folder (their process is gone); returns how many");
   bindings::bind_lab(m);  // the algorithms alone, for the tests and benchmarks (python/bindings_lab.cpp)

@@ -56,10 +56,15 @@ std::array<int, 3> rgb_channels(const Image& image, const std::string& port, int
   return c;
 }
 
-const Image& or_blank(const Image& image, int width, int height, Image& blank) {
-  if (image.width != 0 || image.height != 0) return image;
-  blank = Image(width, height, Box{0, 0, 0, 0}, image.channels.empty() ? std::vector<std::string>{"A"} : image.channels);
-  return blank;
+const Image& matte_in_format(const Image& image, int width, int height, Image& blank, const std::string& what,
+                             const std::string& against, const std::string& port, int frame) {
+  if (image.width == 0 && image.height == 0) {
+    blank = Image(width, height, Box{0, 0, 0, 0}, image.channels.empty() ? std::vector<std::string>{"A"} : image.channels);
+    return blank;
+  }
+  if (image.width != width || image.height != height)
+    throw GraphError(what + "'s format differs from " + against + "'s", "", port, frame);
+  return image;
 }
 
 int matte_channel(const Image& image) {

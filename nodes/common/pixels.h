@@ -33,9 +33,11 @@ void require_full_frame(const Image& image, const std::string& port, int frame);
 // Indices of R, G and B; throws a GraphError naming port and frame if one is missing.
 std::array<int, 3> rgb_channels(const Image& image, const std::string& port, int frame);
 
-// A matte that is nothing (0 x 0: a Read's missing frame read as black) as an empty one over width x height
-// (kept in `blank`); any other image as it is, for the caller to check its format.
-const Image& or_blank(const Image& image, int width, int height, Image& blank);
+// A matte input over a width x height format: one that is nothing (0 x 0: a Read's missing frame read as
+// black) as an empty one (kept in `blank`); any other must have that format, else a GraphError
+// "<what>'s format differs from <against>'s" naming port and frame.
+const Image& matte_in_format(const Image& image, int width, int height, Image& blank, const std::string& what,
+                             const std::string& against, const std::string& port, int frame);
 
 // The channel that holds a matte: A, or the only channel; -1 if neither.
 int matte_channel(const Image& image);

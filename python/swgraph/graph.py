@@ -398,13 +398,9 @@ class Graph:
                 written = len(self.write_frames(name, frame_list))
             except GraphError as e:
                 raise self._located(e) from None
-            ext = os.path.splitext(pattern)[1]
-            ext = "" if "#" in ext or "%" in ext else ext  # c.#### has a frame number, not an extension
-            if not _core.image_format_for(pattern.replace("#", "0")):
-                raise self._located(GraphError(
-                    f"no image format is written as '{ext}' (.exr, .png, .jpg, .tif, ...)" if ext else
-                    f"'{pattern}' has no extension to choose an image format by (.exr, .png, .jpg, .tif, ...)",
-                    node=name, port="path"))
+            problem = _core.image_format_problem(re.sub(r"%0?\d*d", "0", pattern.replace("#", "0")))
+            if problem:
+                raise self._located(GraphError(problem, node=name, port="path"))
             if written > 1 and not re.search(r"#|%0?\d*d", pattern):
                 raise self._located(GraphError(
                     f"'{pattern}' has no frame number (#### or %04d), and this run writes {written} frames: "
