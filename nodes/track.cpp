@@ -91,7 +91,7 @@ class Track final : public DeclaredNode {
     spec_.type = "Track";
     spec_.doc = "Tracks a 2-D scaled-prismatic figure: templates from the frame where its pose is given, the "
                 "pose predicted at constant velocity and fitted to each frame (Levenberg-Marquardt, robust loss), helped by the background.";
-    spec_.version = 8;
+    spec_.version = 9;
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"background", ValueType::Image,

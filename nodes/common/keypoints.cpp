@@ -215,6 +215,54 @@ std::vector<double> fit_to_keypoints(const Skeleton& sk, const std::vector<Keypo
   return x;
 }
 
+namespace {
+
+// The skeleton posed straight from the targets, parents first: the root on a target at the torso's joint, and
+// each link pointed from its joint (where its parent puts it) at its farthest target, scaled to reach it where
+// it scales. Links no target lies along keep start's relative angle and scale. A start for fit_to_keypoints
+// that is near the answer whatever the pose (a local fit from far away stops in the wrong minimum).
+std::vector<double> pose_from_targets(const Skeleton& sk, const std::vector<Keypoint>& targets,
+                                      const std::vector<double>& start, double min_scale, double max_scale) {
+  const size_t n = sk.links.size();
+  std::vector<double> x = start;
+  for (const Keypoint& k : targets)
+    if (k.link == 0 && k.f == 0) {
+      x[0] = k.at[0];
+      x[1] = k.at[1];
+    }
+  std::vector<double> absolute(n);
+  for (size_t i = 0; i < n; ++i) {
+    const Link& l = sk.links[i];
+    const double parent = l.parent < 0 ? 0.0 : absolute[size_t(l.parent)];
+    absolute[i] = parent + x[2 + i];
+    const Keypoint* far = nullptr;
+    for (const Keypoint& k : targets)
+      if (k.link == int(i) && k.f > 0 && (!far || k.f > far->f)) far = &k;
+    if (!far) continue;
+    const cv::Vec2d joint = sk.forward(x).joint[i], d = far->at - joint;
+    const double reach = cv::norm(d);
+    if (reach < 1e-9) continue;
+    absolute[i] = std::atan2(d[1], d[0]);
+    x[2 + i] = std::remainder(absolute[i] - parent, 2 * 3.14159265358979323846);
+    if (l.scale_index >= 0) x[2 + n + size_t(l.scale_index)] = std::clamp(reach / (far->f * l.length), min_scale, max_scale);
+  }
+  return x;
+}
+
+// The targets' robust cost at a state, as the keypoint term counts it.
+double targets_cost(const Skeleton& sk, const std::vector<double>& state, const std::vector<Keypoint>& targets,
+                    double sigma) {
+  const Posed posed = sk.forward(state);
+  double cost = 0, w;
+  for (const Keypoint& k : targets) {
+    const cv::Vec2d r = (point_at(posed, k.link, k.f) - k.at) / sigma;
+    cost += k.weight * huber_rho(r.dot(r), 2.0, &w);
+  }
+  return cost;
+}
+
+}  // namespace
+
 std::vector<double> place_on_keypoints(const Skeleton& sk, const KeypointMap& map, const std::vector<double>& det,
                                        const std::vector<double>& start, double sigma, double min_scale,
                                        double max_scale, double min_confidence, std::vector<Keypoint>* targets_out) {
@@ -224,10 +272,15 @@ std::vector<double> place_on_keypoints(const Skeleton& sk, const KeypointMap& ma
   for (double turn : {0.0, kPi / 2, kPi, -kPi / 2}) {
     std::vector<double> s = start;
     s[2] += turn;
-    const std::vector<Keypoint> targets = keypoint_targets(sk, map, det, s, min_confidence);
+    std::vector<Keypoint> targets = keypoint_targets(sk, map, det, s, min_confidence);
     if (targets.size() < kKeypointsToPlace) continue;
-    double cost = 0;
-    std::vector<double> fitted = fit_to_keypoints(sk, targets, s, sigma, min_scale, max_scale, &cost);
+    // Posed on the targets, which then decide their left-right swap against that pose, and posed again.
+    s = pose_from_targets(sk, targets, s, min_scale, max_scale);
+    targets = keypoint_targets(sk, map, det, s, min_confidence);
+    s = pose_from_targets(sk, targets, s, min_scale, max_scale);
+    std::vector<double> fitted = fit_to_keypoints(sk, targets, s, sigma, min_scale, max_scale);
+    targets = keypoint_targets(sk, map, det, fitted, min_confidence);
+    const double cost = targets_cost(sk, fitted, targets, sigma);
     if (cost < best_cost) {
       best_cost = cost;
       best = std::move(fitted);

@@ -166,6 +166,27 @@ TEST(Keypoints, FitPlacesTheSkeletonOnItsTargetsEvenUpsideDown) {
   for (const Keypoint& k : targets) EXPECT_LT(cv::norm(point(sk, fitted, k.link, k.f) - k.at), 3.0);
 }
 
+TEST(Keypoints, PlacedOnAnyPoseFromAStartFarFromIt) {
+  // A tracker that restarts does so from its prediction, which is where it lost the figure: any turn of the
+  // root and of each limb, any foreshortening, the start at rest somewhere else.
+  const Skeleton sk = full19(0.72);
+  const KeypointMap map = KeypointMap::load(kSkeletons + "full19.blazepose.yaml", sk);
+  cv::RNG rng(11);
+  const double kPi = 3.14159265358979323846;
+  for (int trial = 0; trial < 40; ++trial) {
+    std::vector<double> truth = sk.rest_state(rng.uniform(200.0, 600.0), rng.uniform(150.0, 350.0));
+    for (size_t i = 0; i < sk.links.size(); ++i) truth[2 + i] += rng.uniform(-kPi, kPi);
+    for (int k = 0; k < sk.n_scales; ++k) truth[2 + sk.links.size() + size_t(k)] = rng.uniform(0.5, 1.3);
+    const std::vector<double> det = detection_at(sk, map, truth);
+    const std::vector<double> start = sk.rest_state(truth[0] + rng.uniform(-60.0, 60.0), truth[1] + rng.uniform(-60.0, 60.0));
+    std::vector<Keypoint> targets;
+    const std::vector<double> fitted = place_on_keypoints(sk, map, det, start, 4.0, 0.25, 1.6, 0.5, &targets);
+    ASSERT_EQ(targets.size(), map.points.size()) << "trial " << trial;
+    // Every point on its target to within a sigma (the shoulders' and hips' sides may trade with the swap).
+    EXPECT_LT(keypoint_error(sk, fitted, targets, 4.0), 1.0) << "trial " << trial;
+  }
+}
+
 TEST(Keypoints, SizeFromKeypoints) {
   const Skeleton unit = full19();
   const KeypointMap map = KeypointMap::load(kSkeletons + "full19.blazepose.yaml", unit);
