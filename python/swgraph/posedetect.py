@@ -38,8 +38,9 @@ def bundled_model_dir():
     return os.path.join(list(spec.submodule_search_locations)[0], "modules")
 
 
-# Attempts run at once in PoseDetect's search (the inference releases the GIL): the second runs on the core
-# the frame's chain leaves idle, and a search that misses takes three rounds instead of five.
+# Attempts run at once in PoseDetect's search once its first attempt has missed (the inference releases the
+# GIL): the first runs alone, since it usually finds the figure and a second beside it would take the core the
+# graph's other nodes use; a search that misses then takes three rounds instead of five.
 PARALLEL_ATTEMPTS = min(2, os.cpu_count() or 1)
 
 
@@ -79,8 +80,9 @@ class _Detector:
 
     @classmethod
     def in_order(cls, images, min_confidence):
-        """process() over an iterable of images, yielding each result in order: the next image is already
-        running while the caller judges this one, and nothing beyond that is started."""
+        """process() over an iterable of images, yielding each result in order: the first image alone, then,
+        once the caller has judged it and asks for more, PARALLEL_ATTEMPTS at a time (the next is already running
+        while the caller judges this one), and nothing beyond that is started."""
         with cls._start_lock:
             if cls._pool is None:
                 from concurrent.futures import ThreadPoolExecutor
@@ -89,15 +91,16 @@ class _Detector:
         images = iter(images)
         pending = deque()
         try:
-            for _ in range(PARALLEL_ATTEMPTS):
-                im = next(images, None)
-                if im is not None:
-                    pending.append(cls._pool.submit(cls.process, im, min_confidence))
+            im = next(images, None)
+            if im is not None:
+                pending.append(cls._pool.submit(cls.process, im, min_confidence))
             while pending:
                 result = pending.popleft().result()
                 yield result
-                im = next(images, None)
-                if im is not None:
+                while len(pending) < PARALLEL_ATTEMPTS:
+                    im = next(images, None)
+                    if im is None:
+                        break
                     pending.append(cls._pool.submit(cls.process, im, min_confidence))
         finally:
             for f in pending:

@@ -145,7 +145,7 @@ def test_attempts_run_at_once_find_what_one_at_a_time_finds(monkeypatch, case):
         monkeypatch.setattr(posedetect._Detector, "_pool", None)
         calls.clear()
         answers.append(posedetect.detect(frame, region, margin, 0.5, 0.3))
-        if parallel == 1:
+        if parallel == 1 or case == "first attempt":  # (a first attempt that finds her runs alone)
             assert len(calls) == {"first attempt": 1, "second attempt": 2, "nobody": 5}[case]
     if case == "nobody":
         assert answers == [None, None]
