@@ -11,6 +11,7 @@ nodes:
   plate:
     type: Read
     path: ../../shared/data/davis2016/JPEGImages/480p/dance-twirl/#####.jpg
+    missing: nearest             # a hole in the sequence is the nearest frame, flagged (a damaged file: the one before)
   masks:
     type: Read
     path: ../../shared/data/davis2016/Annotations/480p/dance-twirl/#####.png

@@ -1,7 +1,10 @@
 #include "nodes/read.h"
 
 #include <cmath>
+#include <limits>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <mutex>
 #include <sys/stat.h>
@@ -28,17 +31,28 @@ class Read final : public DeclaredNode {
     spec_.type = "Read";
     spec_.doc = "Reads an image sequence (name.%04d.png or name.####.exr), a single image or a movie, "
                 "converting to scene-linear.";
-    spec_.version = 2;
+    spec_.version = 3;
     spec_.disk_cache = false;  // cheaper to recompute (or re-read) than to load from the cache
-    spec_.outputs = {{"image", ValueType::Image, "the frame, scene-linear RGB(A), premultiplied"}};
+    spec_.outputs = {{"image", ValueType::Image, "the frame, scene-linear RGB(A), premultiplied"},
+                     {"flagged", ValueType::Number,
+                      "0: the frame's own file; 1: its file is missing and another frame's was read (missing: "
+                      "nearest); 2: its file cannot be read and a neighbour's was (unreadable: nearest)"},
+                     {"read_frame", ValueType::Number, "the frame whose file was read: this one unless flagged"}};
     spec_.params = {
         {"path", ParamType::Path, std::string(), "file, sequence pattern or movie, relative to the graph file"},
         {"colorspace", ParamType::String, std::string("auto"),
          "OCIO colour space of the file; auto: linear for EXR/HDR, sRGB otherwise"},
         {"frame_offset", ParamType::Int, int64_t(0),
          "file frame = graph frame + offset (for movies, the 0-based frame index)"},
-        {"missing", ParamType::Choice, std::string("error"), "a missing frame is an error, or black",
-         {"error", "black"}},
+        {"missing", ParamType::Choice, std::string("error"),
+         "a frame whose file is missing: an error, nothing (black), or the nearest frame's file on disk (the earlier "
+         "of two as near), flagged",
+         {"error", "black", "nearest"}},
+        {"unreadable", ParamType::Choice, std::string("nearest"),
+         "a file that is there but cannot be read (truncated, damaged, not an image, more than max_pixels): an "
+         "error, or the frame before's file (after's at the first), flagged: one bad frame of footage does not stop "
+         "the run",
+         {"error", "nearest"}},
         {"max_pixels", ParamType::Int, int64_t(16384) * 8192,
          "a file with more pixels is an error before anything is allocated (a damaged or foreign header)"},
         {"nonfinite", ParamType::Choice, std::string("error"),
@@ -48,6 +62,47 @@ class Read final : public DeclaredNode {
     };
   }
   struct Source { std::string path; int subimage = 0; };
+  // A file that is there and cannot be decoded (unreadable: nearest replaces it by a neighbour's).
+  struct Unreadable : GraphError {
+    using GraphError::GraphError;
+  };
+  static GraphError missing_file(const Source& s, int t) {
+    return GraphError("missing input file " + s.path + " (missing: nearest reads the nearest frame's file instead)", "",
+                      "path", t);
+  }
+  // Whether a JPEG file holds its end-of-image marker after its image's first scan: libjpeg decodes a truncated
+  // file without an error, the missing rows grey. The markers before the scan are walked by their lengths, so
+  // an embedded thumbnail's end marker does not count.
+  static bool jpeg_is_whole(const std::string& path) {
+    std::ifstream f(path, std::ios::binary);
+    const std::string b((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    auto at = [&](size_t i) { return static_cast<unsigned char>(b[i]); };
+    if (b.size() < 4 || at(0) != 0xFF || at(1) != 0xD8) return false;
+    size_t i = 2;
+    while (i + 4 <= b.size()) {
+      if (at(i) != 0xFF) return false;
+      const unsigned marker = at(i + 1);
+      if (marker == 0xFF) {  // fill byte
+        ++i;
+        continue;
+      }
+      const size_t length = size_t(at(i + 2)) << 8 | at(i + 3);
+      if (marker == 0xDA) return b.find("\xFF\xD9", i + 2 + length) != std::string::npos;
+      i += 2 + length;
+    }
+    return false;
+  }
+  static constexpr int kNone = std::numeric_limits<int>::min();
+  static constexpr int kNearestReach = 10000;  // frames searched each way for a file that is there
+  // The nearest frame to t whose file is there, the earlier of two as near (kNone: none within reach).
+  static int nearest_existing(int t, const Params& p, const std::string& base) {
+    for (int k = 1; k <= kNearestReach; ++k)
+      for (int u : {t - k, t + k}) {
+        const Source s = source(u, p, base);
+        if (s.subimage >= 0 && fs::exists(s.path)) return u;
+      }
+    return kNone;
+  }
 
   // A file type's codes as floats (as OpenImageIO reads them) and their conversion, per channel.
   struct Tables {
@@ -95,7 +150,7 @@ class Read final : public DeclaredNode {
       why += " (movie frame " + std::to_string(s.subimage) +
              "; OpenImageIO 2.4 cannot decode the last frames of movies encoded with B-frames:"
              " re-encode with ffmpeg -bf 0, or convert to an image sequence)";
-    throw GraphError(why, "", "path", frame);
+    throw Unreadable(why, "", "path", frame);
   }
 
   static void read_coded(OIIO::ImageInput& in, const Source& s, int frame, OIIO::TypeDesc format, const Tables& t,
@@ -135,33 +190,45 @@ class Read final : public DeclaredNode {
     Source s = source(t, p, base);
     Digest d = file_digest(s.path);
     if (d.null()) {
-      if (p.string("missing") == "error") throw GraphError("missing input file " + s.path, "", "path", t);
-      h.str("missing");
+      const std::string& missing = p.string("missing");
+      if (missing == "error") throw missing_file(s, t);
+      if (missing == "nearest") {
+        const int u = nearest_existing(t, p, base);
+        if (u == kNone) throw missing_file(s, t);
+        const Source n = source(u, p, base);
+        h.str("nearest").digest(file_digest(n.path)).i64(n.subimage);
+      } else {
+        h.str("missing");
+      }
     } else {
       h.digest(d).i64(s.subimage);
+      // Whether this file reads is known only once it is decoded: the neighbours it would be replaced by count.
+      if (p.string("unreadable") == "nearest")
+        for (int u : {t - 1, t + 1}) {
+          const Source n = source(u, p, base);
+          h.digest(file_digest(n.path)).i64(n.subimage);
+        }
     }
     h.digest(color::conversion_id(space(p), color::kLinear));
   }
 
-  Outputs compute(const ComputeContext& ctx) const override {
-    const Params& p = ctx.params();
-    Source s = source(ctx.frame(), p, ctx.base_dir());
-    if (!fs::exists(s.path)) {
-      if (p.string("missing") == "error") throw GraphError("missing input file " + s.path, "", "path", ctx.frame());
-      return {{"image", std::make_shared<const Value>(Image(0, 0, Box{}, {"R", "G", "B", "A"}))}};
-    }
+  // One file's pixels, scene-linear and premultiplied. A file that cannot be decoded throws Unreadable.
+  static Image read_file(const Source& s, const Params& p, int frame) {
     OIIO::ImageSpec config;
     config.attribute("oiio:UnassociatedAlpha", 1);  // convert colour before premultiplying
     auto in = OIIO::ImageInput::open(s.path, &config);
-    if (!in) throw GraphError("cannot read " + s.path + ": " + OIIO::geterror(), "", "path", ctx.frame());
+    if (!in) throw Unreadable("cannot read " + s.path + ": " + OIIO::geterror(), "", "path", frame);
+    if (std::string(in->format_name()) == "jpeg" && !jpeg_is_whole(s.path))
+      throw Unreadable("cannot read " + s.path + ": the JPEG ends before its image does (a truncated file)", "", "path",
+                       frame);
     if (s.subimage != 0 && !in->seek_subimage(s.subimage, 0))
-      throw GraphError("movie " + s.path + " has no frame " + std::to_string(s.subimage), "", "path", ctx.frame());
+      throw GraphError("movie " + s.path + " has no frame " + std::to_string(s.subimage), "", "path", frame);
     const OIIO::ImageSpec& spec = in->spec();
     const double pixels = double(spec.width) * spec.height;
     if (pixels > double(p.integer("max_pixels")))
-      throw GraphError(s.path + " is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
+      throw Unreadable(s.path + " is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
                            " pixels, more than max_pixels (" + std::to_string(p.integer("max_pixels")) + ")",
-                       "", "path", ctx.frame());
+                       "", "path", frame);
     Image im(spec.full_width, spec.full_height, Box{spec.x, spec.y, spec.x + spec.width, spec.y + spec.height},
              spec.channelnames);
     bool associated = !spec.get_int_attribute("oiio:UnassociatedAlpha", 0);
@@ -172,14 +239,14 @@ class Read final : public DeclaredNode {
     const bool coded = spec.format == OIIO::TypeDesc::UINT8 || spec.format == OIIO::TypeDesc::UINT16;
     if (converts && coded && spec.channelformats.empty() && (!associated || spec.alpha_channel < 0)) {
       if (auto tables = code_tables(spec.format, from)) {
-        read_coded(*in, s, ctx.frame(), spec.format, *tables, im);
+        read_coded(*in, s, frame, spec.format, *tables, im);
         pixels::premultiply(im);
-        return {{"image", std::make_shared<const Value>(std::move(im))}};
+        return im;
       }
     }
     // The subimage is already current: naming it again makes the movie reader seek twice,
     // which fails on a movie's last frame.
-    if (!in->read_image(OIIO::TypeDesc::FLOAT, im.pixels.data())) read_failed(*in, s, ctx.frame());
+    if (!in->read_image(OIIO::TypeDesc::FLOAT, im.pixels.data())) read_failed(*in, s, frame);
     const std::string& nonfinite = p.string("nonfinite");
     if (nonfinite != "keep") {
       size_t bad = 0;
@@ -191,7 +258,7 @@ class Read final : public DeclaredNode {
       if (bad > 0 && nonfinite == "error")
         throw GraphError(s.path + " holds " + std::to_string(bad) +
                              " values that are NaN or infinite (nonfinite: zero reads them as 0)",
-                         "", "path", ctx.frame());
+                         "", "path", frame);
     }
     if (converts) {
       if (associated) pixels::unpremultiply(im);
@@ -200,8 +267,48 @@ class Read final : public DeclaredNode {
     } else if (!associated) {
       pixels::premultiply(im);
     }
-    return {{"image", std::make_shared<const Value>(std::move(im))}};
+    return im;
   }
+
+  Outputs compute(const ComputeContext& ctx) const override {
+    const Params& p = ctx.params();
+    const int t = ctx.frame();
+    Source s = source(t, p, ctx.base_dir());
+    int used = t;
+    double flagged = 0;
+    auto out = [&](Image im) {
+      return Outputs{{"image", std::make_shared<const Value>(std::move(im))},
+                     {"flagged", std::make_shared<const Value>(flagged)},
+                     {"read_frame", std::make_shared<const Value>(double(used))}};
+    };
+    if (!fs::exists(s.path)) {
+      const std::string& missing = p.string("missing");
+      if (missing == "error") throw missing_file(s, t);
+      if (missing == "black") return out(Image(0, 0, Box{}, {"R", "G", "B", "A"}));
+      used = nearest_existing(t, p, ctx.base_dir());
+      if (used == kNone) throw missing_file(s, t);
+      s = source(used, p, ctx.base_dir());
+      flagged = 1;
+    }
+    try {
+      return out(read_file(s, p, used));
+    } catch (const Unreadable&) {
+      if (flagged != 0 || p.string("unreadable") != "nearest") throw;  // (a substitute that does not read either)
+      for (int u : {t - 1, t + 1}) {
+        const Source n = source(u, p, ctx.base_dir());
+        if (n.subimage < 0 || !fs::exists(n.path)) continue;
+        try {
+          Image im = read_file(n, p, u);
+          used = u;
+          flagged = 2;
+          return out(std::move(im));
+        } catch (const Unreadable&) {
+        }
+      }
+      throw;
+    }
+  }
+
 };
 
 }  // namespace

@@ -29,6 +29,8 @@ FRAME_FLAGS = {
                                 2: "no fit could be trusted: the previous frame's motion used",
                                 3: "no fit could be trusted: identity used"}),
     "Mosaic": ("skipped", {1: "the frame cannot be placed (to_frame0 folds it or runs away): left out"}),
+    "Read": ("flagged", {1: "its file is missing: frame {read_frame}'s read instead",
+                         2: "its file cannot be read (damaged or not an image): frame {read_frame}'s read instead"}),
 }
 
 
@@ -358,14 +360,19 @@ class Graph:
         cache_obj = cache if isinstance(cache, _core.Cache) else open_cache(cache or self.default_cache_dir())
         engine = self.engine(cache_obj)
         flags = []
+        asked = set(self._frames(frames))
         for name in flagging:
             output, meanings = FRAME_FLAGS[self.nodes[name].type]
-            frame_list = self._frames(frames)
+            # (and only at the frames it evaluated: a Read of one frame's mask has no file at the others)
+            evaluated = set(report["nodes"][name]["frames_computed"]) | set(report["nodes"][name]["frames_cached"])
+            frame_list = sorted(evaluated & asked)
             for t, value in zip(frame_list, engine.values(name, output, frame_list, 0)):
                 if value:
                     message = meanings.get(int(value), f"{output} = {value}")
                     if "{model}" in message:
                         message = message.format(model=engine.value(name, "transform", t, 0)["model"])
+                    if "{read_frame}" in message:
+                        message = message.format(read_frame=int(engine.value(name, "read_frame", t, 0)))
                     flags.append({"node": name, "frame": t, "output": output, "value": value, "message": message})
         return flags
 

@@ -284,3 +284,51 @@ def test_a_growing_mosaic_is_written_at_the_last_frame_unless_asked_for_more(tmp
     assert written("final*") == ["final.exr"]
     with pytest.raises(swgraph.GraphError, match="every must be"):
         mosaic_graph(tmp_path, path="d.####.exr", every=-2).run(nodes=["w"], cache=str(tmp_path / "c"))
+
+
+def _jpeg_sequence(tmp_path, frames):
+    import cv2
+    rng = np.random.default_rng(3)
+    for t in frames:
+        cv2.imwrite(str(tmp_path / f"f.{t:04d}.jpg"), rng.integers(0, 256, (24, 32, 3), dtype=np.uint8))
+
+
+def test_a_damaged_frame_of_footage_is_its_neighbours_and_flagged_not_the_end_of_the_run(tmp_path):
+    _jpeg_sequence(tmp_path, range(6))
+    whole = (tmp_path / "f.0002.jpg").read_bytes()
+    (tmp_path / "f.0002.jpg").write_bytes(whole[: len(whole) // 2])  # a copy cut short: libjpeg fills it grey
+    (tmp_path / "f.0004.jpg").write_text("not an image")
+    (tmp_path / "f.0000.jpg").write_bytes(b"")
+    g = swgraph.Graph(frames="0-5", base_dir=str(tmp_path))
+    g.node("Read", "plate", path="f.####.jpg")
+    g.node("Read", "strict", path="f.####.jpg", unreadable="error")
+    for t, used in [(0, 1), (1, 1), (2, 1), (3, 3), (4, 3), (5, 5)]:  # the frame before, after at the first
+        assert g.value("plate.read_frame", t) == used
+        assert g.value("plate.flagged", t) == (0 if used == t else 2)
+        np.testing.assert_array_equal(g.value("plate.image", t).pixels, g.value("plate.image", used).pixels)
+    for t in (0, 2, 4):
+        with pytest.raises(swgraph.GraphError, match=rf"node 'strict'.*frame {t}: cannot read .*f\.000{t}\.jpg"):
+            g.value("strict.image", t)
+    # The run says which frames were replaced, and by which.
+    g.node("Write", "out", image="plate.image", path="out.####.png")
+    report = g.run(nodes=["out"])
+    flags = [(f["node"], f["frame"], f["message"]) for f in g.frame_flags(report)]
+    assert [(n, t) for n, t, _ in flags] == [("plate", 0), ("plate", 2), ("plate", 4)]
+    assert "frame 1's read instead" in flags[0][2] and "frame 3's read instead" in flags[2][2]
+    assert len(os.listdir(tmp_path)) == 6 + 6  # every frame written
+
+
+def test_a_missing_frame_is_an_error_unless_the_nearest_frame_is_asked_for(tmp_path):
+    _jpeg_sequence(tmp_path, [0, 1, 4, 5])
+    g = swgraph.Graph(frames="0-5", base_dir=str(tmp_path))
+    g.node("Read", "plate", path="f.####.jpg")
+    with pytest.raises(swgraph.GraphError, match=r"frame 2: missing input file .*f\.0002\.jpg \(missing: nearest"):
+        g.value("plate.image", 2)
+    g.nodes["plate"].set("missing", "nearest")
+    assert [g.value("plate.read_frame", t) for t in range(6)] == [0, 1, 1, 4, 4, 5]  # the earlier of two as near
+    assert [g.value("plate.flagged", t) for t in range(6)] == [0, 0, 1, 1, 0, 0]
+    # The file read instead is what the frame's key holds: a new file there is read, not a stale value.
+    before = g.value("plate.image", 3).pixels.copy()
+    import cv2
+    cv2.imwrite(str(tmp_path / "f.0004.jpg"), np.full((24, 32, 3), 200, np.uint8))
+    assert not np.array_equal(g.value("plate.image", 3).pixels, before)
