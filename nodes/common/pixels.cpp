@@ -69,12 +69,20 @@ const Image& matte_in_format(const Image& image, int width, int height, Image& b
 
 int matte_channel(const Image& image) {
   const int a = image.channel("A");
-  return a >= 0 ? a : (image.nchannels() == 1 ? 0 : -1);
+  if (a >= 0) return a;
+  if (image.nchannels() == 1) return 0;
+  // A grey mask saved as colour (R = G = B at every pixel, nothing else): its R.
+  const int r = image.channel("R"), g = image.channel("G"), b = image.channel("B");
+  if (image.nchannels() != 3 || r < 0 || g < 0 || b < 0) return -1;
+  for (size_t i = 0; i + 2 < image.pixels.size(); i += 3)
+    if (image.pixels[i + size_t(r)] != image.pixels[i + size_t(g)] || image.pixels[i + size_t(r)] != image.pixels[i + size_t(b)])
+      return -1;
+  return r;
 }
 
 cv::Mat binary_mask(const Image& matte, double threshold, const std::string& port, int frame) {
   const int c = matte_channel(matte);
-  if (c < 0) throw GraphError("the mask has no A channel (and more than one channel)", "", port, frame);
+  if (c < 0) throw GraphError("the mask has no A channel, and more than one channel that differ", "", port, frame);
   cv::Mat out(matte.height, matte.width, CV_8U, cv::Scalar(0));
   const Box box = matte.data.intersected(Box{0, 0, matte.width, matte.height});
   for (int y = box.y0; y < box.y1; ++y) {
@@ -92,7 +100,7 @@ cv::Mat matte_mat(const Image& matte, const std::string& port, int frame) {
 
 cv::Mat matte_mat(const Image& matte, const cv::Rect& window, const std::string& port, int frame) {
   const int c = matte_channel(matte);
-  if (c < 0) throw GraphError("the matte has no A channel (and more than one channel)", "", port, frame);
+  if (c < 0) throw GraphError("the matte has no A channel, and more than one channel that differ", "", port, frame);
   cv::Mat out(window.height, window.width, CV_32F, cv::Scalar(0));
   const Box box = matte.data.intersected(Box{0, 0, matte.width, matte.height})
                       .intersected(Box{window.x, window.y, window.x + window.width, window.y + window.height});

@@ -39,7 +39,8 @@ std::array<int, 3> rgb_channels(const Image& image, const std::string& port, int
 const Image& matte_in_format(const Image& image, int width, int height, Image& blank, const std::string& what,
                              const std::string& against, const std::string& port, int frame);
 
-// The channel that holds a matte: A, or the only channel; -1 if neither.
+// The channel that holds a matte: A, or the only channel, or R of an R G B image whose three are equal at
+// every pixel (a grey mask saved as colour); -1 if none.
 int matte_channel(const Image& image);
 
 // 255 where the matte channel exceeds `threshold`, over the image's whole format (CV_8U).

@@ -332,3 +332,25 @@ def test_a_missing_frame_is_an_error_unless_the_nearest_frame_is_asked_for(tmp_p
     import cv2
     cv2.imwrite(str(tmp_path / "f.0004.jpg"), np.full((24, 32, 3), 200, np.uint8))
     assert not np.array_equal(g.value("plate.image", 3).pixels, before)
+
+
+def test_a_grey_mask_saved_as_colour_is_a_matte_and_a_colour_image_is_not(tmp_path):
+    import cv2
+    grey = np.zeros((12, 16), np.uint8)
+    grey[3:9, 4:12] = 255
+    grey[5, 6] = 128
+    cv2.imwrite(str(tmp_path / "grey.png"), grey)
+    cv2.imwrite(str(tmp_path / "as_colour.png"), np.dstack([grey] * 3))
+    tinted = np.dstack([grey] * 3)
+    tinted[5, 6, 0] = 0
+    cv2.imwrite(str(tmp_path / "colour.png"), tinted)
+    g = swgraph.Graph(frames="0", base_dir=str(tmp_path))
+    constant(g, "c", [0.2, 0.4, 0.6, 1.0])
+    for name in ("grey", "as_colour", "colour"):
+        g.node("Read", name, path=f"{name}.png", colorspace="raw")
+        g.node("Premult", f"cut_{name}", image="c.image", matte=f"{name}.image")
+    assert g.value("as_colour.image", 0).channels == ["R", "G", "B"]
+    np.testing.assert_array_equal(g.value("cut_as_colour.image", 0).full(), g.value("cut_grey.image", 0).full())
+    with pytest.raises(swgraph.GraphError, match="node 'cut_colour'.*input 'matte'.*no A channel, and more than one "
+                                                 "channel that differ"):
+        g.value("cut_colour.image", 0)
