@@ -486,10 +486,14 @@ class Run {
     return h.finish();
   }
 
-  // A value of a finished task: memory, disk, or, if it was lost or damaged,
-  // computed again.
+  // A value of a finished task: memory, disk, or, if it was lost or damaged (or kept at checkpoints only),
+  // computed again. A sequential unit's frames missing before it are computed first, forward from the latest
+  // one kept: a loop, not a recursion as deep as the frames missing.
   ValuePtr fetch(Task* t, int output) {
     if (ValuePtr v = cache.get_value(t->digests[output])) return v;
+    std::vector<Task*> missing;
+    for (Task* p = t->previous; p && !kept(p); p = p->previous) missing.push_back(p);
+    for (auto it = missing.rbegin(); it != missing.rend(); ++it) fetch(*it, 0);  // (its previous is kept now)
     std::lock_guard<std::mutex> lock(t->mutex);
     if (ValuePtr v = cache.get_value(t->digests[output])) return v;
     // Kept in memory only (or lost, or damaged): compute it again, and count it.
@@ -497,6 +501,12 @@ class Run {
     store(t, values, key_of(ingredients(t)));
     recount_as_computed(t);
     return values[output];
+  }
+
+  bool kept(Task* t) {
+    for (const Digest& d : t->digests)
+      if (!cache.has_value(d)) return false;
+    return true;
   }
 
   void store(Task* t, const std::vector<ValuePtr>& values, const Digest& key) {
@@ -513,7 +523,12 @@ class Run {
         // (its next frame's state), what a node reads, and a sink's record of its file. An output nothing
         // reads stays in memory; asked for later (a viewer, Graph.value), it is computed again from its inputs.
         const bool needed = u.sequential || u.group >= 0 || u.read[i] || info.type->spec().sink;
-        const int64_t queued = cache.put_value(digests[i], values[i], info.type->spec().disk_cache && needed);
+        const int every = info.type->spec().checkpoint_every;
+        // (a number or a transform costs nothing to keep, and a run's report reads its flags back)
+        const bool checkpoint = every <= 0 || !std::holds_alternative<Image>(*values[i]) || t->frame % every == 0 ||
+                                t->frame == graph.range.last;
+        const int64_t queued =
+            cache.put_value(digests[i], values[i], info.type->spec().disk_cache && needed && checkpoint);
         if (queued) {
           std::lock_guard<std::mutex> lock(report_mutex);
           report.nodes[info.inst->name].cache_bytes += queued;

@@ -38,6 +38,10 @@ struct NodeSpec {
   // errors): a frame whose ingredients are another frame's has that frame's key, so a still held over a clip
   // is computed once. Off where compute() reads the frame (a source, a camera path, a restart frame).
   bool frame_free = false;
+  // A sequential node whose every frame is cheap to compute again from the frame before but large to keep (a
+  // growing mosaic): its images go to disk at every checkpoint_every-th frame and the range's last only; a frame
+  // between is computed again, forward from the latest one kept (0: every frame on disk).
+  int checkpoint_every = 0;
 
   const PortSpec* input(const std::string& name) const;
   const PortSpec* output(const std::string& name) const;

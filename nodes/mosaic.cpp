@@ -24,6 +24,9 @@ class Mosaic final : public DeclaredNode {
                 "frame 0, an exponentially weighted average favouring frames near frame 0.";
     spec_.version = 3;
     spec_.sequential = true;
+    // A frame's mosaic is its background warped in (31 ms a frame on the demo) and 9 MB on disk: at every 10th
+    // frame, a frame between costs at most 9 of them again (docs/engine.md).
+    spec_.checkpoint_every = 10;
     spec_.inputs = {{"background", ValueType::Image, "premultiplied RGBA: A = where the background was seen"},
                     {"to_frame0", ValueType::Transform, "this frame's pixels -> frame 0's"}};
     spec_.outputs = {{"mosaic", ValueType::Image,

@@ -149,6 +149,7 @@ py::dict spec_to_python(const NodeSpec& s) {
   d["sink"] = s.sink;
   d["disk_cache"] = s.disk_cache;
   d["frame_free"] = s.frame_free;
+  d["checkpoint_every"] = s.checkpoint_every;
   auto ports = [](const std::vector<PortSpec>& ps) {
     py::list l;
     for (const auto& p : ps) {
@@ -191,6 +192,7 @@ NodeSpec spec_from_python(const py::dict& d) {
   s.sink = d.contains("sink") && d["sink"].cast<bool>();
   if (d.contains("disk_cache")) s.disk_cache = d["disk_cache"].cast<bool>();
   if (d.contains("frame_free")) s.frame_free = d["frame_free"].cast<bool>();
+  if (d.contains("checkpoint_every")) s.checkpoint_every = d["checkpoint_every"].cast<int>();
   auto ports = [](const py::handle& l, std::vector<PortSpec>& out) {
     for (auto item : l) {
       py::dict p = item.cast<py::dict>();

@@ -55,6 +55,9 @@ def page(spec):
     if spec.get("frame_free"):
         facts.append("Frame-free: its result depends on the frame only through its inputs and parameters, so a "
                      "frame with another frame's ingredients shares its cache entry (a held still is computed once).")
+    if spec.get("checkpoint_every"):
+        facts.append(f"Its images are kept on disk at every {spec['checkpoint_every']}th frame and the range's last: a "
+                     "frame between is made again from the one before it kept.")
     if not spec["disk_cache"]:
         facts.append("Its values are kept in memory only (made again rather than read from the disk cache).")
     if name in METHOD:

@@ -40,6 +40,7 @@ def register_node(cls):
         "sequential": getattr(cls, "sequential", False),
         "sink": getattr(cls, "sink", False),
         "disk_cache": getattr(cls, "disk_cache", True),
+        "checkpoint_every": getattr(cls, "checkpoint_every", 0),
         "frame_free": getattr(cls, "frame_free", False),
         "inputs": [_port(p) for p in getattr(cls, "inputs", [])],
         "outputs": [_port(p) for p in getattr(cls, "outputs", [])],

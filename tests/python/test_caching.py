@@ -408,3 +408,53 @@ def test_a_process_running_into_many_cache_folders_keeps_the_last_few_not_every_
     assert first() is None  # its memory given back
     again = swgraph.open_cache(str(tmp_path / "c3"))
     assert again is swgraph.open_cache(str(tmp_path / "c3"))  # the same folder: the same cache, values kept
+
+
+@swgraph.register_node
+class TestCheckpointed:
+    doc = "Sequential, its image kept at checkpoints: image(t) = image(t-1) + 1, and a count of its computes"
+    sequential = True
+    checkpoint_every = 4
+    outputs = [("image", "Image", "the running count (A)"), ("count", "Number", "the same, a number")]
+    computed = []
+
+    def compute(self, ctx):
+        TestCheckpointed.computed.append(ctx.frame)
+        prev = ctx.previous("image")
+        a = (prev.pixels if prev is not None else np.zeros((3, 5, 1), np.float32)) + 1
+        return {"image": swgraph.Image(a, ["A"]), "count": float(a[0, 0, 0])}
+
+
+def test_a_checkpointed_node_keeps_every_nth_frame_on_disk_and_makes_the_others_again_from_there(tmp_path):
+    def graph(last=10):
+        g = swgraph.Graph(frames=f"0-{last}", base_dir=str(tmp_path))
+        g.node("TestCheckpointed", "acc")
+        g.node("Write", "w", image="acc.image", path="acc.####.exr")
+        return g
+
+    TestCheckpointed.computed.clear()
+    graph().run(cache=_core.Cache(str(tmp_path / "c"), 1 << 30))
+    assert TestCheckpointed.computed == list(range(11))
+    assert len(_cached_images(tmp_path / "c")) == 4  # frames 0, 4, 8 and the range's last, 10
+    # A new process asking for frame 7 makes 5, 6 and 7 again, from frame 4's, and gets what the run had.
+    TestCheckpointed.computed.clear()
+    fresh = _core.Cache(str(tmp_path / "c"), 1 << 30)
+    np.testing.assert_array_equal(graph().value("acc.image", 7, cache=fresh).pixels, np.full((3, 5, 1), 8, np.float32))
+    assert TestCheckpointed.computed == [5, 6, 7]
+    assert graph().value("acc.count", 9, cache=fresh) == 10 and TestCheckpointed.computed == [5, 6, 7]  # (on disk)
+    # A warm run computes nothing; a range made longer goes on from the last frame kept.
+    TestCheckpointed.computed.clear()
+    s = graph().run(cache=_core.Cache(str(tmp_path / "c"), 1 << 30))
+    assert s["nodes"]["acc"]["computed"] == 0 and TestCheckpointed.computed == []
+    graph(12).run(cache=_core.Cache(str(tmp_path / "c"), 1 << 30))
+    assert TestCheckpointed.computed == [11, 12]
+    # Every image of a long run lost: frame 3000 is made in a loop forward from frame 0, not a recursion 3000
+    # deep.
+    long = swgraph.Graph(frames="0-3000", base_dir=str(tmp_path))
+    long.node("TestCheckpointed", "acc")
+    long.run(nodes=["acc"], cache=_core.Cache(str(tmp_path / "long"), 1 << 30))
+    for f in _cached_images(tmp_path / "long"):
+        os.remove(f)
+    TestCheckpointed.computed.clear()
+    assert long.value("acc.image", 3000, cache=_core.Cache(str(tmp_path / "long"), 1 << 30)).pixels[0, 0, 0] == 3001
+    assert TestCheckpointed.computed == list(range(3001))
