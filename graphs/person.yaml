@@ -70,6 +70,7 @@ nodes:
     image: plate.image
     previous_image: {from: plate.image, offset: -1}
     background_motion: register.transform
+    flow: carry.flow             # the flow the matte was carried along, not a second one
     region: carry.matte
   matte_prior:                   # paper 2.2, equation 1, with the segmentation and the carried matte as priors
     type: MattePrior

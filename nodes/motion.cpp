@@ -23,13 +23,17 @@ class Motion final : public DeclaredNode {
     spec_.doc = "Per pixel, how far it moved between the previous frame and this one unlike the background: the "
                 "length of the dense optical flow (DIS) less the background's motion (RegisterBG.transform). A "
                 "figure moves on its own; a bystander, a wall or a crowd moves with the camera.";
-    spec_.version = 1;
+    spec_.version = 2;
     spec_.inputs = {
         {"image", ValueType::Image, "this frame (linear RGB)"},
         {"previous_image", ValueType::Image, "the previous frame (the same Read, offset -1)", true},
         {"background_motion", ValueType::Transform,
          "this frame's pixels -> the previous frame's for the background (RegisterBG.transform); identity "
          "without it (a locked-off camera)",
+         true},
+        {"flow", ValueType::Image,
+         "the flow from this frame to the previous one, px (backward.u, backward.v; Propagate.flow): taken where it "
+         "covers the box measured instead of computing it again; where it does not, computed (preset)",
          true},
         {"region", ValueType::Image,
          "where to measure (A or its only channel: e.g. Propagate.matte, the figure carried into this frame): "
@@ -70,8 +74,30 @@ class Motion final : public DeclaredNode {
     }
     cv::Matx33d m = cv::Matx33d::eye();
     if (const ValuePtr b = ctx.input("background_motion")) m = geometry::matrix_of(std::get<Transform>(*b));
-    const cv::Mat f = flow::dis(flow::grey(pixels::rgb_mat(image, window, "image", t)),
-                                flow::grey(pixels::rgb_mat(before, window, "previous_image", t)), p.string("preset"));
+    cv::Mat f;
+    if (const ValuePtr given = ctx.input("flow")) {
+      const Image& g = std::get<Image>(*given);
+      const int u = g.channel("backward.u"), v = g.channel("backward.v");
+      if (g.width != 0 && (g.width != W || g.height != H))
+        throw GraphError("the flow's format differs from the image's", "", "flow", t);
+      if (g.width != 0 && (u < 0 || v < 0))
+        throw GraphError("needs backward.u and backward.v channels (Propagate.flow)", "", "flow", t);
+      const Box inside = g.data.intersected(Box{window.x, window.y, window.x + window.width, window.y + window.height});
+      if (g.width != 0 && inside.x1 > inside.x0 && inside.y1 > inside.y0) {
+        // Measured where the flow given covers the box (the figure's surroundings it was computed for).
+        window = cv::Rect(inside.x0, inside.y0, inside.x1 - inside.x0, inside.y1 - inside.y0);
+        f.create(window.size(), CV_32FC2);
+        const int nc = g.nchannels();
+        for (int y = 0; y < window.height; ++y) {
+          const float* row = g.row(window.y + y) + size_t(window.x - g.data.x0) * nc;
+          cv::Vec2f* out = f.ptr<cv::Vec2f>(y);
+          for (int x = 0; x < window.width; ++x) out[x] = cv::Vec2f(row[size_t(x) * nc + u], row[size_t(x) * nc + v]);
+        }
+      }
+    }
+    if (f.empty())
+      f = flow::dis(flow::grey(pixels::rgb_mat(image, window, "image", t)),
+                    flow::grey(pixels::rgb_mat(before, window, "previous_image", t)), p.string("preset"));
     cv::Mat residual(f.size(), CV_32F);
     for (int y = 0; y < f.rows; ++y) {
       const cv::Vec2f* v = f.ptr<cv::Vec2f>(y);

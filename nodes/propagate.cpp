@@ -20,7 +20,7 @@ class Propagate final : public DeclaredNode {
     spec_.type = "Propagate";
     spec_.doc = "Carries the previous frame's matte into this frame along the dense optical flow between the two "
                 "frames (DIS), the way a roto tool carries a mask forward: a prior for where the figure is now.";
-    spec_.version = 1;
+    spec_.version = 2;
     spec_.inputs = {
         {"image", ValueType::Image, "this frame (linear RGB)"},
         {"previous_image", ValueType::Image, "the previous frame (the same Read, offset -1)", true},
@@ -31,7 +31,11 @@ class Propagate final : public DeclaredNode {
          "carried into the next frame (the user's mask, not the one computed from it)", true}};
     spec_.outputs = {{"matte", ValueType::Image, "the previous matte carried into this frame (A); init where "
                                                  "there is no previous frame"},
-                     {"motion", ValueType::Number, "median flow length over the carried matte, px"}};
+                     {"motion", ValueType::Number, "median flow length over the carried matte, px"},
+                     {"flow", ValueType::Image,
+                      "the flow it carried the matte along, px: where each pixel of this frame was in the previous "
+                      "one (backward.u, backward.v), over the box followed (its data window); empty where nothing was "
+                      "carried (Motion takes it instead of computing its own)"}};
     spec_.params = {
         {"preset", ParamType::Choice, std::string("medium"), "DIS's speed / quality preset",
          {"ultrafast", "fast", "medium"}},
@@ -52,6 +56,7 @@ class Propagate final : public DeclaredNode {
     const double margin = p.number("margin");
     ValuePtr previous = ctx.input("matte"), previous_image = ctx.input("previous_image");
     auto number = [](double v) { return std::make_shared<const Value>(v); };
+    auto no_flow = [&] { return std::make_shared<const Value>(Image(W, H, Box{0, 0, 0, 0}, {"backward.u", "backward.v"})); };
     const int64_t init_frame = p.integer("init_frame");
     if (ctx.input("init") && t == init_frame + 1) previous = ctx.input("init");
     if (!previous || !previous_image || (ctx.input("init") && t == init_frame)) {
@@ -63,9 +68,10 @@ class Propagate final : public DeclaredNode {
                                                  "init", t);
         return {{"matte", std::make_shared<const Value>(pixels::image_of_window(
                               pixels::matte_mat(m, cv::Rect(0, 0, W, H), "init", t), cv::Rect(0, 0, W, H), W, H, "A"))},
-                {"motion", number(0.0)}};
+                {"motion", number(0.0)}, {"flow", no_flow()}};
       }
-      return {{"matte", std::make_shared<const Value>(Image(W, H, Box{0, 0, 0, 0}, {"A"}))}, {"motion", number(0.0)}};
+      return {{"matte", std::make_shared<const Value>(Image(W, H, Box{0, 0, 0, 0}, {"A"}))}, {"motion", number(0.0)},
+              {"flow", no_flow()}};
     }
     Image blank;
     const Image& prev_matte = pixels::matte_in_format(std::get<Image>(*previous), W, H, blank, "the previous matte",
@@ -78,7 +84,8 @@ class Propagate final : public DeclaredNode {
     const cv::Mat whole = pixels::matte_mat(prev_matte, cv::Rect(0, 0, W, H), "matte", t);
     const cv::Rect window = flow::window_around(whole, margin);
     if (window.empty())
-      return {{"matte", std::make_shared<const Value>(Image(W, H, Box{0, 0, 0, 0}, {"A"}))}, {"motion", number(0.0)}};
+      return {{"matte", std::make_shared<const Value>(Image(W, H, Box{0, 0, 0, 0}, {"A"}))}, {"motion", number(0.0)},
+              {"flow", no_flow()}};
     const cv::Mat flow = flow::dis(flow::grey(pixels::rgb_mat(image, window, "image", t)),
                                    flow::grey(pixels::rgb_mat(prev_image, window, "previous_image", t)),
                                    p.string("preset"));  // this frame -> the previous one: where each pixel here was
@@ -101,8 +108,13 @@ class Propagate final : public DeclaredNode {
       std::nth_element(lengths.begin(), lengths.begin() + lengths.size() / 2, lengths.end());
       motion = lengths[lengths.size() / 2];
     }
+    Image flow_image(W, H, Box{window.x, window.y, window.x + window.width, window.y + window.height},
+                     {"backward.u", "backward.v"});
+    for (int y = 0; y < flow.rows; ++y)
+      std::copy(flow.ptr<float>(y), flow.ptr<float>(y) + 2 * flow.cols, flow_image.row(window.y + y));
     return {{"matte", std::make_shared<const Value>(pixels::image_of_window(carried, window, W, H, "A"))},
-            {"motion", number(motion)}};
+            {"motion", number(motion)},
+            {"flow", std::make_shared<const Value>(std::move(flow_image))}};
   }
 };
 

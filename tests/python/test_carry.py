@@ -257,6 +257,31 @@ def test_motion_is_the_flow_less_the_backgrounds(camera):
     assert abs(np.median(r[inside]) - np.hypot(-5 - cx, -cy)) < 1.0, (np.median(r[inside]), camera)
 
 
+def test_motion_takes_the_flow_the_matte_was_carried_along_where_it_covers_the_box_measured():
+    # Over one box (Motion's region: the matte Propagate followed, the same margin) and one preset, the flow given
+    # is the flow Motion would compute: the residual is the same to the bit, and no second flow is computed.
+    before_disc, now_disc = disc(22, cx=84), disc(22, cx=79)
+    before = texture(0) * (1 - before_disc[..., None]) + texture(1) * before_disc[..., None]
+    now = texture(0, (3, 1)) * (1 - now_disc[..., None]) + texture(1, (-5, 0)) * now_disc[..., None]
+    g = swgraph.Graph(frames="0")
+    g.node("TestPlanes", "now", key=planes(image=now))
+    g.node("TestPlanes", "before", key=planes(image=before, matte=disc(16, cx=84)))
+    g.node("TestTransform", "camera", dx=-3, dy=-1)
+    g.node("Propagate", "carry", image="now.image", previous_image="before.image", matte="before.matte", margin=0.5)
+    common = dict(image="now.image", previous_image="before.image", background_motion="camera.transform",
+                  region="before.matte", margin=0.5, preset="medium")
+    g.node("Motion", "own", **common)
+    g.node("Motion", "given", flow="carry.flow", **common)
+    own, given = g.value("own.residual", 0), g.value("given.residual", 0)
+    assert given.data_window == own.data_window == g.value("carry.flow", 0).data_window
+    np.testing.assert_array_equal(given.pixels, own.pixels)
+    assert g.value("carry.flow", 0).channels == ["backward.u", "backward.v"]
+    # A flow of the wrong kind is refused by name.
+    g.node("Motion", "wrong", flow="now.image", **common)
+    with pytest.raises(swgraph.GraphError, match="node 'wrong'.*input 'flow'.*needs backward.u and backward.v"):
+        g.value("wrong.residual", 0)
+
+
 def test_motion_is_empty_at_the_first_frame():
     g = swgraph.Graph(frames="0")
     g.node("TestPlanes", "now", key=planes(image=texture(0)))
