@@ -96,9 +96,13 @@ def test_a_correction_recomputes_on_the_cluster_what_it_recomputes_locally(tmp_p
     # --explain: the same lines, in the same order (the correction's key at frame 6, the frames after it)
     assert again_farm["explanations"] == again_local["explanations"] != []
     assert again_farm["explanations"][0].startswith("track+register @6: changed: track.parameter pose")
-    for node in ("track", "register", "mosaic", "write_matte"):
+    for node in ("track", "register", "write_matte"):
         assert again_farm["nodes"][node]["computed"] == again_local["nodes"][node]["computed"] > 0, node
         assert again_farm["nodes"][node]["cached"] == again_local["nodes"][node]["cached"], node
+    # Mosaic keeps its images on disk at every 10th frame: both make frames 6-11 again, and frames 1-5 too
+    # where a process's memory no longer holds frame 5's (a new local process; a worker that did not make it).
+    for again in (again_local, again_farm):
+        assert set(range(6, 12)) <= set(again["nodes"]["mosaic"]["frames_computed"]) <= set(range(1, 12))
     outputs = len(swgraph.node_types()["Track"]["outputs"])
     assert again_farm["nodes"]["track"]["computed"] == 6 * outputs  # frames 6-11
     assert files(local.parent / "out") == files(farm.parent / "out")
