@@ -213,6 +213,7 @@ std::shared_ptr<const Code8> Code8::make(const Scalar8& q) {
   q(xs, codes);
   c->low_ = codes[0];
   const int high = codes[1];
+  c->high_ = uint8_t(high);
   std::vector<int64_t> lo(256, lowest), hi(256, highest);  // q(lo) < k <= q(hi), where k is reachable
   for (int k = 0; k < 256; ++k) {
     if (k <= c->low_) hi[size_t(k)] = lowest;        // every finite float reaches it

@@ -48,7 +48,8 @@ class Code8 {
     uint32_t u;
     std::memcpy(&u, &x, 4);
     const size_t b = u >> kShift;
-    if (b >= buckets_.size()) return x == std::numeric_limits<float>::infinity() ? inf_ : uint8_t(slow(x));
+    // Past the last bucket lies only the top code (q rises with x): a matte's 1s and a frame's highlights.
+    if (b >= buckets_.size()) return x == std::numeric_limits<float>::infinity() ? inf_ : high_;
     const Bucket& B = buckets_[b];
     int code = B.base;
     for (int j = 0; j < B.count; ++j) code += x >= threshold_[size_t(B.first + j)];
@@ -62,7 +63,7 @@ class Code8 {
   struct Bucket { uint8_t base = 0, count = 0; uint16_t first = 0; };
   std::vector<float> threshold_;  // [k]: the least float coded k or more (inf: none)
   std::vector<Bucket> buckets_;
-  uint8_t nan_ = 0, inf_ = 0, minus_inf_ = 0, low_ = 0;
+  uint8_t nan_ = 0, inf_ = 0, minus_inf_ = 0, low_ = 0, high_ = 0;
 };
 
 // The encoder of channel `channel` (0, 1, 2: R, G, B) of the conversion from -> to followed by `quantize`
