@@ -64,7 +64,7 @@ nodes:
     previous_image: {from: plate.image, offset: -1}
     matte: {from: refine.region, offset: -1}
     init: first_mask.image
-    preset: medium               # fast: 0.012 J worse on breakdance, 23 ms a frame faster (docs/person.md)
+    preset: medium               # fast: J 0.720 against 0.779 on breakdance (docs/person.md)
   motion:                        # how far each pixel moved unlike the background
     type: Motion
     image: plate.image
