@@ -259,6 +259,7 @@ std::shared_ptr<const Code8> Code8::make(const Scalar8& q) {
   // The table is exact only where q rises with x: checked on a dense sample and at every threshold.
   xs.clear();
   for (int64_t k = ordered(-4.0f); k <= ordered(4.0f); k += 1 << 14) xs.push_back(from_ordered(k));
+  for (float x : {-0.0f, 0.0f, 1.0f, 2.0f, 1e30f, std::numeric_limits<float>::max()}) xs.push_back(x);
   for (int k = 1; k < 256; ++k)
     if (std::isfinite(c->threshold_[size_t(k)])) {
       const int64_t o = ordered(c->threshold_[size_t(k)]);

@@ -49,7 +49,9 @@ class Code8 {
     std::memcpy(&u, &x, 4);
     const size_t b = u >> kShift;
     // Past the last bucket lies only the top code (q rises with x): a matte's 1s and a frame's highlights.
-    if (b >= buckets_.size()) return x == std::numeric_limits<float>::infinity() ? inf_ : high_;
+    // (-0, its sign bit set, is past every bucket too, and is no highlight.)
+    if (b >= buckets_.size())
+      return (u >> 31) ? uint8_t(slow(x)) : x == std::numeric_limits<float>::infinity() ? inf_ : high_;
     const Bucket& B = buckets_[b];
     int code = B.base;
     for (int j = 0; j < B.count; ++j) code += x >= threshold_[size_t(B.first + j)];
