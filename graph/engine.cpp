@@ -527,8 +527,8 @@ class Run {
         // (a number or a transform costs nothing to keep, and a run's report reads its flags back)
         const bool checkpoint = every <= 0 || !std::holds_alternative<Image>(*values[i]) || t->frame % every == 0 ||
                                 t->frame == graph.range.last;
-        const int64_t queued =
-            cache.put_value(digests[i], values[i], info.type->spec().disk_cache && needed && checkpoint);
+        const int64_t queued = cache.put_value(
+            digests[i], values[i], info.type->spec().disk_cache && !outs[o].memory_only && needed && checkpoint);
         if (queued) {
           std::lock_guard<std::mutex> lock(report_mutex);
           report.nodes[info.inst->name].cache_bytes += queued;

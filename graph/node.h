@@ -20,6 +20,9 @@ struct PortSpec {
   ValueType type;
   std::string doc;
   bool optional = false;  // inputs only: may be left unconnected
+  // Outputs only: kept in memory, never on disk, even where a node reads it: cheaper to make again with the
+  // node's other outputs than its bytes are worth on disk.
+  bool memory_only = false;
 };
 
 struct NodeSpec {

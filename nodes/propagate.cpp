@@ -35,7 +35,9 @@ class Propagate final : public DeclaredNode {
                      {"flow", ValueType::Image,
                       "the flow it carried the matte along, px: where each pixel of this frame was in the previous "
                       "one (backward.u, backward.v), over the box followed (its data window); empty where nothing was "
-                      "carried (Motion takes it instead of computing its own)"}};
+                      "carried (Motion takes it instead of computing its own); kept in memory only"}};
+    // The flow is 30 ms a frame to make again and 1.6 MB a frame on disk: read only where Motion runs beside it.
+    spec_.outputs.back().memory_only = true;
     spec_.params = {
         {"preset", ParamType::Choice, std::string("medium"), "DIS's speed / quality preset",
          {"ultrafast", "fast", "medium"}},

@@ -310,3 +310,23 @@ def test_a_still_bystander_the_carried_matte_took_in_is_let_go_by_the_motion():
     assert (without[inside] > 0.5).mean() > 0.9  # the carried matte alone keeps him
     assert (with_motion[inside] > 0.5).mean() < 0.1, (with_motion[inside] > 0.5).mean()
     assert (with_motion[disc(16, cx=60) > 0] > 0.5).mean() > 0.95  # and the figure stays
+
+
+def test_the_flow_motion_takes_is_kept_in_memory_only_and_made_again_where_asked_for(tmp_path):
+    from swgraph import _core
+    g = swgraph.Graph(frames="0-1")
+    g.node("TestPlanes", "now", key=planes(image=texture(0, (3, 1))))
+    g.node("TestPlanes", "before", key=planes(image=texture(0), matte=disc(16)))
+    g.node("Propagate", "carry", image="now.image", previous_image="before.image", matte="before.matte")
+    g.node("Motion", "motion", image="now.image", previous_image="before.image", flow="carry.flow",
+           region="carry.matte")
+    cache_dir = str(tmp_path / "c")
+    g.run(nodes=["motion"], cache=_core.Cache(cache_dir, 1 << 30))
+    # On disk: carry's matte (Motion reads it; the same at both frames, so one value), not the flow Motion reads
+    # beside it (a second value).
+    stats = _core.Cache(cache_dir, 1 << 30).stats()["by_node"]
+    assert stats["carry"][0] == 1, stats
+    fresh = _core.Cache(cache_dir, 1 << 30)  # a new process's memory
+    flow = g.value("carry.flow", 1, cache=fresh)
+    assert flow.channels == ["backward.u", "backward.v"] and flow.pixels.size > 0
+    np.testing.assert_array_equal(flow.pixels, g.value("carry.flow", 1, cache=_core.Cache("", 1 << 30)).pixels)
