@@ -32,8 +32,9 @@ class Motion final : public DeclaredNode {
          "without it (a locked-off camera)",
          true},
         {"flow", ValueType::Image,
-         "the flow from this frame to the previous one, px (backward.u, backward.v; Propagate.flow): taken where it "
-         "covers the box measured instead of computing it again; where it does not, computed (preset)",
+         "the flow from this frame to the previous one, px (backward.u, backward.v; Propagate.flow): the box is "
+         "measured where this flow covers it, with no flow of its own computed; where it covers none of the box "
+         "(or is empty), the flow is computed (preset)",
          true},
         {"region", ValueType::Image,
          "where to measure (A or its only channel: e.g. Propagate.matte, the figure carried into this frame): "

@@ -16,6 +16,7 @@
 #include "graph/engine.h"
 #include "graph/error.h"
 #include "graph/fileio.h"
+#include "nodes/common/pixels.h"
 #include "nodes/register.h"
 #include "python/bindings.h"
 
@@ -517,6 +518,8 @@ PYBIND11_MODULE(_core, m) {
            "whether anything can read this output of this compute: False only on a coupled group's first pass "
            "of two or more for an output no member of the group reads, which the node may then leave out");
 
+  m.def("matte_channel", [](const ImageView& v) { return pixels::matte_channel(v.im()); }, py::arg("image"),
+        "The channel index that holds a matte: A, the only channel, or R of a grey R G B image; -1 if none");
   m.def("image_format_problem", &image_format_problem, py::arg("path"),
         "Why OpenImageIO writes no image format under this file name (\"\" where it does)");
   m.def("remove_stale_temporaries", &remove_stale_temporaries, py::arg("folder"),

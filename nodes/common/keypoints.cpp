@@ -249,16 +249,15 @@ std::vector<double> pose_from_targets(const Skeleton& sk, const std::vector<Keyp
   return x;
 }
 
-// The targets' robust cost at a state, as the keypoint term counts it.
+// The targets' robust cost at a state: the keypoint term's.
 double targets_cost(const Skeleton& sk, const std::vector<double>& state, const std::vector<Keypoint>& targets,
                     double sigma) {
-  const Posed posed = sk.forward(state);
-  double cost = 0, w;
-  for (const Keypoint& k : targets) {
-    const cv::Vec2d r = (point_at(posed, k.link, k.f) - k.at) / sigma;
-    cost += k.weight * huber_rho(r.dot(r), 2.0, &w);
-  }
-  return cost;
+  KeypointTerm term;
+  term.targets = &targets;
+  term.sigma = sigma;
+  lm::NormalEquations unused;
+  unused.reset(sk.dof());
+  return add_keypoint_term(sk, sk.forward(state), term, unused);
 }
 
 }  // namespace

@@ -133,21 +133,14 @@ class _start_up_chatter_held:
 
 
 def alpha_of(image, name, frame):
-    """The full-frame matte of an image value: its A channel, its only one, or R of a grey mask saved as colour
-    (R = G = B everywhere), as pixels::matte_channel."""
-    ch = image.channels
-    px = image.full()
-    if "A" in ch:
-        c = ch.index("A")
-    elif len(ch) == 1:
-        c = 0
-    elif sorted(ch) == ["B", "G", "R"] and (px[..., ch.index("R")] == px[..., ch.index("G")]).all() and \
-            (px[..., ch.index("R")] == px[..., ch.index("B")]).all():
-        c = ch.index("R")
-    else:
+    """The full-frame matte of an image value, in the channel every node takes for one (its A, its only one, or
+    R of a grey mask saved as colour)."""
+    from ._core import matte_channel
+    c = matte_channel(image)
+    if c < 0:
         raise GraphError(f"needs a matte (an A channel, a single channel or a grey R G B), got channels "
-                         f"{''.join(ch)}", port=name, frame=frame)
-    return px[..., c]
+                         f"{''.join(image.channels)}", port=name, frame=frame)
+    return image.full()[..., c]
 
 
 def box_of(mask):
