@@ -503,9 +503,17 @@ class Run {
     return values[output];
   }
 
+  // Whether the values a later frame may read back are all there: those the unit puts on disk (a value kept in
+  // memory only is made again with its frame, from this one's previous, which walking back would not need).
   bool kept(Task* t) {
-    for (const Digest& d : t->digests)
-      if (!cache.has_value(d)) return false;
+    const UnitInfo& u = I.units[t->unit];
+    for (int n : u.members) {
+      const NodeInfo& info = I.nodes[n];
+      const NodeSpec& spec = info.type->spec();
+      for (size_t o = 0; o < spec.outputs.size(); ++o)
+        if (!spec.outputs[o].memory_only && !cache.has_value(t->digests[info.output_offset + o]))
+          return false;
+    }
     return true;
   }
 
@@ -592,6 +600,10 @@ class Run {
         };
         auto previous = [&](const std::string& output) -> ValuePtr {
           const int o = own_output(output);
+          // (what the next frame reads back is the unit's state: kept on disk, so that resuming needs no walk back)
+          if (spec.outputs[size_t(o - info.output_offset)].memory_only)
+            throw GraphError("reads its output '" + output + "' at the frame before, which is kept in memory only",
+                             info.inst->name, output, t->frame);
           return t->previous ? timed_fetch(t->previous, o) : nullptr;
         };
         auto previous_pass = [&](const std::string& output) -> ValuePtr {

@@ -20,6 +20,8 @@ class HoleFill final : public DeclaredNode {
                 "reaches interpolated by pull-push and marked.";
     spec_.version = 11;
     spec_.frame_free = true;
+    // Cheaper to compute again than to read back, as the layers and the view it fills are (docs/engine.md).
+    spec_.disk_cache = false;
     spec_.inputs = {{"image", ValueType::Image, "the view: TrifocalTransfer.image"},
                     {"reference", ValueType::Image, "the layer the view was rendered from (TrifocalTransfer.layer)"},
                     {"exposed", ValueType::Image, "TrifocalTransfer.exposed: the hidden pixels in the view", true}};

@@ -256,13 +256,17 @@ class RegisterBG final : public DeclaredNode {
          "motion did not explain the frame, identity did)"},
         {"prior_background", ValueType::Image,
          "the previous frame's reconstructed background registered into this frame, RGBA (A = 0 where "
-         "never seen): what the background looked like before this frame, for Track to difference against"},
+         "never seen): what the background looked like before this frame, for Track to difference against; "
+         "kept in memory only"},
         {"unsettled", ValueType::Image,
          "per pixel, the frames in a row it has differed from the background (n; its data window the box of the "
          "nonzero counts): a change is taken into the background only once it persists"},
         {"model_age", ValueType::Number,
          "auto: frames since GRIC chose the model in use (0: on this frame); -1 on the first frame and with a "
          "fixed model"}};
+    // The prior is the frame before's background (on disk) carried by this frame's motion: made again with the
+    // frame where a later run asks for it, not 5.8 MB a frame on disk (docs/engine.md).
+    spec_.outputs[size_t(spec_.output_index("prior_background"))].memory_only = true;
     spec_.params = {
         {"model", ParamType::Choice, std::string("auto"),
          "motion model; auto picks the simplest the frame supports by Torr's GRIC",

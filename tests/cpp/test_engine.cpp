@@ -64,6 +64,37 @@ TEST_F(EngineTest, WarmRunComputesNothingFromMemoryOrDisk) {
   for (auto& [name, s] : r3.nodes) EXPECT_EQ(s.computed, 0) << name;
 }
 
+TEST_F(EngineTest, ASequentialNodesMemoryOnlyOutputIsMadeAgainWithItsFrameAlone) {
+  auto graph = [](bool read_back) {
+    Graph g;
+    g.range = {0, 9};
+    KeyedParam rb;
+    rb.base = read_back;
+    g.nodes = {node("src", "TestSource"), node("acc", "TestAccumulateSpare", {{"in", {"src", "value"}}}, {{"read_back", rb}}),
+               node("add", "TestAdd", {{"a", {"acc", "spare"}}})};
+    return g;
+  };
+  auto disk = cache();
+  Engine cold(graph(false), disk);
+  cold.run({"add"}, frames(0, 9), {});
+  disk->flush();
+  // A new process asks for frame 7's spare: not on disk, made again from frame 6's total, which is.
+  computes("TestAccumulateSpare") = 0;
+  Engine fresh(graph(false), cache());
+  EXPECT_EQ(number(fresh.value("acc", "spare", 7, {})), 10 * 28.0);
+  EXPECT_EQ(computes("TestAccumulateSpare"), 1);
+  // Reading it back at the next frame is refused, with the node and the output named.
+  Engine refused(graph(true), std::make_shared<Cache>("", 1 << 20));
+  try {
+    refused.value("acc", "total", 3, {});
+    FAIL() << "read back";
+  } catch (const GraphError& e) {
+    EXPECT_EQ(e.node(), "acc");
+    EXPECT_EQ(e.port(), "spare");
+    EXPECT_NE(std::string(e.what()).find("memory only"), std::string::npos) << e.what();
+  }
+}
+
 TEST_F(EngineTest, KeyAtFrameKRecomputesOnlyFramesFromK) {
   Engine base(chain(), cache());
   base.run({"add"}, frames(0, 9), {});

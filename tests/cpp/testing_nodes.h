@@ -133,6 +133,29 @@ class TestRelaxSpare : public NodeType {
   NodeSpec spec_;
 };
 
+// TestAccumulate with a second output kept in memory only, spare = 10 x total; with read_back, it reads its
+// spare at the frame before too (which the engine refuses: the next frame's state is on disk).
+class TestAccumulateSpare : public NodeType {
+ public:
+  TestAccumulateSpare() {
+    spec_.type = "TestAccumulateSpare";
+    spec_.sequential = true;
+    spec_.inputs = {{"in", ValueType::Number, ""}};
+    spec_.outputs = {{"total", ValueType::Number, ""}, {"spare", ValueType::Number, ""}};
+    spec_.outputs[1].memory_only = true;
+    spec_.params = {{"read_back", ParamType::Bool, false, ""}};
+  }
+  const NodeSpec& spec() const override { return spec_; }
+  Outputs compute(const ComputeContext& c) const override {
+    ++computes(spec_.type);
+    if (c.params().boolean("read_back")) (void)c.previous("spare");
+    ValuePtr prev = c.previous("total");
+    const double total = (prev ? std::get<double>(*prev) : 0.0) + std::get<double>(*c.input("in"));
+    return {{"total", std::make_shared<const Value>(total)}, {"spare", std::make_shared<const Value>(10 * total)}};
+  }
+  NodeSpec spec_;
+};
+
 inline void register_testing_nodes() {
   static bool once = [] {
     Registry::instance().add(std::make_shared<TestSource>());
@@ -141,6 +164,7 @@ inline void register_testing_nodes() {
     Registry::instance().add(std::make_shared<TestRelax>());
     Registry::instance().add(std::make_shared<TestCountPasses>());
     Registry::instance().add(std::make_shared<TestRelaxSpare>());
+    Registry::instance().add(std::make_shared<TestAccumulateSpare>());
     return true;
   }();
   (void)once;
