@@ -131,16 +131,24 @@ std::string write_image_file(const std::string& path, const OIIO::ImageSpec& spe
   return why;
 }
 
+namespace {
+
+// file_digest's memory: per path, the (size, mtime) its digest was taken at.
+std::mutex digest_memo_mutex;
+std::map<std::string, std::tuple<int64_t, int64_t, Digest>> digest_memo;
+
+int64_t mtime_ns(const struct stat& st) { return int64_t(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec; }
+
+}  // namespace
+
 Digest file_digest(const std::string& path) {
   struct stat st;
   if (::stat(path.c_str(), &st) != 0) return {};
-  int64_t mtime = int64_t(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec;
-  static std::mutex m;
-  static std::map<std::string, std::tuple<int64_t, int64_t, Digest>> memo;
+  const int64_t mtime = mtime_ns(st);
   {
-    std::lock_guard<std::mutex> lock(m);
-    auto it = memo.find(path);
-    if (it != memo.end() && std::get<0>(it->second) == int64_t(st.st_size) && std::get<1>(it->second) == mtime)
+    std::lock_guard<std::mutex> lock(digest_memo_mutex);
+    auto it = digest_memo.find(path);
+    if (it != digest_memo.end() && std::get<0>(it->second) == int64_t(st.st_size) && std::get<1>(it->second) == mtime)
       return std::get<2>(it->second);
   }
   FILE* f = std::fopen(path.c_str(), "rb");
@@ -151,8 +159,19 @@ Digest file_digest(const std::string& path) {
   while ((n = std::fread(buf.data(), 1, buf.size(), f)) > 0) h.bytes(buf.data(), n);
   std::fclose(f);
   Digest d = h.finish();
-  std::lock_guard<std::mutex> lock(m);
-  memo[path] = {int64_t(st.st_size), mtime, d};
+  std::lock_guard<std::mutex> lock(digest_memo_mutex);
+  digest_memo[path] = {int64_t(st.st_size), mtime, d};
+  return d;
+}
+
+Digest file_digest_of_written(const std::string& path, const std::vector<unsigned char>& bytes) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0 || int64_t(st.st_size) != int64_t(bytes.size())) return file_digest(path);
+  Hasher h;
+  h.bytes(bytes.data(), bytes.size());  // (the hash streams: the same digest as the file read in chunks)
+  const Digest d = h.finish();
+  std::lock_guard<std::mutex> lock(digest_memo_mutex);
+  digest_memo[path] = {int64_t(st.st_size), mtime_ns(st), d};
   return d;
 }
 

@@ -197,7 +197,7 @@ class Write final : public DeclaredNode {
       const std::string tmp = temporary_name(path);
       const std::string why = write_file_bytes(tmp, *bytes);
       if (!why.empty()) throw GraphError("cannot write " + path + ": " + why, "", "path", ctx.frame());
-      return finish(tmp, path, ctx.frame());
+      return finish(tmp, path, ctx.frame(), *bytes);
     }
     Image im = select_channels(ctx.image("image"), p.string("channels"), exr, ctx.frame());
     std::string cs = p.string("colorspace");
@@ -297,12 +297,15 @@ class Write final : public DeclaredNode {
     std::vector<unsigned char> encoded;
     const std::string why = write_image_file(tmp, spec, given, data, &encoded);
     if (!why.empty()) throw GraphError("cannot write " + path + ": " + why, "", "path", ctx.frame());
+    Outputs record = finish(tmp, path, ctx.frame(), encoded);
     recent_encodes().add(encode_key, std::move(encoded));
-    return finish(tmp, path, ctx.frame());
+    return record;
   }
 
-  // The written temporary file renamed into place, and its record.
-  static Outputs finish(const std::string& tmp, const std::string& path, int frame) {
+  // The written temporary file renamed into place, and its record: its digest from the bytes written (empty:
+  // the format wrote the file itself, which is read back).
+  static Outputs finish(const std::string& tmp, const std::string& path, int frame,
+                        const std::vector<unsigned char>& bytes) {
     std::error_code renamed;
     fs::rename(tmp, path, renamed);
     if (renamed) {
@@ -312,7 +315,7 @@ class Write final : public DeclaredNode {
     remove_stale_temporaries_once(fs::path(path).parent_path());
     FileRecord rec;
     stat_file(path, rec);
-    rec.content = file_digest(path);
+    rec.content = bytes.empty() ? file_digest(path) : file_digest_of_written(path, bytes);
     return {{"file", std::make_shared<const Value>(rec)}};
   }
 

@@ -36,11 +36,12 @@ class BenchMatte:
 
 
 def _node_ms(build, node, frames, repeats):
-    """Median ms per frame of `node`'s own compute in a graph that `build(g)` makes, cold each run."""
+    """Median ms per frame of `node`'s own compute in a graph that `build(g, k)` makes for run k, cold each run
+    (run k reads its own copy of the frames, so that no run finds the one before's encodes in Write's memory)."""
     runs = []
-    for _ in range(repeats):
+    for k in range(repeats):
         g = Graph(frames=f"0-{frames - 1}")
-        build(g)
+        build(g, k)
         report = g.run(nodes=[node], jobs=1, cache=_core.Cache("", 4 << 30))
         runs.append(1000 * report["nodes"][node]["seconds"] / frames)
     return statistics.median(runs)
@@ -70,9 +71,12 @@ def bench_io(args):
             linear.append(np.ascontiguousarray(r["image"]))
             mattes.append(np.round(np.clip(r["alpha"], 0, 1) * 255).astype(np.uint8))
             bgr8 = np.round(srgb.encode(r["image"])[..., ::-1] * 255).astype(np.uint8)
-            cv2.imwrite(os.path.join(root, f"plate.{t:04d}.jpg"), bgr8, [cv2.IMWRITE_JPEG_QUALITY, 95])
-            cv2.imwrite(os.path.join(root, f"plate.{t:04d}.png"), bgr8)
-            cv2.imwrite(os.path.join(root, f"matte.{t:04d}.png"), mattes[-1])
+            for k in range(repeats):  # run k's copy: one pixel differs
+                bgr8[0, 0, 0], matte = k, mattes[-1].copy()
+                matte[0, 0] = k
+                cv2.imwrite(os.path.join(root, f"plate.r{k}.{t:04d}.jpg"), bgr8, [cv2.IMWRITE_JPEG_QUALITY, 95])
+                cv2.imwrite(os.path.join(root, f"plate.r{k}.{t:04d}.png"), bgr8)
+                cv2.imwrite(os.path.join(root, f"matte.r{k}.{t:04d}.png"), matte)
         out = os.path.join(root, "out")
         os.makedirs(out)
         p = lambda name: os.path.join(root, name)  # noqa: E731
@@ -81,7 +85,7 @@ def bench_io(args):
         decode = srgb.decode(codes).astype(np.float32)
 
         def cv_read_jpeg(t):
-            bgr = cv2.imread(p(f"plate.{t:04d}.jpg"), cv2.IMREAD_COLOR)
+            bgr = cv2.imread(p(f"plate.r0.{t:04d}.jpg"), cv2.IMREAD_COLOR)
             return decode[cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)]
 
         def cv_write(ext, params):
@@ -96,26 +100,28 @@ def bench_io(args):
                             [cv2.IMWRITE_EXR_TYPE, cv2.IMWRITE_EXR_TYPE_HALF, cv2.IMWRITE_EXR_COMPRESSION, compression])
             return job
 
-        def read(g, path, **kw):
-            return g.node("Read", "r", path=p(path), **kw)
+        def read(name, **kw):  # name: "plate.{k}.####.jpg", {k} run k's copy
+            def build(g, k):
+                return g.node("Read", "r", path=p(name.format(k=f"r{k}")), **kw)
+            return build
 
-        def write(path, source="plate.####.png", **kw):
-            def build(g):
-                src = read(g, source)
+        def write(path, source="plate.{k}.####.png", **kw):
+            def build(g, k):
+                src = read(source)(g, k)
                 g.node("Write", "w", image=src.image, path=os.path.join(out, path), **kw)
             return build
 
-        def write_matte(g):
-            m = g.node("BenchMatte", "m", path=p("matte.####.png"))
+        def write_matte(g, k):
+            m = g.node("BenchMatte", "m", path=p(f"matte.r{k}.####.png"))
             g.node("Write", "w", image=m.image, path=os.path.join(out, "m.####.png"))
 
         rows = [
             ("Read a JPEG (sRGB) to linear float RGB",
-             _node_ms(lambda g: read(g, "plate.####.jpg"), "r", n, repeats),
+             _node_ms(read("plate.{k}.####.jpg"), "r", n, repeats),
              _cv_ms(cv_read_jpeg, n, repeats), "cv2.imread, cvtColor, a 256-entry decode table"),
             ("Read an 8-bit PNG matte as it is (colorspace raw)",
-             _node_ms(lambda g: read(g, "matte.####.png", colorspace="raw"), "r", n, repeats),
-             _cv_ms(lambda t: cv2.imread(p(f"matte.{t:04d}.png"), cv2.IMREAD_UNCHANGED).astype(np.float32) / 255,
+             _node_ms(read("matte.{k}.####.png", colorspace="raw"), "r", n, repeats),
+             _cv_ms(lambda t: cv2.imread(p(f"matte.r0.{t:04d}.png"), cv2.IMREAD_UNCHANGED).astype(np.float32) / 255,
                     n, repeats), "cv2.imread, / 255"),
             ("Write linear RGB as an 8-bit sRGB PNG", _node_ms(write("w.####.png"), "w", n, repeats),
              _cv_ms(cv_write(".png", []), n, repeats), "numpy sRGB encode, cv2.imwrite (its defaults)"),
