@@ -65,10 +65,11 @@ def bench_io(args):
     root = tempfile.mkdtemp(prefix="swgraph-bench-io-")
     try:
         scene = Scene("astaire")
-        linear, mattes = [], []
+        linear, mattes, mattes_float = [], [], []
         for t in range(n):
             r = scene.render(t)
             linear.append(np.ascontiguousarray(r["image"]))
+            mattes_float.append(np.ascontiguousarray(r["alpha"], np.float32))  # what Write is given
             mattes.append(np.round(np.clip(r["alpha"], 0, 1) * 255).astype(np.uint8))
             bgr8 = np.round(srgb.encode(r["image"])[..., ::-1] * 255).astype(np.uint8)
             for k in range(repeats):  # run k's copy: one pixel differs
@@ -129,8 +130,9 @@ def bench_io(args):
              _cv_ms(cv_write(".jpg", [cv2.IMWRITE_JPEG_QUALITY, 95]), n, repeats),
              "numpy sRGB encode, cv2.imwrite quality 95"),
             ("Write a matte (A) as an 8-bit PNG", _node_ms(write_matte, "w", n, repeats),
-             _cv_ms(lambda t: cv2.imwrite(os.path.join(out, f"cvm.{t:04d}.png"), mattes[t]), n, repeats),
-             "cv2.imwrite of the 8-bit matte"),
+             _cv_ms(lambda t: cv2.imwrite(os.path.join(out, f"cvm.{t:04d}.png"),
+                                          np.round(np.clip(mattes_float[t], 0, 1) * 255).astype(np.uint8)), n, repeats),
+             "numpy float -> 8-bit, cv2.imwrite"),
             ("Write linear RGB as a half-float EXR (piz, the default)", _node_ms(write("w.####.exr"), "w", n, repeats),
              _cv_ms(cv_exr(cv2.IMWRITE_EXR_COMPRESSION_PIZ), n, repeats), "cv2.imwrite, half, PIZ"),
             ("Write linear RGB as a half-float EXR (zip)",
