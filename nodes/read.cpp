@@ -31,9 +31,11 @@ class Read final : public DeclaredNode {
     spec_.type = "Read";
     spec_.doc = "Reads an image sequence (name.%04d.png or name.####.exr), a single image or a movie, "
                 "converting to scene-linear.";
-    spec_.version = 3;
+    spec_.version = 4;
     spec_.disk_cache = false;  // cheaper to recompute (or re-read) than to load from the cache
-    spec_.outputs = {{"image", ValueType::Image, "the frame, scene-linear RGB(A), premultiplied"},
+    spec_.outputs = {{"image", ValueType::Image,
+                      "the frame, scene-linear RGB(A), premultiplied; a grey file R = G = B (with colorspace raw, "
+                      "its one channel Y as it is)"},
                      {"flagged", ValueType::Number,
                       "0: the frame's own file; 1: its file is missing and another frame's was read (missing: "
                       "nearest); 2: its file cannot be read and a neighbour's was (unreadable: nearest)"},
@@ -212,6 +214,30 @@ class Read final : public DeclaredNode {
     h.digest(color::conversion_id(space(p), color::kLinear));
   }
 
+  // A grey picture's Y as R = G = B, as compositing applications read one: every node that takes a frame takes
+  // it (with colorspace raw a grey file stays Y, a matte's data).
+  static Image grey_as_rgb(Image im) {
+    const int y = im.channel("Y");
+    if (y < 0 || im.channel("R") >= 0 || im.channel("G") >= 0 || im.channel("B") >= 0) return im;
+    std::vector<std::string> names;
+    for (int c = 0; c < im.nchannels(); ++c) {
+      if (c == y) names.insert(names.end(), {"R", "G", "B"});
+      else names.push_back(im.channels[size_t(c)]);
+    }
+    Image out(im.width, im.height, im.data, names);
+    const int nc = im.nchannels(), mc = out.nchannels();
+    const size_t n = size_t(im.data.width()) * im.data.height();
+    for (size_t i = 0; i < n; ++i) {
+      const float* src = im.pixels.data() + i * size_t(nc);
+      float* dst = out.pixels.data() + i * size_t(mc);
+      for (int c = 0; c < nc; ++c) {
+        if (c == y) *dst++ = src[c], *dst++ = src[c], *dst++ = src[c];
+        else *dst++ = src[c];
+      }
+    }
+    return out;
+  }
+
   // One file's pixels, scene-linear and premultiplied. A file that cannot be decoded throws Unreadable.
   static Image read_file(const Source& s, const Params& p, int frame) {
     OIIO::ImageSpec config;
@@ -241,7 +267,7 @@ class Read final : public DeclaredNode {
       if (auto tables = code_tables(spec.format, from)) {
         read_coded(*in, s, frame, spec.format, *tables, im);
         pixels::premultiply(im);
-        return im;
+        return grey_as_rgb(std::move(im));
       }
     }
     // The subimage is already current: naming it again makes the movie reader seek twice,
@@ -267,7 +293,7 @@ class Read final : public DeclaredNode {
     } else if (!associated) {
       pixels::premultiply(im);
     }
-    return im;
+    return from == "raw" ? im : grey_as_rgb(std::move(im));
   }
 
   Outputs compute(const ComputeContext& ctx) const override {

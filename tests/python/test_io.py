@@ -354,3 +354,23 @@ def test_a_grey_mask_saved_as_colour_is_a_matte_and_a_colour_image_is_not(tmp_pa
     with pytest.raises(swgraph.GraphError, match="node 'cut_colour'.*input 'matte'.*no A channel, and more than one "
                                                  "channel that differ"):
         g.value("cut_colour.image", 0)
+
+
+def test_a_grey_picture_is_read_as_grey_rgb_and_a_grey_matte_with_colorspace_raw_as_its_one_channel(tmp_path):
+    # Black-and-white footage: every node that takes a frame needs R, G and B, as a compositor's Read gives them.
+    import cv2
+    codes = np.tile(np.arange(0, 256, 5, dtype=np.uint8), (4, 1))
+    cv2.imwrite(str(tmp_path / "grey.0001.png"), codes)
+    cv2.imwrite(str(tmp_path / "grey.0001.jpg"), codes, [cv2.IMWRITE_JPEG_QUALITY, 100])
+    for ext in ("png", "jpg"):
+        g = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
+        g.node("Read", "r", path=f"grey.####.{ext}")
+        g.node("Read", "raw", path=f"grey.####.{ext}", colorspace="raw")
+        im, raw = g.value("r.image", 1), g.value("raw.image", 1)
+        assert im.channels == ["R", "G", "B"] and raw.channels == ["Y"], (im.channels, raw.channels)
+        p = im.pixels
+        np.testing.assert_array_equal(p[..., 0], p[..., 1])
+        np.testing.assert_array_equal(p[..., 0], p[..., 2])
+        np.testing.assert_allclose(srgb_encode(p[..., 0]) * 255, raw.pixels[..., 0] * 255, atol=0.01)
+        if ext == "png":
+            np.testing.assert_allclose(raw.pixels[..., 0] * 255, codes, atol=1e-3)
