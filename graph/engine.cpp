@@ -88,7 +88,9 @@ struct Engine::Impl {
       values.push_back(&kp.at(t));
       keyed_here.push_back(kp.keyed_at(t));
     }
-    return Params(&info.type->spec().params, std::move(values), std::move(keyed_here));
+    Params p(&info.type->spec().params, std::move(values), std::move(keyed_here));
+    p.set_range(engine->graph().range.first, engine->graph().range.last);
+    return p;
   }
 };
 

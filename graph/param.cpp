@@ -67,8 +67,11 @@ std::string coerce(const ParamSpec& spec, ParamValue& v) {
     case ParamType::Bool:
       return std::holds_alternative<bool>(v) ? "" : wrong();
     case ParamType::Int: {
+      if (auto* s = std::get_if<std::string>(&v))  // an int that also takes words (frame: first)
+        if (std::find(spec.choices.begin(), spec.choices.end(), *s) != spec.choices.end()) return "";
       auto* i = std::get_if<int64_t>(&v);
-      if (!i) return wrong();
+      if (!i) return spec.choices.empty() ? wrong() : wrong() + "; or one of its words: " + spec.choices.front() +
+                                                      (spec.choices.size() > 1 ? ", " + spec.choices[1] : "");
       // Every Int parameter is used as a C++ int (a size, a count, a frame): wider is a typo, not a wrap.
       if (*i > std::numeric_limits<int32_t>::max() || *i < std::numeric_limits<int32_t>::min())
         return to_string(v) + " is beyond the integers a parameter takes (-2147483648 to 2147483647)";

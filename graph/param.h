@@ -22,7 +22,7 @@ struct ParamSpec {
   ParamType type;
   ParamValue default_value;
   std::string doc;
-  std::vector<std::string> choices;  // Choice: the values; Float: words it takes besides numbers (auto)
+  std::vector<std::string> choices;  // Choice: the values; Float, Int: words it takes besides numbers (auto)
   int size = 0;                      // Floats: required length (0 = any)
   // Int and Float: the values it takes (a value outside is the graph's error, never clamped in compute()).
   double min = -std::numeric_limits<double>::infinity(), max = std::numeric_limits<double>::infinity();
@@ -55,14 +55,19 @@ class Params {
   bool boolean(const std::string& name) const { return std::get<bool>(get(name)); }
   int64_t integer(const std::string& name) const { return std::get<int64_t>(get(name)); }
   double number(const std::string& name) const { return std::get<double>(get(name)); }
-  // A Float that holds one of its words instead of a number (size: auto).
+  // A Float or an Int that holds one of its words instead of a number (size: auto, frame: first).
   bool is_word(const std::string& name) const { return std::holds_alternative<std::string>(get(name)); }
   const std::string& string(const std::string& name) const { return std::get<std::string>(get(name)); }
   const std::vector<double>& floats(const std::string& name) const {
     return std::get<std::vector<double>>(get(name));
   }
+  // The graph's frames, for a parameter that names one by a word (FrameHold's frame: first): set by the engine.
+  void set_range(int first, int last) { range_first_ = first, range_last_ = last; }
+  int range_first() const { return range_first_; }
+  int range_last() const { return range_last_; }
 
  private:
+  int range_first_ = 0, range_last_ = 0;
   const std::vector<ParamSpec>* specs_ = nullptr;
   std::vector<const ParamValue*> values_;
   std::vector<bool> keyed_here_;

@@ -15,9 +15,9 @@ nodes:
     path: ../../shared/data/davis2016/Annotations/480p/breakdance/#####.png
     colorspace: raw              # 0 / 255 labels, not colour
   first_mask:
-    type: FrameHold              # the protocol gives frame 0's mask only
+    type: FrameHold              # the protocol gives the first frame's mask only
     image: masks.image
-    frame: 0
+    frame: first
   track:
     type: Track
     image: plate.image

@@ -24,11 +24,11 @@ nodes:
   first_frame:                   # the frame the mask belongs to: the figure's colours there
     type: FrameHold
     image: plate.image
-    frame: 0
+    frame: first
   first_mask:
-    type: FrameHold              # the protocol gives frame 0's mask only
+    type: FrameHold              # the protocol gives the first frame's mask only
     image: masks.image
-    frame: 0
+    frame: first
   pose:
     type: PoseDetect
     image: plate.image

@@ -262,6 +262,7 @@ class Track final : public DeclaredNode {
         const Image& m = pixels::matte_in_format(ctx.image("init_mask"), image.width, image.height, blank, "the mask",
                                                  "the image", "init_mask", t);
         const cv::Mat mask = pixels::binary_mask(m, 0.5, "init_mask", t);
+        if (cv::countNonZero(mask) == 0) throw empty_mask(m, t);
         try {
           // Confident keypoints give one more start, in the figure's pose (upside down included).
           std::vector<double> start;
@@ -369,7 +370,7 @@ class Track final : public DeclaredNode {
     if (!(size > 0) && map) size = fig::size_from_keypoints(unit, *map, detection, min_conf);
     if (!(size > 0) && ctx.input("init_mask")) {
       const double area = cv::countNonZero(pixels::binary_mask(ctx.image("init_mask"), 0.5, "init_mask", t));
-      if (area == 0) throw GraphError("the mask is empty: nothing to fit the figure to", "", "init_mask", t);
+      if (area == 0) throw empty_mask(ctx.image("init_mask"), t);
       // The capsules at rest, rendered only over their own window (the frame is large enough to hold them).
       cv::Rect box;
       const double rest_area =
@@ -380,6 +381,20 @@ class Track final : public DeclaredNode {
       throw GraphError("size: auto needs a pose, keypoints or an init_mask where the tracker starts", "", "size", t);
     const double e = std::pow(10.0, std::floor(std::log10(size)) - 2);
     return std::round(size / e) * e;
+  }
+
+  // An init mask with no value above one half; one whose values are all small is likely a label image.
+  static GraphError empty_mask(const Image& m, int t) {
+    const int c = pixels::matte_channel(m);
+    float largest = 0;
+    if (c >= 0)
+      for (size_t i = size_t(c); i < m.pixels.size(); i += size_t(m.nchannels()))
+        if (std::isfinite(m.pixels[i])) largest = std::max(largest, m.pixels[i]);
+    std::string why = "the mask is empty: nothing to fit the figure to";
+    if (largest > 0)
+      why += " (no value reaches one half; its largest is " + std::to_string(largest) + ", " +
+             std::to_string(int(std::lround(largest * 255))) + " of 255: a label image? a mask is 0 and 255 in 8 bits)";
+    return GraphError(why, "", "init_mask", t);
   }
 
   mutable FrameMemo memo_;

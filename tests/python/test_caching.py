@@ -458,3 +458,25 @@ def test_a_checkpointed_node_keeps_every_nth_frame_on_disk_and_makes_the_others_
     TestCheckpointed.computed.clear()
     assert long.value("acc.image", 3000, cache=_core.Cache(str(tmp_path / "long"), 1 << 30)).pixels[0, 0, 0] == 3001
     assert TestCheckpointed.computed == list(range(3001))
+
+
+def test_a_frame_hold_of_the_first_or_last_frame_follows_the_graphs_range(tmp_path):
+    # A clip numbered from 1001 holds its own first frame (a graph written for frames from 0 works on it).
+    def held(frames, frame=None):
+        g = swgraph.Graph(frames=frames, base_dir=str(tmp_path))
+        g.node("CheckerBoard", "moving", width=40, height=30, size=5, velocity=[1, 0])
+        g.node("FrameHold", "still", image="moving.image", **({} if frame is None else {"frame": frame}))
+        first, last = (int(f) for f in frames.split("-"))
+        return g, [g.value("still.image", t).full() for t in (first, last)], first, last
+
+    for frames in ("0-4", "1001-1005"):
+        g, (a, b), first, last = held(frames)  # default: first
+        np.testing.assert_array_equal(a, g.value("moving.image", first).full())
+        np.testing.assert_array_equal(b, a)
+        g, (a, _), first, last = held(frames, "last")
+        np.testing.assert_array_equal(a, g.value("moving.image", last).full())
+    g = swgraph.Graph(frames="0-4", base_dir=str(tmp_path))
+    g.node("CheckerBoard", "moving", width=40, height=30, size=5)
+    g.node("FrameHold", "still", image="moving.image", frame="middle")
+    with pytest.raises(swgraph.GraphError, match="still.*frame.*first, last"):
+        g.run(nodes=["still"], cache=_core.Cache("", 1 << 20))

@@ -187,3 +187,19 @@ def test_an_empty_first_mask_is_a_clear_error():
     g.node("Track", "track", image=f.image, skeleton="upper_body", init_mask="mask.matte")
     with pytest.raises(swgraph.GraphError, match="init_mask.*empty|empty.*init_mask"):
         g.run(nodes=["track"])
+
+
+def test_a_label_image_as_the_first_mask_is_an_error_that_says_so(tmp_path):
+    # A mask saved as labels (0 and 1 in 8 bits, as datasets save them) is under one half everywhere.
+    import cv2
+    g = swgraph.Graph(frames="0-1", base_dir=str(tmp_path))
+    f = g.node("TestFigure", "fig")
+    g.node("TestFigureMask", "mask", image=f.image)
+    labels = (g.value("mask.matte", 0).full()[..., 0] > 0.5).astype(np.uint8)
+    assert labels.any()
+    for t in (0, 1):
+        cv2.imwrite(str(tmp_path / f"label.{t:04d}.png"), labels)
+    g.node("Read", "labels", path="label.####.png", colorspace="raw")
+    g.node("Track", "track", image=f.image, skeleton="upper_body", init_mask="labels.image")
+    with pytest.raises(swgraph.GraphError, match="init_mask.*empty.*1 of 255: a label image"):
+        g.run(nodes=["track"])
