@@ -175,4 +175,21 @@ Digest file_digest_of_written(const std::string& path, const std::vector<unsigne
   return d;
 }
 
+int movie_frames(const std::string& path) {
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) return -1;
+  int n = in->spec().get_int_attribute("oiio:subimages", 0);
+  if (n <= 0) {  // (not said: the last frame that can be sought, bisected)
+    int lo = 0, hi = 1;
+    while (in->seek_subimage(hi, 0) && hi < (1 << 24)) lo = hi, hi *= 2;
+    while (hi - lo > 1) {
+      const int mid = lo + (hi - lo) / 2;
+      (in->seek_subimage(mid, 0) ? lo : hi) = mid;
+    }
+    n = lo + 1;
+  }
+  in->close();
+  return n;
+}
+
 }  // namespace swg

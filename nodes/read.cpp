@@ -31,7 +31,7 @@ class Read final : public DeclaredNode {
     spec_.type = "Read";
     spec_.doc = "Reads an image sequence (name.%04d.png or name.####.exr), a single image or a movie, "
                 "converting to scene-linear.";
-    spec_.version = 4;
+    spec_.version = 5;
     spec_.disk_cache = false;  // cheaper to recompute (or re-read) than to load from the cache
     spec_.outputs = {{"image", ValueType::Image,
                       "the frame, scene-linear RGB(A), premultiplied; a grey file R = G = B (with colorspace raw, "
@@ -51,9 +51,9 @@ class Read final : public DeclaredNode {
          "of two as near), flagged",
          {"error", "black", "nearest"}},
         {"unreadable", ParamType::Choice, std::string("nearest"),
-         "a file that is there but cannot be read (truncated, damaged, not an image, more than max_pixels): an "
-         "error, or the frame before's file (after's at the first), flagged: one bad frame of footage does not stop "
-         "the run",
+         "a file that is there but cannot be read (truncated, damaged, not an image, more than max_pixels; a "
+         "movie's frame it cannot give): an error, or the nearest frame's that reads, up to 4 away (the earlier of "
+         "two as near), flagged: bad frames of footage do not stop the run",
          {"error", "nearest"}},
         {"max_pixels", ParamType::Int, int64_t(16384) * 8192,
          "a file with more pixels is an error before anything is allocated (a damaged or foreign header)"},
@@ -96,6 +96,13 @@ class Read final : public DeclaredNode {
   }
   static constexpr int kNone = std::numeric_limits<int>::min();
   static constexpr int kNearestReach = 10000;  // frames searched each way for a file that is there
+  // The frames an unreadable one is replaced by, nearest first, the earlier of two as near: a movie's last
+  // frames (B-frames OpenImageIO cannot decode) or a few damaged files in a row still end in a frame.
+  static std::vector<int> readable_neighbours(int t) {
+    std::vector<int> u;
+    for (int k = 1; k <= 4; ++k) u.insert(u.end(), {t - k, t + k});
+    return u;
+  }
   // The nearest frame to t whose file is there, the earlier of two as near (kNone: none within reach).
   static int nearest_existing(int t, const Params& p, const std::string& base) {
     for (int k = 1; k <= kNearestReach; ++k)
@@ -206,7 +213,7 @@ class Read final : public DeclaredNode {
       h.digest(d).i64(s.subimage);
       // Whether this file reads is known only once it is decoded: the neighbours it would be replaced by count.
       if (p.string("unreadable") == "nearest")
-        for (int u : {t - 1, t + 1}) {
+        for (int u : readable_neighbours(t)) {
           const Source n = source(u, p, base);
           h.digest(file_digest(n.path)).i64(n.subimage);
         }
@@ -248,7 +255,7 @@ class Read final : public DeclaredNode {
       throw Unreadable("cannot read " + s.path + ": the JPEG ends before its image does (a truncated file)", "", "path",
                        frame);
     if (s.subimage != 0 && !in->seek_subimage(s.subimage, 0))
-      throw GraphError("movie " + s.path + " has no frame " + std::to_string(s.subimage), "", "path", frame);
+      throw Unreadable("movie " + s.path + " has no frame " + std::to_string(s.subimage), "", "path", frame);
     const OIIO::ImageSpec& spec = in->spec();
     const double pixels = double(spec.width) * spec.height;
     if (pixels > double(p.integer("max_pixels")))
@@ -320,7 +327,7 @@ class Read final : public DeclaredNode {
       return out(read_file(s, p, used));
     } catch (const Unreadable&) {
       if (flagged != 0 || p.string("unreadable") != "nearest") throw;  // (a substitute that does not read either)
-      for (int u : {t - 1, t + 1}) {
+      for (int u : readable_neighbours(t)) {
         const Source n = source(u, p, ctx.base_dir());
         if (n.subimage < 0 || !fs::exists(n.path)) continue;
         try {

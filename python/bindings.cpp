@@ -16,6 +16,7 @@
 #include "graph/engine.h"
 #include "graph/error.h"
 #include "graph/fileio.h"
+#include "nodes/common/filepattern.h"
 #include "nodes/common/pixels.h"
 #include "nodes/register.h"
 #include "python/bindings.h"
@@ -522,6 +523,8 @@ PYBIND11_MODULE(_core, m) {
         "The channel index that holds a matte: A, the only channel, or R of a grey R G B image; -1 if none");
   m.def("image_format_problem", &image_format_problem, py::arg("path"),
         "Why OpenImageIO writes no image format under this file name (\"\" where it does)");
+  m.def("movie_frames", &movie_frames, py::arg("path"), "The frames of a movie file (-1 where it cannot be opened)");
+  m.def("is_movie", &filepattern::is_movie, py::arg("path"), "Whether Read takes this path as a movie (by its extension)");
   m.def("remove_stale_temporaries", &remove_stale_temporaries, py::arg("folder"),
         "Removes the temporary files a killed run left in folder (their process is gone); returns how many");
   bindings::bind_lab(m);  // the algorithms alone, for the tests and benchmarks (python/bindings_lab.cpp)

@@ -149,7 +149,15 @@ class Graph:
         if read is None:
             raise GraphError("frames: auto takes the range from a Read node's files, and the graph has none",
                              port="frames")
-        found = sequence_frames(os.path.join(self.base_dir, str(pattern)))
+        path = os.path.join(self.base_dir, str(pattern))
+        found = sequence_frames(path)
+        if not found and _core.is_movie(path) and os.path.isfile(path):
+            # A movie: its frames, 0-based, less the Read's frame_offset (file frame = graph frame + offset).
+            n = _core.movie_frames(path)
+            offset = read.params.get("frame_offset", 0)
+            offset = int(offset.base if isinstance(offset, Keyed) else offset)
+            if n > 0:
+                found = [-offset, n - 1 - offset]
         if not found:
             raise GraphError(f"frames: auto: no files of node '{read.name}''s sequence {pattern}", read.name, "path")
         self.range = (min(found), max(found))

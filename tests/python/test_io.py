@@ -374,3 +374,32 @@ def test_a_grey_picture_is_read_as_grey_rgb_and_a_grey_matte_with_colorspace_raw
         np.testing.assert_allclose(srgb_encode(p[..., 0]) * 255, raw.pixels[..., 0] * 255, atol=0.01)
         if ext == "png":
             np.testing.assert_allclose(raw.pixels[..., 0] * 255, codes, atol=1e-3)
+
+
+@pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="ffmpeg is not installed (Write previews and test movies need it)")
+def test_a_movie_gives_frames_auto_its_frames_and_a_frame_it_cannot_give_is_a_neighbours(tmp_path):
+    g = swgraph.Graph(frames="0-9", base_dir=str(tmp_path))
+    g.node("CheckerBoard", "c", width=64, height=48, size=8, velocity=[4, 0])
+    g.node("Write", "w", image="c.image", path="f/c.####.png", preview="c.mp4")
+    g.run(cache=str(tmp_path / "cache"))
+    m = swgraph.Graph(frames="0-0", base_dir=str(tmp_path))
+    m.node("Read", "movie", path="c.mp4")
+    assert m.range_from_disk() == (0, 9)
+    m.nodes["movie"].set("frame_offset", 2)  # file frame = graph frame + 2
+    assert m.range_from_disk() == (-2, 7)
+    # Past its end (as a movie's last frames are where OpenImageIO cannot decode their B-frames): the nearest
+    # frame it can give, flagged, however many in a row.
+    past = swgraph.Graph(frames="0-11", base_dir=str(tmp_path))
+    past.node("Read", "movie", path="c.mp4")
+    assert [past.value("movie.read_frame", t) for t in (9, 10, 11)] == [9, 9, 9]
+    assert [past.value("movie.flagged", t) for t in (9, 10, 11)] == [0, 2, 2]
+
+
+def test_damaged_frames_in_a_row_are_each_the_nearest_that_reads(tmp_path):
+    _jpeg_sequence(tmp_path, range(7))
+    for t in (2, 3, 4):
+        (tmp_path / f"f.000{t}.jpg").write_text("not an image")
+    g = swgraph.Graph(frames="0-6", base_dir=str(tmp_path))
+    g.node("Read", "plate", path="f.####.jpg")
+    assert [g.value("plate.read_frame", t) for t in range(7)] == [0, 1, 1, 1, 5, 5, 6]  # the earlier of two as near
+    assert [g.value("plate.flagged", t) for t in range(7)] == [0, 0, 2, 2, 2, 0, 0]
