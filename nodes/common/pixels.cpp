@@ -63,7 +63,10 @@ const Image& matte_in_format(const Image& image, int width, int height, Image& b
     return blank;
   }
   if (image.width != width || image.height != height)
-    throw GraphError(what + "'s format differs from " + against + "'s", "", port, frame);
+    throw GraphError(what + "'s format differs from " + against + "'s (" + std::to_string(image.width) + " x " +
+                         std::to_string(image.height) + " against " + std::to_string(width) + " x " +
+                         std::to_string(height) + ")",
+                     "", port, frame);
   return image;
 }
 
