@@ -31,7 +31,7 @@ class Read final : public DeclaredNode {
     spec_.type = "Read";
     spec_.doc = "Reads an image sequence (name.%04d.png or name.####.exr), a single image or a movie, "
                 "converting to scene-linear.";
-    spec_.version = 5;
+    spec_.version = 6;
     spec_.disk_cache = false;  // cheaper to recompute (or re-read) than to load from the cache
     spec_.outputs = {{"image", ValueType::Image,
                       "the frame, scene-linear RGB(A), premultiplied; a grey file R = G = B (with colorspace raw, "
@@ -51,8 +51,8 @@ class Read final : public DeclaredNode {
          "of two as near), flagged",
          {"error", "black", "nearest"}},
         {"unreadable", ParamType::Choice, std::string("nearest"),
-         "a file that is there but cannot be read (truncated, damaged, not an image, more than max_pixels; a "
-         "movie's frame it cannot give): an error, or the nearest frame's that reads, up to 4 away (the earlier of "
+         "a file that is there but cannot be read (truncated, damaged, not an image, more than max_pixels, of "
+         "another size than the sequence's first frame; a movie's frame it cannot give): an error, or the nearest frame's that reads, up to 4 away (the earlier of "
          "two as near), flagged: bad frames of footage do not stop the run",
          {"error", "nearest"}},
         {"max_pixels", ParamType::Int, int64_t(16384) * 8192,
@@ -190,6 +190,17 @@ class Read final : public DeclaredNode {
     return s;
   }
 
+  // The format of every frame of a sequence: its first frame's (the graph's first; 0 x 0 for a movie or where that
+  // file does not open). A frame of another size is a bad frame (a stray render in the folder), not a new format.
+  static std::pair<int, int> sequence_format(const Params& p, const std::string& base) {
+    if (filepattern::is_movie(p.string("path"))) return {0, 0};
+    const Source first = source(p.range_first(), p, base);
+    if (!fs::exists(first.path)) return {0, 0};
+    auto in = OIIO::ImageInput::open(first.path);
+    if (!in) return {0, 0};
+    return {in->spec().full_width, in->spec().full_height};
+  }
+
   static std::string space(const Params& p) {
     const std::string& cs = p.string("colorspace");
     return cs == "auto" ? color::default_space_for(p.string("path")) : cs;
@@ -219,6 +230,7 @@ class Read final : public DeclaredNode {
         }
     }
     h.digest(color::conversion_id(space(p), color::kLinear));
+    if (!filepattern::is_movie(p.string("path"))) h.digest(file_digest(source(p.range_first(), p, base).path));
   }
 
   // A grey picture's Y as R = G = B, as compositing applications read one: every node that takes a frame takes
@@ -246,7 +258,7 @@ class Read final : public DeclaredNode {
   }
 
   // One file's pixels, scene-linear and premultiplied. A file that cannot be decoded throws Unreadable.
-  static Image read_file(const Source& s, const Params& p, int frame) {
+  static Image read_file(const Source& s, const Params& p, int frame, std::pair<int, int> format) {
     OIIO::ImageSpec config;
     config.attribute("oiio:UnassociatedAlpha", 1);  // convert colour before premultiplying
     auto in = OIIO::ImageInput::open(s.path, &config);
@@ -257,6 +269,11 @@ class Read final : public DeclaredNode {
     if (s.subimage != 0 && !in->seek_subimage(s.subimage, 0))
       throw Unreadable("movie " + s.path + " has no frame " + std::to_string(s.subimage), "", "path", frame);
     const OIIO::ImageSpec& spec = in->spec();
+    if (format.first > 0 && (spec.full_width != format.first || spec.full_height != format.second))
+      throw Unreadable(s.path + " is " + std::to_string(spec.full_width) + " x " + std::to_string(spec.full_height) +
+                           ", not the sequence's " + std::to_string(format.first) + " x " +
+                           std::to_string(format.second) + " (its first frame's)",
+                       "", "path", frame);
     const double pixels = double(spec.width) * spec.height;
     if (pixels > double(p.integer("max_pixels")))
       throw Unreadable(s.path + " is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
@@ -323,15 +340,16 @@ class Read final : public DeclaredNode {
       s = source(used, p, ctx.base_dir());
       flagged = 1;
     }
+    const std::pair<int, int> format = sequence_format(p, ctx.base_dir());
     try {
-      return out(read_file(s, p, used));
+      return out(read_file(s, p, used, format));
     } catch (const Unreadable&) {
       if (flagged != 0 || p.string("unreadable") != "nearest") throw;  // (a substitute that does not read either)
       for (int u : readable_neighbours(t)) {
         const Source n = source(u, p, ctx.base_dir());
         if (n.subimage < 0 || !fs::exists(n.path)) continue;
         try {
-          Image im = read_file(n, p, u);
+          Image im = read_file(n, p, u, format);
           used = u;
           flagged = 2;
           return out(std::move(im));

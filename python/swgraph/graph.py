@@ -30,7 +30,8 @@ FRAME_FLAGS = {
                                 3: "no fit could be trusted: identity used"}),
     "Mosaic": ("skipped", {1: "the frame cannot be placed (to_frame0 folds it or runs away): left out"}),
     "Read": ("flagged", {1: "its file is missing: frame {read_frame}'s read instead",
-                         2: "its file cannot be read (damaged or not an image): frame {read_frame}'s read instead"}),
+                         2: "its file cannot be read (damaged, not an image, not the sequence's size): "
+                            "frame {read_frame}'s read instead"}),
 }
 
 

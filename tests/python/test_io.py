@@ -403,3 +403,17 @@ def test_damaged_frames_in_a_row_are_each_the_nearest_that_reads(tmp_path):
     g.node("Read", "plate", path="f.####.jpg")
     assert [g.value("plate.read_frame", t) for t in range(7)] == [0, 1, 1, 1, 5, 5, 6]  # the earlier of two as near
     assert [g.value("plate.flagged", t) for t in range(7)] == [0, 0, 2, 2, 2, 0, 0]
+
+
+def test_a_frame_of_another_size_than_the_sequences_first_is_a_bad_frame_not_the_end_of_the_run(tmp_path):
+    import cv2
+    _jpeg_sequence(tmp_path, range(4))
+    cv2.imwrite(str(tmp_path / "f.0002.jpg"), np.zeros((12, 16, 3), np.uint8))  # a stray half-size render
+    g = swgraph.Graph(frames="0-3", base_dir=str(tmp_path))
+    g.node("Read", "plate", path="f.####.jpg")
+    assert [g.value("plate.read_frame", t) for t in range(4)] == [0, 1, 1, 3]
+    assert [g.value("plate.flagged", t) for t in range(4)] == [0, 0, 2, 0]
+    assert {(g.value("plate.image", t).width, g.value("plate.image", t).height) for t in range(4)} == {(32, 24)}
+    g.nodes["plate"].set("unreadable", "error")
+    with pytest.raises(swgraph.GraphError, match=r"frame 2: .*f\.0002\.jpg is 16 x 12, not the sequence's 32 x 24"):
+        g.value("plate.image", 2)
