@@ -85,7 +85,7 @@ int matte_channel(const Image& image) {
 
 cv::Mat binary_mask(const Image& matte, double threshold, const std::string& port, int frame) {
   const int c = matte_channel(matte);
-  if (c < 0) throw GraphError("the mask has no A channel, and more than one channel that differ", "", port, frame);
+  if (c < 0) throw GraphError("the mask has no A channel, and more than one channel that differ (a colour-coded label image? a mask is white on black, or grey)", "", port, frame);
   cv::Mat out(matte.height, matte.width, CV_8U, cv::Scalar(0));
   const Box box = matte.data.intersected(Box{0, 0, matte.width, matte.height});
   for (int y = box.y0; y < box.y1; ++y) {
@@ -103,7 +103,7 @@ cv::Mat matte_mat(const Image& matte, const std::string& port, int frame) {
 
 cv::Mat matte_mat(const Image& matte, const cv::Rect& window, const std::string& port, int frame) {
   const int c = matte_channel(matte);
-  if (c < 0) throw GraphError("the matte has no A channel, and more than one channel that differ", "", port, frame);
+  if (c < 0) throw GraphError("the matte has no A channel, and more than one channel that differ (a colour-coded label image? a matte is white on black, or grey)", "", port, frame);
   cv::Mat out(window.height, window.width, CV_32F, cv::Scalar(0));
   const Box box = matte.data.intersected(Box{0, 0, matte.width, matte.height})
                       .intersected(Box{window.x, window.y, window.x + window.width, window.y + window.height});
