@@ -164,14 +164,14 @@ Digest file_digest(const std::string& path) {
   return d;
 }
 
-Digest file_digest_of_written(const std::string& path, const std::vector<unsigned char>& bytes) {
-  struct stat st;
-  if (::stat(path.c_str(), &st) != 0 || int64_t(st.st_size) != int64_t(bytes.size())) return file_digest(path);
+Digest file_digest_of_written(const std::string& path, int64_t size, int64_t mtime,
+                              const std::vector<unsigned char>& bytes) {
+  if (size != int64_t(bytes.size())) return file_digest(path);
   Hasher h;
   h.bytes(bytes.data(), bytes.size());  // (the hash streams: the same digest as the file read in chunks)
   const Digest d = h.finish();
   std::lock_guard<std::mutex> lock(digest_memo_mutex);
-  digest_memo[path] = {int64_t(st.st_size), mtime_ns(st), d};
+  digest_memo[path] = {size, mtime, d};
   return d;
 }
 

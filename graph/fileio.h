@@ -40,9 +40,11 @@ std::string write_file_bytes(const std::string& path, const std::vector<unsigned
 // Content digest of a file (null if it cannot be read), remembered per
 // (path, size, mtime) so a movie is hashed once per process, not once per frame.
 Digest file_digest(const std::string& path);
+// The same for a file just written from `bytes` and found at (size, mtime) since, without reading it back
+// (read back where its size is not theirs).
+Digest file_digest_of_written(const std::string& path, int64_t size, int64_t mtime_ns,
+                              const std::vector<unsigned char>& bytes);
 // The frames of a movie file (-1 where it cannot be opened).
 int movie_frames(const std::string& path);
-// The same for a file just written from `bytes`, without reading it back (read back where its size differs).
-Digest file_digest_of_written(const std::string& path, const std::vector<unsigned char>& bytes);
 
 }  // namespace swg

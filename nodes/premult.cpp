@@ -32,8 +32,7 @@ class Premult final : public DeclaredNode {
     Image blank;
     const Image& m = pixels::matte_in_format(ctx.image("matte"), in.width, in.height, blank, "the matte", "the image",
                                              "matte", ctx.frame());
-    const int mc = pixels::matte_channel(m);
-    if (mc < 0) throw GraphError("the matte has no A channel, and more than one channel that differ (a colour-coded label image? a matte is white on black, or grey)", "", "matte", ctx.frame());
+    const int mc = pixels::require_matte_channel(m, "matte", "matte", ctx.frame());
     // Outside the matte's data window alpha is 0, so after premultiplying only the overlap holds pixels.
     const Box window = in.data.intersected(m.data);
     std::vector<std::string> channels = in.channels;

@@ -7,6 +7,7 @@
 #include <iterator>
 #include <map>
 #include <mutex>
+#include <unordered_map>
 #include <sys/stat.h>
 
 #include <OpenImageIO/imageio.h>
@@ -52,8 +53,9 @@ class Read final : public DeclaredNode {
          {"error", "black", "nearest"}},
         {"unreadable", ParamType::Choice, std::string("nearest"),
          "a file that is there but cannot be read (truncated, damaged, not an image, more than max_pixels, of "
-         "another size than the sequence's first frame; a movie's frame it cannot give): an error, or the nearest frame's that reads, up to 4 away (the earlier of "
-         "two as near), flagged: bad frames of footage do not stop the run",
+         "another size than the sequence's first frame; a movie's frame it cannot give): an error, or the nearest "
+         "frame's that reads, up to 4 away (the earlier of two as near), flagged: bad frames of footage do not stop "
+         "the run",
          {"error", "nearest"}},
         {"max_pixels", ParamType::Int, int64_t(16384) * 8192,
          "a file with more pixels is an error before anything is allocated (a damaged or foreign header)"},
@@ -192,13 +194,22 @@ class Read final : public DeclaredNode {
 
   // The format of every frame of a sequence: its first frame's (the graph's first; 0 x 0 for a movie or where that
   // file does not open). A frame of another size is a bad frame (a stray render in the folder), not a new format.
+  // Its header is read once per process and content (by the file's digest), not at every frame.
   static std::pair<int, int> sequence_format(const Params& p, const std::string& base) {
     if (filepattern::is_movie(p.string("path"))) return {0, 0};
     const Source first = source(p.range_first(), p, base);
-    if (!fs::exists(first.path)) return {0, 0};
-    auto in = OIIO::ImageInput::open(first.path);
-    if (!in) return {0, 0};
-    return {in->spec().full_width, in->spec().full_height};
+    const Digest d = file_digest(first.path);
+    if (d == Digest{}) return {0, 0};
+    static std::mutex mutex;
+    static std::unordered_map<Digest, std::pair<int, int>, DigestHash> formats;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (auto it = formats.find(d); it != formats.end()) return it->second;
+    }
+    std::pair<int, int> format{0, 0};
+    if (auto in = OIIO::ImageInput::open(first.path)) format = {in->spec().full_width, in->spec().full_height};
+    std::lock_guard<std::mutex> lock(mutex);
+    return formats[d] = format;
   }
 
   static std::string space(const Params& p) {

@@ -314,8 +314,9 @@ class Write final : public DeclaredNode {
     }
     remove_stale_temporaries_once(fs::path(path).parent_path());
     FileRecord rec;
-    stat_file(path, rec);
-    rec.content = bytes.empty() ? file_digest(path) : file_digest_of_written(path, bytes);
+    const bool there = stat_file(path, rec);
+    rec.content =
+        bytes.empty() || !there ? file_digest(path) : file_digest_of_written(path, rec.size, rec.mtime_ns, bytes);
     return {{"file", std::make_shared<const Value>(rec)}};
   }
 

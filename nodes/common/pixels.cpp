@@ -78,14 +78,23 @@ int matte_channel(const Image& image) {
   const int r = image.channel("R"), g = image.channel("G"), b = image.channel("B");
   if (image.nchannels() != 3 || r < 0 || g < 0 || b < 0) return -1;
   for (size_t i = 0; i + 2 < image.pixels.size(); i += 3)
-    if (image.pixels[i + size_t(r)] != image.pixels[i + size_t(g)] || image.pixels[i + size_t(r)] != image.pixels[i + size_t(b)])
+    if (image.pixels[i + size_t(r)] != image.pixels[i + size_t(g)] ||
+        image.pixels[i + size_t(r)] != image.pixels[i + size_t(b)])
       return -1;
   return r;
 }
 
+int require_matte_channel(const Image& image, const std::string& what, const std::string& port, int frame) {
+  const int c = matte_channel(image);
+  if (c < 0)
+    throw GraphError("the " + what + " has no A channel, and more than one channel that differ (a colour-coded label "
+                     "image? a " + what + " is white on black, or grey)",
+                     "", port, frame);
+  return c;
+}
+
 cv::Mat binary_mask(const Image& matte, double threshold, const std::string& port, int frame) {
-  const int c = matte_channel(matte);
-  if (c < 0) throw GraphError("the mask has no A channel, and more than one channel that differ (a colour-coded label image? a mask is white on black, or grey)", "", port, frame);
+  const int c = require_matte_channel(matte, "mask", port, frame);
   cv::Mat out(matte.height, matte.width, CV_8U, cv::Scalar(0));
   const Box box = matte.data.intersected(Box{0, 0, matte.width, matte.height});
   for (int y = box.y0; y < box.y1; ++y) {
@@ -102,8 +111,7 @@ cv::Mat matte_mat(const Image& matte, const std::string& port, int frame) {
 }
 
 cv::Mat matte_mat(const Image& matte, const cv::Rect& window, const std::string& port, int frame) {
-  const int c = matte_channel(matte);
-  if (c < 0) throw GraphError("the matte has no A channel, and more than one channel that differ (a colour-coded label image? a matte is white on black, or grey)", "", port, frame);
+  const int c = require_matte_channel(matte, "matte", port, frame);
   cv::Mat out(window.height, window.width, CV_32F, cv::Scalar(0));
   const Box box = matte.data.intersected(Box{0, 0, matte.width, matte.height})
                       .intersected(Box{window.x, window.y, window.x + window.width, window.y + window.height});

@@ -42,6 +42,8 @@ const Image& matte_in_format(const Image& image, int width, int height, Image& b
 // The channel that holds a matte: A, or the only channel, or R of an R G B image whose three are equal at
 // every pixel (a grey mask saved as colour); -1 if none.
 int matte_channel(const Image& image);
+// The same, or the error that says why there is none (`what`: "mask" or "matte", as the caller names it).
+int require_matte_channel(const Image& image, const std::string& what, const std::string& port, int frame);
 
 // 255 where the matte channel exceeds `threshold`, over the image's whole format (CV_8U).
 // Throws a GraphError naming port and frame if the image has no matte channel.
