@@ -91,7 +91,7 @@ class Track final : public DeclaredNode {
     spec_.type = "Track";
     spec_.doc = "Tracks a 2-D scaled-prismatic figure: templates from the frame where its pose is given, the "
                 "pose predicted at constant velocity and fitted to each frame (Levenberg-Marquardt, robust loss), helped by the background.";
-    spec_.version = 9;
+    spec_.version = 10;
     spec_.sequential = true;
     spec_.inputs = {{"image", ValueType::Image, "the frame (linear RGB)"},
                     {"background", ValueType::Image,
@@ -149,8 +149,10 @@ class Track final : public DeclaredNode {
         {"keypoint_confidence", ParamType::Float, 0.5, "keypoints less confident than this are left out"},
         {"flag_keypoints", ParamType::Float, 3.0,
          "flag frames whose keypoint_error exceeds this (the fit left the detected figure)"},
-        {"restart_confidence", ParamType::Float, 0.7,
-         "a flagged frame restarts from the keypoints where their median confidence is at least this (above 1: never)"},
+        {"restart_confidence", ParamType::Float, std::string("never"),
+         "a flagged frame restarts from the keypoints (new templates) where their median confidence is at least this; "
+         "never: it does not (restarts at 0.7 lowered the written matte's J on 5 of 7 person clips, none raised: docs/person.md)",
+         {"never"}},
     };
     spec_.range("levels", 1, 6);
     spec_.range("iterations", 1, 100);
@@ -310,7 +312,7 @@ class Track final : public DeclaredNode {
       flagged = !res.solved || res.usable < 0.5 || res.structure < 1e-3 || residual > p.number("flag_ratio") * reference ||
                 (res.evidence >= 0 && res.evidence < p.number("flag_evidence")) || kp_error > p.number("flag_keypoints");
       confidence = flagged ? 0.0 : std::min(1.0, reference / std::max(residual, 1e-9));
-      if (flagged && map && detected >= p.number("restart_confidence")) {
+      if (flagged && map && !p.is_word("restart_confidence") && detected >= p.number("restart_confidence")) {
         // The fit degraded where the detector is sure: restart from the detected pose with new templates.
         std::vector<fig::Keypoint> kp;
         const std::vector<double> placed = fig::place_on_keypoints(sk, *map, detection, predicted, opts.keypoint_sigma,

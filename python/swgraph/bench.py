@@ -583,6 +583,111 @@ def bench_person(args):
     return 0
 
 
+# The clips a user's footage differs from the shipped ones by: where the mask is given, the framing, the
+# figure's size in the frame. Each is made from a DAVIS clip and its own annotations, so each has ground truth.
+PERSON_VARIANTS = {
+    "as shipped": "the clip as it is",
+    "re-encoded": "each frame decoded and encoded again as JPEG (quality 95): the same clip to the eye, so the change "
+                  "in J is how far the result swings with the input's least change",
+    "reversed": "the frames in reverse: the last frame's mask given",
+    "cropped": "the middle 60% of each frame (514 x 288)",
+    "from frame 30": "the clip from its frame 30, renumbered from 0",
+    "small": "each frame at 0.35 of its size in the middle of the frame, its edges repeated outwards; 40 frames",
+}
+
+
+def _make_person_variant(root, clip, variant, folder):
+    """A DAVIS-layout folder (folder/JPEGImages/480p/x, folder/Annotations/480p/x) of `clip` as `variant`."""
+    import cv2
+    images, masks = (os.path.join(folder, kind, "480p", "x") for kind in ("JPEGImages", "Annotations"))
+    os.makedirs(images)
+    os.makedirs(masks)
+    names = sorted(f[:-4] for f in os.listdir(os.path.join(root, "JPEGImages", "480p", clip)) if f.endswith(".jpg"))
+    names = {"reversed": names[::-1], "from frame 30": names[30:], "small": names[:40]}.get(variant, names)
+    for i, name in enumerate(names):
+        if variant not in ("cropped", "small", "re-encoded"):
+            # (the files themselves: a JPEG encoded again is a slightly different clip)
+            shutil.copy(os.path.join(root, "JPEGImages", "480p", clip, name + ".jpg"), os.path.join(images, "%05d.jpg" % i))
+            shutil.copy(os.path.join(root, "Annotations", "480p", clip, name + ".png"), os.path.join(masks, "%05d.png" % i))
+            continue
+        image = cv2.imread(os.path.join(root, "JPEGImages", "480p", clip, name + ".jpg"))
+        mask = cv2.imread(os.path.join(root, "Annotations", "480p", clip, name + ".png"), cv2.IMREAD_GRAYSCALE)
+        h, w = mask.shape
+        if variant == "cropped":
+            y, x = h // 5, w // 5
+            image, mask = image[y:h - y, x:w - x], mask[y:h - y, x:w - x]
+        elif variant == "small":
+            image = cv2.resize(image, None, fx=0.35, fy=0.35, interpolation=cv2.INTER_AREA)
+            mask = cv2.resize(mask, (image.shape[1], image.shape[0]), interpolation=cv2.INTER_AREA)
+            top, left = (h - image.shape[0]) // 2, (w - image.shape[1]) // 2
+            pad = (top, h - image.shape[0] - top, left, w - image.shape[1] - left)
+            image = cv2.copyMakeBorder(image, *pad, cv2.BORDER_REPLICATE)
+            mask = np.where(cv2.copyMakeBorder(mask, *pad, cv2.BORDER_CONSTANT, value=0) > 127, 255, 0).astype(np.uint8)
+        cv2.imwrite(os.path.join(images, "%05d.jpg" % i), image, [cv2.IMWRITE_JPEG_QUALITY, 95])
+        cv2.imwrite(os.path.join(masks, "%05d.png" % i), mask)
+
+
+def bench_person_variants(args):
+    """The written matte's J of a person graph on variants of DAVIS clips (PERSON_VARIANTS), as shipped and
+    with each --against setting, side by side: how far a result holds on footage unlike the shipped clips."""
+    import datetime
+    from . import metrics, provenance
+    from .effort import full_alpha
+    from .loaders import shared_data_path
+    root = args.data or os.path.join(shared_data_path() or "../shared/data", "davis2016")
+    commit = provenance.commit(os.path.dirname(os.path.abspath(args.graph)))
+    configs = [("as shipped", [])] + [(a, [a]) for a in args.against or []]
+    variants = [v for v in PERSON_VARIANTS if v in args.variants.split(",")]
+    written_port = str(load(args.graph).nodes["write_matte"].inputs["image"])
+    out = []
+
+    def emit(line=""):
+        print(line, flush=True)
+        out.append(line)
+
+    emit(f"`python -m swgraph.bench variants {args.graph} --clips {args.clips}"
+         + "".join(f" --against {a}" for a in args.against or []) + f"` ({datetime.date.today()}, {platform.machine()}, "
+         f"{os.cpu_count()} cores, commit {commit}, --jobs {args.jobs}): the written matte's J over every frame but "
+         "the first (> 0.5), and Track's automatic restarts")
+    emit()
+    for v in variants:
+        emit(f"- {v}: {PERSON_VARIANTS[v]}")
+    emit()
+    emit("| clip | variant | " + " | ".join(c for c, _ in configs) + " |")
+    emit("|---|---|" + "---:|" * len(configs))
+    sums = [[] for _ in configs]
+    with tempfile.TemporaryDirectory(prefix="swgraph-variants-") as work:
+        for clip in args.clips.split(","):
+            for v in variants:
+                folder = os.path.join(work, clip, v.replace(" ", "-"))
+                _make_person_variant(root, clip, v, folder)
+                cells = []
+                for k, (_, sets) in enumerate(configs):
+                    graph = load(args.graph)
+                    graph.nodes["plate"].set("path", os.path.join(folder, "JPEGImages", "480p", "x", "#####.jpg"))
+                    graph.nodes["masks"].set("path", os.path.join(folder, "Annotations", "480p", "x", "#####.png"))
+                    for item in sets:
+                        key, value = item.split("=", 1)
+                        node, param = key.split(".", 1)
+                        graph.nodes[node].set(param, yaml.safe_load(value))
+                    graph.range_from_disk()
+                    frames = list(range(graph.range[0], graph.range[1] + 1))
+                    cache = _core.Cache("", 8 << 30)
+                    graph.run(nodes=[written_port.split(".")[0], "track"], cache=cache, jobs=args.jobs)
+                    gts = [graph.value("masks.image", t, cache=cache).pixels[..., 0] > 0.5 for t in frames]
+                    j = metrics.j_and_f([full_alpha(graph.value(written_port, t, cache=cache)) > 0.5 for t in frames][1:],
+                                        gts[1:])["J_mean"]
+                    restarts = int(sum(graph.value("track.auto_restart", t, cache=cache) > 0 for t in frames))
+                    sums[k].append(j)
+                    cells.append(f"{j:.3f} ({restarts})")
+                emit(f"| {clip} | {v} | " + " | ".join(cells) + " |")
+    emit("| mean | | " + " | ".join(f"{np.mean(s):.3f}" for s in sums) + " |")
+    if args.markdown:
+        with open(args.markdown, "w") as f:
+            f.write("\n".join(out) + "\n")
+    return 0
+
+
 # How far (px, standard deviation per coordinate) `bench track --starts` moves each joint of the start
 # pose: well under what a user's click can place, so a difference it makes is the tracker's sensitivity.
 START_JITTER_PX = 0.1
@@ -1050,6 +1155,17 @@ def main(argv=None):
     pe.add_argument("--json")
     pe.add_argument("--markdown", help="also write the table to this file (docs/person-bench.md)")
     pe.set_defaults(fn=bench_person)
+    va = sub.add_parser("variants", help="a person graph's written matte on variants of DAVIS clips (reversed, "
+                        "cropped, from frame 30, a small figure), as shipped and with other settings side by side")
+    va.add_argument("graph", nargs="?", default=os.path.join("graphs", "person.yaml"))
+    va.add_argument("--clips", default="dance-twirl,breakdance")
+    va.add_argument("--variants", default=",".join(PERSON_VARIANTS))
+    va.add_argument("--data", help="the DAVIS 2016 folder (default: as for person)")
+    va.add_argument("--against", action="append", metavar="NODE.PARAM=VALUE",
+                    help="one more column: the graph with this setting")
+    va.add_argument("--jobs", type=int, default=2)
+    va.add_argument("--markdown", help="also write the table to this file (docs/person-variants.md)")
+    va.set_defaults(fn=bench_person_variants)
     tr = sub.add_parser("track", help="Track (alone and coupled with RegisterBG) on synthetic scenes, and the "
                         "simulated user's corrections")
     tr.add_argument("--presets", default="astaire,fast,occlusion")

@@ -41,17 +41,17 @@ def pose_error(g, t):
     return np.linalg.norm((np.asarray(g.value("track.pose", t)) - g.value("fig.pose", t)).reshape(-1, 2), axis=1).mean()
 
 
-def restart_graph(with_keypoints):
+def restart_graph(with_keypoints, restart_confidence=0.7):
     g = swgraph.Graph(frames="0-5")
     f = g.node("TestFigure", "fig", shift=[2.0, 0.0], spin=0.02)
     g.node("TestKeypointsFromPose", "kp", pose="fig.pose")
     wrong = (np.asarray(g.value("fig.pose", 0)).reshape(-1, 2) + [40.0, 0.0]).ravel().tolist()  # a start 40 px off
-    extra = {"keypoints": "kp.keypoints", "keypoint_weight": 0.0} if with_keypoints else {}
+    extra = {"keypoints": "kp.keypoints", "keypoint_weight": 0.0, "restart_confidence": restart_confidence} if with_keypoints else {}
     g.node("Track", "track", image=f.image, skeleton="upper_body", pose=wrong, size=1.0, **extra)
     return g
 
 
-def test_a_flagged_frame_restarts_from_confident_keypoints():
+def test_a_flagged_frame_restarts_from_confident_keypoints_where_asked():
     # keypoint_weight 0: the fit itself ignores the keypoints, so only the restart can bring the figure back.
     g = restart_graph(True)
     assert g.value("track.keypoint_error", 0) > 3
@@ -63,6 +63,10 @@ def test_a_flagged_frame_restarts_from_confident_keypoints():
     g0 = restart_graph(False)
     assert min(pose_error(g0, t) for t in range(2, 6)) > 20
     assert all(g0.value("track.auto_restart", t) == 0 for t in range(6))
+    # By default (never) the keypoints are not restarted from: the frame stays flagged for the user.
+    gn = restart_graph(True, "never")
+    assert all(gn.value("track.auto_restart", t) == 0 for t in range(6))
+    assert gn.value("track.flagged", 1) == 1
 
 
 def test_keypoints_in_the_fit_hold_the_figure():
