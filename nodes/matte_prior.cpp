@@ -20,7 +20,7 @@ class MattePrior final : public DeclaredNode {
     spec_.type = "MattePrior";
     spec_.doc = "The probability that each pixel is the figure (paper equation 1): the coarse matte blurred by the "
                 "tracker's uncertainty, times how unlike the reconstructed background the pixel looks.";
-    spec_.version = 7;
+    spec_.version = 8;
     spec_.inputs = {
         {"image", ValueType::Image, "the frame (linear RGB)"},
         {"coarse", ValueType::Image, "the figure's shape: Track.matte (A or its only channel), or any matte or trimap"},
@@ -81,6 +81,10 @@ class MattePrior final : public DeclaredNode {
          "the carried matte's Gaussian spread, as a fraction of the square root of its area (how far the figure "
          "may move where the flow is wrong; J flat from 0.2 to 0.3 on the DAVIS person clips, docs/person.md)"},
         {"carried_weight", ParamType::Float, 0.9, "how far the carried matte alone makes a pixel the figure, 0..1"},
+        {"shape_weight", ParamType::Choice, std::string("confidence"),
+         "with a carried matte, how far the blurred shape counts: one, or the tracker's confidence (a flagged "
+         "frame's capsules leave the figure to the carried matte and the segmentation; ahead on the person "
+         "variants: docs/person.md)", {"one", "confidence"}},
         {"reference_weight", ParamType::Float, 1.0,
          "the reference's share of the figure's colour model, 0..1 (1: the key frame's colours only, so a leak "
          "into the matte never teaches the model its colours; ahead of 0.5 and 0.8 on both DAVIS person clips, "
@@ -189,6 +193,9 @@ class MattePrior final : public DeclaredNode {
     matting::PriorSummary summary;
     if (!window.empty()) {
       prior = matting::shape_prior(shape, blur);
+      // Beside a carried matte a doubtful tracker's capsules need not hold the figure: they count as far as it is trusted.
+      if (carried_value && p.string("shape_weight") == "confidence")
+        prior *= std::isfinite(confidence) ? std::clamp(confidence, 0.0, 1.0) : 1.0;
       if (seg_value && seg_confidence > 0)
         prior = matting::union_prior(prior, confidence,
                                      pixels::matte_mat(std::get<Image>(*seg_value), window, "segmentation", t),

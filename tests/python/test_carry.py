@@ -114,6 +114,23 @@ def test_a_reference_frame_teaches_the_figure_colours_the_prior_misses():
     assert metrics.jaccard(keyed > 0.5, truth > 0.5) > 0.9
 
 
+def test_beside_a_carried_matte_a_flagged_trackers_capsules_do_not_make_the_prior():
+    """The capsules lie on the left disc where the tracker slipped (confidence 0); the carried matte holds the
+    figure on the right. The prior is the carried matte's, not the capsules', unless shape_weight is one."""
+    left, right = disc(15, cx=40), disc(15, cx=120)
+    g = swgraph.Graph(frames="0")
+    g.node("TestPlanes", "src", key=planes(image=texture(), matte=left))
+    g.node("TestPlanes", "carried", key=planes(matte=right))
+    g.node("TestNumber", "flagged")  # 0 at frame 0
+    common = dict(image="src.image", coarse="src.matte", confidence="flagged.value", carried="carried.matte", blur=2.0,
+                  max_blur=2.0)
+    g.node("MattePrior", "weighed", **common)
+    g.node("MattePrior", "one", **common, shape_weight="one")
+    weighed, one = alpha(g, "weighed.prior"), alpha(g, "one.prior")
+    assert weighed[left > 0].max() < 0.05 and one[left > 0].mean() > 0.5, (weighed[left > 0].max(), one[left > 0].mean())
+    assert weighed[right > 0].mean() > 0.5 and np.allclose(weighed[right > 0], one[right > 0], atol=1e-6)
+
+
 def srgb_encode(v):
     return np.where(v <= 0.0031308, 12.92 * v, 1.055 * np.power(np.maximum(v, 0), 1 / 2.4) - 0.055)
 
