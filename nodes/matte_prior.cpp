@@ -45,7 +45,8 @@ class MattePrior final : public DeclaredNode {
          "its distributions on the figure and off it learned at each frame where the prior is sure", true}};
     spec_.outputs = {{"matte", ValueType::Image, "p(figure | X, I'): the probabilistic matte (A)"},
                      {"prior", ValueType::Image,
-                      "p(figure | X): the blurred shape; with a segmentation, either: 1 - (1 - a shape)(1 - b seg), b the "
+                      "p(figure | X): the blurred shape (with a carried matte and shape_weight confidence, times the "
+                      "tracker's confidence); with a segmentation, either: 1 - (1 - a shape)(1 - b seg), b the "
                       "segmentation's confidence, a = 1 - b (1 - the tracker's); with a carried matte, that too: "
                       "1 - (1 - the above)(1 - carried_weight x the spread carried matte) (A)"},
                      {"likelihood", ValueType::Image,
@@ -195,7 +196,7 @@ class MattePrior final : public DeclaredNode {
       prior = matting::shape_prior(shape, blur);
       // Beside a carried matte a doubtful tracker's capsules need not hold the figure: they count as far as it is trusted.
       if (carried_value && p.string("shape_weight") == "confidence")
-        prior *= std::isfinite(confidence) ? std::clamp(confidence, 0.0, 1.0) : 1.0;
+        prior *= matting::confidence_weight(confidence);
       if (seg_value && seg_confidence > 0)
         prior = matting::union_prior(prior, confidence,
                                      pixels::matte_mat(std::get<Image>(*seg_value), window, "segmentation", t),

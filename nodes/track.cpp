@@ -151,8 +151,7 @@ class Track final : public DeclaredNode {
          "flag frames whose keypoint_error exceeds this (the fit left the detected figure)"},
         {"restart_confidence", ParamType::Float, std::string("never"),
          "a flagged frame restarts from the keypoints (new templates) where their median confidence is at least this; "
-         "never: it does not (restarts at 0.7 lowered the written matte's J on 10 of 12 person clip variants and raised it on 1: "
-         "docs/person.md)",
+         "never: it does not (restarts measured worse on the person graph's clip variants: docs/person.md)",
          {"never"}},
     };
     spec_.range("levels", 1, 6);

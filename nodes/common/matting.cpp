@@ -128,8 +128,12 @@ cv::Mat encoded(const cv::Mat& linear) {
 
 }  // namespace
 
+double confidence_weight(double confidence) {
+  return std::isfinite(confidence) ? std::clamp(confidence, 0.0, 1.0) : 1.0;
+}
+
 double blur_for_confidence(const PriorOptions& o, double confidence) {
-  const double c = std::isfinite(confidence) ? std::clamp(confidence, 0.0, 1.0) : 1.0;
+  const double c = confidence_weight(confidence);
   return std::max(0.0, o.blur + (std::max(o.max_blur, o.blur) - o.blur) * (1 - c));
 }
 

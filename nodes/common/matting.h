@@ -40,6 +40,8 @@ struct PriorSummary {
 
 // The blur width for a tracker confidence in [0, 1] (NaN or missing: 1).
 double blur_for_confidence(const PriorOptions& o, double confidence);
+// A tracker's confidence as a weight: clamped to 0..1, and 1 where it is not a number (nothing to go by).
+double confidence_weight(double confidence);
 
 // The figure prior p(figure | X): `shape` (CV_32F, the template matte, 0..1) blurred by `blur` px.
 cv::Mat shape_prior(const cv::Mat& shape, double blur);

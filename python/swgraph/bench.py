@@ -414,6 +414,27 @@ def _davis_track(graph, args):
           f"{np.mean(res['j'][1:]):.3f}; at frames {res['corrections']}")
 
 
+def _person_graph(path, root, clip, sets=()):
+    """The person graph file at `path` on the DAVIS-layout clip root/{JPEGImages,Annotations}/480p/clip, with
+    each node.param=value of `sets`, its range the plate's files."""
+    graph = load(path)
+    graph.nodes["plate"].set("path", os.path.join(root, "JPEGImages", "480p", clip, "#####.jpg"))
+    graph.nodes["masks"].set("path", os.path.join(root, "Annotations", "480p", clip, "#####.png"))
+    for item in sets or []:
+        key, value = item.split("=", 1)
+        node, param = key.split(".", 1)
+        graph.nodes[node].set(param, yaml.safe_load(value))
+    graph.range_from_disk()
+    return graph
+
+
+def _matte_j(graph, port, cache, frames, gts):
+    """J of the matte at `port` (> 0.5) against the true masks over every frame but the first."""
+    from . import metrics
+    from .effort import full_alpha
+    return metrics.j_and_f([full_alpha(graph.value(port, t, cache=cache)) > 0.5 for t in frames][1:], gts[1:])["J_mean"]
+
+
 def bench_person(args):
     """graphs/person.yaml (or another person graph) on DAVIS clips, scored against the annotations: every
     matte along the way beside PoseDetect's segmentation alone, Track's automatic restarts, the end-to-end
@@ -452,19 +473,10 @@ def bench_person(args):
     results = {}
 
     def clip_graph(clip):
-        graph = load(args.graph)
-        graph.nodes["plate"].set("path", os.path.join(root, "JPEGImages", "480p", clip, "#####.jpg"))
-        graph.nodes["masks"].set("path", os.path.join(root, "Annotations", "480p", clip, "#####.png"))
-        for s in args.set or []:
-            key, value = s.split("=", 1)
-            node, param = key.split(".", 1)
-            graph.nodes[node].set(param, yaml.safe_load(value))
-        graph.range_from_disk()
-        return graph
+        return _person_graph(args.graph, root, clip, args.set)
 
     def written_j(graph, cache, frames, gts):
-        return metrics.j_and_f([full_alpha(graph.value(written_port, t, cache=cache)) > 0.5 for t in frames][1:],
-                               gts[1:])["J_mean"]
+        return _matte_j(graph, written_port, cache, frames, gts)
 
     def end_to_end(clip):
         """Wall seconds of `swgraph run` of the graph file on the clip as a user runs it: a new process, its
@@ -631,8 +643,7 @@ def bench_person_variants(args):
     """The written matte's J of a person graph on variants of DAVIS clips (PERSON_VARIANTS), as shipped and
     with each --against setting, side by side: how far a result holds on footage unlike the shipped clips."""
     import datetime
-    from . import metrics, provenance
-    from .effort import full_alpha
+    from . import provenance
     from .loaders import shared_data_path
     root = args.data or os.path.join(shared_data_path() or "../shared/data", "davis2016")
     commit = provenance.commit(os.path.dirname(os.path.abspath(args.graph)))
@@ -663,20 +674,12 @@ def bench_person_variants(args):
                 _make_person_variant(root, clip, v, folder)
                 cells = []
                 for k, (_, sets) in enumerate(configs):
-                    graph = load(args.graph)
-                    graph.nodes["plate"].set("path", os.path.join(folder, "JPEGImages", "480p", "x", "#####.jpg"))
-                    graph.nodes["masks"].set("path", os.path.join(folder, "Annotations", "480p", "x", "#####.png"))
-                    for item in sets:
-                        key, value = item.split("=", 1)
-                        node, param = key.split(".", 1)
-                        graph.nodes[node].set(param, yaml.safe_load(value))
-                    graph.range_from_disk()
+                    graph = _person_graph(args.graph, folder, "x", sets)
                     frames = list(range(graph.range[0], graph.range[1] + 1))
                     cache = _core.Cache("", 8 << 30)
                     graph.run(nodes=[written_port.split(".")[0], "track"], cache=cache, jobs=args.jobs)
                     gts = [graph.value("masks.image", t, cache=cache).pixels[..., 0] > 0.5 for t in frames]
-                    j = metrics.j_and_f([full_alpha(graph.value(written_port, t, cache=cache)) > 0.5 for t in frames][1:],
-                                        gts[1:])["J_mean"]
+                    j = _matte_j(graph, written_port, cache, frames, gts)
                     restarts = int(sum(graph.value("track.auto_restart", t, cache=cache) > 0 for t in frames))
                     sums[k].append(j)
                     cells.append(f"{j:.3f} ({restarts})")
