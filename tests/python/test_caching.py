@@ -201,9 +201,14 @@ def test_explain_says_which_key_changed(graph_file):
 def test_killed_runs_leave_nothing_a_later_run_reads_as_valid(tmp_path):
     graph = GRAPH.replace("0-19", "0-59").replace("width: 40, height: 30", "width: 320, height: 240")
     (tmp_path / "g.yaml").write_text(graph)
-    for delay in (0.3, 0.6, 0.9, 1.2):
+    cache = tmp_path / ".swgraph-cache"
+    for delay in (0.0, 0.3, 0.6, 0.9):
         p = subprocess.Popen([SWGRAPH, "run", str(tmp_path / "g.yaml"), "--quiet"],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # the kill lands a delay after the run has begun writing, however slowly the process started
+        deadline = time.monotonic() + 120
+        while not cache.exists() and p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
         time.sleep(delay)
         p.send_signal(signal.SIGKILL)
         p.wait()
