@@ -143,12 +143,33 @@ class Read final : public DeclaredNode {
     return slot->colour[0].empty() ? nullptr : slot;
   }
 
+  // A file type's codes as floats alone (no colour conversion: raw or linear).
+  static std::shared_ptr<const Tables> code_levels(OIIO::TypeDesc format) {
+    static const auto make = [](OIIO::TypeDesc f) {
+      auto t = std::make_shared<Tables>();
+      const size_t n = f == OIIO::TypeDesc::UINT8 ? 256 : 65536;
+      std::vector<uint16_t> codes(n);
+      for (size_t i = 0; i < n; ++i) codes[i] = static_cast<uint16_t>(i);
+      t->levels.resize(n);
+      if (n == 256) {
+        std::vector<uint8_t> bytes(codes.begin(), codes.end());
+        OIIO::convert_pixel_values(f, bytes.data(), OIIO::TypeDesc::FLOAT, t->levels.data(), int(n));
+      } else {
+        OIIO::convert_pixel_values(f, codes.data(), OIIO::TypeDesc::FLOAT, t->levels.data(), int(n));
+      }
+      return std::shared_ptr<const Tables>(t);
+    };
+    static const std::shared_ptr<const Tables> eight = make(OIIO::TypeDesc::UINT8), sixteen = make(OIIO::TypeDesc::UINT16);
+    return format == OIIO::TypeDesc::UINT8 ? eight : sixteen;
+  }
+
   template <class Code>
   static void lookup(const std::vector<Code>& codes, const Tables& t, Image& im) {
     const int nc = im.nchannels();
     const std::vector<int> colour = color::colour_channels(im);
     std::vector<const float*> table(size_t(nc), t.levels.data());
-    for (size_t k = 0; k < colour.size(); ++k) table[size_t(colour[k])] = t.colour[k].data();
+    for (size_t k = 0; k < colour.size() && k < t.colour.size() && !t.colour[k].empty(); ++k)
+      table[size_t(colour[k])] = t.colour[k].data();
     const size_t n = im.pixels.size() / size_t(nc);
     float* out = im.pixels.data();
     for (size_t i = 0; i < n; ++i)
@@ -304,6 +325,13 @@ class Read final : public DeclaredNode {
         pixels::premultiply(im);
         return grey_as_rgb(std::move(im));
       }
+    }
+    if (!converts && coded && spec.channelformats.empty()) {
+      // Codes to floats by a table over the whole buffer: OpenImageIO's conversion per scanline costs more
+      // than the PNG's decode (docs/io-bench.md).
+      read_coded(*in, s, frame, spec.format, *code_levels(spec.format), im);
+      if (!associated) pixels::premultiply(im);
+      return from == "raw" ? im : grey_as_rgb(std::move(im));
     }
     // The subimage is already current: naming it again makes the movie reader seek twice,
     // which fails on a movie's last frame.

@@ -202,6 +202,8 @@ class Write final : public DeclaredNode {
     Image im = select_channels(ctx.image("image"), p.string("channels"), exr, ctx.frame());
     std::string cs = p.string("colorspace");
     if (cs == "auto") cs = color::default_space_for(path);
+    // Only data channels (a matte's A): written as they are, quantized over the whole buffer at once.
+    const bool data_only = color::colour_channels(im).empty();
     std::string dt = p.string("datatype");
     if (dt == "auto") dt = exr ? "half" : "uint8";
     OIIO::TypeDesc type = dt == "uint8" ? OIIO::TypeDesc::UINT8
@@ -211,8 +213,11 @@ class Write final : public DeclaredNode {
     // An 8-bit file in a colour space: each channel by an exact table of its codes, not the conversion per pixel
     // (the conversion per pixel costs a third of an sRGB PNG's write).
     std::vector<std::shared_ptr<const color::Code8>> encoders;
-    if (type == OIIO::TypeDesc::UINT8 && cs != color::kLinear && cs != "raw" && !exr) encoders = encoders8(im, cs);
-    if (cs != color::kLinear && cs != "raw") {
+    if (type == OIIO::TypeDesc::UINT8 && cs != color::kLinear && cs != "raw" && !exr && !data_only)
+      encoders = encoders8(im, cs);
+    if (data_only) {
+      if (!exr) pixels::unpremultiply(im);
+    } else if (cs != color::kLinear && cs != "raw") {
       pixels::unpremultiply(im);
       if (encoders.empty()) color::convert(im, color::kLinear, cs);
       if (exr) pixels::premultiply(im);  // EXR stores associated alpha; other formats do not

@@ -29,6 +29,7 @@ static void scale_by_alpha(Image& im, bool divide) {
   if (a < 0) return;
   const int nc = im.nchannels();
   const int z = im.channel("Z");  // depth is not a colour: never scaled
+  if (nc - 1 - (z >= 0) == 0) return;  // a matte alone: nothing to scale
   parallel_rows(im.data.y0, im.data.y1, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       float* p = im.row(y);

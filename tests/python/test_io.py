@@ -89,6 +89,26 @@ def test_a_matte_is_written_as_it_is_and_a_grey_image_in_srgb(tmp_path):
         np.testing.assert_array_equal(np.round(stored), np.round(255 * expected), err_msg=channel)
 
 
+def test_8_and_16_bit_codes_read_raw_are_code_over_the_largest_code_and_alpha_premultiplies(tmp_path):
+    import cv2
+    rng = np.random.default_rng(5)
+    for dtype, top in ((np.uint8, 255), (np.uint16, 65535)):
+        codes = rng.integers(0, top + 1, size=(6, 7), dtype=dtype)
+        codes[0, :2] = (0, top)
+        rgba = rng.integers(0, top + 1, size=(6, 7, 4), dtype=dtype)
+        cv2.imwrite(str(tmp_path / f"m{top}.png"), codes)
+        cv2.imwrite(str(tmp_path / f"c{top}.png"), rgba[..., [2, 1, 0, 3]])  # OpenCV writes BGRA
+        g = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
+        g.node("Read", "m", path=f"m{top}.png", colorspace="raw")
+        g.node("Read", "c", path=f"c{top}.png", colorspace="raw")
+        m, c = g.value("m.image", 1), g.value("c.image", 1)
+        assert m.channels == ["Y"] and c.channels == ["R", "G", "B", "A"]
+        np.testing.assert_allclose(m.pixels[..., 0], codes / top, rtol=1e-6, atol=0)
+        straight = rgba.astype(np.float32) / np.float32(top)  # a PNG's alpha is unassociated; the image's is not
+        np.testing.assert_allclose(c.pixels[..., :3], straight[..., :3] * straight[..., 3:], rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(c.pixels[..., 3], rgba[..., 3] / top, rtol=1e-6, atol=0)
+
+
 def test_exr_keeps_float_values_channels_and_data_window(tmp_path):
     g = swgraph.Graph(frames="1-1", base_dir=str(tmp_path))
     c = constant(g, "c", [0.123456789, -2.5, 1e6, 0.5], box=[3, 4, 9, 7], w=20, h=10)
