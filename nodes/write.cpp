@@ -130,9 +130,7 @@ Image select_channels(const Image& im, const std::string& spec, bool exr, int fr
 // The 8-bit encoders of an image's channels into colour space `cs` (its colour channels converted, the others
 // as data), or none where any would not be exact.
 std::vector<std::shared_ptr<const color::Code8>> encoders8(const Image& im, const std::string& cs) {
-  const color::Quantize8 quantize = [](const float* src, uint8_t* dst, size_t n) {
-    OIIO::convert_pixel_values(OIIO::TypeDesc::FLOAT, src, OIIO::TypeDesc::UINT8, dst, int(n));
-  };
+  const color::Quantize8 quantize = pixels::quantize8;
   std::vector<int> role(size_t(im.nchannels()), -1);  // the colour channel (0 R, 1 G, 2 B) of each, or -1
   const std::vector<int> colour = color::colour_channels(im);
   for (size_t k = 0; k < colour.size(); ++k) role[size_t(colour[k])] = int(k);
@@ -288,6 +286,11 @@ class Write final : public DeclaredNode {
       }
       data = stored.data();
       given = OIIO::TypeDesc::UINT8;
+    } else if (type == OIIO::TypeDesc::UINT8) {
+      stored.resize(out.pixels.size());
+      pixels::quantize8(out.pixels.data(), stored.data(), out.pixels.size());
+      data = stored.data();
+      given = type;
     } else if (type != OIIO::TypeDesc::FLOAT) {
       stored.resize(out.pixels.size() * type.size());
       constexpr size_t kChunk = size_t(1) << 28;  // values per call (it counts in int)

@@ -1,3 +1,4 @@
+#include <cmath>
 #include "nodes/common/pixels.h"
 
 #include <algorithm>
@@ -195,6 +196,15 @@ Image image_of_window(const cv::Mat& inside, const cv::Rect& window, int width, 
   for (int y = 0; y < window.height; ++y)
     std::copy(inside.ptr<float>(y), inside.ptr<float>(y) + window.width, im.row(window.y + y));
   return im;
+}
+
+void quantize8(const float* src, uint8_t* dst, size_t n) {
+  for (size_t i = 0; i < n; ++i) {
+    float s = src[i] * 255.0f;
+    s = 0.0f <= s ? s : 0.0f;  // NaN: 0
+    s = s > 255.0f ? 255.0f : s;
+    dst[i] = static_cast<uint8_t>(std::round(s));
+  }
 }
 
 void unpremultiply(Image& image) { scale_by_alpha(image, true); }

@@ -76,3 +76,28 @@ TEST(Color, Code8IsTheConversionAndQuantisationBitForBit) {
 }
 
 }  // namespace
+
+#include "nodes/common/pixels.h"
+
+namespace {
+
+TEST(Color, Quantize8IsOpenImageIOsConversionBitForBit) {
+  std::mt19937 rng(4);
+  std::vector<float> xs;
+  std::uniform_real_distribution<float> unit(-0.1f, 1.2f), wide(-1e6f, 1e6f);
+  for (int i = 0; i < 300000; ++i) xs.push_back(unit(rng));
+  for (int i = 0; i < 20000; ++i) xs.push_back(wide(rng));
+  for (int k = 0; k < 256; ++k)  // each code's halfway points and their neighbours
+    for (float x : {(k - 0.5f) / 255.0f, (k + 0.5f) / 255.0f, k / 255.0f})
+      for (float y : {std::nextafter(x, -1.0f), x, std::nextafter(x, 2.0f)}) xs.push_back(y);
+  xs.insert(xs.end(), {0.0f, -0.0f, 1.0f, std::numeric_limits<float>::quiet_NaN(),
+                       -std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(),
+                       -std::numeric_limits<float>::infinity(), std::numeric_limits<float>::max(),
+                       -std::numeric_limits<float>::max(), std::numeric_limits<float>::denorm_min()});
+  std::vector<uint8_t> ours(xs.size()), theirs(xs.size());
+  swg::pixels::quantize8(xs.data(), ours.data(), xs.size());
+  OIIO::convert_pixel_values(OIIO::TypeDesc::FLOAT, xs.data(), OIIO::TypeDesc::UINT8, theirs.data(), int(xs.size()));
+  for (size_t i = 0; i < xs.size(); ++i) ASSERT_EQ(int(ours[i]), int(theirs[i])) << "x = " << xs[i];
+}
+
+}  // namespace
