@@ -203,7 +203,8 @@ void quantize8(const float* src, uint8_t* dst, size_t n) {
     float s = src[i] * 255.0f;
     s = 0.0f <= s ? s : 0.0f;  // NaN: 0
     s = s > 255.0f ? 255.0f : s;
-    dst[i] = static_cast<uint8_t>(std::round(s));
+    const int whole = static_cast<int>(s);                      // s - whole is exact: rounding half away from
+    dst[i] = static_cast<uint8_t>(whole + (s - float(whole) >= 0.5f));  // 0 as std::round, but vectorized
   }
 }
 
