@@ -215,6 +215,23 @@ cv::Mat log_likelihood_ratio(const cv::Mat& linear_image, const cv::Mat& linear_
   // Evidence: the pixel is not clipped and (with a background) that background was seen.
   cv::Mat evidence(image.size(), CV_8U, cv::Scalar(0));
   cv::Mat difference(image.size(), CV_32FC3, cv::Scalar::all(0));
+  // The background unpremultiplied once, and where it was seen: each pixel's shift search reads it 9 times.
+  cv::Mat straight, seen;
+  if (have_background) {
+    straight.create(image.size(), CV_32FC3);
+    seen.create(image.size(), CV_8U);
+    pixels::parallel_rows(0, rows, [&](int row0, int row1) {
+      for (int y = row0; y < row1; ++y) {
+        const cv::Vec4f* b = background.ptr<cv::Vec4f>(y);
+        cv::Vec3f* o = straight.ptr<cv::Vec3f>(y);
+        uint8_t* v = seen.ptr<uint8_t>(y);
+        for (int x = 0; x < cols; ++x) {
+          v[x] = b[x][3] > 0.999f;
+          o[x] = v[x] ? cv::Vec3f(b[x][0] / b[x][3], b[x][1] / b[x][3], b[x][2] / b[x][3]) : cv::Vec3f(0, 0, 0);
+        }
+      }
+    });
+  }
   pixels::parallel_rows(0, rows, [&](int row0, int row1) {
     for (int y = row0; y < row1; ++y) {
       const cv::Vec3f* im = image.ptr<cv::Vec3f>(y);
@@ -223,12 +240,11 @@ cv::Mat log_likelihood_ratio(const cv::Mat& linear_image, const cv::Mat& linear_
       for (int x = 0; x < cols; ++x) {
         if (clipped(linear_image.ptr<cv::Vec3f>(y)[x], o.saturation)) continue;
         if (have_background) {
-          const cv::Vec4f b = background.ptr<cv::Vec4f>(y)[x];
-          if (!(b[3] > 0.999f)) {
+          cv::Vec3f bg = straight.ptr<cv::Vec3f>(y)[x];
+          if (!seen.ptr<uint8_t>(y)[x]) {
             e[x] = 2;  // the colours alone may speak here
             continue;
           }
-          cv::Vec3f bg(b[0] / b[3], b[1] / b[3], b[2] / b[3]);
           {
             const cv::Vec4f l = linear_background.ptr<cv::Vec4f>(y)[x];
             if (clipped(cv::Vec3f(l[0] / l[3], l[1] / l[3], l[2] / l[3]), o.saturation)) continue;
@@ -240,9 +256,8 @@ cv::Mat log_likelihood_ratio(const cv::Mat& linear_image, const cv::Mat& linear_
             for (int dx = -o.shift; dx <= o.shift; ++dx) {
               const int yy = y + dy, xx = x + dx;
               if ((dx == 0 && dy == 0) || yy < 0 || xx < 0 || yy >= rows || xx >= cols) continue;
-              const cv::Vec4f q = background.ptr<cv::Vec4f>(yy)[xx];
-              if (!(q[3] > 0.999f)) continue;
-              const cv::Vec3f c(q[0] / q[3], q[1] / q[3], q[2] / q[3]);
+              if (!seen.ptr<uint8_t>(yy)[xx]) continue;
+              const cv::Vec3f c = straight.ptr<cv::Vec3f>(yy)[xx];
               const float e2 = cv::norm(im[x] - c, cv::NORM_L2SQR);
               if (e2 < best) {
                 best = e2;
