@@ -34,7 +34,7 @@ pkg_check_modules(YAMLCPP REQUIRED IMPORTED_TARGET yaml-cpp)
 
 # The engine and the nodes: one static library the module and the tests link.
 add_library(swgraph_core STATIC
-  graph/hash.cpp graph/value.cpp graph/param.cpp graph/node.cpp graph/cache.cpp graph/fileio.cpp graph/engine.cpp
+  graph/hash.cpp graph/value.cpp graph/param.cpp graph/node.cpp graph/cache.cpp graph/fileio.cpp graph/engine.cpp graph/run_plan.cpp graph/run_keys.cpp graph/run_values.cpp graph/run_schedule.cpp
   nodes/common/color.cpp nodes/common/pixels.cpp nodes/common/filepattern.cpp nodes/common/registration.cpp
   nodes/common/skeleton.cpp nodes/common/keypoints.cpp nodes/common/least_squares.cpp nodes/common/tracker.cpp nodes/track.cpp nodes/framehold.cpp nodes/propagate.cpp
   nodes/common/flow.cpp nodes/motion.cpp
