@@ -6,16 +6,12 @@
 
 namespace swg {
 
-Engine::Engine(Graph graph, std::shared_ptr<Cache> cache)
-    : graph_(std::move(graph)), cache_(std::move(cache)), impl_(std::make_unique<Impl>()) {
-  Impl& I = *impl_;
-  I.engine = this;
-  if (graph_.range.last < graph_.range.first)
-    throw GraphError("frame range " + std::to_string(graph_.range.first) + "-" + std::to_string(graph_.range.last) +
-                     " is empty");
-  // Resolve types and parameters.
-  for (size_t i = 0; i < graph_.nodes.size(); ++i) {
-    const NodeInstance& inst = graph_.nodes[i];
+namespace {
+
+// Each node's type found and its parameters coerced to their declarations (defaults filled in, keys too).
+void resolve_nodes(Engine::Impl& I, const Graph& graph) {
+  for (size_t i = 0; i < graph.nodes.size(); ++i) {
+    const NodeInstance& inst = graph.nodes[i];
     if (I.node_index.count(inst.name)) throw GraphError("duplicate node name", inst.name);
     I.node_index[inst.name] = int(i);
     NodeInfo info;
@@ -48,7 +44,10 @@ Engine::Engine(Graph graph, std::shared_ptr<Cache> cache)
     }
     I.nodes.push_back(std::move(info));
   }
-  // Connections: names and types.
+}
+
+// Each input connected to an output that exists and carries its type; an optional input may be left open.
+void check_connections(Engine::Impl& I) {
   for (auto& info : I.nodes) {
     const NodeSpec& spec = info.type->spec();
     for (const auto& [in, conn] : info.inst->inputs)
@@ -80,10 +79,13 @@ Engine::Engine(Graph graph, std::shared_ptr<Cache> cache)
       info.connected.push_back(port.name);
     }
   }
-  // Units: coupled groups first, then every other node alone.
+}
+
+// Units: coupled groups first, then every other node alone; each node's place in its unit.
+void build_units(Engine::Impl& I, const Graph& graph) {
   std::vector<int> group_of(I.nodes.size(), -1);
-  for (size_t g = 0; g < graph_.groups.size(); ++g) {
-    const CoupledGroup& grp = graph_.groups[g];
+  for (size_t g = 0; g < graph.groups.size(); ++g) {
+    const CoupledGroup& grp = graph.groups[g];
     if (grp.members.size() < 2) throw GraphError("a coupled group needs two or more nodes");
     if (grp.iterations < 1) throw GraphError("a coupled group needs iterations >= 1", grp.members[0], "iterations");
     UnitInfo u;
@@ -120,7 +122,11 @@ Engine::Engine(Graph graph, std::shared_ptr<Cache> cache)
     u.read_in_group.assign(size_t(u.noutputs), false);
     u.read.assign(size_t(u.noutputs), false);
   }
-  for (const auto& info : I.nodes) {  // what a pass of a group must hand on to the group's members
+}
+
+// Which of a unit's outputs some node reads, and which a pass of a coupled group must hand on to its members.
+void mark_reads(Engine::Impl& I) {
+  for (const auto& info : I.nodes) {
     const NodeSpec& spec = info.type->spec();
     for (size_t p = 0; p < spec.inputs.size(); ++p) {
       const int src = info.source[p];
@@ -135,7 +141,10 @@ Engine::Engine(Graph graph, std::shared_ptr<Cache> cache)
       I.units[info.unit].read_in_group[size_t(from.output_offset + from.type->spec().output_index(output))] = true;
     }
   }
-  // A same-frame cycle between units can never be evaluated.
+}
+
+// A same-frame cycle between units can never be evaluated: the first found is named, with a connection on it.
+void check_same_frame_cycles(Engine::Impl& I) {
   std::vector<std::vector<std::pair<int, std::string>>> edges(I.units.size());  // unit -> (upstream unit, where)
   for (const auto& info : I.nodes) {
     const NodeSpec& spec = info.type->spec();
@@ -173,6 +182,22 @@ Engine::Engine(Graph graph, std::shared_ptr<Cache> cache)
   };
   for (size_t u = 0; u < I.units.size(); ++u)
     if (colour[u] == 0) visit(int(u));
+}
+
+}  // namespace
+
+Engine::Engine(Graph graph, std::shared_ptr<Cache> cache)
+    : graph_(std::move(graph)), cache_(std::move(cache)), impl_(std::make_unique<Impl>()) {
+  Impl& I = *impl_;
+  I.engine = this;
+  if (graph_.range.last < graph_.range.first)
+    throw GraphError("frame range " + std::to_string(graph_.range.first) + "-" + std::to_string(graph_.range.last) +
+                     " is empty");
+  resolve_nodes(I, graph_);
+  check_connections(I);
+  build_units(I, graph_);
+  mark_reads(I);
+  check_same_frame_cycles(I);
 }
 
 Engine::~Engine() = default;
