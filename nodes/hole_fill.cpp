@@ -18,7 +18,7 @@ class HoleFill final : public DeclaredNode {
                 "Elliptical Weighted Average of that layer's texels in the reference view; holes between layers "
                 "(disocclusions) from the hidden pixels forward-mapped into the view, nearest first; what neither "
                 "reaches interpolated by pull-push and marked.";
-    spec_.version = 11;
+    spec_.version = 12;
     spec_.frame_free = true;
     // Cheaper to compute again than to read back, as the layers and the view it fills are (docs/engine.md).
     spec_.disk_cache = false;

@@ -572,22 +572,27 @@ std::array<cv::Mat, 6> ray_distances_across_rows(const cv::Mat& labels, uchar em
 
 namespace {
 
+// A step ratio no two depths exceed (any product with it is infinite or NaN, never below a depth): the
+// plain bilinear and push.
+constexpr float kNoStep = HUGE_VALF;
+
 // What neither pass could fill (nothing of any layer maps there) is interpolated from what was filled by
 // pull-push (Gortler et al.'s Lumigraph): weighted sums of 2 x 2 blocks (level 1), coarser levels by area
 // resizes until no cell is empty, then back up, each level's cells blended toward the coarser estimate by
 // how empty they are; each open pixel takes level 1 at its position, bilinearly. Smooth, in float, and
 // marked as such (`kinds`). Weights favour the farther surface, (Z / z_max)^far_bias, so that a gap a
 // nearer surface uncovered is filled from what lies behind it rather than smeared from the surface that
-// moved away; and where neighbouring cells differ in depth by more than `inpaint_step` (a step), the
+// moved away; and where neighbouring cells differ in depth by a step (a ratio a surface within `depth_jump`
+// per pixel cannot make over the cells' spacing, at most `inpaint_step`: 1.21 for level 1's cells), the
 // push keeps to the farther side: its bilinear taps leave the nearer out, and a partly empty cell nearer
 // than the coarser estimate takes that estimate for its empty part (the gap beside a surface is what lay
 // behind it). Level 1 is summed by the caller, row by row while the view's rows are in cache (add_row);
 // finish() does the rest.
 class PullPush {
  public:
-  PullPush(int width, int height, double z_max, int far_bias, double step, bool surface_holes_plain)
+  PullPush(int width, int height, double z_max, int far_bias, double step, double fine, bool surface_holes_plain)
       : w_(width), h_(height), inv_z_max_(float(1 / (z_max > 0 ? z_max : 1))), far_bias_(far_bias),
-        step_(float(step)), surface_holes_plain_(surface_holes_plain) {
+        step_(float(step)), fine_(float(fine)), surface_holes_plain_(surface_holes_plain) {
     pyramid_.resize(1);
     pyramid_[0].rgba.create((h_ + 1) / 2, (w_ + 1) / 2, CV_32FC4);
     pyramid_[0].zlwc.create((h_ + 1) / 2, (w_ + 1) / 2, CV_32FC4);
@@ -644,7 +649,7 @@ class PullPush {
   struct Level {
     cv::Mat rgba, zlwc;
   };
-  static void push(std::vector<Level>& pyramid, float jump, const cv::Mat& read_at_level_1);
+  static void push(std::vector<Level>& pyramid, float jump, float fine, const cv::Mat& read_at_level_1);
   // A quarter of (Z / z_max)^bias (each pixel's share of its cell) for a row of filled pixels, by repeated
   // squaring over the whole row at once: these loops vectorise, where the exponent's loop per pixel cost
   // as much as the rest of level 1's sums.
@@ -668,6 +673,13 @@ class PullPush {
   float inv_z_max_;
   int far_bias_;
   float step_;  // a depth ratio beyond it is a step (HoleFillOptions::inpaint_step)
+  float fine_;  // and between neighbouring pixels (1 + depth_jump): at level l, cells 2^(l+1) px apart
+  // A step between neighbouring cells of level l: a ratio no surface within `fine` per pixel makes over
+  // their spacing, and never more than `step`.
+  static float level_step(float step, float fine, int l) {
+    if (!(fine < kNoStep)) return step;
+    return std::min(step, float(std::pow(double(fine), double(2 << l))));
+  }
   bool surface_holes_plain_;  // open pixels within a layer filled without keeping to the farther side
   std::vector<Level> pyramid_;
   cv::Mat open_cells_;  // level 1's cells with an open pixel (add_row)
@@ -718,9 +730,6 @@ LinearTap linear_tap(int i, double scale, int n) {
   return t;
 }
 
-// A step ratio no two depths exceed (any product with it is infinite or NaN, never below a depth): the
-// plain bilinear and push.
-constexpr float kNoStep = HUGE_VALF;
 
 // The bilinear resampling of a level's means (R G B A, and Z L W C) that keeps to the farthest surface under
 // its taps: a tap nearer than the farthest by more than the step ratio `jump` is left out (the rest
@@ -830,9 +839,10 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
   // cells are read) its push is not needed.
   cv::Mat read_at_level_1;
   cv::dilate(open_cells_, read_at_level_1, cv::Mat::ones(3, 3, CV_8U));
-  if (!plain.empty()) push(plain, kNoStep, read_at_level_1);
-  if (!pyramid.empty()) push(pyramid, step_, read_at_level_1);
+  if (!plain.empty()) push(plain, kNoStep, kNoStep, read_at_level_1);
+  if (!pyramid.empty()) push(pyramid, step_, fine_, read_at_level_1);
   // Level 0: each open pixel takes level 1 at its position, bilinearly (pixel centres).
+  const float first_step = level_step(step_, fine_, 0);
   pixels::parallel_rows(0, h, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       const uchar* is_open = open.ptr<uchar>(y);
@@ -843,7 +853,7 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
         const bool within = surface_holes_plain_ && kinds.at<uchar>(y, x) == kIntralayer;
         const Level& first = within ? plain[0] : pyramid[0];
         cv::Vec4f rgba, zl;
-        far_bilinear(first.rgba, first.zlwc, tx, ty, within ? kNoStep : step_, rgba, zl);
+        far_bilinear(first.rgba, first.zlwc, tx, ty, within ? kNoStep : first_step, rgba, zl);
         float* o6 = out.row(y) + size_t(x) * kOut;
         for (int k = 0; k < 4; ++k) o6[k] = rgba[k];
         o6[4] = zl[0];
@@ -860,8 +870,9 @@ void PullPush::finish(Image& out, const cv::Mat& open, cv::Mat& kinds) {
 // step (neighbouring cells' depths beyond the ratio `jump`) the taps keep to the farther side, and a partly
 // empty cell nearer than the coarser estimate takes that estimate for its empty part. Level 1's cells only
 // where `read_at_level_1` is set (the others keep their sums).
-void PullPush::push(std::vector<Level>& pyramid, float jump, const cv::Mat& read_at_level_1) {
+void PullPush::push(std::vector<Level>& pyramid, float step, float fine, const cv::Mat& read_at_level_1) {
   for (int l = int(pyramid.size()) - 1; l >= 0; --l) {
+    const float jump = level_step(step, fine, l);
     Level& here = pyramid[size_t(l)];
     const Level* coarser = l + 1 < int(pyramid.size()) ? &pyramid[size_t(l) + 1] : nullptr;
     const double scale_x = coarser ? double(coarser->rgba.cols) / here.rgba.cols : 0;
@@ -1012,7 +1023,7 @@ Image fill_holes(const Image& view, const Image& given_reference, const Image* e
   std::atomic<int> n_intra{0}, n_inter{0}, f_intra{0}, f_inter{0}, n_extended{0};
   // Rows two at a time, so that pull-push's level 1 is summed from them while they are in cache.
   std::optional<PullPush> pull_push;
-  if (o.inpaint_rest) pull_push.emplace(w, h, z_max, o.far_bias, o.inpaint_step, !o.intralayer);
+  if (o.inpaint_rest) pull_push.emplace(w, h, z_max, o.far_bias, o.inpaint_step, 1 + o.depth_jump, !o.intralayer);
   pixels::parallel_rows(0, (h + 1) / 2, [&](int pair0, int pair1) {
     int ni = 0, ne = 0, fi = 0, fe = 0, pa = 0;
     // The cells of a pair of rows, kCellWidth pixels wide, share a layer's local map: the first of their

@@ -33,10 +33,10 @@ struct HoleFillOptions {
   double depth_jump = 0.1;  // relative depth step between neighbours that marks a disocclusion in one layer
   bool inpaint_rest = true; // inpaint what neither pass fills (else leave it open)
   int far_bias = 8;         // that inpainting weighs filled pixels by (Z / Z_max)^far_bias: the background
-  // ... and keeps to the farther side where its pyramid's neighbouring cells differ in depth by more than this
-  // ratio (a step: a nearer surface moved off a farther one). Larger than 1 + depth_jump: across a coarse
-  // cell a slanted surface's depth changes by more than a fine step's (1.5 cost the room's disocclusions
-  // 0.005 SSIM; 2 to 3 gained 0.002; 4 and above changed nothing there).
+  // ... and keeps to the farther side where its pyramid's neighbouring cells differ in depth by a step: the
+  // ratio (1 + depth_jump)^spacing a surface cannot make between cells that far apart, and at most this (a
+  // coarse cell's slanted surface; as one ratio at every level, 1.25 cost the room's disocclusions 0.016
+  // SSIM and cones' views 6-8 0.3 dB in the holes, docs/render-bench.md).
   double inpaint_step = 2;
 };
 

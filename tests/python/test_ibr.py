@@ -324,8 +324,8 @@ def test_disocclusions_beside_planes_are_filled_from_the_wall_behind_them():
             disocclusion = holes & (truth["prim"] == 0)  # the wall is seen there
             assert disocclusion.sum() > 3000
             from_a_plane = disocclusion & (g.value("fill_id.image", 0).pixels[..., 0] > 0.5)
-            # (0.7-2.1% here: the rim of the widest disocclusions, beyond `search` from the wall, is pull-pushed)
-            assert from_a_plane.sum() < 0.03 * disocclusion.sum(), (cam, with_z, from_a_plane.sum())
+            # (0-1.4% here: corners of the widest disocclusions, beyond `search` from the wall, are pull-pushed)
+            assert from_a_plane.sum() < 0.02 * disocclusion.sum(), (cam, with_z, from_a_plane.sum())
             filled = np.clip(g.value("fill.image", 0).pixels[..., :3], 0, 1)
             u8 = np.clip(view[..., :3] * 255 + 0.5, 0, 255).astype(np.uint8)
             telea = np.where(holes[..., None], cv2.inpaint(u8, holes.astype(np.uint8) * 255, 3, cv2.INPAINT_TELEA)
