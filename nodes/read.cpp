@@ -121,46 +121,36 @@ class Read final : public DeclaredNode {
     color::CodeTables colour;
   };
 
-  static std::shared_ptr<const Tables> code_tables(OIIO::TypeDesc format, const std::string& from) {
-    static std::mutex mutex;
-    static std::map<std::pair<std::string, int>, std::shared_ptr<const Tables>> memo;
-    const int bits = format == OIIO::TypeDesc::UINT8 ? 8 : 16;
-    std::lock_guard<std::mutex> lock(mutex);
-    auto& slot = memo[{from, bits}];
-    if (!slot) {
+  static std::shared_ptr<const Tables> code_levels(OIIO::TypeDesc format) {  // the levels alone: raw or linear
+    static const auto make = [](OIIO::TypeDesc f, size_t n) {
       auto t = std::make_shared<Tables>();
-      const size_t n = size_t(1) << bits;
-      std::vector<unsigned char> codes(n * size_t(bits / 8));
+      std::vector<unsigned char> codes(n * f.size());
       for (size_t i = 0; i < n; ++i) {
-        if (bits == 8) codes[i] = static_cast<unsigned char>(i);
+        if (n == 256) codes[i] = static_cast<unsigned char>(i);
         else reinterpret_cast<uint16_t*>(codes.data())[i] = static_cast<uint16_t>(i);
       }
       t->levels.resize(n);
-      OIIO::convert_pixel_values(format, codes.data(), OIIO::TypeDesc::FLOAT, t->levels.data(), int(n));
+      OIIO::convert_pixel_values(f, codes.data(), OIIO::TypeDesc::FLOAT, t->levels.data(), int(n));
+      return std::shared_ptr<const Tables>(t);
+    };
+    static const std::shared_ptr<const Tables> eight = make(OIIO::TypeDesc::UINT8, 256),
+                                               sixteen = make(OIIO::TypeDesc::UINT16, 65536);
+    return format == OIIO::TypeDesc::UINT8 ? eight : sixteen;
+  }
+
+  // The levels and their conversion from `from` to linear; null where the conversion mixes channels.
+  static std::shared_ptr<const Tables> code_tables(OIIO::TypeDesc format, const std::string& from) {
+    static std::mutex mutex;
+    static std::map<std::pair<std::string, size_t>, std::shared_ptr<const Tables>> memo;
+    const std::shared_ptr<const Tables> levels = code_levels(format);
+    std::lock_guard<std::mutex> lock(mutex);
+    auto& slot = memo[{from, levels->levels.size()}];
+    if (!slot) {
+      auto t = std::make_shared<Tables>(*levels);
       t->colour = color::code_tables(t->levels, from, color::kLinear);
       slot = t;
     }
     return slot->colour[0].empty() ? nullptr : slot;
-  }
-
-  // A file type's codes as floats alone (no colour conversion: raw or linear).
-  static std::shared_ptr<const Tables> code_levels(OIIO::TypeDesc format) {
-    static const auto make = [](OIIO::TypeDesc f) {
-      auto t = std::make_shared<Tables>();
-      const size_t n = f == OIIO::TypeDesc::UINT8 ? 256 : 65536;
-      std::vector<uint16_t> codes(n);
-      for (size_t i = 0; i < n; ++i) codes[i] = static_cast<uint16_t>(i);
-      t->levels.resize(n);
-      if (n == 256) {
-        std::vector<uint8_t> bytes(codes.begin(), codes.end());
-        OIIO::convert_pixel_values(f, bytes.data(), OIIO::TypeDesc::FLOAT, t->levels.data(), int(n));
-      } else {
-        OIIO::convert_pixel_values(f, codes.data(), OIIO::TypeDesc::FLOAT, t->levels.data(), int(n));
-      }
-      return std::shared_ptr<const Tables>(t);
-    };
-    static const std::shared_ptr<const Tables> eight = make(OIIO::TypeDesc::UINT8), sixteen = make(OIIO::TypeDesc::UINT16);
-    return format == OIIO::TypeDesc::UINT8 ? eight : sixteen;
   }
 
   template <class Code>
@@ -168,7 +158,7 @@ class Read final : public DeclaredNode {
     const int nc = im.nchannels();
     const std::vector<int> colour = color::colour_channels(im);
     std::vector<const float*> table(size_t(nc), t.levels.data());
-    for (size_t k = 0; k < colour.size() && k < t.colour.size() && !t.colour[k].empty(); ++k)
+    for (size_t k = 0; k < colour.size() && !t.colour[k].empty(); ++k)  // (no colour tables: raw or linear)
       table[size_t(colour[k])] = t.colour[k].data();
     const size_t n = im.pixels.size() / size_t(nc);
     float* out = im.pixels.data();

@@ -213,9 +213,7 @@ class Write final : public DeclaredNode {
     std::vector<std::shared_ptr<const color::Code8>> encoders;
     if (type == OIIO::TypeDesc::UINT8 && cs != color::kLinear && cs != "raw" && !exr && !data_only)
       encoders = encoders8(im, cs);
-    if (data_only) {
-      if (!exr) pixels::unpremultiply(im);
-    } else if (cs != color::kLinear && cs != "raw") {
+    if (!data_only && cs != color::kLinear && cs != "raw") {
       pixels::unpremultiply(im);
       if (encoders.empty()) color::convert(im, color::kLinear, cs);
       if (exr) pixels::premultiply(im);  // EXR stores associated alpha; other formats do not

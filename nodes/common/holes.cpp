@@ -649,7 +649,7 @@ class PullPush {
   struct Level {
     cv::Mat rgba, zlwc;
   };
-  static void push(std::vector<Level>& pyramid, float jump, float fine, const cv::Mat& read_at_level_1);
+  static void push(std::vector<Level>& pyramid, float step, float fine, const cv::Mat& read_at_level_1);
   // A quarter of (Z / z_max)^bias (each pixel's share of its cell) for a row of filled pixels, by repeated
   // squaring over the whole row at once: these loops vectorise, where the exponent's loop per pixel cost
   // as much as the rest of level 1's sums.
@@ -729,7 +729,6 @@ LinearTap linear_tap(int i, double scale, int n) {
   t.i1 = std::min(t.i0 + 1, n - 1);
   return t;
 }
-
 
 // The bilinear resampling of a level's means (R G B A, and Z L W C) that keeps to the farthest surface under
 // its taps: a tap nearer than the farthest by more than the step ratio `jump` is left out (the rest

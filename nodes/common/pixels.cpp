@@ -1,7 +1,7 @@
-#include <cmath>
 #include "nodes/common/pixels.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "graph/error.h"
 

@@ -76,11 +76,11 @@ Image image_of(const cv::Mat& mat, const cv::Rect& window, const std::string& ch
 Image image_of_window(const cv::Mat& inside, const cv::Rect& window, int width, int height,
                       const std::string& channel);
 
-// Divide colour by alpha where alpha > 0 (and multiply back).
 // Floats to 8-bit codes as OpenImageIO converts them (x * 255 clamped to 0..255, NaN 0, rounded half away from 0),
 // in one pass a compiler vectorizes: OpenImageIO's own conversion costs as much as a matte's PNG encode.
 void quantize8(const float* src, uint8_t* dst, size_t n);
 
+// Divide colour by alpha where alpha > 0 (and multiply back).
 void unpremultiply(Image& image);
 void premultiply(Image& image);
 
