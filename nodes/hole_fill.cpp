@@ -18,7 +18,7 @@ class HoleFill final : public DeclaredNode {
                 "Elliptical Weighted Average of that layer's texels in the reference view; holes between layers "
                 "(disocclusions) from the hidden pixels forward-mapped into the view, nearest first; what neither "
                 "reaches interpolated by pull-push and marked.";
-    spec_.version = 12;
+    spec_.version = 13;
     spec_.frame_free = true;
     // Cheaper to compute again than to read back, as the layers and the view it fills are (docs/engine.md).
     spec_.disk_cache = false;
@@ -39,10 +39,14 @@ class HoleFill final : public DeclaredNode {
          "px: how far a hole pixel looks for the layers around it and their local map (a wider hole is a gap)"},
         {"depth_jump", ParamType::Float, 0.1,
          "relative depth step that marks a disocclusion inside one layer: filled from the farther side only"},
+        {"edge_margin", ParamType::Int, int64_t(1),
+         "px: view pixels beside a hole whose texel lies this close to a nearer surface in the reference are filled "
+         "as the hole is (a silhouette's mixed pixels, carried with the farther surface: ghost contours); 0 keeps them"},
         {"rest", ParamType::Choice, std::string("inpaint"), "what neither pass fills", {"inpaint", "leave"}}};
     spec_.range("max_radius", 0.5, 256);  // the kernel's own bounds: one contract (nodes/common/holes.cpp)
     spec_.range("search", 1, 254);
-    spec_.range("depth_jump", 0, 100);    // and positive: 0 is the kernel's one-line error
+    spec_.range("depth_jump", 0, 100);
+    spec_.range("edge_margin", 0, 16);    // and positive: 0 is the kernel's one-line error
   }
 
   Outputs compute(const ComputeContext& ctx) const override {
@@ -54,6 +58,7 @@ class HoleFill final : public DeclaredNode {
     o.max_radius = p.number("max_radius");
     o.search = int(p.integer("search"));
     o.depth_jump = p.number("depth_jump");
+    o.edge_margin = int(p.integer("edge_margin"));
     o.inpaint_rest = p.string("rest") == "inpaint";
     const Image& view = ctx.image("image");
     const Image& reference = ctx.image("reference");

@@ -458,6 +458,75 @@ void remove_see_through(cv::Mat& ids, const cv::Mat& depth, double depth_jump) {
   ids.setTo(kNoLayer, see_through);
 }
 
+// A silhouette's mixed pixels: the reference's texels beside a nearer surface hold some of its colour while
+// their correspondence or depth is the farther surface's, so where the new view opens a gap beside the
+// silhouette they stand at the gap's far edge as a line of the nearer surface's colour, and every pass that
+// fills from the farther side spreads it into the gap (ghost contours). Covered view pixels within
+// `margin` + 1 px of a hole whose texel lies within `margin` px of a nearer texel (by more than depth_jump)
+// are made holes, filled as the gap is. Texels of unknown depth are never the nearer surface. `derived`: the
+// reference when its depths came from the view (with_depth_from_view): a depth that came from a dropped
+// pixel is then the farther surface's only by that pixel's correspondence, so it becomes unknown.
+void drop_ghost_contours(cv::Mat& ids, const Image& view, const ViewChannels& c, const Image& reference, int rz,
+                         int margin, double depth_jump, Image* derived) {
+  const Box win = reference.data.intersected(Box{0, 0, reference.width, reference.height});
+  if (margin <= 0 || rz < 0 || win.empty()) return;
+  const int nr = reference.nchannels();
+  auto texel_z = [&](int x, int y) { return reference.row(y)[size_t(x - reference.data.x0) * nr + rz]; };
+  // Beside a gap, not a crack: within margin + 1 px of a hole pixel whose 8 neighbours are holes too (a
+  // magnified surface's one-pixel cracks, everywhere on it, are filled from its own texels).
+  cv::Mat core, near_hole;
+  cv::erode(ids == kNoLayer, core, cv::Mat::ones(3, 3, CV_8U), cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  const cv::Mat reach = cv::Mat::ones(2 * margin + 5, 2 * margin + 5, CV_8U);
+  cv::dilate(core, near_hole, reach, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  const float beyond = float(1 + depth_jump);
+  cv::Mat drop(ids.size(), CV_8U, cv::Scalar(0));
+  std::atomic<bool> any{false};
+  pixels::parallel_rows(0, ids.rows, [&](int y0, int y1) {
+    bool found = false;
+    for (int y = y0; y < y1; ++y) {
+      const uchar* id = ids.ptr<uchar>(y);
+      const uchar* nh = near_hole.ptr<uchar>(y);
+      uchar* d = drop.ptr<uchar>(y);
+      const float* p = view.row(y);
+      for (int x = 0; x < ids.cols; ++x) {
+        if (!nh[x] || id[x] == kNoLayer) continue;
+        const float* q = p + size_t(x) * view.nchannels();
+        const double sx = q[c.sx], sy = q[c.sy];
+        if (!(sx >= win.x0 && sx < win.x1 && sy >= win.y0 && sy < win.y1)) continue;
+        const int tx = floor_int(sx), ty = floor_int(sy);
+        const float zt = texel_z(tx, ty);
+        if (!known_depth(zt)) continue;
+        // A texel within `margin` nearer by more than depth_jump (one of unknown depth never is).
+        const float limit = zt / beyond;
+        bool edge = false;
+        for (int yy = std::max(win.y0, ty - margin); yy <= std::min(win.y1 - 1, ty + margin) && !edge; ++yy)
+          for (int xx = std::max(win.x0, tx - margin); xx <= std::min(win.x1 - 1, tx + margin); ++xx) {
+            const float zn = texel_z(xx, yy);
+            if (zn > 0 && zn < limit) {
+              edge = true;
+              break;
+            }
+          }
+        d[x] = uchar(edge);
+        found |= edge;
+      }
+    }
+    if (found) any = true;
+  });
+  if (!any) return;
+  ids.setTo(kNoLayer, drop);
+  if (!derived) return;
+  for (int y = 0; y < ids.rows; ++y) {  // (serial: several view pixels may share a texel)
+    const uchar* d = drop.ptr<uchar>(y);
+    const float* p = view.row(y);
+    for (int x = 0; x < ids.cols; ++x) {
+      if (!d[x]) continue;
+      const float* q = p + size_t(x) * view.nchannels();
+      derived->row(floor_int(q[c.sy]))[size_t(floor_int(q[c.sx]) - derived->data.x0) * nr + rz] = 0;
+    }
+  }
+}
+
 }  // namespace
 
 cv::Mat city_block_distance(const cv::Mat& ids, uchar empty, int limit) {
@@ -979,6 +1048,7 @@ Image fill_holes(const Image& view, const Image& given_reference, const Image* e
   if (!(o.depth_jump > 0)) throw BadHoleInput("depth_jump", "depth_jump must be positive");
   if (!(o.inpaint_step > 1)) throw BadHoleInput("inpaint_step", "inpaint_step must be above 1");
   if (o.search < 1 || o.search > 254) throw BadHoleInput("search", "search must be 1 to 254 px");
+  if (o.edge_margin < 0 || o.edge_margin > 16) throw BadHoleInput("edge_margin", "edge_margin must be 0 to 16 px");
   const int w = view.width, h = view.height, nc = view.nchannels();
   static std::atomic<uint64_t> calls{0};
   const uint64_t call = ++calls;  // (from 1: a stamp of 0 is no fit's)
@@ -1010,6 +1080,7 @@ Image fill_holes(const Image& view, const Image& given_reference, const Image* e
     z_max = std::max(z_max, double(band_max));
   });
   remove_see_through(ids, depth, o.depth_jump);
+  drop_ghost_contours(ids, view, c, reference, rz, o.edge_margin, o.depth_jump, derived ? &*derived : nullptr);
   // City-block distance to the nearest covered pixel: deeper in a hole than `search`, no layer is near
   // enough to scan for or fit; and how far each hole pixel's first covered pixel lies in each direction with
   // a vertical step. (Only distances up to search are read, and 1 for cracks.)

@@ -9,6 +9,8 @@
 //   count as any depth's.
 // - interlayer: bordered by different layers (a disocclusion). Filled only from the layers' hidden pixels
 //   forward-mapped into the same view (TrifocalTransfer.exposed), nearest first.
+// Before either: covered pixels beside a gap whose texel lies within `edge_margin` of a nearer surface in the
+// reference (a silhouette's mixed pixels, carried with the farther surface) are made holes.
 // A hole pixel's kind: whether a layer around it (the first covered pixel in each of 8 directions, within
 // `search`) continues over it. What neither
 // pass fills (nothing of any layer maps there: beyond the reference's frame, behind every layer) is
@@ -31,6 +33,7 @@ struct HoleFillOptions {
   double max_radius = 8;    // px: the largest EWA ellipse axis in the reference view
   int search = 8;           // px (0 to 254): how far a hole pixel looks for the layers around it and their local map
   double depth_jump = 0.1;  // relative depth step between neighbours that marks a disocclusion in one layer
+  int edge_margin = 1;      // px: a silhouette's mixed texels beside a gap, made holes (drop_ghost_contours)
   bool inpaint_rest = true; // inpaint what neither pass fills (else leave it open)
   int far_bias = 8;         // that inpainting weighs filled pixels by (Z / Z_max)^far_bias: the background
   // ... and keeps to the farther side where its pyramid's neighbouring cells differ in depth by a step: the

@@ -86,7 +86,9 @@ TEST(HoleFill, DisocclusionIsFilledOnlyFromTheExposedPixelsNeverBlended) {
   const Image exposed = render_view(hidden, c, view, kW, kH);
   cv::Mat kinds;
   HoleFillSummary s;
-  const Image out = fill_holes(v, composite, &exposed, HoleFillOptions{}, &kinds, &s);
+  HoleFillOptions crisp;  // the square's edge is exact: no mixed pixels beside the strip to make holes of
+  crisp.edge_margin = 0;
+  const Image out = fill_holes(v, composite, &exposed, crisp, &kinds, &s);
   // The 30 px strip the square uncovered (50 rows) is filled from the exposed pixels; the 10 px column
   // beyond the reference's frame at the right has nothing to expose and is inpainted.
   EXPECT_EQ(s.filled_interlayer, 30 * 50);
@@ -106,7 +108,7 @@ TEST(HoleFill, DisocclusionIsFilledOnlyFromTheExposedPixelsNeverBlended) {
   EXPECT_EQ(checked, s.filled_interlayer);
   // Without exposed pixels the disocclusion is not smeared from either side by EWA: left open, or
   // inpainted and marked so.
-  HoleFillOptions leave;
+  HoleFillOptions leave = crisp;
   leave.inpaint_rest = false;
   HoleFillSummary none;
   fill_holes(v, composite, nullptr, leave, nullptr, &none);
@@ -115,7 +117,7 @@ TEST(HoleFill, DisocclusionIsFilledOnlyFromTheExposedPixelsNeverBlended) {
   EXPECT_GE(none.open, s.interlayer);
   cv::Mat painted_kinds;
   HoleFillSummary painted;
-  fill_holes(v, composite, nullptr, HoleFillOptions{}, &painted_kinds, &painted);
+  fill_holes(v, composite, nullptr, crisp, &painted_kinds, &painted);
   EXPECT_EQ(painted.inpainted, none.open);
   EXPECT_EQ(painted.open, 0);
   EXPECT_EQ(cv::countNonZero(painted_kinds == kInpainted), none.open);
@@ -136,14 +138,15 @@ struct StepInOneLayer {
     const Image v = render_view(layer, c, pose_of({0.4, 0, 0.5, 0, 0, 0}), kW, kH);
     out = fill_holes(v, layer, nullptr, HoleFillOptions{}, &kinds, &summary);
   }
-  // The hole pixels of `kind` that are all far plane, all square, and a blend of the two.
+  // The hole pixels of `kind` that are all far plane, all square, and a blend of the two. (Within 1e-3: pull-push's
+  // far bias leaves the square (2 / 8)^8 of the plane's weight, and its coarse cells up to 4e-4 of its colour.)
   std::array<int, 3> far_near_blend(HoleKind kind) const {
     std::array<int, 3> n{0, 0, 0};
     for (int y = 0; y < kH; ++y)
       for (int x = 0; x < kW; ++x) {
         if (kinds.at<uchar>(y, x) != kind) continue;
         const float b = at(out, x, y)[2];
-        n[std::abs(b - 0.5f) < 1e-4f ? 0 : b < 1e-4f ? 1 : 2] += 1;
+        n[std::abs(b - 0.5f) < 1e-3f ? 0 : b < 1e-3f ? 1 : 2] += 1;
       }
     return n;
   }

@@ -324,7 +324,7 @@ def test_disocclusions_beside_planes_are_filled_from_the_wall_behind_them():
             disocclusion = holes & (truth["prim"] == 0)  # the wall is seen there
             assert disocclusion.sum() > 3000
             from_a_plane = disocclusion & (g.value("fill_id.image", 0).pixels[..., 0] > 0.5)
-            # (0-1.4% here: corners of the widest disocclusions, beyond `search` from the wall, are pull-pushed)
+            # (0-1.6% here: corners of the widest disocclusions, beyond `search` from the wall, are pull-pushed)
             assert from_a_plane.sum() < 0.02 * disocclusion.sum(), (cam, with_z, from_a_plane.sum())
             filled = np.clip(g.value("fill.image", 0).pixels[..., :3], 0, 1)
             u8 = np.clip(view[..., :3] * 255 + 0.5, 0, 255).astype(np.uint8)
@@ -332,3 +332,42 @@ def test_disocclusions_beside_planes_are_filled_from_the_wall_behind_them():
                              .astype(np.float32) / 255, view[..., :3])
             ours, theirs = (metrics.psnr(p, truth["rgb"], mask=holes) for p in (filled, telea))
             assert ours > theirs + 1, (cam, with_z, ours, theirs)
+
+
+def test_a_silhouettes_mixed_pixels_are_not_drawn_into_the_gap_beside_it():
+    """Issue 24, the real views' ghosts: in a real image the wall's pixels beside a plane's silhouette hold some
+    of the plane's colour (the lens blurs the edge) while their depth or correspondence is the wall's. Forward
+    mapped, they stand at the far edge of the gap the plane opens, and filled from the farther side they were
+    spread across it as a second outline of the plane. Modelled on synth3d's planes: the wall's pixels beside
+    a plane made half the plane's colour, at the wall's depth; the same by identity (a channel saying how much
+    of a pixel is plane). HoleFill (edge_margin 1) fills the gap from the wall, with the reference's Z and
+    with the depths taken from the view; edge_margin 0 (the mixed pixels kept) does not."""
+    scene = synth3d.scene("planes", width=320, height=180)
+    ref = scene.render()
+    z, a = ref["z"], ref["alpha"]
+    zero = np.zeros_like(z)
+    plane = ref["prim"] > 0
+    mixed = (cv2.dilate(plane.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0) & ~plane
+    beside = cv2.dilate((ref["rgb"] * plane[..., None]).astype(np.float32), np.ones((3, 3), np.uint8))
+    rgb = np.where(mixed[..., None], 0.5 * ref["rgb"] + 0.5 * beside, ref["rgb"])
+    share = np.where(plane, 1.0, np.where(mixed, 0.5, 0.0)).astype(np.float32)
+    colour = np.dstack([rgb, a, z, zero]).astype(np.float32)
+    identity = np.dstack([share, 1 - share, zero, a, z, zero]).astype(np.float32)
+    for cam in ([-0.3, 0, 0, 0, 0, 0], [0.3, 0, 0, 0, 0, 0]):
+        truth = scene.render(tuple(cam))
+        for with_z in (False, True):
+            drawn = {}
+            for margin in (0, 1):
+                g = swgraph.Graph(frames="0")
+                g.node("TestPlanes", "src", key=planes(image=(colour, CH), background=(colour[..., :4], list("RGBA")),
+                                                       matte=(identity, CH), truth=(identity[..., :4], list("RGBA"))))
+                g.node("TrifocalTransfer", "render", layer="src.image", camera=cam)
+                g.node("TrifocalTransfer", "render_id", layer="src.matte", camera=cam)
+                g.node("HoleFill", "fill_id", image="render_id.image", reference="src.matte" if with_z else "src.truth",
+                       edge_margin=margin)
+                holes = g.value("render.image", 0).pixels[..., 3] <= 0
+                gap = holes & (truth["prim"] == 0)  # the wall is seen there
+                drawn[margin] = (gap & (g.value("fill_id.image", 0).pixels[..., 0] > 0.25)).sum() / gap.sum()
+            assert drawn[0] > 0.15, (cam, with_z, drawn)  # the ghost this test is for
+            # (without Z, 1.7-9.7% here: the widest gap's middle, beyond `search` of the wall, pull-pushed)
+            assert drawn[1] < (0.01 if with_z else 0.5 * drawn[0]), (cam, with_z, drawn)
