@@ -209,10 +209,11 @@ def detect(rgb, region, margin, min_confidence, min_overlap, appearance=None):
         return None
     X0, Y0, X1, Y1 = crop_around(box, margin if region is not None else 0.0, width, height)
     crop = srgb.encode8(rgb[Y0:Y1, X0:X1, :3])
-    # The crop as it is; then with everything beyond the figure's reach (its region grown by a fifth of its size)
-    # greyed out, so that the detector's most prominent person has to be on it; then that turned upside down
-    # and on either side (the detector finds upright people best; a dancer on his head is one too).
-    attempts = [(0, False)] + ([(0, True), (180, True), (90, True), (270, True)] if region is not None else [])
+    # With everything beyond the figure's reach (its region grown by a fifth of its size) greyed out, so that the
+    # detector's most prominent person has to be on it (beside a crowd, the crop as it is shows a bystander
+    # first); then the crop as it is (a reach that cut the person short); then the greyed crop turned upside
+    # down and on either side (the detector finds upright people best; a dancer on his head is one too).
+    attempts = [(0, True), (0, False), (180, True), (90, True), (270, True)] if region is not None else [(0, False)]
     hidden = []
 
     def images():
@@ -269,7 +270,7 @@ class PoseDetect:
     doc = ("A learned figure prior: BlazePose (MediaPipe) on the figure's region of each frame, 33 keypoints "
            "with a confidence each and a soft segmentation of the person on the figure, not the crowd's most "
            "prominent")
-    version = 3
+    version = 4
     sequential = True  # the region searched follows the figure from frame to frame
     inputs = [("image", "Image", "the frame (linear RGB)"),
               ("init_mask", "Image", "the figure where the detector starts (A or its only channel; FrameHold of the "
