@@ -125,20 +125,31 @@ def test_the_figure_input_is_where_the_detector_searches():
         assert (cols[1].min() > 320) if figure else (cols[1].max() < 320), (figure, cols[1].min(), cols[1].max())
 
 
-@pytest.mark.parametrize("case", ["first attempt", "second attempt", "nobody"])
+@pytest.mark.parametrize("case", ["first attempt", "third attempt", "nobody"])
 def test_attempts_run_at_once_find_what_one_at_a_time_finds(monkeypatch, case):
-    # The crop around the left one grown by twice her size holds both, and the detector's first pick is the
-    # right one: the second attempt (the rest greyed out) finds her. Between the two there is nobody (all five
-    # attempts). The answer is the first attempt in order that finds the figure, whatever ran beside it.
+    # The first attempt (the crop greyed beyond the figure's reach) finds the one on the right. For the one on
+    # the left, in a crop grown by twice her size that holds both, the detector is made to see nobody in the
+    # first two attempts (the greyed crop and the crop as it is): the third (the greyed crop upside down) finds
+    # her. Between the two there is nobody (all five attempts). The answer is the first attempt in order
+    # that finds the figure, whatever ran beside it.
     frame, left, right = two_people()
-    region, margin = {"first attempt": (right, 0.5), "second attempt": (left, 2.0)}.get(case, (None, 0.5))
+    region, margin = {"first attempt": (right, 0.5), "third attempt": (left, 2.0)}.get(case, (None, 0.5))
     if region is None:
         region = np.zeros_like(left)
         region[5:60, 290:350] = True
     process = posedetect._Detector.process.__func__
-    calls = []
-    monkeypatch.setattr(posedetect._Detector, "process",
-                        classmethod(lambda cls, im, c: calls.append(1) or process(cls, im, c)))
+    calls, seen = [], []
+
+    def detector(cls, im, c):
+        calls.append(1)
+        if case == "third attempt":
+            # (the greyed crop is the first image asked for; the crop as it is has no pixel greyed)
+            if not seen:
+                seen.append(im.copy())
+            if np.array_equal(im, seen[0]) or not (im == 128).all(axis=-1).any():
+                return None, None
+        return process(cls, im, c)
+    monkeypatch.setattr(posedetect._Detector, "process", classmethod(detector))
     answers = []
     for parallel in (1, 2):
         monkeypatch.setattr(posedetect, "PARALLEL_ATTEMPTS", parallel)
@@ -146,7 +157,7 @@ def test_attempts_run_at_once_find_what_one_at_a_time_finds(monkeypatch, case):
         calls.clear()
         answers.append(posedetect.detect(frame, region, margin, 0.5, 0.3))
         if parallel == 1 or case == "first attempt":  # (a first attempt that finds her runs alone)
-            assert len(calls) == {"first attempt": 1, "second attempt": 2, "nobody": 5}[case]
+            assert len(calls) == {"first attempt": 1, "third attempt": 3, "nobody": 5}[case]
     if case == "nobody":
         assert answers == [None, None]
         return
