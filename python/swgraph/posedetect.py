@@ -38,9 +38,8 @@ def bundled_model_dir():
     return os.path.join(list(spec.submodule_search_locations)[0], "modules")
 
 
-# Attempts run at once in PoseDetect's search once its first attempt has missed (the inference releases the
-# GIL): the first runs alone, since it usually finds the figure and a second beside it would take the core the
-# graph's other nodes use; a search that misses then takes three rounds instead of five.
+# Attempts run at once in PoseDetect's search (the inference releases the GIL): the two upright looks, which
+# every search judges together, in one round; a search that misses takes three rounds instead of five.
 PARALLEL_ATTEMPTS = min(2, os.cpu_count() or 1)
 
 
@@ -80,9 +79,8 @@ class _Detector:
 
     @classmethod
     def in_order(cls, images, min_confidence):
-        """process() over an iterable of images, yielding each result in order: the first image alone, then,
-        once the caller has judged it and asks for more, PARALLEL_ATTEMPTS at a time (the next is already running
-        while the caller judges this one), and nothing beyond that is started."""
+        """process() over an iterable of images, yielding each result in order: PARALLEL_ATTEMPTS at a time,
+        the next round started only once the caller has judged this one's results and asks for more."""
         with cls._start_lock:
             if cls._pool is None:
                 from concurrent.futures import ThreadPoolExecutor
@@ -90,18 +88,19 @@ class _Detector:
         from collections import deque
         images = iter(images)
         pending = deque()
-        try:
-            im = next(images, None)
-            if im is not None:
+        def start_round():
+            while len(pending) < PARALLEL_ATTEMPTS:
+                im = next(images, None)
+                if im is None:
+                    break
                 pending.append(cls._pool.submit(cls.process, im, min_confidence))
+        try:
+            start_round()
             while pending:
                 result = pending.popleft().result()
                 yield result
-                while len(pending) < PARALLEL_ATTEMPTS:
-                    im = next(images, None)
-                    if im is None:
-                        break
-                    pending.append(cls._pool.submit(cls.process, im, min_confidence))
+                if not pending:
+                    start_round()
         finally:
             for f in pending:
                 f.cancel()  # the caller has its answer: what has not started never will
@@ -229,9 +228,13 @@ def detect(rgb, region, margin, min_confidence, min_overlap, appearance=None):
                 im = np.ascontiguousarray(np.rot90(im, k=rotation // 90))
             yield im
 
-    # The first attempt whose person is the figure, in this order, whatever ran beside it.
+    # Of the two upright looks, the person that overlaps the region most; else the first turned one whose person
+    # is the figure, in this order, whatever ran beside it.
+    best = None
     with contextlib.closing(_Detector.in_order(images(), min_confidence)) as results:
-        for (rotation, grey), (kp, seg) in zip(attempts, results):
+        for i, ((rotation, grey), (kp, seg)) in enumerate(zip(attempts, results)):
+            if i == 2 and best is not None:
+                break
             if kp is None or seg is None:
                 continue
             if rotation:
@@ -243,15 +246,21 @@ def detect(rgb, region, margin, min_confidence, min_overlap, appearance=None):
             area = int(person.sum())
             if area == 0:
                 continue
+            iou = 1.0
             if region is not None:
                 inter = int((person & region[Y0:Y1, X0:X1]).sum())
-                if inter < min_overlap * (area + int(region.sum()) - inter):
+                iou = inter / (area + int(region.sum()) - inter)
+                if iou < min_overlap:
                     continue  # somebody else
             if appearance is not None and not looks_like_the_figure(crop, person, appearance):
                 continue  # somebody else, where the figure was
-            break
-        else:
-            return None
+            if best is None or iou > best[0]:
+                best = (iou, kp, seg, person)
+            if i >= 1 or region is None:
+                break
+    if best is None:
+        return None
+    _, kp, seg, person = best
     # The person's segmentation only: the model's faint values over the rest of the crop are no figure (a
     # likelihood downstream would lift them), so it is cut to the person's mask grown by a twentieth of its size.
     pbox = box_of(person)
@@ -270,7 +279,7 @@ class PoseDetect:
     doc = ("A learned figure prior: BlazePose (MediaPipe) on the figure's region of each frame, 33 keypoints "
            "with a confidence each and a soft segmentation of the person on the figure, not the crowd's most "
            "prominent")
-    version = 4
+    version = 5
     sequential = True  # the region searched follows the figure from frame to frame
     inputs = [("image", "Image", "the frame (linear RGB)"),
               ("init_mask", "Image", "the figure where the detector starts (A or its only channel; FrameHold of the "

@@ -127,11 +127,10 @@ def test_the_figure_input_is_where_the_detector_searches():
 
 @pytest.mark.parametrize("case", ["first attempt", "third attempt", "nobody"])
 def test_attempts_run_at_once_find_what_one_at_a_time_finds(monkeypatch, case):
-    # The first attempt (the crop greyed beyond the figure's reach) finds the one on the right. For the one on
-    # the left, in a crop grown by twice her size that holds both, the detector is made to see nobody in the
-    # first two attempts (the greyed crop and the crop as it is): the third (the greyed crop upside down) finds
-    # her. Between the two there is nobody (all five attempts). The answer is the first attempt in order
-    # that finds the figure, whatever ran beside it.
+    # The two upright looks (the crop greyed beyond the figure's reach, and as it is) both find the one on the
+    # right. For the one on the left, in a crop grown by twice her size that holds both, the detector is made
+    # to see nobody in those two: the third attempt (the greyed crop upside down) finds her. Between the two
+    # there is nobody (all five attempts). The answer is the same whatever ran beside it.
     frame, left, right = two_people()
     region, margin = {"first attempt": (right, 0.5), "third attempt": (left, 2.0)}.get(case, (None, 0.5))
     if region is None:
@@ -156,8 +155,8 @@ def test_attempts_run_at_once_find_what_one_at_a_time_finds(monkeypatch, case):
         monkeypatch.setattr(posedetect._Detector, "_pool", None)
         calls.clear()
         answers.append(posedetect.detect(frame, region, margin, 0.5, 0.3))
-        if parallel == 1 or case == "first attempt":  # (a first attempt that finds her runs alone)
-            assert len(calls) == {"first attempt": 1, "third attempt": 3, "nobody": 5}[case]
+        if parallel == 1:
+            assert len(calls) == {"first attempt": 2, "third attempt": 3, "nobody": 5}[case]
     if case == "nobody":
         assert answers == [None, None]
         return
