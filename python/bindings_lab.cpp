@@ -219,7 +219,7 @@ void bind_lab(py::module_& m) {
   m.def("ibr_timings", [](py::array_t<float, py::array::c_style | py::array::forcecast> layer,
                           py::array_t<float, py::array::c_style | py::array::forcecast> hidden, double focal,
                           std::vector<double> camera, int repeats, int search, double max_radius,
-                          bool intralayer, int threads) {
+                          bool intralayer, int threads, int edge_margin) {
     // Timed in C++ so that array copies across the binding do not count; cv::warpPerspective of the same
     // float RGBA frame, with the OpenCV the nodes use, in the same loop.
     const std::vector<std::string> ch = {"R", "G", "B", "A", "Z", "L"};
@@ -263,6 +263,7 @@ void bind_lab(py::module_& m) {
       fill.search = search;
       fill.max_radius = max_radius;
       fill.intralayer = intralayer;
+      fill.edge_margin = edge_margin;
       const Image f = ibr::fill_holes(both.image, im, &both.exposed, fill);
       auto d = std::chrono::steady_clock::now();
       const cv::Mat warped = warp();
@@ -295,6 +296,7 @@ void bind_lab(py::module_& m) {
     return out;
   }, py::arg("layer"), py::arg("hidden"), py::arg("focal"), py::arg("camera"), py::arg("repeats") = 20,
      py::arg("search") = 8, py::arg("max_radius") = 8.0, py::arg("intralayer") = true, py::arg("threads") = 0,
+     py::arg("edge_margin") = ibr::HoleFillOptions{}.edge_margin,
      "ms per run of each stage of rendering a view (R G B A Z L layer and hidden), and cv::warpPerspective; "
      "then the transfer and the warp alone, alternating (_paired)");
 
