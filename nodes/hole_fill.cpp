@@ -45,8 +45,8 @@ class HoleFill final : public DeclaredNode {
         {"rest", ParamType::Choice, std::string("inpaint"), "what neither pass fills", {"inpaint", "leave"}}};
     spec_.range("max_radius", 0.5, 256);  // the kernel's own bounds: one contract (nodes/common/holes.cpp)
     spec_.range("search", 1, 254);
-    spec_.range("depth_jump", 0, 100);
-    spec_.range("edge_margin", 0, 16);    // and positive: 0 is the kernel's one-line error
+    spec_.range("depth_jump", 0, 100);    // and positive: 0 is the kernel's one-line error
+    spec_.range("edge_margin", 0, 16);
   }
 
   Outputs compute(const ComputeContext& ctx) const override {

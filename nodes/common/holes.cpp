@@ -502,7 +502,7 @@ void drop_ghost_contours(cv::Mat& ids, const Image& view, const ViewChannels& c,
         for (int yy = std::max(win.y0, ty - margin); yy <= std::min(win.y1 - 1, ty + margin) && !edge; ++yy)
           for (int xx = std::max(win.x0, tx - margin); xx <= std::min(win.x1 - 1, tx + margin); ++xx) {
             const float zn = texel_z(xx, yy);
-            if (zn > 0 && zn < limit) {
+            if (known_depth(zn) && zn < limit) {
               edge = true;
               break;
             }

@@ -185,7 +185,8 @@ def bench_speed(preset="room", width=854, height=480, repeats=30, camera=(0.15, 
     hidden = np.ascontiguousarray(g.value("merge2.hidden", 0).full())
     fp = fill_params or {}
     t = _core.ibr_timings(layer, hidden, 0.0, list(camera), repeats, fp.get("search", 8), fp.get("max_radius", 8.0),
-                          fp.get("intralayer", "ewa") == "ewa", edge_margin=fp.get("edge_margin", 1))
+                          fp.get("intralayer", "ewa") == "ewa",
+                          **({"edge_margin": fp["edge_margin"]} if "edge_margin" in fp else {}))
     return {k: (statistics.median(v) if isinstance(v, list) else v) for k, v in t.items()}
 
 

@@ -256,7 +256,7 @@ def detect(rgb, region, margin, min_confidence, min_overlap, appearance=None):
                 continue  # somebody else, where the figure was
             if best is None or iou > best[0]:
                 best = (iou, kp, seg, person)
-            if i >= 1 or region is None:
+            if i >= 1:
                 break
     if best is None:
         return None

@@ -369,5 +369,5 @@ def test_a_silhouettes_mixed_pixels_are_not_drawn_into_the_gap_beside_it():
                 gap = holes & (truth["prim"] == 0)  # the wall is seen there
                 drawn[margin] = (gap & (g.value("fill_id.image", 0).pixels[..., 0] > 0.25)).sum() / gap.sum()
             assert drawn[0] > 0.15, (cam, with_z, drawn)  # the ghost this test is for
-            # (without Z, 1.7-9.7% here: the widest gap's middle, beyond `search` of the wall, pull-pushed)
+            # (without Z, 1.8-9.7% here: the widest gap's middle, beyond `search` of the wall, pull-pushed)
             assert drawn[1] < (0.01 if with_z else 0.5 * drawn[0]), (cam, with_z, drawn)
